@@ -1,0 +1,206 @@
+//! Performance and drivability figures (paper 3.2): lap times, the fluctuation number of
+//! eq. (4), energy, maximum temperatures, derating start. One recorder serves every way of
+//! running the laps (in-process or through FMUs), so their figures are comparable.
+
+use serde::Serialize;
+
+use crate::thermal::NodeTemps;
+
+/// Fluctuation number f_s (eq. 4): the normalised torque is referred to the motor speed (in
+/// bins); whenever a bin is visited again, the change since its last visit is added.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FluctuationNumber {
+    bin_rpm: f64,
+    last_by_bin: Vec<f64>,
+    value: f64,
+}
+
+impl FluctuationNumber {
+    pub fn new(bin_rpm: f64) -> Self {
+        Self { bin_rpm, last_by_bin: Vec::new(), value: 0.0 }
+    }
+
+    pub fn record(&mut self, speed_rpm: f64, normalised_torque: f64) {
+        let bin = (speed_rpm.abs() / self.bin_rpm).floor() as usize;
+        if bin >= self.last_by_bin.len() {
+            self.last_by_bin.resize(bin + 1, f64::NAN);
+        }
+        let last = self.last_by_bin[bin];
+        if !last.is_nan() {
+            self.value += (last - normalised_torque).abs();
+        }
+        self.last_by_bin[bin] = normalised_torque;
+    }
+
+    pub fn value(&self) -> f64 {
+        self.value
+    }
+}
+
+/// Maximum node temperatures [degC].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MaxTemps {
+    pub end_winding: f64,
+    pub stator: f64,
+    pub rotor: f64,
+}
+
+/// The summary of a run, as `derating simulate --json` prints it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub strategy: String,
+    pub lap_times_s: Vec<f64>,
+    pub total_time_s: f64,
+    pub fluctuation_motor: f64,
+    pub fluctuation_generator: f64,
+    pub energy_kwh_per_100km: f64,
+    pub max_temp_c: MaxTemps,
+    pub derating_active_since_s: Option<f64>,
+    /// False if the run stopped at its time limit before finishing its laps.
+    pub completed: bool,
+}
+
+/// What the recorder needs from one communication point (the start of a step).
+#[derive(Debug, Clone, Copy)]
+pub struct StepRecord {
+    pub time_s: f64,
+    pub dt: f64,
+    pub motor_speed_rpm: f64,
+    pub normalised_motor: f64,
+    pub normalised_generator: f64,
+    pub derating_active: bool,
+    pub electrical_power_w: f64,
+    pub temps: NodeTemps,
+    pub distance_start_m: f64,
+    pub distance_end_m: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct MetricsRecorder {
+    lap_length: f64,
+    fluct_motor: FluctuationNumber,
+    fluct_generator: FluctuationNumber,
+    energy_j: f64,
+    crossings_s: Vec<f64>,
+    max_temps: NodeTemps,
+    active_since_s: Option<f64>,
+    distance_m: f64,
+    start_time_s: f64,
+}
+
+impl MetricsRecorder {
+    pub fn new(lap_length: f64, fluctuation_bin_rpm: f64, initial: NodeTemps) -> Self {
+        Self {
+            lap_length,
+            fluct_motor: FluctuationNumber::new(fluctuation_bin_rpm),
+            fluct_generator: FluctuationNumber::new(fluctuation_bin_rpm),
+            energy_j: 0.0,
+            crossings_s: Vec::new(),
+            max_temps: initial,
+            active_since_s: None,
+            distance_m: 0.0,
+            start_time_s: 0.0,
+        }
+    }
+
+    pub fn record(&mut self, r: &StepRecord) {
+        self.fluct_motor.record(r.motor_speed_rpm, r.normalised_motor);
+        self.fluct_generator.record(r.motor_speed_rpm, r.normalised_generator);
+        self.energy_j += r.electrical_power_w * r.dt;
+        self.max_temps = self.max_temps.max_with(&r.temps);
+        if r.derating_active && self.active_since_s.is_none() {
+            self.active_since_s = Some(r.time_s);
+        }
+        // Start-line crossings, interpolated linearly in distance inside the step.
+        let next_line = (self.crossings_s.len() + 1) as f64 * self.lap_length;
+        if r.distance_start_m < next_line && r.distance_end_m >= next_line {
+            let fraction = (next_line - r.distance_start_m) / (r.distance_end_m - r.distance_start_m);
+            self.crossings_s.push(r.time_s + fraction * r.dt);
+        }
+        self.distance_m = r.distance_end_m;
+    }
+
+    /// Temperatures at the end of the run count for the maxima too.
+    pub fn record_final_temps(&mut self, temps: &NodeTemps) {
+        self.max_temps = self.max_temps.max_with(temps);
+    }
+
+    pub fn completed_laps(&self) -> usize {
+        self.crossings_s.len()
+    }
+
+    pub fn fluctuation_motor(&self) -> f64 {
+        self.fluct_motor.value()
+    }
+
+    pub fn fluctuation_generator(&self) -> f64 {
+        self.fluct_generator.value()
+    }
+
+    pub fn summary(&self, strategy: &str, completed: bool) -> Summary {
+        let mut previous = self.start_time_s;
+        let lap_times_s = self
+            .crossings_s
+            .iter()
+            .map(|&t| {
+                let lap = t - previous;
+                previous = t;
+                lap
+            })
+            .collect();
+        let km = self.distance_m / 1000.0;
+        Summary {
+            strategy: strategy.to_string(),
+            lap_times_s,
+            total_time_s: self.crossings_s.last().copied().unwrap_or(f64::NAN),
+            fluctuation_motor: self.fluct_motor.value(),
+            fluctuation_generator: self.fluct_generator.value(),
+            energy_kwh_per_100km: if km > 0.0 { self.energy_j / 3.6e6 / km * 100.0 } else { 0.0 },
+            max_temp_c: MaxTemps { end_winding: self.max_temps.end_winding_c, stator: self.max_temps.stator_c, rotor: self.max_temps.rotor_c },
+            derating_active_since_s: self.active_since_s,
+            completed,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fluctuation_number_on_a_hand_made_sequence() {
+        let mut f = FluctuationNumber::new(50.0);
+        // (speed, torque): first visits add nothing; revisits add |last - now| of that bin
+        let seq = [(1000.0, 1.0), (1020.0, 0.8), (2000.0, 0.5), (1049.9, 0.9), (2010.0, 0.5), (1000.0, 0.4), (3000.0, 0.1)];
+        for (n, m) in seq {
+            f.record(n, m);
+        }
+        // bin 20: 1.0 -> 0.8 (0.2) -> 0.9 (0.1) -> 0.4 (0.5); bin 40: 0.5 -> 0.5 (0)
+        assert!((f.value() - 0.8).abs() < 1e-12, "{}", f.value());
+    }
+
+    #[test]
+    fn lap_crossings_are_interpolated() {
+        let mut m = MetricsRecorder::new(100.0, 50.0, NodeTemps::uniform(65.0));
+        let rec = |t: f64, s0: f64, s1: f64| StepRecord {
+            time_s: t,
+            dt: 1.0,
+            motor_speed_rpm: 1000.0,
+            normalised_motor: 1.0,
+            normalised_generator: 1.0,
+            derating_active: false,
+            electrical_power_w: 3.6e6,
+            temps: NodeTemps::uniform(65.0),
+            distance_start_m: s0,
+            distance_end_m: s1,
+        };
+        m.record(&rec(0.0, 0.0, 60.0));
+        m.record(&rec(1.0, 60.0, 120.0));
+        m.record(&rec(2.0, 120.0, 200.0));
+        let s = m.summary("x", true);
+        assert!((s.lap_times_s[0] - (1.0 + 40.0 / 60.0)).abs() < 1e-12);
+        assert!((s.total_time_s - 3.0).abs() < 1e-12);
+        // 3 kWh over 0.2 km
+        assert!((s.energy_kwh_per_100km - 1500.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,372 @@
+//! Every parameter of the method in one serde-loadable tree.
+//!
+//! The Rust `Default` impls below are the one place the paper's values live; a user file
+//! (TOML or JSON) overrides any subset of them. Units are SI unless a field name says
+//! otherwise (`_rpm`, `_c` for degC, `_kmh`).
+
+use serde::{Deserialize, Serialize};
+
+/// Vehicle and driving-resistance parameters (paper 2.1/2.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VehicleParams {
+    /// Vehicle mass [kg].
+    pub mass: f64,
+    /// Rotating-mass factor [-]: m_eff = factor * mass.
+    pub rotating_mass_factor: f64,
+    /// Drag coefficient times frontal area [m^2].
+    pub cd_a: f64,
+    /// Air density [kg/m^3].
+    pub air_density: f64,
+    /// Rolling-resistance coefficient [-].
+    pub rolling_resistance: f64,
+    /// Wheel radius [m].
+    pub wheel_radius: f64,
+    /// Top speed [km/h]: the single gear maps the motor's maximum speed to it.
+    pub top_speed_kmh: f64,
+    /// Gearbox efficiency [-] (divides when motoring, multiplies when regenerating).
+    pub gearbox_efficiency: f64,
+    /// Gravitational acceleration [m/s^2].
+    pub gravity: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        Self {
+            mass: 1250.0,
+            rotating_mass_factor: 1.05,
+            cd_a: 0.62,
+            air_density: 1.2,
+            rolling_resistance: 0.012,
+            wheel_radius: 0.33,
+            top_speed_kmh: 200.0,
+            gearbox_efficiency: 0.96,
+            gravity: 9.81,
+        }
+    }
+}
+
+/// The quasi-steady-state lap of a far more powerful car that gives v_des(s) (paper 2.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProfileParams {
+    /// Grid spacing of the profile [m] (adjusted so the lap holds a whole number of cells).
+    pub grid_m: f64,
+    /// Tyre friction coefficient [-] for the cornering limit sqrt(mu*g/|kappa|).
+    pub friction: f64,
+    /// Speed cap [km/h].
+    pub max_speed_kmh: f64,
+    /// Acceleration cap [m/s^2].
+    pub max_acceleration: f64,
+    /// Power of the profile car [W]: a <= power / (m_eff * v).
+    pub power: f64,
+    /// Braking deceleration [m/s^2].
+    pub max_deceleration: f64,
+}
+
+impl Default for ProfileParams {
+    fn default() -> Self {
+        Self {
+            grid_m: 0.5,
+            friction: 1.3,
+            max_speed_kmh: 200.0,
+            max_acceleration: 8.0,
+            power: 600e3,
+            max_deceleration: 12.0,
+        }
+    }
+}
+
+/// Electric motor: torque envelope and loss model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotorParams {
+    /// Maximum power [W].
+    pub max_power: f64,
+    /// Maximum torque [N*m].
+    pub max_torque: f64,
+    /// Maximum speed [rpm].
+    pub max_speed_rpm: f64,
+    /// Torque constant [N*m/A] (q-axis rms current).
+    pub torque_constant: f64,
+    /// Phase resistance at 20 degC [Ohm].
+    pub resistance_20c: f64,
+    /// Temperature coefficient of copper [1/K].
+    pub copper_temp_coefficient: f64,
+    /// Field-weakening d-current at maximum speed [A rms].
+    pub field_weakening_current: f64,
+    /// Share of the copper loss in the end windings [-]; the rest is slot copper.
+    pub end_winding_share: f64,
+    /// Iron loss coefficient, linear in x = n/n_max [W].
+    pub iron_loss_linear: f64,
+    /// Iron loss coefficient, quadratic in x [W].
+    pub iron_loss_quadratic: f64,
+    /// Share of the iron loss in the stator [-] (the paper's f_fe); the rest is rotor.
+    pub iron_stator_share: f64,
+    /// Magnet loss at maximum speed and full torque [W].
+    pub magnet_loss: f64,
+}
+
+impl Default for MotorParams {
+    fn default() -> Self {
+        Self {
+            max_power: 206e3,
+            max_torque: 250.0,
+            max_speed_rpm: 15_000.0,
+            torque_constant: 0.625,
+            resistance_20c: 16.5e-3,
+            copper_temp_coefficient: 0.00393,
+            field_weakening_current: 160.0,
+            end_winding_share: 0.4,
+            iron_loss_linear: 1200.0,
+            iron_loss_quadratic: 2300.0,
+            iron_stator_share: 0.85,
+            magnet_loss: 200.0,
+        }
+    }
+}
+
+/// The 4-node lumped-parameter thermal network (paper 2.3, Fig. 3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ThermalParams {
+    /// End-winding heat capacity C2 [J/K].
+    pub c2: f64,
+    /// Stator iron + slot copper heat capacity C3 [J/K].
+    pub c3: f64,
+    /// Rotor + magnets heat capacity C4 [J/K].
+    pub c4: f64,
+    /// End windings to coolant [K/W].
+    pub r12: f64,
+    /// Stator to coolant [K/W].
+    pub r13: f64,
+    /// End windings to stator [K/W].
+    pub r23: f64,
+    /// Air gap (stator to rotor) at 0 rpm [K/W].
+    pub r34_low: f64,
+    /// Air gap at maximum speed [K/W].
+    pub r34_high: f64,
+}
+
+impl Default for ThermalParams {
+    fn default() -> Self {
+        Self {
+            c2: 1633.0,
+            c3: 11978.0,
+            c4: 7623.0,
+            r12: 0.08,
+            r13: 0.012,
+            r23: 0.05,
+            r34_low: 0.08,
+            r34_high: 0.03,
+        }
+    }
+}
+
+/// Basic linear temperature derating (paper 3.1, Fig. 5); also the PLP's last resort.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BasicParams {
+    /// End-winding temperature where the torque starts to fall [degC].
+    pub start_c: f64,
+    /// End-winding temperature where the torque reaches zero [degC].
+    pub end_c: f64,
+}
+
+impl Default for BasicParams {
+    fn default() -> Self {
+        Self { start_c: 176.0, end_c: 180.0 }
+    }
+}
+
+/// The learning factor of paper 3.3.5.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearningParams {
+    /// Off by default, as the issue asks.
+    pub enabled: bool,
+    /// Time the prediction and the measurement are compared over (first-order filter) [s].
+    pub time_constant_s: f64,
+    /// Active derating must have lasted this long before the factor moves [s].
+    pub delay_s: f64,
+    /// Lower bound of the factor on the table's output [-].
+    pub min_factor: f64,
+    /// Upper bound [-].
+    pub max_factor: f64,
+}
+
+impl Default for LearningParams {
+    fn default() -> Self {
+        Self { enabled: false, time_constant_s: 60.0, delay_s: 20.0, min_factor: 0.6, max_factor: 1.1 }
+    }
+}
+
+/// Power-loss-prediction derating (paper 3.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlpParams {
+    /// Critical end-winding temperature the table is made for [degC].
+    pub critical_c: f64,
+    /// PLP becomes active (latched) when the end windings reach this [degC].
+    pub activation_c: f64,
+    /// Long floating window dt_fl [s].
+    pub window_long_s: f64,
+    /// Short floating window dt_fl,s for the floating maximum [s].
+    pub window_short_s: f64,
+    /// Negative power factor f_pv,gen [-].
+    pub negative_power_factor: f64,
+    /// The closed-loop last resort: a basic curve over these temperatures.
+    pub last_resort: BasicParams,
+    /// Speed grid of the endurable-loss table [rpm].
+    pub table_speed_step_rpm: f64,
+    /// Inlet-temperature grid of the table [degC]: first, last, step.
+    pub table_inlet_min_c: f64,
+    pub table_inlet_max_c: f64,
+    pub table_inlet_step_c: f64,
+    pub learning: LearningParams,
+}
+
+impl Default for PlpParams {
+    fn default() -> Self {
+        Self {
+            critical_c: 180.0,
+            activation_c: 176.0,
+            window_long_s: 60.0,
+            window_short_s: 10.0,
+            negative_power_factor: 0.3,
+            last_resort: BasicParams { start_c: 179.0, end_c: 183.0 },
+            table_speed_step_rpm: 250.0,
+            table_inlet_min_c: 40.0,
+            table_inlet_max_c: 90.0,
+            table_inlet_step_c: 5.0,
+            learning: LearningParams::default(),
+        }
+    }
+}
+
+/// Simulation set-up.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimParams {
+    /// Time step [s].
+    pub dt: f64,
+    /// Laps to drive.
+    pub laps: u32,
+    /// Coolant inlet temperature [degC].
+    pub coolant_inlet_c: f64,
+    /// Initial temperature of every node [degC].
+    pub initial_temp_c: f64,
+    /// Speed bin width of the fluctuation number [rpm].
+    pub fluctuation_bin_rpm: f64,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        Self { dt: 0.01, laps: 5, coolant_inlet_c: 65.0, initial_temp_c: 65.0, fluctuation_bin_rpm: 50.0 }
+    }
+}
+
+/// The whole parameter tree.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    pub vehicle: VehicleParams,
+    pub profile: ProfileParams,
+    pub motor: MotorParams,
+    pub thermal: ThermalParams,
+    pub basic: BasicParams,
+    pub plp: PlpParams,
+    pub sim: SimParams,
+}
+
+impl VehicleParams {
+    /// Effective (translational + rotating) mass [kg].
+    pub fn effective_mass(&self) -> f64 {
+        self.mass * self.rotating_mass_factor
+    }
+}
+
+impl Params {
+    /// Gear ratio motor/wheel that maps the motor's maximum speed to the vehicle's top speed.
+    pub fn gear_ratio(&self) -> f64 {
+        let motor_omega = rpm_to_rad_s(self.motor.max_speed_rpm);
+        let wheel_omega = self.vehicle.top_speed_kmh / 3.6 / self.vehicle.wheel_radius;
+        motor_omega / wheel_omega
+    }
+
+    /// Checks physical sanity so that a bad file fails with the field's name, not a NaN later.
+    pub fn validate(&self) -> Result<(), crate::Error> {
+        let positive = [
+            ("vehicle.mass", self.vehicle.mass),
+            ("vehicle.rotating_mass_factor", self.vehicle.rotating_mass_factor),
+            ("vehicle.wheel_radius", self.vehicle.wheel_radius),
+            ("vehicle.top_speed_kmh", self.vehicle.top_speed_kmh),
+            ("vehicle.gearbox_efficiency", self.vehicle.gearbox_efficiency),
+            ("profile.grid_m", self.profile.grid_m),
+            ("profile.friction", self.profile.friction),
+            ("profile.max_speed_kmh", self.profile.max_speed_kmh),
+            ("profile.max_acceleration", self.profile.max_acceleration),
+            ("profile.power", self.profile.power),
+            ("profile.max_deceleration", self.profile.max_deceleration),
+            ("motor.max_power", self.motor.max_power),
+            ("motor.max_torque", self.motor.max_torque),
+            ("motor.max_speed_rpm", self.motor.max_speed_rpm),
+            ("motor.torque_constant", self.motor.torque_constant),
+            ("motor.resistance_20c", self.motor.resistance_20c),
+            ("thermal.c2", self.thermal.c2),
+            ("thermal.c3", self.thermal.c3),
+            ("thermal.c4", self.thermal.c4),
+            ("thermal.r12", self.thermal.r12),
+            ("thermal.r13", self.thermal.r13),
+            ("thermal.r23", self.thermal.r23),
+            ("thermal.r34_low", self.thermal.r34_low),
+            ("thermal.r34_high", self.thermal.r34_high),
+            ("plp.window_long_s", self.plp.window_long_s),
+            ("plp.window_short_s", self.plp.window_short_s),
+            ("plp.table_speed_step_rpm", self.plp.table_speed_step_rpm),
+            ("plp.table_inlet_step_c", self.plp.table_inlet_step_c),
+            ("plp.learning.time_constant_s", self.plp.learning.time_constant_s),
+            ("sim.dt", self.sim.dt),
+            ("sim.fluctuation_bin_rpm", self.sim.fluctuation_bin_rpm),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(crate::Error::InvalidParameter { name: name.into(), reason: format!("must be a positive number, got {value}") });
+            }
+        }
+        let unit_interval = [
+            ("vehicle.gearbox_efficiency", self.vehicle.gearbox_efficiency),
+            ("motor.end_winding_share", self.motor.end_winding_share),
+            ("motor.iron_stator_share", self.motor.iron_stator_share),
+            ("plp.negative_power_factor", self.plp.negative_power_factor),
+        ];
+        for (name, value) in unit_interval {
+            if !(0.0..=1.0).contains(&value) {
+                return Err(crate::Error::InvalidParameter { name: name.into(), reason: format!("must lie in [0, 1], got {value}") });
+            }
+        }
+        for (name, curve) in [("basic", &self.basic), ("plp.last_resort", &self.plp.last_resort)] {
+            if !(curve.start_c.is_finite() && curve.end_c > curve.start_c) {
+                return Err(crate::Error::InvalidParameter { name: format!("{name}.end_c"), reason: "must be above start_c".into() });
+            }
+        }
+        if self.plp.table_inlet_max_c < self.plp.table_inlet_min_c {
+            return Err(crate::Error::InvalidParameter { name: "plp.table_inlet_max_c".into(), reason: "must not be below table_inlet_min_c".into() });
+        }
+        if self.plp.learning.min_factor > self.plp.learning.max_factor || self.plp.learning.min_factor <= 0.0 {
+            return Err(crate::Error::InvalidParameter { name: "plp.learning.min_factor".into(), reason: "must be positive and not above max_factor".into() });
+        }
+        if self.sim.laps == 0 {
+            return Err(crate::Error::InvalidParameter { name: "sim.laps".into(), reason: "must be at least 1".into() });
+        }
+        Ok(())
+    }
+}
+
+pub fn rpm_to_rad_s(rpm: f64) -> f64 {
+    rpm * std::f64::consts::PI / 30.0
+}
+
+pub fn rad_s_to_rpm(omega: f64) -> f64 {
+    omega * 30.0 / std::f64::consts::PI
+}

@@ -1,0 +1,195 @@
+//! The three components coupled in-process, in the same order as the FMU master couples
+//! them within a communication step:
+//!
+//! 1. the vehicle's motor speed and the motor's end-winding temperature are states at t;
+//! 2. the controller's limits follow from them (direct feedthrough);
+//! 3. the vehicle's motor torque follows from the limits (direct feedthrough);
+//! 4. the motor's losses follow from torque and speed at the node temperatures at t;
+//! 5. every component then steps from t to t + dt.
+
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use crate::derating::{DeratingController, EnduranceTable, Strategy};
+use crate::metrics::{MetricsRecorder, StepRecord, Summary};
+use crate::thermal::MotorThermal;
+use crate::track::Track;
+use crate::vehicle::Vehicle;
+use crate::Params;
+
+/// One row of the time series (the state at a communication point and the step it starts).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Sample {
+    pub time_s: f64,
+    pub distance_m: f64,
+    pub speed_kmh: f64,
+    pub desired_speed_kmh: f64,
+    pub motor_speed_rpm: f64,
+    pub motor_torque_nm: f64,
+    pub max_torque_nm: f64,
+    pub allowed_positive_nm: f64,
+    pub allowed_negative_nm: f64,
+    pub normalised_motor: f64,
+    pub normalised_generator: f64,
+    pub derating_active: bool,
+    pub load_ratio: f64,
+    pub learning_factor: f64,
+    pub end_winding_c: f64,
+    pub stator_c: f64,
+    pub rotor_c: f64,
+    pub end_winding_loss_w: f64,
+    pub total_loss_w: f64,
+    pub electrical_power_w: f64,
+    pub fluctuation_motor: f64,
+    pub fluctuation_generator: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct SimResult {
+    pub summary: Summary,
+    pub series: Vec<Sample>,
+}
+
+/// Options of one run besides the parameters.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub strategy: Strategy,
+    /// Keep every `record_every`-th step in the time series (0 keeps none).
+    pub record_every: usize,
+    /// A table made beforehand for the same motor and thermal parameters.
+    pub table: Option<Arc<EnduranceTable>>,
+    /// Motor parameters of the plant, if it differs from what the controller assumes
+    /// (e.g. an aged motor); the controller's table always comes from `params`.
+    pub plant_thermal: Option<crate::params::ThermalParams>,
+}
+
+impl RunOptions {
+    pub fn new(strategy: Strategy) -> Self {
+        Self { strategy, record_every: 1, table: None, plant_thermal: None }
+    }
+}
+
+/// The coupled lap system.
+pub struct LapSystem {
+    pub vehicle: Vehicle,
+    pub motor: MotorThermal,
+    pub controller: DeratingController,
+    inlet_c: f64,
+    dt: f64,
+    ticks: u64,
+}
+
+impl LapSystem {
+    pub fn new(params: &Params, track: &Track, options: &RunOptions) -> Self {
+        let controller = match &options.table {
+            Some(table) if options.strategy == Strategy::Plp => DeratingController::with_table(options.strategy, params, Some(table.clone())),
+            _ => DeratingController::new(options.strategy, params),
+        };
+        let mut plant = params.clone();
+        if let Some(thermal) = &options.plant_thermal {
+            plant.thermal = thermal.clone();
+        }
+        Self {
+            vehicle: Vehicle::new(params, track),
+            motor: MotorThermal::new(&plant),
+            controller,
+            inlet_c: params.sim.coolant_inlet_c,
+            dt: params.sim.dt,
+            ticks: 0,
+        }
+    }
+
+    pub fn time(&self) -> f64 {
+        self.ticks as f64 * self.dt
+    }
+
+    /// One communication step; returns the row at its start.
+    pub fn step(&mut self) -> Sample {
+        let dt = self.dt;
+        let time_s = self.time();
+        let speed_rpm = self.vehicle.motor_speed_rpm();
+        let temps = self.motor.temps;
+        let limits = self.controller.limits(speed_rpm, temps.end_winding_c, self.inlet_c);
+        let plan = self.vehicle.plan(limits.positive, limits.negative, dt);
+        let losses = self.motor.losses(plan.motor_torque, speed_rpm);
+        let electrical_power_w = self.motor.motor.electrical_power(plan.motor_torque, speed_rpm, &losses);
+        let sample = Sample {
+            time_s,
+            distance_m: self.vehicle.state.distance,
+            speed_kmh: self.vehicle.state.speed * 3.6,
+            desired_speed_kmh: self.vehicle.desired_speed() * 3.6,
+            motor_speed_rpm: speed_rpm,
+            motor_torque_nm: plan.motor_torque,
+            max_torque_nm: limits.envelope,
+            allowed_positive_nm: limits.positive,
+            allowed_negative_nm: limits.negative,
+            normalised_motor: limits.normalised_motor(),
+            normalised_generator: limits.normalised_generator(),
+            derating_active: limits.derating_active,
+            load_ratio: limits.load_ratio,
+            learning_factor: self.controller.learning_factor(),
+            end_winding_c: temps.end_winding_c,
+            stator_c: temps.stator_c,
+            rotor_c: temps.rotor_c,
+            end_winding_loss_w: losses.end_winding,
+            total_loss_w: losses.total(),
+            electrical_power_w,
+            fluctuation_motor: 0.0,
+            fluctuation_generator: 0.0,
+        };
+        self.controller.record(speed_rpm, temps.end_winding_c, losses.end_winding, self.inlet_c, dt);
+        self.motor.network.step(&mut self.motor.temps, &losses, speed_rpm, self.inlet_c, dt);
+        self.vehicle.apply(&plan);
+        self.ticks += 1;
+        sample
+    }
+}
+
+/// The recorder's view of a row: one mapping serves every path that produces rows.
+pub fn step_record(row: &Sample, dt: f64, distance_end_m: f64) -> StepRecord {
+    StepRecord {
+        time_s: row.time_s,
+        dt,
+        motor_speed_rpm: row.motor_speed_rpm,
+        normalised_motor: row.normalised_motor,
+        normalised_generator: row.normalised_generator,
+        derating_active: row.derating_active,
+        electrical_power_w: row.electrical_power_w,
+        temps: crate::thermal::NodeTemps { end_winding_c: row.end_winding_c, stator_c: row.stator_c, rotor_c: row.rotor_c },
+        distance_start_m: row.distance_m,
+        distance_end_m,
+    }
+}
+
+/// Longest a run may take before it is called incomplete: ten times the profile car's laps.
+pub fn time_limit_s(vehicle: &Vehicle, laps: u32) -> f64 {
+    10.0 * vehicle.profile().lap_time() * laps as f64
+}
+
+/// Drives `params.sim.laps` laps; `progress` is told the completed fraction now and then.
+pub fn simulate(params: &Params, track: &Track, options: &RunOptions, progress: &mut dyn FnMut(f64)) -> SimResult {
+    let mut system = LapSystem::new(params, track, options);
+    let laps = params.sim.laps as usize;
+    let limit = time_limit_s(&system.vehicle, params.sim.laps);
+    let mut metrics = MetricsRecorder::new(system.vehicle.lap_length(), params.sim.fluctuation_bin_rpm, system.motor.temps);
+    let mut series = Vec::new();
+    let mut step_index = 0usize;
+    let lap_length = system.vehicle.lap_length();
+    while metrics.completed_laps() < laps && system.time() < limit {
+        let mut row = system.step();
+        metrics.record(&step_record(&row, params.sim.dt, system.vehicle.state.distance));
+        if options.record_every > 0 && step_index % options.record_every == 0 {
+            row.fluctuation_motor = metrics.fluctuation_motor();
+            row.fluctuation_generator = metrics.fluctuation_generator();
+            series.push(row);
+        }
+        step_index += 1;
+        if step_index % 2048 == 0 {
+            progress((system.vehicle.state.distance / (lap_length * laps as f64)).min(1.0));
+        }
+    }
+    metrics.record_final_temps(&system.motor.temps);
+    let completed = metrics.completed_laps() >= laps;
+    SimResult { summary: metrics.summary(options.strategy.name(), completed), series }
+}

@@ -1,0 +1,199 @@
+//! Floating windows over the recorded end-winding loss (paper 3.3.2, Fig. 7).
+//!
+//! Samples carry their duration, so variable steps are weighted correctly. A window keeps the
+//! shortest run of newest samples that covers its length. Every statistic is amortised O(1)
+//! per sample whatever the window lengths: running sums for the means, a monotonic deque for
+//! the floating maximum.
+
+use std::collections::VecDeque;
+
+/// Relative slack so that a window of n equal steps holds exactly n samples despite rounding.
+const COVER_SLACK: f64 = 1e-9;
+
+/// Time-weighted floating mean.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FloatingMean {
+    length: f64,
+    samples: VecDeque<(f64, f64)>,
+    weighted_sum: f64,
+    duration: f64,
+}
+
+impl FloatingMean {
+    pub fn new(length: f64) -> Self {
+        Self { length, samples: VecDeque::new(), weighted_sum: 0.0, duration: 0.0 }
+    }
+
+    pub fn push(&mut self, value: f64, dt: f64) {
+        self.samples.push_back((value, dt));
+        self.weighted_sum += value * dt;
+        self.duration += dt;
+        while let Some(&(v, d)) = self.samples.front() {
+            if self.duration - d < self.length * (1.0 - COVER_SLACK) {
+                break;
+            }
+            self.samples.pop_front();
+            self.weighted_sum -= v * d;
+            self.duration -= d;
+        }
+        if self.samples.len() == 1 {
+            // Drop accumulated rounding whenever the window restarts from one sample.
+            self.weighted_sum = value * dt;
+            self.duration = dt;
+        }
+    }
+
+    /// Mean over the window (over what has been seen, before it is full); 0 when empty.
+    pub fn mean(&self) -> f64 {
+        if self.duration > 0.0 { self.weighted_sum / self.duration } else { 0.0 }
+    }
+
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+}
+
+/// Floating maximum over a time window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FloatingMax {
+    length: f64,
+    /// Durations of the samples in the window, oldest first, with their sequence numbers.
+    window: VecDeque<(u64, f64)>,
+    duration: f64,
+    /// Candidates for the maximum: decreasing values, with their sequence numbers.
+    candidates: VecDeque<(u64, f64)>,
+    next_seq: u64,
+}
+
+impl FloatingMax {
+    pub fn new(length: f64) -> Self {
+        Self { length, window: VecDeque::new(), duration: 0.0, candidates: VecDeque::new(), next_seq: 0 }
+    }
+
+    pub fn push(&mut self, value: f64, dt: f64) {
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        self.window.push_back((seq, dt));
+        self.duration += dt;
+        while let Some(&(_, d)) = self.window.front() {
+            if self.duration - d < self.length * (1.0 - COVER_SLACK) {
+                break;
+            }
+            self.window.pop_front();
+            self.duration -= d;
+        }
+        if self.window.len() == 1 {
+            self.duration = dt;
+        }
+        while self.candidates.back().is_some_and(|&(_, v)| v <= value) {
+            self.candidates.pop_back();
+        }
+        self.candidates.push_back((seq, value));
+        let oldest = self.window.front().map_or(seq, |&(s, _)| s);
+        while self.candidates.front().is_some_and(|&(s, _)| s < oldest) {
+            self.candidates.pop_front();
+        }
+    }
+
+    /// Maximum over the window; 0 when empty.
+    pub fn max(&self) -> f64 {
+        self.candidates.front().map_or(0.0, |&(_, v)| v)
+    }
+}
+
+/// The three statistics of paper 3.3.2 and the load ratio tau of eq. (5).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LossWindows {
+    mean: FloatingMean,
+    short_max: FloatingMax,
+    mean_of_max: FloatingMean,
+}
+
+impl LossWindows {
+    pub fn new(long_s: f64, short_s: f64) -> Self {
+        Self { mean: FloatingMean::new(long_s), short_max: FloatingMax::new(short_s), mean_of_max: FloatingMean::new(long_s) }
+    }
+
+    pub fn push(&mut self, loss: f64, dt: f64) {
+        self.mean.push(loss, dt);
+        self.short_max.push(loss, dt);
+        self.mean_of_max.push(self.short_max.max(), dt);
+    }
+
+    /// P_V,fl: floating mean over the long window [W].
+    pub fn mean(&self) -> f64 {
+        self.mean.mean()
+    }
+
+    /// Floating maximum over the short window [W].
+    pub fn short_max(&self) -> f64 {
+        self.short_max.max()
+    }
+
+    /// P^_V,fl: floating mean of the short-window maximum over the long window [W].
+    pub fn mean_of_max(&self) -> f64 {
+        self.mean_of_max.mean()
+    }
+
+    /// tau = P_V,fl / P^_V,fl in (0, 1]; 1 before any loss was seen.
+    pub fn load_ratio(&self) -> f64 {
+        let amplitude = self.mean_of_max();
+        if amplitude > 0.0 { (self.mean() / amplitude).clamp(f64::MIN_POSITIVE, 1.0) } else { 1.0 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn windows_match_brute_force_on_random_data() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let dt = 0.01;
+        let (long_n, short_n) = (600usize, 100usize);
+        let mut w = LossWindows::new(long_n as f64 * dt, short_n as f64 * dt);
+        let mut values = Vec::new();
+        let mut maxes = Vec::new();
+        for i in 0..5000usize {
+            let v: f64 = if rng.gen_bool(0.1) { 0.0 } else { rng.gen_range(0.0..5000.0) };
+            values.push(v);
+            w.push(v, dt);
+            let lo = |n: usize| (i + 1).saturating_sub(n);
+            let max = values[lo(short_n)..].iter().cloned().fold(f64::MIN, f64::max);
+            maxes.push(max);
+            let mean = values[lo(long_n)..].iter().sum::<f64>() / (i + 1 - lo(long_n)) as f64;
+            let mean_max = maxes[lo(long_n)..].iter().sum::<f64>() / (i + 1 - lo(long_n)) as f64;
+            assert_eq!(w.short_max(), max, "sample {i}");
+            assert!((w.mean() - mean).abs() < 1e-8 * mean.max(1.0), "sample {i}");
+            assert!((w.mean_of_max() - mean_max).abs() < 1e-8 * mean_max.max(1.0), "sample {i}");
+            assert!(w.load_ratio() <= 1.0 && w.load_ratio() > 0.0);
+        }
+        assert_eq!(w.mean.len(), long_n);
+    }
+
+    #[test]
+    fn variable_steps_are_time_weighted() {
+        let mut m = FloatingMean::new(1.0);
+        m.push(10.0, 0.5);
+        m.push(0.0, 0.25);
+        m.push(0.0, 0.25);
+        assert!((m.mean() - 5.0).abs() < 1e-12);
+        m.push(4.0, 0.5);
+        // window now holds the last 1.0 s: 0.25 s of 0, 0.25 s of 0, 0.5 s of 4
+        assert!((m.mean() - 2.0).abs() < 1e-12, "{}", m.mean());
+    }
+
+    #[test]
+    fn constant_load_has_unit_load_ratio() {
+        let mut w = LossWindows::new(60.0, 10.0);
+        for _ in 0..10_000 {
+            w.push(1234.0, 0.01);
+        }
+        assert!((w.load_ratio() - 1.0).abs() < 1e-12);
+    }
+}
