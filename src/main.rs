@@ -1,1 +1,323 @@
-fn main(){}
+//! `derating`: lap studies of derating strategies for an electric sports car.
+
+mod files;
+mod plots;
+mod report;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use fmu_core::derating::{EnduranceTable, Strategy};
+use fmu_core::metrics::Summary;
+use fmu_core::motor::Motor;
+use fmu_core::sim::{simulate, RunOptions, SimResult};
+use fmu_core::thermal::{steady_state, ThermalNetwork};
+use fmu_core::track::Track;
+use fmu_core::Params;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+#[derive(Parser)]
+#[command(name = "derating", version, about = "Derating strategies for electric sports cars: five-lap studies, steady states, the PLP table")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum StrategyChoice {
+    Basic,
+    Plp,
+    None,
+    Both,
+}
+
+impl StrategyChoice {
+    fn strategies(self) -> Vec<Strategy> {
+        match self {
+            StrategyChoice::Basic => vec![Strategy::Basic],
+            StrategyChoice::Plp => vec![Strategy::Plp],
+            StrategyChoice::None => vec![Strategy::None],
+            StrategyChoice::Both => vec![Strategy::Basic, Strategy::Plp],
+        }
+    }
+}
+
+/// Options shared by the commands that drive laps.
+#[derive(clap::Args)]
+struct LapArgs {
+    /// Number of laps [default: from the parameters, 5].
+    #[arg(long)]
+    laps: Option<u32>,
+    /// Time step in seconds [default: from the parameters, 0.01].
+    #[arg(long)]
+    dt: Option<f64>,
+    /// Parameter file (TOML or JSON); fields left out keep their defaults (see `derating params`).
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+    /// Track file: the project's JSON segments, or a TUMFTM racetrack-database CSV.
+    #[arg(long, value_name = "FILE")]
+    track: Option<PathBuf>,
+    /// Print the summary as JSON instead of a table (and show no progress bar).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Five laps (by default) with both strategies: a table, a CSV per strategy and plots.
+    Simulate {
+        #[command(flatten)]
+        laps: LapArgs,
+        #[arg(long, value_enum, default_value = "both")]
+        strategy: StrategyChoice,
+        /// Results folder.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Skip the PNG figures.
+        #[arg(long)]
+        no_plots: bool,
+    },
+    /// Steady node temperatures and losses per node at a constant operating point.
+    SteadyState {
+        /// Motor speed [rpm].
+        #[arg(long)]
+        speed: f64,
+        /// Motor torque [N*m].
+        #[arg(long)]
+        torque: f64,
+        /// Coolant inlet temperature [degC].
+        #[arg(long, default_value_t = 65.0)]
+        coolant: f64,
+        #[arg(long, value_name = "FILE")]
+        params: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// The PLP table of endurable end-winding losses over speed and inlet temperature.
+    Lut {
+        #[arg(long, value_name = "FILE")]
+        params: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// PLP on an aged motor (R12 higher than the table assumes), without and with learning.
+    Aging {
+        #[command(flatten)]
+        laps: LapArgs,
+        /// Factor on the plant's R12 [-].
+        #[arg(long, default_value_t = 1.2)]
+        r12_factor: f64,
+    },
+    /// Print the default parameters as TOML: a starting point for `--params`.
+    Params,
+}
+
+/// Failures in what the user gave us exit with 2, everything else with 1.
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            if error.downcast_ref::<files::InputError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Simulate { laps, strategy, out, no_plots } => simulate_command(&laps, strategy, &out, no_plots),
+        Command::SteadyState { speed, torque, coolant, params, json } => steady_state_command(speed, torque, coolant, params.as_deref(), json),
+        Command::Lut { params, json } => lut_command(params.as_deref(), json),
+        Command::Aging { laps, r12_factor } => aging_command(&laps, r12_factor),
+        Command::Params => {
+            print!("{}", toml::to_string_pretty(&Params::default())?);
+            Ok(())
+        }
+    }
+}
+
+fn load(args: &LapArgs) -> Result<(Params, Track)> {
+    let mut params = files::load_params(args.params.as_deref())?;
+    if let Some(laps) = args.laps {
+        params.sim.laps = laps;
+    }
+    if let Some(dt) = args.dt {
+        params.sim.dt = dt;
+    }
+    params.validate().map_err(|e| files::InputError { path: "command line".into(), message: e.to_string() })?;
+    let track = files::load_track(args.track.as_deref())?;
+    Ok((params, track))
+}
+
+fn progress_bar(hidden: bool, label: String) -> ProgressBar {
+    if hidden || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(1000);
+    bar.set_style(ProgressStyle::with_template("{msg:>12} [{bar:40}] {percent:>3}% {elapsed}").expect("valid template").progress_chars("=> "));
+    bar.set_message(label);
+    bar
+}
+
+fn run_laps(params: &Params, track: &Track, options: &RunOptions, json: bool) -> SimResult {
+    let bar = progress_bar(json, options.strategy.name().to_string());
+    let result = simulate(params, track, options, &mut |fraction| bar.set_position((fraction * 1000.0) as u64));
+    bar.finish_and_clear();
+    result
+}
+
+fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots: bool) -> Result<()> {
+    let (params, track) = load(args)?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    plots::register_font();
+    let motor = Motor::new(params.motor.clone());
+    let mut summaries = Vec::new();
+    for strategy in choice.strategies() {
+        let result = run_laps(&params, &track, &RunOptions::new(strategy), args.json);
+        let name = strategy.name();
+        report::write_series_csv(&out.join(format!("{name}.csv")), &result.series)?;
+        if !no_plots {
+            plots::velocity(&out.join(format!("{name}_velocity.png")), name, &result.series)?;
+            plots::overview(&out.join(format!("{name}_overview.png")), name, &result.series)?;
+            plots::operating_points(&out.join(format!("{name}_operating_points.png")), name, &result.series, &motor)?;
+        }
+        summaries.push(result.summary);
+    }
+    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summaries)?)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summaries)?);
+    } else {
+        println!("{} laps of {} ({:.1} m), dt = {} s", params.sim.laps, track.name, track.length(), params.sim.dt);
+        print!("{}", report::summary_table(&summaries));
+        println!("\nresults in {}/", out.display());
+    }
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct SteadyReport {
+    speed_rpm: f64,
+    torque_nm: f64,
+    coolant_c: f64,
+    temperature_c: NodeValues,
+    loss_w: NodeValues,
+    iterations: usize,
+}
+
+#[derive(Serialize)]
+struct NodeValues {
+    end_winding: f64,
+    stator: f64,
+    rotor: f64,
+}
+
+fn steady_state_command(speed: f64, torque: f64, coolant: f64, params: Option<&Path>, json: bool) -> Result<()> {
+    let params = files::load_params(params)?;
+    let motor = Motor::new(params.motor.clone());
+    let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
+    let ss = steady_state(&motor, &net, torque, speed, coolant)?;
+    let report = SteadyReport {
+        speed_rpm: speed,
+        torque_nm: torque,
+        coolant_c: coolant,
+        temperature_c: NodeValues { end_winding: ss.temps.end_winding_c, stator: ss.temps.stator_c, rotor: ss.temps.rotor_c },
+        loss_w: NodeValues { end_winding: ss.losses.end_winding, stator: ss.losses.stator, rotor: ss.losses.rotor },
+        iterations: ss.iterations,
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!("steady state at {speed} rpm, {torque} N*m, coolant {coolant} degC");
+        println!("{:<12} {:>16} {:>10}", "node", "temperature/degC", "loss/W");
+        for (name, t, p) in [
+            ("end winding", ss.temps.end_winding_c, ss.losses.end_winding),
+            ("stator", ss.temps.stator_c, ss.losses.stator),
+            ("rotor", ss.temps.rotor_c, ss.losses.rotor),
+        ] {
+            println!("{name:<12} {t:>16.3} {p:>10.1}");
+        }
+        println!("{:<12} {:>16} {:>10.1}", "total", "", ss.losses.total());
+    }
+    Ok(())
+}
+
+fn lut_command(params: Option<&Path>, json: bool) -> Result<()> {
+    let params = files::load_params(params)?;
+    let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
+    let table = EnduranceTable::generate(&Motor::new(params.motor.clone()), &net, &params.plp);
+    if json {
+        return emit(&serde_json::to_string_pretty(&table)?);
+    }
+    let mut text = format!("endurable end-winding loss / W (torque / N*m) at T_crit = {} degC\n", table.critical_c);
+    text += &format!("{:>9}", "rpm \\ °C");
+    for inlet in &table.inlets_c {
+        text += &format!(" {:>14}", format!("{inlet:.0}"));
+    }
+    text.push('\n');
+    for (i, n) in table.speeds_rpm.iter().enumerate() {
+        text += &format!("{n:>9.0}");
+        for j in 0..table.inlets_c.len() {
+            text += &format!(" {:>14}", format!("{:.0} ({:.0})", table.loss_w[i][j], table.torque_nm[i][j]));
+        }
+        text.push('\n');
+    }
+    emit(&text)
+}
+
+/// Writes to stdout; a reader that went away (`| head`) is no error.
+fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => other.context("cannot write to stdout"),
+    }
+}
+
+fn aging_command(args: &LapArgs, r12_factor: f64) -> Result<()> {
+    let (params, track) = load(args)?;
+    let mut aged = params.thermal.clone();
+    aged.r12 *= r12_factor;
+    let cases: [(&str, bool, bool); 3] = [("nominal", false, false), ("aged", true, false), ("aged+learn", true, true)];
+    let mut rows: Vec<(Summary, f64, f64)> = Vec::new();
+    for (label, is_aged, learning) in cases {
+        let mut p = params.clone();
+        p.plp.learning.enabled = learning;
+        let mut options = RunOptions::new(Strategy::Plp);
+        options.plant_thermal = is_aged.then(|| aged.clone());
+        let result = run_laps(&p, &track, &options, args.json);
+        let last_resort_s = result.series.iter().filter(|s| s.end_winding_c > p.plp.last_resort.start_c).count() as f64 * p.sim.dt;
+        let factor = result.series.last().map_or(1.0, |s| s.learning_factor);
+        let mut summary = result.summary;
+        summary.strategy = label.into();
+        rows.push((summary, last_resort_s, factor));
+    }
+    if args.json {
+        #[derive(Serialize)]
+        struct Row<'a> {
+            summary: &'a Summary,
+            time_above_last_resort_start_s: f64,
+            final_learning_factor: f64,
+        }
+        let out: Vec<Row> = rows.iter().map(|(s, t, f)| Row { summary: s, time_above_last_resort_start_s: *t, final_learning_factor: *f }).collect();
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!("PLP with the plant's R12 x {r12_factor} (the table assumes x 1.0)");
+    println!("{:<11} {:>13} {:>13} {:>13} {:>12} {:>22} {:>15}", "case", "total time/s", "fluct. motor", "fluct. gen.", "max T_ew/°C", "time above 179 °C / s", "learning factor");
+    for (s, t, f) in &rows {
+        println!(
+            "{:<11} {:>13.2} {:>13.1} {:>13.1} {:>12.2} {:>22.2} {:>15.3}",
+            s.strategy, s.total_time_s, s.fluctuation_motor, s.fluctuation_generator, s.max_temp_c.end_winding, t, f
+        );
+    }
+    Ok(())
+}

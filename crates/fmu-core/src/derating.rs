@@ -341,8 +341,9 @@ impl DeratingController {
             return;
         }
         let ratio = (l.predicted.end_winding_c - inlet_c) / measured_rise;
-        let gain = 1.0 - (-dt / l.p.time_constant_s).exp();
-        l.factor = (l.factor + gain * (ratio - l.factor)).clamp(l.p.min_factor, l.p.max_factor);
+        let target = 1.0 - l.p.gain * (1.0 - ratio);
+        let step = 1.0 - (-dt / l.p.time_constant_s).exp();
+        l.factor = (l.factor + step * (target - l.factor)).clamp(l.p.min_factor, l.p.max_factor);
     }
 }
 

@@ -189,6 +189,9 @@ pub struct LearningParams {
     pub time_constant_s: f64,
     /// Active derating must have lasted this long before the factor moves [s].
     pub delay_s: f64,
+    /// How strongly a relative temperature-rise error moves the factor [-]: above 1 because
+    /// the iron loss's share of the rise cannot be controlled by the torque.
+    pub gain: f64,
     /// Lower bound of the factor on the table's output [-].
     pub min_factor: f64,
     /// Upper bound [-].
@@ -197,7 +200,7 @@ pub struct LearningParams {
 
 impl Default for LearningParams {
     fn default() -> Self {
-        Self { enabled: false, time_constant_s: 60.0, delay_s: 20.0, min_factor: 0.6, max_factor: 1.1 }
+        Self { enabled: false, time_constant_s: 30.0, delay_s: 10.0, gain: 1.25, min_factor: 0.6, max_factor: 1.1 }
     }
 }
 

@@ -1,0 +1,154 @@
+//! PNG figures in the manner of the paper's Figs. 2, 9/10 and 11.
+
+use std::path::Path;
+
+use anyhow::{anyhow, Result};
+use fmu_core::motor::Motor;
+use fmu_core::sim::Sample;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// The plotting backend draws text only with a registered font; ours ships in the binary.
+pub fn register_font() {
+    let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+}
+
+/// One curve: legend label, colour, y values (x comes from the panel).
+struct Curve<'a> {
+    label: &'a str,
+    color: RGBColor,
+    y: Vec<f64>,
+}
+
+fn draw_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow!("drawing failed: {e:?}")
+}
+
+fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    (lo - pad, hi + pad)
+}
+
+fn line_panel(area: &DrawingArea<BitMapBackend, Shift>, title: &str, x_label: &str, y_label: &str, x: &[f64], curves: &[Curve]) -> Result<()> {
+    let (x0, x1) = bounds(x.iter().copied());
+    let (y0, y1) = bounds(curves.iter().flat_map(|c| c.y.iter().copied()));
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(draw_err)?;
+    chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
+    for curve in curves {
+        let color = curve.color;
+        chart
+            .draw_series(LineSeries::new(x.iter().copied().zip(curve.y.iter().copied()), color.stroke_width(2)))
+            .map_err(draw_err)?
+            .label(curve.label)
+            .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], color.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+fn column(series: &[Sample], f: impl Fn(&Sample) -> f64) -> Vec<f64> {
+    series.iter().map(f).collect()
+}
+
+/// Fig. 2: desired and actual velocity over time.
+pub fn velocity(path: &Path, strategy: &str, series: &[Sample]) -> Result<()> {
+    let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let t = column(series, |s| s.time_s);
+    line_panel(
+        &root,
+        &format!("Desired and actual velocity ({strategy})"),
+        "time / s",
+        "velocity / km/h",
+        &t,
+        &[Curve { label: "desired", color: RGBColor(150, 150, 150), y: column(series, |s| s.desired_speed_kmh) }, Curve { label: "actual", color: BLUE, y: column(series, |s| s.speed_kmh) }],
+    )?;
+    root.present().map_err(draw_err)
+}
+
+/// Figs. 9/10: temperatures, normalised torque and fluctuation number over time.
+pub fn overview(path: &Path, strategy: &str, series: &[Sample]) -> Result<()> {
+    let root = BitMapBackend::new(path, (1200, 1100)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let panels = root.split_evenly((3, 1));
+    let t = column(series, |s| s.time_s);
+    line_panel(
+        &panels[0],
+        &format!("Temperatures ({strategy})"),
+        "time / s",
+        "temperature / degC",
+        &t,
+        &[
+            Curve { label: "end windings", color: RED, y: column(series, |s| s.end_winding_c) },
+            Curve { label: "stator", color: RGBColor(230, 140, 0), y: column(series, |s| s.stator_c) },
+            Curve { label: "rotor", color: BLUE, y: column(series, |s| s.rotor_c) },
+        ],
+    )?;
+    line_panel(
+        &panels[1],
+        "Normalised torque",
+        "time / s",
+        "allowed torque / T_max(n)",
+        &t,
+        &[Curve { label: "motor", color: BLACK, y: column(series, |s| s.normalised_motor) }, Curve { label: "generator", color: RGBColor(0, 150, 0), y: column(series, |s| s.normalised_generator) }],
+    )?;
+    line_panel(
+        &panels[2],
+        "Fluctuation number",
+        "time / s",
+        "f_s / -",
+        &t,
+        &[Curve { label: "motor", color: BLACK, y: column(series, |s| s.fluctuation_motor) }, Curve { label: "generator", color: RGBColor(0, 150, 0), y: column(series, |s| s.fluctuation_generator) }],
+    )?;
+    root.present().map_err(draw_err)
+}
+
+/// Fig. 11: operating points (torque over speed) with the maximum-torque curve.
+pub fn operating_points(path: &Path, strategy: &str, series: &[Sample], motor: &Motor) -> Result<()> {
+    let root = BitMapBackend::new(path, (900, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let n_max = motor.p.max_speed_rpm;
+    let t_max = motor.p.max_torque * 1.05;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("Operating points ({strategy})"), ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..n_max, -t_max..t_max)
+        .map_err(draw_err)?;
+    chart.configure_mesh().x_desc("motor speed / rpm").y_desc("motor torque / N*m").label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
+    chart
+        .draw_series(series.iter().map(|s| Circle::new((s.motor_speed_rpm, s.motor_torque_nm), 1, BLUE.mix(0.3).filled())))
+        .map_err(draw_err)?
+        .label("operating points")
+        .legend(|(x, y)| Circle::new((x + 10, y), 3, BLUE.filled()));
+    let envelope: Vec<(f64, f64)> = (0..=300).map(|i| i as f64 * n_max / 300.0).map(|n| (n, motor.max_torque(n))).collect();
+    for sign in [1.0, -1.0] {
+        let series = LineSeries::new(envelope.iter().map(|&(n, t)| (n, sign * t)), RED.stroke_width(2));
+        let drawn = chart.draw_series(series).map_err(draw_err)?;
+        if sign > 0.0 {
+            drawn.label("T_max(n)").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+        }
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw().map_err(draw_err)?;
+    root.present().map_err(draw_err)
+}

@@ -1,0 +1,54 @@
+//! The command line as a user meets it.
+
+use std::process::Command;
+
+fn derating() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_derating"))
+}
+
+#[test]
+fn simulate_json_has_the_documented_fields() {
+    let out = std::env::temp_dir().join(format!("derating-cli-{}", std::process::id()));
+    let output = derating().args(["simulate", "--json", "--laps", "1", "--no-plots", "--out"]).arg(&out).output().unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let summaries: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    for s in summaries.as_array().unwrap() {
+        for key in ["lap_times_s", "total_time_s", "fluctuation_motor", "fluctuation_generator", "energy_kwh_per_100km", "max_temp_c", "derating_active_since_s"] {
+            assert!(s.get(key).is_some(), "missing {key}");
+        }
+        for node in ["end_winding", "stator", "rotor"] {
+            assert!(s["max_temp_c"][node].is_number());
+        }
+    }
+    assert!(out.join("basic.csv").exists() && out.join("plp.csv").exists());
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn bad_files_and_arguments_exit_with_2_and_one_line() {
+    let dir = std::env::temp_dir().join(format!("derating-cli-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let params = dir.join("bad.toml");
+    std::fs::write(&params, "[vehicle]\nmass = \"heavy\"\n").unwrap();
+    let output = derating().args(["simulate", "--params"]).arg(&params).output().unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("bad.toml") && stderr.contains("line 2"), "{stderr}");
+    let track = dir.join("bad.json");
+    std::fs::write(&track, "{\"name\": \"x\", \"segments\": [{\"L\": -1, \"k0\": 0, \"k1\": 0}]}").unwrap();
+    let output = derating().args(["simulate", "--track"]).arg(&track).output().unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("segment 0"));
+    let output = derating().args(["simulate", "--strategy", "fastest"]).output().unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn steady_state_json_balances_heat() {
+    let output = derating().args(["steady-state", "--speed", "6000", "--torque", "150", "--json"]).output().unwrap();
+    assert!(output.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert!(v["temperature_c"]["end_winding"].as_f64().unwrap() > 65.0);
+}
