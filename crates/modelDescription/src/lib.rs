@@ -1,1 +1,516 @@
+//! The FMI 2.0 modelDescription.xml schema (Co-Simulation subset plus what every FMU
+//! carries) as serde types, written and read with quick-xml. The exporter writes it, the
+//! importer reads it: one schema, so a round trip is a test.
+//!
+//! Attributes are the fields renamed with a leading `@`; child elements keep their FMI names.
 
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("cannot read modelDescription.xml: {0}")]
+    Read(#[from] quick_xml::DeError),
+    #[error("cannot write modelDescription.xml: {0}")]
+    Write(#[from] quick_xml::SeError),
+    #[error("invalid modelDescription.xml: {0}")]
+    Invalid(String),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename = "fmiModelDescription")]
+pub struct ModelDescription {
+    #[serde(rename = "@fmiVersion")]
+    pub fmi_version: String,
+    #[serde(rename = "@modelName")]
+    pub model_name: String,
+    #[serde(rename = "@guid")]
+    pub guid: String,
+    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    #[serde(rename = "@author", default, skip_serializing_if = "Option::is_none")]
+    pub author: Option<String>,
+    #[serde(rename = "@version", default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<String>,
+    #[serde(rename = "@generationTool", default, skip_serializing_if = "Option::is_none")]
+    pub generation_tool: Option<String>,
+    #[serde(rename = "@variableNamingConvention", default, skip_serializing_if = "Option::is_none")]
+    pub variable_naming_convention: Option<String>,
+    #[serde(rename = "@numberOfEventIndicators", default, skip_serializing_if = "Option::is_none")]
+    pub number_of_event_indicators: Option<u32>,
+    #[serde(rename = "CoSimulation", default, skip_serializing_if = "Option::is_none")]
+    pub co_simulation: Option<CoSimulation>,
+    #[serde(rename = "ModelExchange", default, skip_serializing)]
+    pub model_exchange: Option<IgnoredElement>,
+    #[serde(rename = "UnitDefinitions", default, skip_serializing_if = "Option::is_none")]
+    pub unit_definitions: Option<UnitDefinitions>,
+    #[serde(rename = "TypeDefinitions", default, skip_serializing_if = "Option::is_none")]
+    pub type_definitions: Option<TypeDefinitions>,
+    #[serde(rename = "LogCategories", default, skip_serializing_if = "Option::is_none")]
+    pub log_categories: Option<LogCategories>,
+    #[serde(rename = "DefaultExperiment", default, skip_serializing_if = "Option::is_none")]
+    pub default_experiment: Option<DefaultExperiment>,
+    #[serde(rename = "ModelVariables")]
+    pub model_variables: ModelVariables,
+    #[serde(rename = "ModelStructure")]
+    pub model_structure: ModelStructure,
+}
+
+/// An element we read past (e.g. ModelExchange in an FMU that offers both kinds).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct IgnoredElement {}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CoSimulation {
+    #[serde(rename = "@modelIdentifier")]
+    pub model_identifier: String,
+    #[serde(rename = "@needsExecutionTool", default, skip_serializing_if = "Option::is_none")]
+    pub needs_execution_tool: Option<bool>,
+    #[serde(rename = "@canHandleVariableCommunicationStepSize", default, skip_serializing_if = "Option::is_none")]
+    pub can_handle_variable_communication_step_size: Option<bool>,
+    #[serde(rename = "@canInterpolateInputs", default, skip_serializing_if = "Option::is_none")]
+    pub can_interpolate_inputs: Option<bool>,
+    #[serde(rename = "@maxOutputDerivativeOrder", default, skip_serializing_if = "Option::is_none")]
+    pub max_output_derivative_order: Option<u32>,
+    #[serde(rename = "@canRunAsynchronuously", default, skip_serializing_if = "Option::is_none")]
+    pub can_run_asynchronuously: Option<bool>,
+    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess", default, skip_serializing_if = "Option::is_none")]
+    pub can_be_instantiated_only_once_per_process: Option<bool>,
+    #[serde(rename = "@canNotUseMemoryManagementFunctions", default, skip_serializing_if = "Option::is_none")]
+    pub can_not_use_memory_management_functions: Option<bool>,
+    #[serde(rename = "@canGetAndSetFMUstate", default, skip_serializing_if = "Option::is_none")]
+    pub can_get_and_set_fmu_state: Option<bool>,
+    #[serde(rename = "@canSerializeFMUstate", default, skip_serializing_if = "Option::is_none")]
+    pub can_serialize_fmu_state: Option<bool>,
+    #[serde(rename = "@providesDirectionalDerivative", default, skip_serializing_if = "Option::is_none")]
+    pub provides_directional_derivative: Option<bool>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct UnitDefinitions {
+    #[serde(rename = "Unit", default)]
+    pub units: Vec<Unit>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Unit {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "BaseUnit", default, skip_serializing_if = "Option::is_none")]
+    pub base_unit: Option<BaseUnit>,
+    #[serde(rename = "DisplayUnit", default)]
+    pub display_units: Vec<DisplayUnit>,
+}
+
+/// Exponents of the SI base units, with factor and offset: value_SI = factor * value + offset.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct BaseUnit {
+    #[serde(rename = "@kg", default, skip_serializing_if = "Option::is_none")]
+    pub kg: Option<i32>,
+    #[serde(rename = "@m", default, skip_serializing_if = "Option::is_none")]
+    pub m: Option<i32>,
+    #[serde(rename = "@s", default, skip_serializing_if = "Option::is_none")]
+    pub s: Option<i32>,
+    #[serde(rename = "@A", default, skip_serializing_if = "Option::is_none")]
+    pub a: Option<i32>,
+    #[serde(rename = "@K", default, skip_serializing_if = "Option::is_none")]
+    pub k: Option<i32>,
+    #[serde(rename = "@mol", default, skip_serializing_if = "Option::is_none")]
+    pub mol: Option<i32>,
+    #[serde(rename = "@cd", default, skip_serializing_if = "Option::is_none")]
+    pub cd: Option<i32>,
+    #[serde(rename = "@rad", default, skip_serializing_if = "Option::is_none")]
+    pub rad: Option<i32>,
+    #[serde(rename = "@factor", default, skip_serializing_if = "Option::is_none")]
+    pub factor: Option<f64>,
+    #[serde(rename = "@offset", default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<f64>,
+}
+
+/// value_display = factor * value_unit + offset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DisplayUnit {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@factor", default, skip_serializing_if = "Option::is_none")]
+    pub factor: Option<f64>,
+    #[serde(rename = "@offset", default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TypeDefinitions {
+    #[serde(rename = "SimpleType", default)]
+    pub simple_types: Vec<SimpleType>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimpleType {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    #[serde(rename = "$value")]
+    pub kind: SimpleTypeKind,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum SimpleTypeKind {
+    Real(RealType),
+    Integer(IntegerType),
+    Boolean(Empty),
+    String(Empty),
+    Enumeration(EnumerationType),
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Empty {}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RealType {
+    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    pub quantity: Option<String>,
+    #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<String>,
+    #[serde(rename = "@displayUnit", default, skip_serializing_if = "Option::is_none")]
+    pub display_unit: Option<String>,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct IntegerType {
+    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    pub quantity: Option<String>,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<i32>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<i32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnumerationType {
+    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    pub quantity: Option<String>,
+    #[serde(rename = "Item", default)]
+    pub items: Vec<EnumerationItem>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnumerationItem {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@value")]
+    pub value: i32,
+    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct LogCategories {
+    #[serde(rename = "Category", default)]
+    pub categories: Vec<Category>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Category {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct DefaultExperiment {
+    #[serde(rename = "@startTime", default, skip_serializing_if = "Option::is_none")]
+    pub start_time: Option<f64>,
+    #[serde(rename = "@stopTime", default, skip_serializing_if = "Option::is_none")]
+    pub stop_time: Option<f64>,
+    #[serde(rename = "@tolerance", default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
+    #[serde(rename = "@stepSize", default, skip_serializing_if = "Option::is_none")]
+    pub step_size: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ModelVariables {
+    #[serde(rename = "ScalarVariable", default)]
+    pub variables: Vec<ScalarVariable>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum Causality {
+    Parameter,
+    CalculatedParameter,
+    Input,
+    Output,
+    Local,
+    Independent,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum Variability {
+    Constant,
+    Fixed,
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum Initial {
+    Exact,
+    Approx,
+    Calculated,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScalarVariable {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@valueReference")]
+    pub value_reference: u32,
+    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    #[serde(rename = "@causality", default, skip_serializing_if = "Option::is_none")]
+    pub causality: Option<Causality>,
+    #[serde(rename = "@variability", default, skip_serializing_if = "Option::is_none")]
+    pub variability: Option<Variability>,
+    #[serde(rename = "@initial", default, skip_serializing_if = "Option::is_none")]
+    pub initial: Option<Initial>,
+    #[serde(rename = "$value")]
+    pub kind: VariableKind,
+}
+
+impl ScalarVariable {
+    /// FMI 2.0 defaults: causality local, variability continuous.
+    pub fn causality(&self) -> Causality {
+        self.causality.unwrap_or(Causality::Local)
+    }
+    pub fn variability(&self) -> Variability {
+        self.variability.unwrap_or(Variability::Continuous)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum VariableKind {
+    Real(RealVariable),
+    Integer(IntegerVariable),
+    Boolean(BooleanVariable),
+    String(StringVariable),
+    Enumeration(EnumerationVariable),
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RealVariable {
+    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    pub declared_type: Option<String>,
+    #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<String>,
+    #[serde(rename = "@displayUnit", default, skip_serializing_if = "Option::is_none")]
+    pub display_unit: Option<String>,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct IntegerVariable {
+    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    pub declared_type: Option<String>,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<i32>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<i32>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<i32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct BooleanVariable {
+    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    pub declared_type: Option<String>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<bool>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StringVariable {
+    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    pub declared_type: Option<String>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnumerationVariable {
+    #[serde(rename = "@declaredType")]
+    pub declared_type: String,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<i32>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<i32>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<i32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ModelStructure {
+    #[serde(rename = "Outputs", default, skip_serializing_if = "Option::is_none")]
+    pub outputs: Option<Unknowns>,
+    #[serde(rename = "Derivatives", default, skip_serializing_if = "Option::is_none")]
+    pub derivatives: Option<Unknowns>,
+    #[serde(rename = "InitialUnknowns", default, skip_serializing_if = "Option::is_none")]
+    pub initial_unknowns: Option<Unknowns>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Unknowns {
+    #[serde(rename = "Unknown", default)]
+    pub unknowns: Vec<Unknown>,
+}
+
+/// `index` is 1-based into ModelVariables; `dependencies` lists 1-based indices too. An
+/// absent list means "depends on everything", an empty one "depends on no input".
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Unknown {
+    #[serde(rename = "@index")]
+    pub index: u32,
+    #[serde(rename = "@dependencies", default, skip_serializing_if = "Option::is_none", with = "index_list")]
+    pub dependencies: Option<Vec<u32>>,
+}
+
+mod index_list {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(value: &Option<Vec<u32>>, s: S) -> Result<S::Ok, S::Error> {
+        match value {
+            Some(list) => s.serialize_str(&list.iter().map(u32::to_string).collect::<Vec<_>>().join(" ")),
+            None => s.serialize_none(),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<u32>>, D::Error> {
+        let text: Option<String> = Option::deserialize(d)?;
+        text.map(|t| t.split_whitespace().map(|n| n.parse::<u32>().map_err(serde::de::Error::custom)).collect()).transpose()
+    }
+}
+
+impl ModelDescription {
+    /// Parses modelDescription.xml text.
+    pub fn from_xml(xml: &str) -> Result<Self, Error> {
+        let md: ModelDescription = quick_xml::de::from_str(xml)?;
+        md.check()?;
+        Ok(md)
+    }
+
+    /// Writes modelDescription.xml text (UTF-8, with declaration, indented).
+    pub fn to_xml(&self) -> Result<String, Error> {
+        let mut body = String::new();
+        let mut serializer = quick_xml::se::Serializer::new(&mut body);
+        serializer.indent(' ', 2);
+        self.serialize(serializer)?;
+        Ok(format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n"))
+    }
+
+    /// Structural checks an importer relies on: unique names, ModelStructure indices in range.
+    pub fn check(&self) -> Result<(), Error> {
+        let vars = &self.model_variables.variables;
+        let mut names = std::collections::HashSet::new();
+        for v in vars {
+            if !names.insert(v.name.as_str()) {
+                return Err(Error::Invalid(format!("variable name `{}` appears twice", v.name)));
+            }
+        }
+        let n = vars.len() as u32;
+        let lists = [&self.model_structure.outputs, &self.model_structure.derivatives, &self.model_structure.initial_unknowns];
+        for unknown in lists.into_iter().flatten().flat_map(|u| &u.unknowns) {
+            let in_range = |i: &u32| (1..=n).contains(i);
+            if !in_range(&unknown.index) || !unknown.dependencies.iter().flatten().all(in_range) {
+                return Err(Error::Invalid(format!("ModelStructure index out of range in Unknown {}", unknown.index)));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
+        self.model_variables.variables.iter().find(|v| v.name == name)
+    }
+
+    /// Output variables that depend directly on at least one input (direct feedthrough).
+    pub fn feedthrough(&self, output_name: &str) -> Option<Vec<&ScalarVariable>> {
+        let index = self.model_variables.variables.iter().position(|v| v.name == output_name)? as u32 + 1;
+        let unknown = self.model_structure.outputs.as_ref()?.unknowns.iter().find(|u| u.index == index)?;
+        let vars = &self.model_variables.variables;
+        Some(match &unknown.dependencies {
+            Some(deps) => deps.iter().map(|&i| &vars[i as usize - 1]).filter(|v| v.causality() == Causality::Input).collect(),
+            None => vars.iter().filter(|v| v.causality() == Causality::Input).collect(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SAMPLE: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Lag" guid="{1234}" generationTool="hand" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="lag" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="false"/>
+  <UnitDefinitions>
+    <Unit name="K"><BaseUnit K="1"/><DisplayUnit name="degC" offset="-273.15"/></Unit>
+  </UnitDefinitions>
+  <TypeDefinitions>
+    <SimpleType name="Mode"><Enumeration><Item name="a" value="1"/><Item name="b" value="2"/></Enumeration></SimpleType>
+  </TypeDefinitions>
+  <LogCategories><Category name="logAll" description="everything"/></LogCategories>
+  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.1"/>
+  <ModelVariables>
+    <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real start="1" unit="K"/></ScalarVariable>
+    <ScalarVariable name="y" valueReference="1" causality="output"><Real/></ScalarVariable>
+    <ScalarVariable name="mode" valueReference="2" causality="parameter" variability="fixed"><Enumeration declaredType="Mode" start="1"/></ScalarVariable>
+    <ScalarVariable name="on" valueReference="3" causality="parameter" variability="fixed"><Boolean start="true"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="2" dependencies="1"/></Outputs>
+    <InitialUnknowns><Unknown index="2" dependencies=""/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>"#;
+
+    #[test]
+    fn reads_a_hand_written_description() {
+        let md = ModelDescription::from_xml(SAMPLE).unwrap();
+        assert_eq!(md.co_simulation.as_ref().unwrap().model_identifier, "lag");
+        assert_eq!(md.model_variables.variables.len(), 4);
+        assert!(matches!(md.model_variables.variables[0].kind, VariableKind::Real(RealVariable { start: Some(s), .. }) if s == 1.0));
+        assert!(matches!(&md.model_variables.variables[2].kind, VariableKind::Enumeration(e) if e.declared_type == "Mode"));
+        assert_eq!(md.variable("y").unwrap().causality(), Causality::Output);
+        let outputs = md.model_structure.outputs.as_ref().unwrap();
+        assert_eq!(outputs.unknowns[0].dependencies, Some(vec![1]));
+        assert_eq!(md.model_structure.initial_unknowns.as_ref().unwrap().unknowns[0].dependencies, Some(vec![]));
+        assert_eq!(md.feedthrough("y").unwrap()[0].name, "u");
+        let display = &md.unit_definitions.as_ref().unwrap().units[0].display_units[0];
+        assert_eq!(display.offset, Some(-273.15));
+    }
+
+    #[test]
+    fn round_trip_is_lossless() {
+        let md = ModelDescription::from_xml(SAMPLE).unwrap();
+        let xml = md.to_xml().unwrap();
+        let back = ModelDescription::from_xml(&xml).unwrap();
+        assert_eq!(md, back, "{xml}");
+    }
+
+    #[test]
+    fn malformed_xml_is_an_error_not_a_panic() {
+        for bad in ["", "<fmiModelDescription", "<fmiModelDescription fmiVersion=\"2.0\"/>", &SAMPLE.replace("index=\"2\" dependencies=\"1\"", "index=\"9\"")] {
+            assert!(ModelDescription::from_xml(bad).is_err(), "{bad}");
+        }
+    }
+}
