@@ -192,7 +192,7 @@ impl TorqueLimits {
 }
 
 /// The nominal thermal model run alongside the motor to predict its end-winding temperature.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct Learning {
     p: LearningParams,
     predicted: NodeTemps,
@@ -201,7 +201,7 @@ struct Learning {
 }
 
 /// The controller's state that evolves in time (what an FMU state must capture).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ControllerState {
     windows: LossWindows,
     latched: bool,

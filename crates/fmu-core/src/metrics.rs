@@ -60,6 +60,50 @@ pub struct Summary {
     pub completed: bool,
 }
 
+/// Start-line crossings of a closed lap, interpolated linearly in distance inside a step.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct LapCounter {
+    lap_length: f64,
+    crossings_s: Vec<f64>,
+}
+
+impl LapCounter {
+    pub fn new(lap_length: f64) -> Self {
+        Self { lap_length, crossings_s: Vec::new() }
+    }
+
+    /// A step from `time_s` to `time_s + dt` that drove from `start_m` to `end_m`.
+    pub fn record(&mut self, time_s: f64, dt: f64, start_m: f64, end_m: f64) {
+        let next_line = (self.crossings_s.len() + 1) as f64 * self.lap_length;
+        if start_m < next_line && end_m >= next_line {
+            let fraction = (next_line - start_m) / (end_m - start_m);
+            self.crossings_s.push(time_s + fraction * dt);
+        }
+    }
+
+    pub fn completed(&self) -> usize {
+        self.crossings_s.len()
+    }
+
+    /// Times of the crossings [s].
+    pub fn crossings(&self) -> &[f64] {
+        &self.crossings_s
+    }
+
+    /// Lap times [s], the first measured from `start_s`.
+    pub fn lap_times(&self, start_s: f64) -> Vec<f64> {
+        let mut previous = start_s;
+        self.crossings_s
+            .iter()
+            .map(|&t| {
+                let lap = t - previous;
+                previous = t;
+                lap
+            })
+            .collect()
+    }
+}
+
 /// What the recorder needs from one communication point (the start of a step).
 #[derive(Debug, Clone, Copy)]
 pub struct StepRecord {
@@ -77,11 +121,10 @@ pub struct StepRecord {
 
 #[derive(Debug, Clone)]
 pub struct MetricsRecorder {
-    lap_length: f64,
     fluct_motor: FluctuationNumber,
     fluct_generator: FluctuationNumber,
     energy_j: f64,
-    crossings_s: Vec<f64>,
+    laps: LapCounter,
     max_temps: NodeTemps,
     active_since_s: Option<f64>,
     distance_m: f64,
@@ -91,11 +134,10 @@ pub struct MetricsRecorder {
 impl MetricsRecorder {
     pub fn new(lap_length: f64, fluctuation_bin_rpm: f64, initial: NodeTemps) -> Self {
         Self {
-            lap_length,
             fluct_motor: FluctuationNumber::new(fluctuation_bin_rpm),
             fluct_generator: FluctuationNumber::new(fluctuation_bin_rpm),
             energy_j: 0.0,
-            crossings_s: Vec::new(),
+            laps: LapCounter::new(lap_length),
             max_temps: initial,
             active_since_s: None,
             distance_m: 0.0,
@@ -111,12 +153,7 @@ impl MetricsRecorder {
         if r.derating_active && self.active_since_s.is_none() {
             self.active_since_s = Some(r.time_s);
         }
-        // Start-line crossings, interpolated linearly in distance inside the step.
-        let next_line = (self.crossings_s.len() + 1) as f64 * self.lap_length;
-        if r.distance_start_m < next_line && r.distance_end_m >= next_line {
-            let fraction = (next_line - r.distance_start_m) / (r.distance_end_m - r.distance_start_m);
-            self.crossings_s.push(r.time_s + fraction * r.dt);
-        }
+        self.laps.record(r.time_s, r.dt, r.distance_start_m, r.distance_end_m);
         self.distance_m = r.distance_end_m;
     }
 
@@ -126,7 +163,7 @@ impl MetricsRecorder {
     }
 
     pub fn completed_laps(&self) -> usize {
-        self.crossings_s.len()
+        self.laps.completed()
     }
 
     pub fn fluctuation_motor(&self) -> f64 {
@@ -138,21 +175,12 @@ impl MetricsRecorder {
     }
 
     pub fn summary(&self, strategy: &str, completed: bool) -> Summary {
-        let mut previous = self.start_time_s;
-        let lap_times_s = self
-            .crossings_s
-            .iter()
-            .map(|&t| {
-                let lap = t - previous;
-                previous = t;
-                lap
-            })
-            .collect();
+        let lap_times_s = self.laps.lap_times(self.start_time_s);
         let km = self.distance_m / 1000.0;
         Summary {
             strategy: strategy.to_string(),
             lap_times_s,
-            total_time_s: self.crossings_s.last().copied().unwrap_or(f64::NAN),
+            total_time_s: self.laps.crossings().last().copied().unwrap_or(f64::NAN),
             fluctuation_motor: self.fluct_motor.value(),
             fluctuation_generator: self.fluct_generator.value(),
             energy_kwh_per_100km: if km > 0.0 { self.energy_j / 3.6e6 / km * 100.0 } else { 0.0 },

@@ -373,3 +373,128 @@ pub fn rpm_to_rad_s(rpm: f64) -> f64 {
 pub fn rad_s_to_rpm(omega: f64) -> f64 {
     omega * 30.0 / std::f64::consts::PI
 }
+
+/// Unit and meaning of every leaf of [`Params`], by its dotted path: what a user interface
+/// (an FMU's variable table, a file's documentation) shows. A test keeps it complete.
+#[derive(Debug, Clone, Copy)]
+pub struct ParamInfo {
+    pub path: &'static str,
+    /// "1" for dimensionless; "degC", "rpm" and "km/h" where the field name says so.
+    pub unit: &'static str,
+    pub description: &'static str,
+}
+
+macro_rules! param_info {
+    ($($path:literal, $unit:literal, $desc:literal;)*) => {
+        &[$(ParamInfo { path: $path, unit: $unit, description: $desc }),*]
+    };
+}
+
+pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
+    "vehicle.mass", "kg", "Vehicle mass";
+    "vehicle.rotating_mass_factor", "1", "Rotating-mass factor (m_eff = factor * mass)";
+    "vehicle.cd_a", "m2", "Drag coefficient times frontal area";
+    "vehicle.air_density", "kg/m3", "Air density";
+    "vehicle.rolling_resistance", "1", "Rolling-resistance coefficient";
+    "vehicle.wheel_radius", "m", "Wheel radius";
+    "vehicle.top_speed_kmh", "km/h", "Top speed; the single gear maps the motor's maximum speed to it";
+    "vehicle.gearbox_efficiency", "1", "Gearbox efficiency (divides when motoring, multiplies when regenerating)";
+    "vehicle.gravity", "m/s2", "Gravitational acceleration";
+    "profile.grid_m", "m", "Grid spacing of the desired-speed profile";
+    "profile.friction", "1", "Tyre friction coefficient of the profile car";
+    "profile.max_speed_kmh", "km/h", "Speed cap of the profile car";
+    "profile.max_acceleration", "m/s2", "Acceleration cap of the profile car";
+    "profile.power", "W", "Power of the profile car";
+    "profile.max_deceleration", "m/s2", "Braking deceleration of the profile car";
+    "motor.max_power", "W", "Maximum motor power";
+    "motor.max_torque", "N.m", "Maximum motor torque";
+    "motor.max_speed_rpm", "rpm", "Maximum motor speed";
+    "motor.torque_constant", "N.m/A", "Torque constant (q-axis rms current)";
+    "motor.resistance_20c", "Ohm", "Phase resistance at 20 degC";
+    "motor.copper_temp_coefficient", "1/K", "Temperature coefficient of the copper resistance";
+    "motor.field_weakening_current", "A", "Field-weakening d-current at maximum speed (rms)";
+    "motor.end_winding_share", "1", "Share of the copper loss in the end windings";
+    "motor.iron_loss_linear", "W", "Iron loss coefficient, linear in n/n_max";
+    "motor.iron_loss_quadratic", "W", "Iron loss coefficient, quadratic in n/n_max";
+    "motor.iron_stator_share", "1", "Share of the iron loss in the stator (f_fe)";
+    "motor.magnet_loss", "W", "Magnet loss at maximum speed and full torque";
+    "thermal.c2", "J/K", "Heat capacity of the end windings (C2)";
+    "thermal.c3", "J/K", "Heat capacity of stator iron and slot copper (C3)";
+    "thermal.c4", "J/K", "Heat capacity of rotor and magnets (C4)";
+    "thermal.r12", "K/W", "Thermal resistance end windings to coolant";
+    "thermal.r13", "K/W", "Thermal resistance stator to coolant";
+    "thermal.r23", "K/W", "Thermal resistance end windings to stator";
+    "thermal.r34_low", "K/W", "Air-gap resistance at 0 rpm";
+    "thermal.r34_high", "K/W", "Air-gap resistance at maximum speed";
+    "basic.start_c", "degC", "Basic derating: end-winding temperature where the torque starts to fall";
+    "basic.end_c", "degC", "Basic derating: end-winding temperature where the torque reaches zero";
+    "plp.critical_c", "degC", "Critical end-winding temperature the endurable-loss table is made for";
+    "plp.activation_c", "degC", "PLP becomes active (latched) at this end-winding temperature";
+    "plp.window_long_s", "s", "Long floating window (dt_fl)";
+    "plp.window_short_s", "s", "Short floating window of the floating maximum (dt_fl,s)";
+    "plp.negative_power_factor", "1", "Negative power factor f_pv,gen";
+    "plp.last_resort.start_c", "degC", "Last resort: temperature where its closed-loop curve starts to fall";
+    "plp.last_resort.end_c", "degC", "Last resort: temperature where it reaches zero torque";
+    "plp.table_speed_step_rpm", "rpm", "Speed grid of the endurable-loss table";
+    "plp.table_inlet_min_c", "degC", "Lowest inlet temperature of the table";
+    "plp.table_inlet_max_c", "degC", "Highest inlet temperature of the table";
+    "plp.table_inlet_step_c", "degC", "Inlet-temperature grid of the table";
+    "plp.learning.enabled", "1", "Learning factor on (paper 3.3.5)";
+    "plp.learning.time_constant_s", "s", "Learning: filter time constant of the comparison";
+    "plp.learning.delay_s", "s", "Learning: active derating must last this long first";
+    "plp.learning.gain", "1", "Learning: gain on the relative temperature-rise error";
+    "plp.learning.min_factor", "1", "Learning: lower bound of the factor";
+    "plp.learning.max_factor", "1", "Learning: upper bound of the factor";
+    "sim.dt", "s", "Time step";
+    "sim.laps", "1", "Laps to drive";
+    "sim.coolant_inlet_c", "degC", "Coolant inlet temperature";
+    "sim.initial_temp_c", "degC", "Initial temperature of every node";
+    "sim.fluctuation_bin_rpm", "rpm", "Speed bin width of the fluctuation number";
+};
+
+/// Every leaf of a serialised parameter tree as (dotted path, value).
+pub fn leaves(value: &serde_json::Value) -> Vec<(String, serde_json::Value)> {
+    fn walk(prefix: &str, value: &serde_json::Value, out: &mut Vec<(String, serde_json::Value)>) {
+        match value {
+            serde_json::Value::Object(map) => {
+                for (key, v) in map {
+                    let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+                    walk(&path, v, out);
+                }
+            }
+            leaf => out.push((prefix.to_string(), leaf.clone())),
+        }
+    }
+    let mut out = Vec::new();
+    walk("", value, &mut out);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameter_info_covers_every_leaf_once() {
+        let tree = serde_json::to_value(Params::default()).unwrap();
+        let paths: Vec<String> = leaves(&tree).into_iter().map(|(p, _)| p).collect();
+        for p in &paths {
+            assert_eq!(PARAMETER_INFO.iter().filter(|i| i.path == p).count(), 1, "{p}");
+        }
+        assert_eq!(paths.len(), PARAMETER_INFO.len());
+        for info in PARAMETER_INFO {
+            let suffix_unit = [("_c", "degC"), ("_rpm", "rpm"), ("_kmh", "km/h")].iter().find(|(s, _)| info.path.ends_with(s));
+            if let Some((_, unit)) = suffix_unit {
+                assert_eq!(info.unit, *unit, "{}", info.path);
+            }
+        }
+    }
+
+    #[test]
+    fn defaults_validate_and_partial_files_keep_defaults() {
+        Params::default().validate().unwrap();
+        let p: Params = serde_json::from_str(r#"{"thermal": {"r12": 0.1}}"#).unwrap();
+        assert_eq!(p.thermal.r12, 0.1);
+        assert_eq!(p.thermal.r13, ThermalParams::default().r13);
+    }
+}

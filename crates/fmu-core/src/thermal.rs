@@ -14,7 +14,7 @@ use crate::params::ThermalParams;
 use crate::Error;
 
 /// Temperatures of the three dynamic nodes [degC].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NodeTemps {
     pub end_winding_c: f64,
     pub stator_c: f64,

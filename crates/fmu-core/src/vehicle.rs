@@ -27,7 +27,7 @@ pub struct StepPlan {
     pub dt: f64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct VehicleState {
     /// Distance driven since the start [m].
     pub distance: f64,

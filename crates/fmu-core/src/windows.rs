@@ -11,7 +11,7 @@ use std::collections::VecDeque;
 const COVER_SLACK: f64 = 1e-9;
 
 /// Time-weighted floating mean.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FloatingMean {
     length: f64,
     samples: VecDeque<(f64, f64)>,
@@ -58,7 +58,7 @@ impl FloatingMean {
 }
 
 /// Floating maximum over a time window.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FloatingMax {
     length: f64,
     /// Durations of the samples in the window, oldest first, with their sequence numbers.
@@ -106,7 +106,7 @@ impl FloatingMax {
 }
 
 /// The three statistics of paper 3.3.2 and the load ratio tau of eq. (5).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LossWindows {
     mean: FloatingMean,
     short_max: FloatingMax,
