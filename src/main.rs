@@ -114,6 +114,15 @@ enum Command {
     },
     /// Print the default parameters as TOML: a starting point for `--params`.
     Params,
+    /// Write MotorThermal.fmu, DeratingController.fmu and Vehicle.fmu (FMI 2.0 Co-Simulation).
+    Export {
+        /// Output folder.
+        #[arg(long, default_value = "fmus")]
+        out: PathBuf,
+        /// The shared library to package [default: libfmu_export.so built beside this program].
+        #[arg(long, value_name = "FILE")]
+        binary: Option<PathBuf>,
+    },
 }
 
 /// Failures in what the user gave us exit with 2, everything else with 1.
@@ -138,11 +147,26 @@ fn run(cli: Cli) -> Result<()> {
         Command::SteadyState { speed, torque, coolant, params, json } => steady_state_command(speed, torque, coolant, params.as_deref(), json),
         Command::Lut { params, json } => lut_command(params.as_deref(), json),
         Command::Aging { laps, r12_factor } => aging_command(&laps, r12_factor),
+        Command::Export { out, binary } => {
+            for path in export_fmus(&out, binary.as_deref())? {
+                println!("{}", path.display());
+            }
+            Ok(())
+        }
         Command::Params => {
             print!("{}", toml::to_string_pretty(&Params::default())?);
             Ok(())
         }
     }
+}
+
+/// Exports the three FMUs; the binary must come from the same sources as this program.
+fn export_fmus(out: &Path, binary: Option<&Path>) -> Result<Vec<PathBuf>> {
+    let binary = match binary {
+        Some(path) => path.to_path_buf(),
+        None => fmu_export::package::locate_binary(&std::env::current_exe()?)?,
+    };
+    Ok(fmu_export::package::export_all(&binary, out)?)
 }
 
 fn load(args: &LapArgs) -> Result<(Params, Track)> {

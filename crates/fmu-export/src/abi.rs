@@ -1,0 +1,606 @@
+//! The 34 functions of the FMI 2.0 Co-Simulation C API.
+//!
+//! Each function only translates pointers and calls `Instance`; `dispatch` applies the
+//! call-order table, catches panics (none may cross into the importer) and logs failures.
+
+#![allow(non_snake_case, clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+
+use crate::fsm::{Function, State};
+use crate::instance::{FmiError, FmiResult, Instance, LogSink, Snapshot, Status};
+use crate::models::ModelKind;
+use crate::spec::Kind;
+
+pub type Component = *mut c_void;
+pub type FmuState = *mut c_void;
+pub type FmiBoolean = c_int;
+pub type ValueReference = c_uint;
+
+type LoggerFn = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
+
+#[repr(C)]
+pub struct CallbackFunctions {
+    pub logger: Option<LoggerFn>,
+    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
+    pub step_finished: Option<unsafe extern "C" fn(*mut c_void, c_int)>,
+    pub component_environment: *mut c_void,
+}
+
+/// The importer's logger. The importer owns the environment pointer and calls an instance
+/// from one thread at a time, so handing the sink to that thread is sound.
+struct CallbackSink {
+    logger: Option<LoggerFn>,
+    environment: *mut c_void,
+    instance_name: CString,
+}
+
+unsafe impl Send for CallbackSink {}
+
+/// Messages are preformatted: '%' doubled so a printf-style logger prints them verbatim.
+fn c_text(text: &str) -> CString {
+    CString::new(text.replace('%', "%%").replace('\0', " ")).expect("NULs were replaced")
+}
+
+impl LogSink for CallbackSink {
+    fn log(&self, status: Status, category: &str, message: &str) {
+        if let Some(logger) = self.logger {
+            let category = CString::new(category.replace('\0', " ")).expect("NULs were replaced");
+            let message = c_text(message);
+            // SAFETY: the importer gave us this logger with its environment for exactly this.
+            unsafe { logger(self.environment, self.instance_name.as_ptr(), status as c_int, category.as_ptr(), message.as_ptr()) };
+        }
+    }
+}
+
+/// Where an FMU state handed to the importer lives; the tag catches foreign pointers.
+struct StateBox {
+    tag: u64,
+    snapshot: Snapshot,
+}
+
+const STATE_TAG: u64 = 0x4445_5241_5446_4d55;
+
+/// Instance data the C side needs besides the instance: buffers for fmi2GetString.
+pub struct Handle {
+    instance: Instance,
+    strings: Vec<CString>,
+}
+
+fn category_of(status: Status) -> &'static str {
+    match status {
+        Status::Warning | Status::Discard => "logStatusWarning",
+        Status::Fatal => "logStatusFatal",
+        _ => "logStatusError",
+    }
+}
+
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "unknown panic".into())
+}
+
+/// Runs one FMI call: call-order check, panic barrier, error logging.
+unsafe fn dispatch(c: Component, function: Function, body: impl FnOnce(&mut Handle) -> FmiResult<Status>) -> c_int {
+    if c.is_null() {
+        return Status::Error as c_int;
+    }
+    // SAFETY: non-null components come from fmi2Instantiate and stay valid until freed.
+    let handle = unsafe { &mut *(c as *mut Handle) };
+    if !function.allowed_in(handle.instance.state) {
+        let message = format!("{} is not allowed in state {:?}", function.name(), handle.instance.state);
+        handle.instance.log(Status::Error, "logStatusError", &message);
+        return Status::Error as c_int;
+    }
+    handle.instance.log(Status::Ok, "logCalls", function.name());
+    match catch_unwind(AssertUnwindSafe(|| body(handle))) {
+        Ok(Ok(status)) => status as c_int,
+        Ok(Err(error)) => {
+            handle.instance.log(error.status, category_of(error.status), &format!("{}: {}", function.name(), error.message));
+            if error.poisons {
+                handle.instance.state = State::Error;
+            }
+            error.status as c_int
+        }
+        Err(payload) => {
+            handle.instance.state = State::Fatal;
+            handle.instance.log(Status::Fatal, "logStatusFatal", &format!("{}: internal error: {}", function.name(), panic_text(payload.as_ref())));
+            Status::Fatal as c_int
+        }
+    }
+}
+
+fn ok(result: FmiResult<()>) -> FmiResult<Status> {
+    result.map(|()| Status::Ok)
+}
+
+/// A C array as a slice; a null pointer is an error unless the length is zero.
+unsafe fn slice<'a, T>(ptr: *const T, len: usize, what: &str) -> FmiResult<&'a [T]> {
+    if len == 0 {
+        return Ok(&[]);
+    }
+    if ptr.is_null() {
+        return Err(FmiError::usage(format!("{what} is a null pointer")));
+    }
+    // SAFETY: the importer promises `len` readable elements behind a non-null pointer.
+    Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
+}
+
+unsafe fn slice_mut<'a, T>(ptr: *mut T, len: usize, what: &str) -> FmiResult<&'a mut [T]> {
+    if len == 0 {
+        return Ok(&mut []);
+    }
+    if ptr.is_null() {
+        return Err(FmiError::usage(format!("{what} is a null pointer")));
+    }
+    // SAFETY: the importer promises `len` writable elements behind a non-null pointer.
+    Ok(unsafe { std::slice::from_raw_parts_mut(ptr, len) })
+}
+
+unsafe fn text(ptr: *const c_char, what: &str) -> FmiResult<String> {
+    if ptr.is_null() {
+        return Err(FmiError::usage(format!("{what} is a null pointer")));
+    }
+    // SAFETY: the importer passes NUL-terminated strings.
+    unsafe { CStr::from_ptr(ptr) }.to_str().map(str::to_owned).map_err(|_| FmiError::usage(format!("{what} is not UTF-8")))
+}
+
+unsafe fn out<'a, T>(ptr: *mut T, what: &str) -> FmiResult<&'a mut T> {
+    // SAFETY: a non-null output pointer from the importer points at writable memory.
+    unsafe { ptr.as_mut() }.ok_or_else(|| FmiError::usage(format!("{what} is a null pointer")))
+}
+
+/// The local directory of an fmuResourceLocation URI: `file:///p`, `file://localhost/p`,
+/// `file:/p`, percent-escaped. Anything else has no local directory.
+pub fn resource_directory(uri: &str) -> Option<PathBuf> {
+    let rest = uri.strip_prefix("file:")?;
+    let path = if let Some(after) = rest.strip_prefix("//") {
+        let slash = after.find('/')?;
+        let host = &after[..slash];
+        if !(host.is_empty() || host.eq_ignore_ascii_case("localhost")) {
+            return None;
+        }
+        &after[slash..]
+    } else {
+        rest
+    };
+    let bytes = path.as_bytes();
+    let mut decoded = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' {
+            let hex = std::str::from_utf8(bytes.get(i + 1..i + 3)?).ok()?;
+            decoded.push(u8::from_str_radix(hex, 16).ok()?);
+            i += 3;
+        } else {
+            decoded.push(bytes[i]);
+            i += 1;
+        }
+    }
+    let path = PathBuf::from(String::from_utf8(decoded).ok()?);
+    path.is_absolute().then_some(path)
+}
+
+static TYPES_PLATFORM: &CStr = c"default";
+static VERSION: &CStr = c"2.0";
+
+#[no_mangle]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    TYPES_PLATFORM.as_ptr()
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    VERSION.as_ptr()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instance_name: *const c_char,
+    fmu_type: c_int,
+    guid: *const c_char,
+    resource_location: *const c_char,
+    functions: *const CallbackFunctions,
+    _visible: FmiBoolean,
+    logging_on: FmiBoolean,
+) -> Component {
+    let result = catch_unwind(|| {
+        // SAFETY: null or the importer's callback struct.
+        let functions = unsafe { functions.as_ref() };
+        // SAFETY: null or a NUL-terminated string.
+        let name = unsafe { text(instance_name, "instanceName") }.ok();
+        let sink = CallbackSink {
+            logger: functions.and_then(|f| f.logger),
+            environment: functions.map_or(std::ptr::null_mut(), |f| f.component_environment),
+            instance_name: CString::new(name.clone().unwrap_or_default().replace('\0', " ")).unwrap_or_default(),
+        };
+        let fail = |message: String| {
+            sink.log(Status::Error, "logStatusError", &format!("fmi2Instantiate: {message}"));
+            std::ptr::null_mut()
+        };
+        let Some(name) = name else { return fail("instanceName is a null pointer or not UTF-8".into()) };
+        if fmu_type != 1 {
+            return fail(format!("fmuType {fmu_type}: this FMU supports Co-Simulation (1) only"));
+        }
+        // SAFETY: null or a NUL-terminated string.
+        let guid = match unsafe { text(guid, "fmuGUID") } {
+            Ok(g) => g,
+            Err(e) => return fail(e.message),
+        };
+        let Some(kind) = ModelKind::from_guid(&guid) else {
+            let known: Vec<String> = ModelKind::ALL.iter().map(|k| format!("{} {}", k.registered().spec.identifier, k.registered().guid)).collect();
+            return fail(format!("GUID {guid} matches none of this binary's models ({})", known.join(", ")));
+        };
+        // SAFETY: null or a NUL-terminated string.
+        let resources = match unsafe { text(resource_location, "fmuResourceLocation") } {
+            Ok(uri) => {
+                let dir = resource_directory(&uri);
+                if dir.is_none() {
+                    sink.log(Status::Warning, "logStatusWarning", &format!("fmi2Instantiate: fmuResourceLocation `{uri}` is no local file URI; resources/ will not be found"));
+                }
+                dir
+            }
+            Err(_) => None,
+        };
+        let instance = Instance::new(kind, &name, resources, logging_on != 0, Box::new(sink));
+        Box::into_raw(Box::new(Handle { instance, strings: Vec::new() })) as Component
+    });
+    result.unwrap_or(std::ptr::null_mut())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
+    let mut allowed = false;
+    // SAFETY: see dispatch.
+    unsafe {
+        dispatch(c, Function::FreeInstance, |_| {
+            allowed = true;
+            Ok(Status::Ok)
+        })
+    };
+    if allowed {
+        // SAFETY: the component came from Box::into_raw in fmi2Instantiate and is freed once.
+        drop(unsafe { Box::from_raw(c as *mut Handle) });
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, logging_on: FmiBoolean, n_categories: usize, categories: *const *const c_char) -> c_int {
+    unsafe {
+        dispatch(c, Function::SetDebugLogging, |h| {
+            let pointers = slice(categories, n_categories, "categories")?;
+            let names = pointers.iter().map(|&p| text(p, "category")).collect::<FmiResult<Vec<String>>>()?;
+            let names: Vec<&str> = names.iter().map(String::as_str).collect();
+            ok(h.instance.set_debug_logging(logging_on != 0, &names))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(c: Component, _tolerance_defined: FmiBoolean, _tolerance: f64, start_time: f64, _stop_time_defined: FmiBoolean, _stop_time: f64) -> c_int {
+    unsafe { dispatch(c, Function::SetupExperiment, |h| ok(h.instance.setup_experiment(start_time))) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> c_int {
+    unsafe { dispatch(c, Function::EnterInitializationMode, |h| ok(h.instance.enter_initialization_mode())) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> c_int {
+    unsafe { dispatch(c, Function::ExitInitializationMode, |h| ok(h.instance.exit_initialization_mode())) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(c: Component) -> c_int {
+    unsafe { dispatch(c, Function::Terminate, |h| ok(h.instance.terminate())) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
+    unsafe { dispatch(c, Function::Reset, |h| ok(h.instance.reset())) }
+}
+
+fn is_real(k: &Kind) -> bool {
+    *k == Kind::Real
+}
+fn is_integer(k: &Kind) -> bool {
+    matches!(k, Kind::Integer | Kind::Enumeration(..))
+}
+fn is_boolean(k: &Kind) -> bool {
+    *k == Kind::Boolean
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *mut f64) -> c_int {
+    unsafe {
+        dispatch(c, Function::GetReal, |h| {
+            let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
+            ok(h.instance.get_numbers(vrs, is_real, "Real", &mut |i, v| values[i] = v))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const ValueReference, nvr: usize, value: *mut c_int) -> c_int {
+    unsafe {
+        dispatch(c, Function::GetInteger, |h| {
+            let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
+            ok(h.instance.get_numbers(vrs, is_integer, "Integer", &mut |i, v| values[i] = v as c_int))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const ValueReference, nvr: usize, value: *mut FmiBoolean) -> c_int {
+    unsafe {
+        dispatch(c, Function::GetBoolean, |h| {
+            let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
+            ok(h.instance.get_numbers(vrs, is_boolean, "Boolean", &mut |i, v| values[i] = (v != 0.0) as FmiBoolean))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const ValueReference, nvr: usize, value: *mut *const c_char) -> c_int {
+    unsafe {
+        dispatch(c, Function::GetString, |h| {
+            let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
+            // The strings stay valid until the next call on this instance, as the standard asks.
+            h.strings = h.instance.get_strings(vrs)?.iter().map(|s| CString::new(s.replace('\0', " ")).expect("NULs were replaced")).collect();
+            for (slot, s) in values.iter_mut().zip(&h.strings) {
+                *slot = s.as_ptr();
+            }
+            Ok(Status::Ok)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *const f64) -> c_int {
+    unsafe {
+        dispatch(c, Function::SetReal, |h| {
+            let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
+            ok(h.instance.set_numbers(vrs, values, is_real, "Real"))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const ValueReference, nvr: usize, value: *const c_int) -> c_int {
+    unsafe {
+        dispatch(c, Function::SetInteger, |h| {
+            let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
+            let values: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+            ok(h.instance.set_numbers(vrs, &values, is_integer, "Integer"))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const ValueReference, nvr: usize, value: *const FmiBoolean) -> c_int {
+    unsafe {
+        dispatch(c, Function::SetBoolean, |h| {
+            let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
+            let values: Vec<f64> = values.iter().map(|&v| if v != 0 { 1.0 } else { 0.0 }).collect();
+            ok(h.instance.set_numbers(vrs, &values, is_boolean, "Boolean"))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const ValueReference, nvr: usize, value: *const *const c_char) -> c_int {
+    unsafe {
+        dispatch(c, Function::SetString, |h| {
+            let (vrs, pointers) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
+            let values = pointers.iter().map(|&p| text(p, "value")).collect::<FmiResult<Vec<String>>>()?;
+            ok(h.instance.set_strings(vrs, &values))
+        })
+    }
+}
+
+unsafe fn state_box<'a>(state: FmuState) -> FmiResult<&'a mut StateBox> {
+    // SAFETY: non-null FMU states come from fmi2GetFMUstate/fmi2DeSerializeFMUstate.
+    let boxed = unsafe { (state as *mut StateBox).as_mut() }.ok_or_else(|| FmiError::usage("FMUstate is a null pointer"))?;
+    if boxed.tag != STATE_TAG {
+        return Err(FmiError::usage("FMUstate was not made by this FMU"));
+    }
+    Ok(boxed)
+}
+
+/// Stores a snapshot where `state` points: into the existing box, or a new one.
+unsafe fn store_state(state: *mut FmuState, snapshot: Snapshot) -> FmiResult<()> {
+    let slot = unsafe { out(state, "FMUstate")? };
+    if slot.is_null() {
+        *slot = Box::into_raw(Box::new(StateBox { tag: STATE_TAG, snapshot })) as FmuState;
+    } else {
+        unsafe { state_box(*slot)? }.snapshot = snapshot;
+    }
+    Ok(())
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> c_int {
+    unsafe { dispatch(c, Function::GetFMUstate, |h| ok(store_state(state, h.instance.snapshot()))) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int {
+    unsafe {
+        dispatch(c, Function::SetFMUstate, |h| {
+            let boxed = state_box(state)?;
+            ok(h.instance.restore(&boxed.snapshot))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) -> c_int {
+    unsafe {
+        dispatch(c, Function::FreeFMUstate, |_| {
+            let Some(slot) = state.as_mut() else { return Ok(Status::Ok) };
+            if slot.is_null() {
+                return Ok(Status::Ok);
+            }
+            state_box(*slot)?;
+            // SAFETY: checked above to be one of our boxes; freed once, then nulled.
+            drop(Box::from_raw(*slot as *mut StateBox));
+            *slot = std::ptr::null_mut();
+            Ok(Status::Ok)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuState, size: *mut usize) -> c_int {
+    unsafe {
+        dispatch(c, Function::SerializedFMUstateSize, |h| {
+            let bytes = h.instance.serialize(&state_box(state)?.snapshot)?;
+            *out(size, "size")? = bytes.len();
+            Ok(Status::Ok)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, serialized: *mut c_char, size: usize) -> c_int {
+    unsafe {
+        dispatch(c, Function::SerializeFMUstate, |h| {
+            let bytes = h.instance.serialize(&state_box(state)?.snapshot)?;
+            if size < bytes.len() {
+                return Err(FmiError::usage(format!("buffer of {size} bytes is too small for {} bytes", bytes.len())));
+            }
+            let buffer = slice_mut(serialized as *mut u8, bytes.len(), "serializedState")?;
+            buffer.copy_from_slice(&bytes);
+            Ok(Status::Ok)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, serialized: *const c_char, size: usize, state: *mut FmuState) -> c_int {
+    unsafe {
+        dispatch(c, Function::DeSerializeFMUstate, |h| {
+            let bytes = slice(serialized as *const u8, size, "serializedState")?;
+            let snapshot = h.instance.deserialize(bytes)?;
+            ok(store_state(state, snapshot))
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: Component,
+    _unknown: *const ValueReference,
+    _n_unknown: usize,
+    _known: *const ValueReference,
+    _n_known: usize,
+    _dv_known: *const f64,
+    _dv_unknown: *mut f64,
+) -> c_int {
+    unsafe { dispatch(c, Function::GetDirectionalDerivative, |_| Err(FmiError::usage("directional derivatives are not provided (providesDirectionalDerivative=false)"))) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(c: Component, _vr: *const ValueReference, _nvr: usize, _order: *const c_int, _value: *const f64) -> c_int {
+    unsafe { dispatch(c, Function::SetRealInputDerivatives, |_| Err(FmiError::usage("input derivatives are not supported (canInterpolateInputs=false)"))) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(c: Component, _vr: *const ValueReference, _nvr: usize, _order: *const c_int, _value: *mut f64) -> c_int {
+    unsafe { dispatch(c, Function::GetRealOutputDerivatives, |_| Err(FmiError::usage("output derivatives are not provided (maxOutputDerivativeOrder=0)"))) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(c: Component, current_communication_point: f64, step_size: f64, _no_set_fmu_state_prior: FmiBoolean) -> c_int {
+    unsafe { dispatch(c, Function::DoStep, |h| ok(h.instance.do_step(current_communication_point, step_size))) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> c_int {
+    // Steps are synchronous, so the table never lets this through; kept for the importer.
+    unsafe { dispatch(c, Function::CancelStep, |_| Err(FmiError::usage("no asynchronous step to cancel"))) }
+}
+
+const DO_STEP_STATUS: c_int = 0;
+const PENDING_STATUS: c_int = 1;
+const LAST_SUCCESSFUL_TIME: c_int = 2;
+const TERMINATED: c_int = 3;
+
+fn no_such_status(kind: c_int, type_name: &str) -> FmiError {
+    FmiError::discard(format!("status kind {kind} has no {type_name} value here (steps are synchronous)"))
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStatus(c: Component, kind: c_int, value: *mut c_int) -> c_int {
+    unsafe {
+        dispatch(c, Function::GetStatus, |_| match kind {
+            DO_STEP_STATUS => {
+                *out(value, "value")? = Status::Ok as c_int;
+                Ok(Status::Ok)
+            }
+            other => Err(no_such_status(other, "fmi2Status")),
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mut f64) -> c_int {
+    unsafe {
+        dispatch(c, Function::GetRealStatus, |h| match kind {
+            LAST_SUCCESSFUL_TIME => {
+                *out(value, "value")? = h.instance.time();
+                Ok(Status::Ok)
+            }
+            other => Err(no_such_status(other, "Real")),
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Component, kind: c_int, _value: *mut c_int) -> c_int {
+    unsafe { dispatch(c, Function::GetIntegerStatus, |_| Err(no_such_status(kind, "Integer"))) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: *mut FmiBoolean) -> c_int {
+    unsafe {
+        dispatch(c, Function::GetBooleanStatus, |_| match kind {
+            // The slave never asks the master to stop.
+            TERMINATED => {
+                *out(value, "value")? = 0;
+                Ok(Status::Ok)
+            }
+            other => Err(no_such_status(other, "Boolean")),
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStringStatus(c: Component, kind: c_int, _value: *mut *const c_char) -> c_int {
+    let _ = PENDING_STATUS;
+    unsafe { dispatch(c, Function::GetStringStatus, |_| Err(no_such_status(kind, "String"))) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resource_uris_in_their_forms() {
+        assert_eq!(resource_directory("file:///tmp/a%20b/resources"), Some(PathBuf::from("/tmp/a b/resources")));
+        assert_eq!(resource_directory("file:/tmp/r/"), Some(PathBuf::from("/tmp/r/")));
+        assert_eq!(resource_directory("file://localhost/tmp/r"), Some(PathBuf::from("/tmp/r")));
+        assert_eq!(resource_directory("file://server/share"), None);
+        assert_eq!(resource_directory("http://x/y"), None);
+        assert_eq!(resource_directory("file:///tmp/%zz"), None);
+        assert_eq!(resource_directory("file:///tmp/%2"), None);
+    }
+
+    #[test]
+    fn percent_is_escaped_for_printf_loggers() {
+        assert_eq!(c_text("100% sure").to_str().unwrap(), "100%% sure");
+    }
+}

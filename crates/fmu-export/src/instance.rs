@@ -1,0 +1,378 @@
+//! One FMU instance in safe Rust: values, the model, the state machine, FMU states and
+//! logging. The C ABI (abi.rs) only translates pointers and calls in here.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::fsm::State;
+use crate::models::{DynModel, ModelKind, Values};
+use crate::spec::{Causality, Kind, Variable, LOG_CATEGORIES};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(i32)]
+pub enum Status {
+    Ok = 0,
+    Warning = 1,
+    Discard = 2,
+    Error = 3,
+    Fatal = 4,
+    Pending = 5,
+}
+
+/// A failed call: its status and what to tell the user. `poisons` moves the instance to the
+/// Error state (the model itself failed); argument and call-order errors leave it as it was.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FmiError {
+    pub status: Status,
+    pub message: String,
+    pub poisons: bool,
+}
+
+impl FmiError {
+    pub fn usage(message: impl Into<String>) -> Self {
+        Self { status: Status::Error, message: message.into(), poisons: false }
+    }
+    pub fn model(message: impl Into<String>) -> Self {
+        Self { status: Status::Error, message: message.into(), poisons: true }
+    }
+    pub fn discard(message: impl Into<String>) -> Self {
+        Self { status: Status::Discard, message: message.into(), poisons: false }
+    }
+}
+
+pub type FmiResult<T> = Result<T, FmiError>;
+
+/// Where log messages go: the importer's callback, or a test's collector.
+pub trait LogSink: Send {
+    fn log(&self, status: Status, category: &str, message: &str);
+}
+
+/// Everything an FMU state (fmi2FMUstate) captures.
+pub struct Snapshot {
+    kind: ModelKind,
+    state: State,
+    time: f64,
+    values: Values,
+    model: Option<Box<dyn DynModel>>,
+    /// For snapshots read from bytes: the model's state, applied to a freshly built model.
+    model_state: Option<serde_json::Value>,
+}
+
+/// The serialized form of a snapshot (after the magic bytes and the format version).
+#[derive(Serialize, Deserialize)]
+struct SerializedSnapshot {
+    model: String,
+    guid: String,
+    state: State,
+    time: f64,
+    values: Values,
+    model_state: Option<serde_json::Value>,
+}
+
+pub const SNAPSHOT_MAGIC: &[u8; 8] = b"DERATFMU";
+pub const SNAPSHOT_FORMAT_VERSION: u32 = 1;
+
+pub struct Instance {
+    pub kind: ModelKind,
+    pub state: State,
+    pub name: String,
+    values: Values,
+    model: Option<Box<dyn DynModel>>,
+    model_stale: bool,
+    outputs_stale: bool,
+    time: f64,
+    resources: Option<PathBuf>,
+    logging_on: bool,
+    categories: [bool; LOG_CATEGORIES.len()],
+    sink: Box<dyn LogSink>,
+}
+
+fn category_index(name: &str) -> Option<usize> {
+    LOG_CATEGORIES.iter().position(|(n, _)| *n == name)
+}
+
+impl Instance {
+    pub fn new(kind: ModelKind, name: &str, resources: Option<PathBuf>, logging_on: bool, sink: Box<dyn LogSink>) -> Self {
+        let spec = &kind.registered().spec;
+        Self {
+            kind,
+            state: State::Instantiated,
+            name: name.into(),
+            values: Values::start(spec),
+            model: None,
+            model_stale: true,
+            outputs_stale: true,
+            time: 0.0,
+            resources,
+            logging_on,
+            categories: [true; LOG_CATEGORIES.len()],
+            sink,
+        }
+    }
+
+    fn variables(&self) -> &'static [Variable] {
+        &self.kind.registered().spec.variables
+    }
+
+    /// Errors and fatal errors are always reported; the rest when logging is on for the category.
+    pub fn log(&self, status: Status, category: &str, message: &str) {
+        let always = matches!(status, Status::Error | Status::Fatal);
+        let enabled = self.logging_on && category_index(category).is_none_or(|i| self.categories[i]);
+        if always || enabled {
+            self.sink.log(status, category, message);
+        }
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult<()> {
+        self.logging_on = on;
+        if categories.is_empty() {
+            self.categories = [on; LOG_CATEGORIES.len()];
+            return Ok(());
+        }
+        for name in categories {
+            let i = category_index(name).ok_or_else(|| FmiError::usage(format!("unknown log category `{name}`; known: {}", LOG_CATEGORIES.iter().map(|c| c.0).collect::<Vec<_>>().join(", "))))?;
+            self.categories[i] = on;
+        }
+        Ok(())
+    }
+
+    pub fn setup_experiment(&mut self, start_time: f64) -> FmiResult<()> {
+        if !start_time.is_finite() {
+            return Err(FmiError::usage(format!("start time {start_time} is not finite")));
+        }
+        self.time = start_time;
+        Ok(())
+    }
+
+    /// Builds the model from the parameters if they changed since, then the outputs.
+    fn refresh(&mut self) -> FmiResult<()> {
+        if self.model.is_none() || self.model_stale {
+            let model = self.kind.build(&self.values, self.resources.as_deref()).map_err(|e| FmiError::model(format!("cannot initialise {}: {e}", self.kind.registered().spec.identifier)))?;
+            self.model = Some(model);
+            self.model_stale = false;
+            self.outputs_stale = true;
+        }
+        if self.outputs_stale {
+            if let Some(model) = &self.model {
+                model.update_outputs(&mut self.values);
+            }
+            self.outputs_stale = false;
+        }
+        Ok(())
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> FmiResult<()> {
+        self.state = State::InitializationMode;
+        self.refresh()
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> FmiResult<()> {
+        self.refresh()?;
+        self.state = State::StepComplete;
+        Ok(())
+    }
+
+    pub fn terminate(&mut self) -> FmiResult<()> {
+        self.state = State::Terminated;
+        Ok(())
+    }
+
+    pub fn reset(&mut self) -> FmiResult<()> {
+        let spec = &self.kind.registered().spec;
+        self.values = Values::start(spec);
+        self.model = None;
+        self.model_stale = true;
+        self.outputs_stale = true;
+        self.time = 0.0;
+        self.state = State::Instantiated;
+        Ok(())
+    }
+
+    fn variable(&self, vr: u32, accepts: impl Fn(&Kind) -> bool, type_name: &str) -> FmiResult<&'static Variable> {
+        let v = self.variables().get(vr as usize).ok_or_else(|| FmiError::usage(format!("unknown value reference {vr}")))?;
+        if !accepts(&v.kind) {
+            return Err(FmiError::usage(format!("value reference {vr} (`{}`) is not of type {type_name}", v.name)));
+        }
+        Ok(v)
+    }
+
+    /// Values of numeric variables (Real, Integer/Enumeration, Boolean) by reference.
+    pub fn get_numbers(&mut self, vrs: &[u32], accepts: impl Fn(&Kind) -> bool + Copy, type_name: &str, out: &mut dyn FnMut(usize, f64)) -> FmiResult<()> {
+        for &vr in vrs {
+            self.variable(vr, accepts, type_name)?;
+        }
+        self.refresh()?;
+        for (i, &vr) in vrs.iter().enumerate() {
+            out(i, self.values.numbers[vr as usize]);
+        }
+        Ok(())
+    }
+
+    fn check_settable(&self, v: &Variable) -> FmiResult<()> {
+        match v.causality {
+            Causality::Input => Ok(()),
+            Causality::Parameter if matches!(self.state, State::Instantiated | State::InitializationMode) => Ok(()),
+            Causality::Parameter => Err(FmiError::usage(format!("`{}` is a fixed parameter: it can be set only before fmi2ExitInitializationMode", v.name))),
+            _ => Err(FmiError::usage(format!("`{}` is an output and cannot be set", v.name))),
+        }
+    }
+
+    /// Sets numeric variables; every value is checked before any is written.
+    pub fn set_numbers(&mut self, vrs: &[u32], values: &[f64], accepts: impl Fn(&Kind) -> bool + Copy, type_name: &str) -> FmiResult<()> {
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let v = self.variable(vr, accepts, type_name)?;
+            self.check_settable(v)?;
+            let valid = match &v.kind {
+                Kind::Real => value.is_finite(),
+                Kind::Enumeration(_, items) => (1..=items.len() as i64).contains(&(value as i64)),
+                _ => true,
+            };
+            if !valid {
+                return Err(FmiError::usage(format!("{value} is not a valid value for `{}`", v.name)));
+            }
+            if let (Some(min), Kind::Real) = (v.min, &v.kind) {
+                if value < min {
+                    return Err(FmiError::usage(format!("{value} is below the minimum {min} of `{}`", v.name)));
+                }
+            }
+        }
+        for (&vr, &value) in vrs.iter().zip(values) {
+            self.values.numbers[vr as usize] = value;
+            if self.variables()[vr as usize].causality == Causality::Parameter {
+                self.model_stale = true;
+            }
+        }
+        self.outputs_stale = true;
+        Ok(())
+    }
+
+    pub fn get_strings(&mut self, vrs: &[u32]) -> FmiResult<Vec<String>> {
+        for &vr in vrs {
+            self.variable(vr, |k| *k == Kind::String, "String")?;
+        }
+        Ok(vrs.iter().map(|&vr| self.values.strings[vr as usize].clone()).collect())
+    }
+
+    pub fn set_strings(&mut self, vrs: &[u32], values: &[String]) -> FmiResult<()> {
+        for &vr in vrs {
+            let v = self.variable(vr, |k| *k == Kind::String, "String")?;
+            self.check_settable(v)?;
+        }
+        for (&vr, value) in vrs.iter().zip(values) {
+            self.values.strings[vr as usize] = value.clone();
+        }
+        self.model_stale = true;
+        self.outputs_stale = true;
+        Ok(())
+    }
+
+    pub fn do_step(&mut self, communication_point: f64, h: f64) -> FmiResult<()> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(FmiError::usage(format!("communication step size {h} must be positive and finite")));
+        }
+        let tolerance = 1e-9 * self.time.abs().max(1.0);
+        if !communication_point.is_finite() || (communication_point - self.time).abs() > tolerance {
+            return Err(FmiError::usage(format!("communication point {communication_point} does not continue the last one, {}", self.time)));
+        }
+        self.refresh()?;
+        let model = self.model.as_mut().expect("refresh built the model");
+        match model.do_step(&self.values, communication_point, h) {
+            Ok(events) => {
+                for event in events {
+                    self.log(Status::Ok, "logEvents", &event);
+                }
+            }
+            Err(e) => return Err(FmiError::model(format!("step from t = {communication_point} s failed: {e}"))),
+        }
+        self.time = communication_point + h;
+        self.outputs_stale = true;
+        Ok(())
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            kind: self.kind,
+            state: self.state,
+            time: self.time,
+            values: self.values.clone(),
+            model: if self.model_stale { None } else { self.model.as_ref().map(|m| m.clone_box()) },
+            model_state: None,
+        }
+    }
+
+    pub fn restore(&mut self, snapshot: &Snapshot) -> FmiResult<()> {
+        if snapshot.kind != self.kind {
+            return Err(FmiError::usage(format!("the FMU state belongs to {:?}, not to {:?}", snapshot.kind, self.kind)));
+        }
+        let model = match (&snapshot.model, &snapshot.model_state) {
+            (Some(model), _) => Some(model.clone_box()),
+            (None, Some(state)) => {
+                let mut model = self.kind.build(&snapshot.values, self.resources.as_deref()).map_err(|e| FmiError::usage(format!("cannot rebuild the model for the FMU state: {e}")))?;
+                model.set_state_json(state.clone()).map_err(FmiError::usage)?;
+                Some(model)
+            }
+            (None, None) => None,
+        };
+        self.model_stale = model.is_none();
+        self.model = model;
+        self.values = snapshot.values.clone();
+        self.time = snapshot.time;
+        self.state = snapshot.state;
+        self.outputs_stale = true;
+        Ok(())
+    }
+
+    pub fn serialize(&self, snapshot: &Snapshot) -> FmiResult<Vec<u8>> {
+        let registered = self.kind.registered();
+        let model_state = match (&snapshot.model, &snapshot.model_state) {
+            (Some(model), _) => Some(model.state_json()),
+            (None, state) => state.clone(),
+        };
+        let body = SerializedSnapshot {
+            model: registered.spec.identifier.into(),
+            guid: registered.guid.clone(),
+            state: snapshot.state,
+            time: snapshot.time,
+            values: snapshot.values.clone(),
+            model_state,
+        };
+        let mut bytes = SNAPSHOT_MAGIC.to_vec();
+        bytes.extend_from_slice(&SNAPSHOT_FORMAT_VERSION.to_le_bytes());
+        serde_json::to_writer(&mut bytes, &body).map_err(|e| FmiError::usage(format!("cannot serialize the FMU state: {e}")))?;
+        Ok(bytes)
+    }
+
+    /// Reads bytes written by `serialize`, refusing another model's, another format
+    /// version's, or anything that does not parse into this model's state.
+    pub fn deserialize(&self, bytes: &[u8]) -> FmiResult<Snapshot> {
+        let corrupt = |why: &str| FmiError::usage(format!("not a serialized FMU state of {}: {why}", self.kind.registered().spec.identifier));
+        if bytes.len() < 12 || &bytes[..8] != SNAPSHOT_MAGIC {
+            return Err(corrupt("wrong magic bytes"));
+        }
+        let version = u32::from_le_bytes(bytes[8..12].try_into().expect("four bytes"));
+        if version != SNAPSHOT_FORMAT_VERSION {
+            return Err(corrupt(&format!("format version {version}, this FMU reads {SNAPSHOT_FORMAT_VERSION}")));
+        }
+        let body: SerializedSnapshot = serde_json::from_slice(&bytes[12..]).map_err(|e| corrupt(&e.to_string()))?;
+        let registered = self.kind.registered();
+        if body.model != registered.spec.identifier || body.guid != registered.guid {
+            return Err(corrupt(&format!("it was written by {} with GUID {}", body.model, body.guid)));
+        }
+        let n = registered.spec.variables.len();
+        if body.values.numbers.len() != n || body.values.strings.len() != n || body.values.numbers.iter().any(|v| !v.is_finite()) {
+            return Err(corrupt("its variable values do not fit this model"));
+        }
+        if !matches!(body.state, State::Instantiated | State::InitializationMode | State::StepComplete | State::Terminated) {
+            return Err(corrupt(&format!("it was taken in state {:?}, from which no simulation continues", body.state)));
+        }
+        if let Some(state) = &body.model_state {
+            self.kind.check_state(state).map_err(|e| corrupt(&e))?;
+        }
+        Ok(Snapshot { kind: self.kind, state: body.state, time: body.time, values: body.values, model: None, model_state: body.model_state })
+    }
+}

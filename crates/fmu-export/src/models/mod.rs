@@ -1,0 +1,200 @@
+//! The three FMUs. Each file holds only what is particular to its model: the variable
+//! declaration and the few lines that connect the variables to fmu-core.
+
+mod controller;
+mod motor_thermal;
+mod vehicle;
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use fmu_core::Params;
+use serde::de::DeserializeOwned;
+use serde::Deserialize as _;
+use serde::Serialize;
+
+use crate::spec::{Kind, ModelSpec};
+
+pub use controller::DeratingControllerFmu;
+pub use motor_thermal::MotorThermalFmu;
+pub use vehicle::VehicleFmu;
+
+/// Declares a model's own variables once: an index enum and the table in the same order.
+macro_rules! declare_variables {
+    ($enum_name:ident { $($variant:ident => $decl:expr,)* }) => {
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[repr(usize)]
+        #[allow(dead_code)]
+        pub enum $enum_name { $($variant,)* }
+
+        impl From<$enum_name> for usize {
+            fn from(v: $enum_name) -> usize {
+                v as usize
+            }
+        }
+
+        impl $enum_name {
+            pub fn declarations() -> Vec<$crate::spec::Variable> {
+                vec![$($decl,)*]
+            }
+        }
+    };
+}
+pub(crate) use declare_variables;
+
+/// The variable values of one instance, indexed by value reference (booleans, integers and
+/// enumerations are held as exact f64).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Values {
+    pub numbers: Vec<f64>,
+    pub strings: Vec<String>,
+}
+
+impl Values {
+    pub fn start(spec: &ModelSpec) -> Self {
+        Self {
+            numbers: spec.variables.iter().map(|v| v.start.unwrap_or(0.0)).collect(),
+            strings: spec.variables.iter().map(|v| v.start_string.clone().unwrap_or_default()).collect(),
+        }
+    }
+
+    pub fn get(&self, index: impl Into<usize>) -> f64 {
+        self.numbers[index.into()]
+    }
+
+    pub fn set(&mut self, index: impl Into<usize>, value: f64) {
+        self.numbers[index.into()] = value;
+    }
+
+    pub fn string(&self, index: impl Into<usize>) -> &str {
+        &self.strings[index.into()]
+    }
+
+    /// The core's parameter tree: defaults overwritten by every parameter the FMU exposes.
+    pub fn params(&self, spec: &ModelSpec) -> Result<Params, String> {
+        let mut tree = serde_json::to_value(Params::default()).map_err(|e| e.to_string())?;
+        for (i, v) in spec.variables.iter().enumerate() {
+            let Some((path, conversion)) = v.core_path else { continue };
+            let leaf = path.split('.').try_fold(&mut tree, |node, key| node.get_mut(key)).ok_or_else(|| format!("no parameter {path}"))?;
+            let value = self.numbers[i];
+            *leaf = match v.kind {
+                Kind::Boolean => serde_json::Value::Bool(value != 0.0),
+                Kind::Integer => serde_json::Value::from(value as i64),
+                _ => serde_json::Value::from(conversion.to_core(value)),
+            };
+        }
+        let params: Params = serde_json::from_value(tree).map_err(|e| e.to_string())?;
+        params.validate().map_err(|e| e.to_string())?;
+        Ok(params)
+    }
+}
+
+/// What a model must provide; everything else (state machine, get/set, FMU state,
+/// logging, the XML) is shared.
+pub trait FmuModel: Sized + Clone + Send + 'static {
+    type State: Serialize + DeserializeOwned + Clone;
+    fn spec() -> ModelSpec;
+    fn build(spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Self, String>;
+    /// Outputs from the inputs and the state at the current communication point.
+    fn update_outputs(&self, values: &mut Values);
+    /// Advances from `time` by `h`; returns messages for the logEvents category.
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String>;
+    fn state(&self) -> Self::State;
+    fn set_state(&mut self, state: Self::State);
+}
+
+/// The object-safe face of a model inside an instance.
+pub trait DynModel: Send {
+    fn update_outputs(&self, values: &mut Values);
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String>;
+    fn state_json(&self) -> serde_json::Value;
+    fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), String>;
+    fn clone_box(&self) -> Box<dyn DynModel>;
+}
+
+impl<M: FmuModel> DynModel for M {
+    fn update_outputs(&self, values: &mut Values) {
+        FmuModel::update_outputs(self, values)
+    }
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String> {
+        FmuModel::do_step(self, values, time, h)
+    }
+    fn state_json(&self) -> serde_json::Value {
+        serde_json::to_value(self.state()).expect("model state serialises")
+    }
+    fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), String> {
+        let state: M::State = serde_json::from_value(state).map_err(|e| format!("model state does not fit: {e}"))?;
+        self.set_state(state);
+        Ok(())
+    }
+    fn clone_box(&self) -> Box<dyn DynModel> {
+        Box::new(self.clone())
+    }
+}
+
+/// The models this library serves; the GUID passed to fmi2Instantiate selects one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelKind {
+    MotorThermal,
+    DeratingController,
+    Vehicle,
+}
+
+/// A model's spec and GUID, computed once per process (immutable afterwards).
+pub struct Registered {
+    pub kind: ModelKind,
+    pub spec: ModelSpec,
+    pub guid: String,
+}
+
+impl ModelKind {
+    pub const ALL: [ModelKind; 3] = [ModelKind::MotorThermal, ModelKind::DeratingController, ModelKind::Vehicle];
+
+    pub fn registered(self) -> &'static Registered {
+        static REGISTRY: OnceLock<Vec<Registered>> = OnceLock::new();
+        let all = REGISTRY.get_or_init(|| {
+            Self::ALL
+                .iter()
+                .map(|&kind| {
+                    let spec = match kind {
+                        ModelKind::MotorThermal => MotorThermalFmu::spec(),
+                        ModelKind::DeratingController => DeratingControllerFmu::spec(),
+                        ModelKind::Vehicle => VehicleFmu::spec(),
+                    };
+                    let guid = spec.guid();
+                    Registered { kind, spec, guid }
+                })
+                .collect()
+        });
+        &all[self as usize]
+    }
+
+    pub fn from_guid(guid: &str) -> Option<ModelKind> {
+        Self::ALL.into_iter().find(|k| k.registered().guid == guid)
+    }
+
+    pub fn from_identifier(identifier: &str) -> Option<ModelKind> {
+        Self::ALL.into_iter().find(|k| k.registered().spec.identifier == identifier)
+    }
+
+    /// Whether a serialized model state parses into this model's state type.
+    pub fn check_state(self, state: &serde_json::Value) -> Result<(), String> {
+        fn parses<M: FmuModel>(state: &serde_json::Value) -> Result<(), String> {
+            M::State::deserialize(state).map(|_| ()).map_err(|e| format!("model state does not fit: {e}"))
+        }
+        match self {
+            ModelKind::MotorThermal => parses::<MotorThermalFmu>(state),
+            ModelKind::DeratingController => parses::<DeratingControllerFmu>(state),
+            ModelKind::Vehicle => parses::<VehicleFmu>(state),
+        }
+    }
+
+    pub fn build(self, values: &Values, resources: Option<&Path>) -> Result<Box<dyn DynModel>, String> {
+        let spec = &self.registered().spec;
+        Ok(match self {
+            ModelKind::MotorThermal => Box::new(MotorThermalFmu::build(spec, values, resources)?),
+            ModelKind::DeratingController => Box::new(DeratingControllerFmu::build(spec, values, resources)?),
+            ModelKind::Vehicle => Box::new(VehicleFmu::build(spec, values, resources)?),
+        })
+    }
+}

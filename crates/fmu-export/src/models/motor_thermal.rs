@@ -1,0 +1,82 @@
+//! MotorThermal: the motor's losses and its 4-node thermal network.
+
+use std::path::Path;
+
+use fmu_core::params::rad_s_to_rpm;
+use fmu_core::thermal::{MotorThermal, NodeTemps};
+
+use super::{declare_variables, FmuModel, Values};
+use crate::spec::{core_parameters, Conversion, ModelSpec, Variable};
+
+const K: Conversion = Conversion::CelsiusToKelvin;
+const OPERATING_POINT: &[&str] = &["motor_torque", "motor_speed"];
+
+declare_variables!(V {
+    MotorTorque => Variable::input("motor_torque", "N.m", 0.0, "Motor torque"),
+    MotorSpeed => Variable::input("motor_speed", "rad/s", 0.0, "Motor speed"),
+    CoolantInlet => Variable::input("coolant_inlet_temperature", "K", K.to_fmu(65.0), "Coolant inlet temperature").with_min(0.0),
+    EndWinding => Variable::output("end_winding_temperature", "K", &[], "End-winding temperature"),
+    Stator => Variable::output("stator_temperature", "K", &[], "Stator (iron and slot copper) temperature"),
+    Rotor => Variable::output("rotor_temperature", "K", &[], "Rotor (iron and magnets) temperature"),
+    HeatEndWinding => Variable::output("heat_end_winding", "W", OPERATING_POINT, "Heat into the end windings: their copper loss"),
+    HeatStator => Variable::output("heat_stator", "W", OPERATING_POINT, "Heat into the stator: slot copper and the stator's share of the iron loss"),
+    HeatRotor => Variable::output("heat_rotor", "W", OPERATING_POINT, "Heat into the rotor: its share of the iron loss and the magnet loss"),
+    TotalLoss => Variable::output("total_loss", "W", OPERATING_POINT, "All losses"),
+    EndWindingCopperLoss => Variable::output("end_winding_copper_loss", "W", OPERATING_POINT, "End-winding copper loss (the PLP controller's input)"),
+    ElectricalPower => Variable::output("electrical_power", "W", OPERATING_POINT, "Electrical power: mechanical power plus all losses"),
+});
+
+#[derive(Clone)]
+pub struct MotorThermalFmu {
+    core: MotorThermal,
+}
+
+impl FmuModel for MotorThermalFmu {
+    type State = NodeTemps;
+
+    fn spec() -> ModelSpec {
+        let mut variables = V::declarations();
+        variables.extend(core_parameters(&["motor.", "thermal.", "sim.initial_temp_c"]));
+        ModelSpec {
+            identifier: "MotorThermal",
+            description: "Losses and 4-node lumped-parameter thermal network of a 206 kW PMSM (coolant, end windings, stator, rotor)",
+            variables,
+            stop_time: 600.0,
+            step_size: 0.01,
+        }
+    }
+
+    fn build(spec: &ModelSpec, values: &Values, _resources: Option<&Path>) -> Result<Self, String> {
+        Ok(Self { core: MotorThermal::new(&values.params(spec)?) })
+    }
+
+    fn update_outputs(&self, values: &mut Values) {
+        let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
+        let torque = values.get(V::MotorTorque);
+        let losses = self.core.losses(torque, speed_rpm);
+        let temps = self.core.temps;
+        values.set(V::EndWinding, K.to_fmu(temps.end_winding_c));
+        values.set(V::Stator, K.to_fmu(temps.stator_c));
+        values.set(V::Rotor, K.to_fmu(temps.rotor_c));
+        values.set(V::HeatEndWinding, losses.end_winding);
+        values.set(V::HeatStator, losses.stator);
+        values.set(V::HeatRotor, losses.rotor);
+        values.set(V::TotalLoss, losses.total());
+        values.set(V::EndWindingCopperLoss, losses.end_winding);
+        values.set(V::ElectricalPower, self.core.motor.electrical_power(torque, speed_rpm, &losses));
+    }
+
+    fn do_step(&mut self, values: &Values, _time: f64, h: f64) -> Result<Vec<String>, String> {
+        let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
+        self.core.step(values.get(V::MotorTorque), speed_rpm, K.to_core(values.get(V::CoolantInlet)), h);
+        Ok(Vec::new())
+    }
+
+    fn state(&self) -> NodeTemps {
+        self.core.temps
+    }
+
+    fn set_state(&mut self, state: NodeTemps) {
+        self.core.temps = state;
+    }
+}

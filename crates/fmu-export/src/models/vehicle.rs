@@ -1,0 +1,125 @@
+//! Vehicle: the forward-backward longitudinal model on a closed circuit.
+
+use std::path::{Path, PathBuf};
+
+use fmu_core::metrics::LapCounter;
+use fmu_core::params::rpm_to_rad_s;
+use fmu_core::track::Track;
+use fmu_core::vehicle::{StepPlan, Vehicle, VehicleState};
+use serde::{Deserialize, Serialize};
+
+use super::{declare_variables, FmuModel, Values};
+use crate::spec::{core_parameters, Kind, ModelSpec, Variable};
+
+const LIMITS: &[&str] = &["allowed_torque_positive", "allowed_torque_negative"];
+
+declare_variables!(V {
+    AllowedPositive => Variable::input("allowed_torque_positive", "N.m", 250.0, "Allowed motoring torque (>= 0)"),
+    AllowedNegative => Variable::input("allowed_torque_negative", "N.m", -250.0, "Allowed regenerating torque (<= 0)"),
+    MotorTorque => Variable::output("motor_torque", "N.m", LIMITS, "Motor torque over the coming step"),
+    MotorSpeed => Variable::output("motor_speed", "rad/s", &[], "Motor speed"),
+    VehicleSpeed => Variable::output("vehicle_speed", "m/s", &[], "Vehicle speed"),
+    DesiredSpeed => Variable::output("desired_speed", "m/s", &[], "Desired speed of the profile at the current distance"),
+    Distance => Variable::output("distance", "m", &[], "Distance driven since the start"),
+    CompletedLaps => Variable::discrete_output("completed_laps", Kind::Integer, &[], "Start-line crossings so far"),
+    LastLapTime => Variable::output("last_lap_time", "s", &[], "Time of the last completed lap (0 before the first)"),
+    TrackFile => Variable::string_parameter("track_file", "", "Track file (JSON segments or TUMFTM CSV); empty: the embedded handling circuit; relative paths are taken from the FMU's resources/"),
+    NominalStep => Variable::parameter("nominal_step", Kind::Real, 0.01, "Step the motor-torque output is planned for until the first doStep; then the last step's size").with_min(1e-6),
+});
+
+#[derive(Clone, Serialize, Deserialize)]
+pub struct VehicleFmuState {
+    vehicle: VehicleState,
+    laps: LapCounter,
+    planned_step: f64,
+}
+
+#[derive(Clone)]
+pub struct VehicleFmu {
+    vehicle: Vehicle,
+    laps: LapCounter,
+    planned_step: f64,
+}
+
+fn load_track(file: &str, resources: Option<&Path>) -> Result<Track, String> {
+    if file.is_empty() {
+        return Ok(Track::default_circuit());
+    }
+    let path = PathBuf::from(file);
+    let path = if path.is_absolute() {
+        path
+    } else {
+        resources.ok_or_else(|| format!("track_file `{file}` is relative but the FMU got no resource location"))?.join(path)
+    };
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("track_file {}: {e}", path.display()))?;
+    let track = if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+        Track::from_tumftm_csv(path.file_stem().map_or("track".into(), |s| s.to_string_lossy().into_owned()), &text, 15.0)
+    } else {
+        Track::from_json(&text)
+    };
+    track.map_err(|e| format!("track_file {}: {e}", path.display()))
+}
+
+impl VehicleFmu {
+    fn plan(&self, values: &Values) -> StepPlan {
+        self.vehicle.plan(values.get(V::AllowedPositive), values.get(V::AllowedNegative), self.planned_step)
+    }
+}
+
+impl FmuModel for VehicleFmu {
+    type State = VehicleFmuState;
+
+    fn spec() -> ModelSpec {
+        let mut variables = V::declarations();
+        variables.extend(core_parameters(&["vehicle.", "profile.", "motor.max_speed_rpm"]));
+        ModelSpec {
+            identifier: "Vehicle",
+            description: "Forward-backward longitudinal model of a 1250 kg electric sports car following a desired-speed profile on a closed circuit",
+            variables,
+            stop_time: 430.0,
+            step_size: 0.01,
+        }
+    }
+
+    fn build(spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Self, String> {
+        let params = values.params(spec)?;
+        let track = load_track(values.string(V::TrackFile), resources)?;
+        let vehicle = Vehicle::new(&params, &track);
+        let laps = LapCounter::new(vehicle.lap_length());
+        Ok(Self { vehicle, laps, planned_step: values.get(V::NominalStep) })
+    }
+
+    fn update_outputs(&self, values: &mut Values) {
+        values.set(V::MotorTorque, self.plan(values).motor_torque);
+        values.set(V::MotorSpeed, rpm_to_rad_s(self.vehicle.motor_speed_rpm()));
+        values.set(V::VehicleSpeed, self.vehicle.state.speed);
+        values.set(V::DesiredSpeed, self.vehicle.desired_speed());
+        values.set(V::Distance, self.vehicle.state.distance);
+        values.set(V::CompletedLaps, self.laps.completed() as f64);
+        values.set(V::LastLapTime, self.laps.lap_times(0.0).last().copied().unwrap_or(0.0));
+    }
+
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String> {
+        self.planned_step = h;
+        let plan = self.plan(values);
+        let start = self.vehicle.state.distance;
+        self.vehicle.apply(&plan);
+        let laps_before = self.laps.completed();
+        self.laps.record(time, h, start, self.vehicle.state.distance);
+        Ok(if self.laps.completed() > laps_before {
+            vec![format!("lap {} completed at t = {:.3} s", self.laps.completed(), self.laps.crossings().last().unwrap())]
+        } else {
+            Vec::new()
+        })
+    }
+
+    fn state(&self) -> VehicleFmuState {
+        VehicleFmuState { vehicle: self.vehicle.state, laps: self.laps.clone(), planned_step: self.planned_step }
+    }
+
+    fn set_state(&mut self, state: VehicleFmuState) {
+        self.vehicle.state = state.vehicle;
+        self.laps = state.laps;
+        self.planned_step = state.planned_step;
+    }
+}

@@ -1,0 +1,387 @@
+//! A model's one declaration: its variables with units, causality and start values. The
+//! modelDescription.xml, the GUID and the C-ABI dispatch are all derived from it.
+
+use fmu_core::params::{leaves, PARAMETER_INFO};
+use fmu_core::Params;
+use model_description as md;
+
+pub use md::{Causality, Variability};
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Kind {
+    Real,
+    Integer,
+    Boolean,
+    String,
+    /// An enumeration with its type name and items (name, description), valued 1, 2, ...
+    Enumeration(&'static str, &'static [(&'static str, &'static str)]),
+}
+
+/// How a core value converts to the FMU's SI unit: fmu = core + offset or core * factor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Conversion {
+    None,
+    CelsiusToKelvin,
+    RpmToRadPerSecond,
+    KmhToMetrePerSecond,
+}
+
+impl Conversion {
+    pub const KELVIN_OFFSET: f64 = 273.15;
+
+    pub fn to_fmu(self, core: f64) -> f64 {
+        match self {
+            Conversion::None => core,
+            Conversion::CelsiusToKelvin => core + Self::KELVIN_OFFSET,
+            Conversion::RpmToRadPerSecond => fmu_core::params::rpm_to_rad_s(core),
+            Conversion::KmhToMetrePerSecond => core / 3.6,
+        }
+    }
+
+    pub fn to_core(self, fmu: f64) -> f64 {
+        match self {
+            Conversion::None => fmu,
+            Conversion::CelsiusToKelvin => fmu - Self::KELVIN_OFFSET,
+            Conversion::RpmToRadPerSecond => fmu_core::params::rad_s_to_rpm(fmu),
+            Conversion::KmhToMetrePerSecond => fmu * 3.6,
+        }
+    }
+
+    /// The FMU unit and conversion for a unit of the core's parameter table.
+    fn for_core_unit(unit: &'static str) -> (&'static str, Conversion) {
+        match unit {
+            "degC" => ("K", Conversion::CelsiusToKelvin),
+            "rpm" => ("rad/s", Conversion::RpmToRadPerSecond),
+            "km/h" => ("m/s", Conversion::KmhToMetrePerSecond),
+            other => (other, Conversion::None),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Variable {
+    pub name: String,
+    pub description: String,
+    pub kind: Kind,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub unit: Option<&'static str>,
+    /// Start value (in the FMU's unit); booleans and enumerations as numbers.
+    pub start: Option<f64>,
+    pub start_string: Option<String>,
+    pub min: Option<f64>,
+    /// For outputs: the names of the inputs they depend on at the same instant.
+    pub depends_on: &'static [&'static str],
+    /// For parameters taken from the core's tree: its dotted path and the unit conversion.
+    pub core_path: Option<(&'static str, Conversion)>,
+}
+
+impl Variable {
+    fn new(name: &str, description: &str, kind: Kind, causality: Causality, variability: Variability) -> Self {
+        Self {
+            name: name.into(),
+            description: description.into(),
+            kind,
+            causality,
+            variability,
+            unit: None,
+            start: None,
+            start_string: None,
+            min: None,
+            depends_on: &[],
+            core_path: None,
+        }
+    }
+
+    pub fn input(name: &str, unit: &'static str, start: f64, description: &str) -> Self {
+        Self { unit: Some(unit), start: Some(start), ..Self::new(name, description, Kind::Real, Causality::Input, Variability::Continuous) }
+    }
+
+    pub fn output(name: &str, unit: &'static str, depends_on: &'static [&'static str], description: &str) -> Self {
+        Self { unit: Some(unit), depends_on, ..Self::new(name, description, Kind::Real, Causality::Output, Variability::Continuous) }
+    }
+
+    pub fn discrete_output(name: &str, kind: Kind, depends_on: &'static [&'static str], description: &str) -> Self {
+        Self { depends_on, ..Self::new(name, description, kind, Causality::Output, Variability::Discrete) }
+    }
+
+    pub fn parameter(name: &str, kind: Kind, start: f64, description: &str) -> Self {
+        Self { start: Some(start), ..Self::new(name, description, kind, Causality::Parameter, Variability::Fixed) }
+    }
+
+    pub fn string_parameter(name: &str, start: &str, description: &str) -> Self {
+        Self { start_string: Some(start.into()), ..Self::new(name, description, Kind::String, Causality::Parameter, Variability::Fixed) }
+    }
+
+    pub fn with_min(mut self, min: f64) -> Self {
+        self.min = Some(min);
+        self
+    }
+}
+
+/// The FMU parameter name of a core path: unit suffixes go, since the unit is declared.
+fn fmu_parameter_name(path: &str) -> String {
+    for suffix in ["_c", "_rpm", "_kmh"] {
+        if let Some(stem) = path.strip_suffix(suffix) {
+            return stem.to_string();
+        }
+    }
+    path.to_string()
+}
+
+/// Parameters of the core's tree whose path starts with one of `prefixes`, with the
+/// defaults as start values.
+pub fn core_parameters(prefixes: &[&str]) -> Vec<Variable> {
+    let defaults = serde_json::to_value(Params::default()).expect("parameters serialise");
+    let values: std::collections::HashMap<String, serde_json::Value> = leaves(&defaults).into_iter().collect();
+    PARAMETER_INFO
+        .iter()
+        .filter(|info| prefixes.iter().any(|p| info.path.starts_with(p)))
+        .map(|info| {
+            let (unit, conversion) = Conversion::for_core_unit(info.unit);
+            let value = &values[info.path];
+            let (kind, start) = match value {
+                serde_json::Value::Bool(b) => (Kind::Boolean, if *b { 1.0 } else { 0.0 }),
+                serde_json::Value::Number(n) if n.is_f64() => (Kind::Real, conversion.to_fmu(n.as_f64().unwrap())),
+                serde_json::Value::Number(n) => (Kind::Integer, n.as_f64().unwrap()),
+                other => panic!("parameter {} has an unsupported type: {other}", info.path),
+            };
+            let mut v = Variable::parameter(&fmu_parameter_name(info.path), kind.clone(), start, info.description);
+            if kind == Kind::Real {
+                v.unit = Some(unit);
+            }
+            v.core_path = Some((info.path, conversion));
+            v
+        })
+        .collect()
+}
+
+/// Everything particular to one FMU.
+#[derive(Debug, Clone)]
+pub struct ModelSpec {
+    pub identifier: &'static str,
+    pub description: &'static str,
+    pub variables: Vec<Variable>,
+    pub stop_time: f64,
+    pub step_size: f64,
+}
+
+/// Unit definitions: every unit the FMUs use, in SI base units, with display units.
+fn unit_definition(name: &str) -> md::Unit {
+    let base = |f: &dyn Fn(&mut md::BaseUnit)| {
+        let mut b = md::BaseUnit::default();
+        f(&mut b);
+        Some(b)
+    };
+    let (base_unit, display_units) = match name {
+        "K" => (base(&|b| b.k = Some(1)), vec![md::DisplayUnit { name: "degC".into(), factor: None, offset: Some(-273.15) }]),
+        "rad/s" => (base(&|b| {
+            b.s = Some(-1);
+            b.rad = Some(1)
+        }), vec![md::DisplayUnit { name: "rpm".into(), factor: Some(30.0 / std::f64::consts::PI), offset: None }]),
+        "m/s" => (base(&|b| {
+            b.m = Some(1);
+            b.s = Some(-1)
+        }), vec![md::DisplayUnit { name: "km/h".into(), factor: Some(3.6), offset: None }]),
+        "N.m" => (base(&|b| {
+            b.kg = Some(1);
+            b.m = Some(2);
+            b.s = Some(-2)
+        }), vec![]),
+        "W" => (base(&|b| {
+            b.kg = Some(1);
+            b.m = Some(2);
+            b.s = Some(-3)
+        }), vec![md::DisplayUnit { name: "kW".into(), factor: Some(1e-3), offset: None }]),
+        "s" => (base(&|b| b.s = Some(1)), vec![]),
+        "m" => (base(&|b| b.m = Some(1)), vec![]),
+        "kg" => (base(&|b| b.kg = Some(1)), vec![]),
+        "m2" => (base(&|b| b.m = Some(2)), vec![]),
+        "kg/m3" => (base(&|b| {
+            b.kg = Some(1);
+            b.m = Some(-3)
+        }), vec![]),
+        "m/s2" => (base(&|b| {
+            b.m = Some(1);
+            b.s = Some(-2)
+        }), vec![]),
+        "N.m/A" => (base(&|b| {
+            b.kg = Some(1);
+            b.m = Some(2);
+            b.s = Some(-2);
+            b.a = Some(-1)
+        }), vec![]),
+        "Ohm" => (base(&|b| {
+            b.kg = Some(1);
+            b.m = Some(2);
+            b.s = Some(-3);
+            b.a = Some(-2)
+        }), vec![]),
+        "A" => (base(&|b| b.a = Some(1)), vec![]),
+        "1/K" => (base(&|b| b.k = Some(-1)), vec![]),
+        "J/K" => (base(&|b| {
+            b.kg = Some(1);
+            b.m = Some(2);
+            b.s = Some(-2);
+            b.k = Some(-1)
+        }), vec![]),
+        "K/W" => (base(&|b| {
+            b.kg = Some(-1);
+            b.m = Some(-2);
+            b.s = Some(3);
+            b.k = Some(1)
+        }), vec![]),
+        "1" => (None, vec![]),
+        other => panic!("unit `{other}` has no definition"),
+    };
+    md::Unit { name: name.into(), base_unit, display_units }
+}
+
+fn display_unit_of(unit: &str) -> Option<String> {
+    match unit {
+        "K" => Some("degC".into()),
+        "rad/s" => Some("rpm".into()),
+        "m/s" => Some("km/h".into()),
+        _ => None,
+    }
+}
+
+pub const LOG_CATEGORIES: &[(&str, &str)] = &[
+    ("logStatusWarning", "Warnings"),
+    ("logStatusError", "Errors (always reported)"),
+    ("logStatusFatal", "Fatal errors (always reported)"),
+    ("logEvents", "Model events, e.g. derating becoming active or a lap completed"),
+    ("logCalls", "Every FMI function call"),
+];
+
+impl ModelSpec {
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.variables.iter().position(|v| v.name == name)
+    }
+
+    /// The description with an empty GUID: what the GUID is computed from.
+    fn description_without_guid(&self) -> md::ModelDescription {
+        let mut units: Vec<&str> = self.variables.iter().filter_map(|v| v.unit).collect();
+        units.sort_unstable();
+        units.dedup();
+        let enumerations: Vec<md::SimpleType> = {
+            let mut seen = Vec::new();
+            for v in &self.variables {
+                if let Kind::Enumeration(name, items) = &v.kind {
+                    if !seen.iter().any(|(n, _)| n == name) {
+                        seen.push((*name, *items));
+                    }
+                }
+            }
+            seen.into_iter()
+                .map(|(name, items)| md::SimpleType {
+                    name: name.into(),
+                    description: None,
+                    kind: md::SimpleTypeKind::Enumeration(md::EnumerationType {
+                        quantity: None,
+                        items: items.iter().enumerate().map(|(i, (n, d))| md::EnumerationItem { name: (*n).into(), value: i as i32 + 1, description: Some((*d).into()) }).collect(),
+                    }),
+                })
+                .collect()
+        };
+        let variables: Vec<md::ScalarVariable> = self.variables.iter().enumerate().map(|(vr, v)| self.scalar_variable(vr, v)).collect();
+        let index = |name: &str| self.index_of(name).map(|i| i as u32 + 1).unwrap_or_else(|| panic!("{}: no variable `{name}`", self.identifier));
+        let parameters: Vec<u32> =
+            self.variables.iter().enumerate().filter(|(_, v)| v.causality == Causality::Parameter).map(|(i, _)| i as u32 + 1).collect();
+        let outputs: Vec<md::Unknown> = self
+            .variables
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.causality == Causality::Output)
+            .map(|(i, v)| md::Unknown { index: i as u32 + 1, dependencies: Some(v.depends_on.iter().map(|n| index(n)).collect()) })
+            .collect();
+        // At initialisation an output also depends on the parameters the model is built from.
+        let initial_unknowns = outputs
+            .iter()
+            .map(|u| {
+                let mut deps = u.dependencies.clone().unwrap_or_default();
+                deps.extend(&parameters);
+                deps.sort_unstable();
+                md::Unknown { index: u.index, dependencies: Some(deps) }
+            })
+            .collect();
+        md::ModelDescription {
+            fmi_version: "2.0".into(),
+            model_name: self.identifier.into(),
+            guid: String::new(),
+            description: Some(self.description.into()),
+            author: None,
+            version: Some(env!("CARGO_PKG_VERSION").into()),
+            generation_tool: Some(format!("fmu-export {}", env!("CARGO_PKG_VERSION"))),
+            variable_naming_convention: Some("flat".into()),
+            number_of_event_indicators: Some(0),
+            co_simulation: Some(md::CoSimulation {
+                model_identifier: self.identifier.into(),
+                needs_execution_tool: Some(false),
+                can_handle_variable_communication_step_size: Some(true),
+                can_interpolate_inputs: Some(false),
+                max_output_derivative_order: Some(0),
+                can_run_asynchronuously: Some(false),
+                can_be_instantiated_only_once_per_process: Some(false),
+                can_not_use_memory_management_functions: Some(true),
+                can_get_and_set_fmu_state: Some(true),
+                can_serialize_fmu_state: Some(true),
+                provides_directional_derivative: Some(false),
+            }),
+            model_exchange: None,
+            unit_definitions: Some(md::UnitDefinitions { units: units.into_iter().map(unit_definition).collect() }),
+            type_definitions: (!enumerations.is_empty()).then_some(md::TypeDefinitions { simple_types: enumerations }),
+            log_categories: Some(md::LogCategories {
+                categories: LOG_CATEGORIES.iter().map(|(n, d)| md::Category { name: (*n).into(), description: Some((*d).into()) }).collect(),
+            }),
+            default_experiment: Some(md::DefaultExperiment { start_time: Some(0.0), stop_time: Some(self.stop_time), tolerance: None, step_size: Some(self.step_size) }),
+            model_variables: md::ModelVariables { variables },
+            model_structure: md::ModelStructure {
+                outputs: Some(md::Unknowns { unknowns: outputs }),
+                derivatives: None,
+                initial_unknowns: Some(md::Unknowns { unknowns: initial_unknowns }),
+            },
+        }
+    }
+
+    fn scalar_variable(&self, vr: usize, v: &Variable) -> md::ScalarVariable {
+        let is_output = v.causality == Causality::Output;
+        let kind = match &v.kind {
+            Kind::Real => md::VariableKind::Real(md::RealVariable {
+                declared_type: None,
+                unit: v.unit.map(String::from),
+                display_unit: v.unit.and_then(display_unit_of),
+                min: v.min,
+                max: None,
+                start: v.start,
+            }),
+            Kind::Integer => md::VariableKind::Integer(md::IntegerVariable { start: v.start.map(|s| s as i32), ..Default::default() }),
+            Kind::Boolean => md::VariableKind::Boolean(md::BooleanVariable { declared_type: None, start: v.start.map(|s| s != 0.0) }),
+            Kind::String => md::VariableKind::String(md::StringVariable { declared_type: None, start: v.start_string.clone() }),
+            Kind::Enumeration(name, _) => {
+                md::VariableKind::Enumeration(md::EnumerationVariable { declared_type: (*name).into(), min: None, max: None, start: v.start.map(|s| s as i32) })
+            }
+        };
+        md::ScalarVariable {
+            name: v.name.clone(),
+            value_reference: vr as u32,
+            description: Some(v.description.clone()),
+            causality: Some(v.causality),
+            variability: Some(v.variability),
+            initial: is_output.then_some(md::Initial::Calculated),
+            kind,
+        }
+    }
+
+    /// A deterministic GUID from the model's interface (its description without the GUID).
+    pub fn guid(&self) -> String {
+        let xml = self.description_without_guid().to_xml().expect("a generated description serialises");
+        format!("{{{}}}", uuid::Uuid::new_v5(&uuid::Uuid::NAMESPACE_OID, xml.as_bytes()))
+    }
+
+    pub fn model_description(&self) -> md::ModelDescription {
+        let mut description = self.description_without_guid();
+        description.guid = self.guid();
+        description
+    }
+}
