@@ -1,0 +1,341 @@
+//! The C ABI called as an importer would (without a logger: log output is checked by the
+//! fmpy harness), on bad input, out of order, with FMU states, and from many threads.
+
+use std::ffi::{c_int, CString};
+use std::ptr::{null, null_mut};
+
+use fmu_core::params::rpm_to_rad_s;
+use fmu_core::thermal::MotorThermal;
+use fmu_core::Params;
+use fmu_export::abi::*;
+use fmu_export::models::ModelKind;
+
+const OK: c_int = 0;
+const DISCARD: c_int = 2;
+const ERROR: c_int = 3;
+
+fn callbacks() -> CallbackFunctions {
+    CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: null_mut() }
+}
+
+struct Fmu {
+    c: Component,
+    _callbacks: Box<CallbackFunctions>,
+}
+
+impl Fmu {
+    fn new(kind: ModelKind) -> Fmu {
+        let callbacks = Box::new(callbacks());
+        let name = CString::new("test").unwrap();
+        let guid = CString::new(kind.registered().guid.clone()).unwrap();
+        let resources = CString::new("file:///nonexistent/resources").unwrap();
+        let c = unsafe { fmi2Instantiate(name.as_ptr(), 1, guid.as_ptr(), resources.as_ptr(), &*callbacks, 0, 0) };
+        assert!(!c.is_null());
+        Fmu { c, _callbacks: callbacks }
+    }
+
+    fn vr(kind: ModelKind, name: &str) -> u32 {
+        kind.registered().spec.index_of(name).unwrap_or_else(|| panic!("no {name}")) as u32
+    }
+
+    fn initialize(&self) {
+        unsafe {
+            assert_eq!(fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0), OK);
+            assert_eq!(fmi2EnterInitializationMode(self.c), OK);
+            assert_eq!(fmi2ExitInitializationMode(self.c), OK);
+        }
+    }
+
+    fn set(&self, vr: u32, value: f64) -> c_int {
+        unsafe { fmi2SetReal(self.c, &vr, 1, &value) }
+    }
+
+    fn get(&self, vr: u32) -> f64 {
+        let mut value = f64::NAN;
+        assert_eq!(unsafe { fmi2GetReal(self.c, &vr, 1, &mut value) }, OK);
+        value
+    }
+}
+
+impl Drop for Fmu {
+    fn drop(&mut self) {
+        unsafe { fmi2FreeInstance(self.c) };
+    }
+}
+
+#[test]
+fn instantiate_refuses_bad_arguments() {
+    let cb = callbacks();
+    let name = CString::new("x").unwrap();
+    let guid = CString::new(ModelKind::Vehicle.registered().guid.clone()).unwrap();
+    let wrong = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
+    unsafe {
+        assert!(fmi2Instantiate(null(), 1, guid.as_ptr(), null(), &cb, 0, 0).is_null());
+        assert!(fmi2Instantiate(name.as_ptr(), 0, guid.as_ptr(), null(), &cb, 0, 0).is_null(), "Model Exchange is not offered");
+        assert!(fmi2Instantiate(name.as_ptr(), 1, wrong.as_ptr(), null(), &cb, 0, 0).is_null());
+        assert!(fmi2Instantiate(name.as_ptr(), 1, null(), null(), null(), 0, 0).is_null());
+        // no callbacks and no resource location: still an instance
+        let c = fmi2Instantiate(name.as_ptr(), 1, guid.as_ptr(), null(), null(), 0, 0);
+        assert!(!c.is_null());
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn null_component_and_pointers_are_errors() {
+    unsafe {
+        assert_eq!(fmi2DoStep(null_mut(), 0.0, 0.01, 1), ERROR);
+        assert_eq!(fmi2GetReal(null_mut(), null(), 0, null_mut()), ERROR);
+        fmi2FreeInstance(null_mut());
+    }
+    let fmu = Fmu::new(ModelKind::MotorThermal);
+    fmu.initialize();
+    unsafe {
+        assert_eq!(fmi2GetReal(fmu.c, null(), 1, null_mut()), ERROR);
+        assert_eq!(fmi2GetReal(fmu.c, null(), 0, null_mut()), OK, "empty requests may pass null");
+        assert_eq!(fmi2GetFMUstate(fmu.c, null_mut()), ERROR);
+        assert_eq!(fmi2SetFMUstate(fmu.c, null_mut()), ERROR);
+    }
+}
+
+#[test]
+fn call_order_is_enforced() {
+    let fmu = Fmu::new(ModelKind::MotorThermal);
+    let vr = Fmu::vr(ModelKind::MotorThermal, "end_winding_temperature");
+    let mut value = 0.0;
+    unsafe {
+        assert_eq!(fmi2DoStep(fmu.c, 0.0, 0.01, 1), ERROR, "no step before initialisation");
+        assert_eq!(fmi2GetReal(fmu.c, &vr, 1, &mut value), ERROR, "no get in Instantiated");
+        assert_eq!(fmi2ExitInitializationMode(fmu.c), ERROR);
+        assert_eq!(fmi2EnterInitializationMode(fmu.c), OK);
+        assert_eq!(fmi2SetupExperiment(fmu.c, 0, 0.0, 0.0, 0, 0.0), ERROR, "setup only when instantiated");
+        assert_eq!(fmi2ExitInitializationMode(fmu.c), OK);
+        assert_eq!(fmi2DoStep(fmu.c, 0.0, 0.01, 1), OK);
+        assert_eq!(fmi2DoStep(fmu.c, 5.0, 0.01, 1), ERROR, "the communication point must continue");
+        assert_eq!(fmi2DoStep(fmu.c, 0.01, -1.0, 1), ERROR);
+        assert_eq!(fmi2DoStep(fmu.c, 0.01, f64::NAN, 1), ERROR);
+        assert_eq!(fmi2CancelStep(fmu.c), ERROR);
+        assert_eq!(fmi2Terminate(fmu.c), OK);
+        assert_eq!(fmi2DoStep(fmu.c, 0.01, 0.01, 1), ERROR, "no step after terminate");
+        assert_eq!(fmi2GetReal(fmu.c, &vr, 1, &mut value), OK, "get after terminate");
+        assert_eq!(fmi2Reset(fmu.c), OK);
+        assert_eq!(fmi2EnterInitializationMode(fmu.c), OK, "usable again after reset");
+    }
+}
+
+#[test]
+fn bad_values_and_references_are_refused_without_harm() {
+    let kind = ModelKind::MotorThermal;
+    let fmu = Fmu::new(kind);
+    let torque = Fmu::vr(kind, "motor_torque");
+    let r12 = Fmu::vr(kind, "thermal.r12");
+    let output = Fmu::vr(kind, "total_loss");
+    assert_eq!(fmu.set(r12, -1.0), OK, "checked as a whole at initialisation");
+    unsafe {
+        assert_eq!(fmi2EnterInitializationMode(fmu.c), ERROR, "negative resistance refused");
+        assert_eq!(fmi2Reset(fmu.c), OK);
+    }
+    fmu.initialize();
+    assert_eq!(fmu.set(torque, f64::NAN), ERROR);
+    assert_eq!(fmu.set(torque, f64::INFINITY), ERROR);
+    assert_eq!(fmu.set(9999, 1.0), ERROR);
+    assert_eq!(fmu.set(output, 1.0), ERROR, "outputs are not settable");
+    assert_eq!(fmu.set(r12, 0.1), ERROR, "fixed parameters are not settable after initialisation");
+    let mut i = 0;
+    unsafe {
+        assert_eq!(fmi2GetInteger(fmu.c, &torque, 1, &mut i), ERROR, "type mismatch");
+    }
+    assert_eq!(fmu.set(torque, 100.0), OK);
+    assert!(fmu.get(output) > 0.0, "the instance still works");
+}
+
+#[test]
+fn enumeration_and_string_parameters() {
+    let fmu = Fmu::new(ModelKind::DeratingController);
+    let strategy = Fmu::vr(ModelKind::DeratingController, "strategy");
+    unsafe {
+        assert_eq!(fmi2SetInteger(fmu.c, &strategy, 1, &7), ERROR, "not an item");
+        assert_eq!(fmi2SetInteger(fmu.c, &strategy, 1, &1), OK);
+    }
+    fmu.initialize();
+    let vehicle = Fmu::new(ModelKind::Vehicle);
+    let track = Fmu::vr(ModelKind::Vehicle, "track_file");
+    let missing = CString::new("no-such-track.json").unwrap();
+    unsafe {
+        assert_eq!(fmi2SetString(vehicle.c, &track, 1, &missing.as_ptr()), OK);
+        assert_eq!(fmi2EnterInitializationMode(vehicle.c), ERROR, "a missing track file is an error");
+        assert_eq!(fmi2Reset(vehicle.c), OK);
+        let mut value = null();
+        assert_eq!(fmi2GetString(vehicle.c, &track, 1, &mut value), ERROR, "no get before initialisation");
+        assert_eq!(fmi2EnterInitializationMode(vehicle.c), OK);
+        assert_eq!(fmi2GetString(vehicle.c, &track, 1, &mut value), OK);
+        assert_eq!(std::ffi::CStr::from_ptr(value).to_str().unwrap(), "");
+    }
+}
+
+#[test]
+fn status_queries() {
+    let fmu = Fmu::new(ModelKind::Vehicle);
+    fmu.initialize();
+    let mut t = 0.0;
+    let mut b = 1;
+    unsafe {
+        assert_eq!(fmi2DoStep(fmu.c, 0.0, 0.25, 1), OK);
+        assert_eq!(fmi2GetRealStatus(fmu.c, 2, &mut t), OK);
+        assert_eq!(t, 0.25);
+        assert_eq!(fmi2GetBooleanStatus(fmu.c, 3, &mut b), OK);
+        assert_eq!(b, 0);
+        assert_eq!(fmi2GetRealStatus(fmu.c, 0, &mut t), DISCARD);
+        let mut unknown = [0u32; 1];
+        assert_eq!(fmi2GetDirectionalDerivative(fmu.c, unknown.as_ptr(), 1, unknown.as_mut_ptr(), 1, null(), null_mut()), ERROR);
+    }
+}
+
+/// Drives MotorThermal with a torque and speed step and compares with fmu-core.
+fn motor_run(fmu: &Fmu, torque: f64, speed_rpm: f64, steps: usize) -> Vec<f64> {
+    let kind = ModelKind::MotorThermal;
+    let (t_vr, n_vr, ew_vr) = (Fmu::vr(kind, "motor_torque"), Fmu::vr(kind, "motor_speed"), Fmu::vr(kind, "end_winding_temperature"));
+    let mut out = Vec::new();
+    for k in 0..steps {
+        assert_eq!(fmu.set(t_vr, torque), OK);
+        assert_eq!(fmu.set(n_vr, rpm_to_rad_s(speed_rpm)), OK);
+        out.push(fmu.get(ew_vr));
+        assert_eq!(unsafe { fmi2DoStep(fmu.c, k as f64 * 0.1, 0.1, 1) }, OK);
+    }
+    out
+}
+
+#[test]
+fn motor_thermal_matches_fmu_core_exactly() {
+    let fmu = Fmu::new(ModelKind::MotorThermal);
+    fmu.initialize();
+    let got = motor_run(&fmu, 200.0, 6000.0, 500);
+    let mut core = MotorThermal::new(&Params::default());
+    for (k, value) in got.iter().enumerate() {
+        let expected = core.temps.end_winding_c + 273.15;
+        assert!((value - expected).abs() <= 1e-9 * expected, "step {k}: {value} vs {expected}");
+        // the FMU converts rad/s back to rpm; the core is driven with the same round trip
+        core.step(200.0, fmu_core::params::rad_s_to_rpm(rpm_to_rad_s(6000.0)), 65.0, 0.1);
+    }
+}
+
+#[test]
+fn fmu_state_restores_and_serializes_exactly() {
+    for kind in ModelKind::ALL {
+        let fmu = Fmu::new(kind);
+        fmu.initialize();
+        let output = kind.registered().spec.variables.iter().position(|v| v.causality == fmu_export::spec::Causality::Output).unwrap() as u32;
+        let step = |from: usize, to: usize| {
+            let mut values = Vec::new();
+            for k in from..to {
+                values.push(fmu.get(output));
+                assert_eq!(unsafe { fmi2DoStep(fmu.c, k as f64 * 0.5, 0.5, 1) }, OK);
+            }
+            values
+        };
+        step(0, 40);
+        let mut state: FmuState = null_mut();
+        let mut size = 0usize;
+        unsafe {
+            assert_eq!(fmi2GetFMUstate(fmu.c, &mut state), OK);
+            assert_eq!(fmi2SerializedFMUstateSize(fmu.c, state, &mut size), OK);
+        }
+        let mut bytes = vec![0u8; size];
+        unsafe { assert_eq!(fmi2SerializeFMUstate(fmu.c, state, bytes.as_mut_ptr() as *mut _, size), OK) };
+        let first = step(40, 100);
+        unsafe { assert_eq!(fmi2SetFMUstate(fmu.c, state), OK) };
+        assert_eq!(step(40, 100), first, "{kind:?}: in-memory state");
+        // a fresh instance restored from the bytes continues identically
+        let other = Fmu::new(kind);
+        other.initialize();
+        let mut restored: FmuState = null_mut();
+        unsafe {
+            assert_eq!(fmi2DeSerializeFMUstate(other.c, bytes.as_ptr() as *const _, size, &mut restored), OK);
+            assert_eq!(fmi2SetFMUstate(other.c, restored), OK);
+        }
+        let mut again = Vec::new();
+        for k in 40..100 {
+            again.push(other.get(output));
+            assert_eq!(unsafe { fmi2DoStep(other.c, k as f64 * 0.5, 0.5, 1) }, OK);
+        }
+        assert_eq!(again, first, "{kind:?}: serialized state");
+        unsafe {
+            assert_eq!(fmi2FreeFMUstate(fmu.c, &mut state), OK);
+            assert!(state.is_null());
+            assert_eq!(fmi2FreeFMUstate(other.c, &mut restored), OK);
+            assert_eq!(fmi2FreeFMUstate(other.c, &mut restored), OK, "freeing null is fine");
+        }
+    }
+}
+
+#[test]
+fn corrupt_or_foreign_serialized_states_are_refused() {
+    let motor = Fmu::new(ModelKind::MotorThermal);
+    motor.initialize();
+    let vehicle = Fmu::new(ModelKind::Vehicle);
+    vehicle.initialize();
+    let serialize = |fmu: &Fmu| {
+        let mut state: FmuState = null_mut();
+        let mut size = 0;
+        unsafe {
+            fmi2GetFMUstate(fmu.c, &mut state);
+            fmi2SerializedFMUstateSize(fmu.c, state, &mut size);
+            let mut bytes = vec![0u8; size];
+            assert_eq!(fmi2SerializeFMUstate(fmu.c, state, bytes.as_mut_ptr() as *mut _, size - 1), ERROR, "buffer too small");
+            fmi2SerializeFMUstate(fmu.c, state, bytes.as_mut_ptr() as *mut _, size);
+            fmi2FreeFMUstate(fmu.c, &mut state);
+            bytes
+        }
+    };
+    let good = serialize(&motor);
+    let deserialize = |bytes: &[u8]| {
+        let mut state: FmuState = null_mut();
+        let status = unsafe { fmi2DeSerializeFMUstate(motor.c, bytes.as_ptr() as *const _, bytes.len(), &mut state) };
+        if !state.is_null() {
+            unsafe { fmi2FreeFMUstate(motor.c, &mut state) };
+        }
+        status
+    };
+    assert_eq!(deserialize(&good), OK);
+    assert_eq!(deserialize(&serialize(&vehicle)), ERROR, "another model's state");
+    assert_eq!(deserialize(&good[..good.len() / 2]), ERROR, "truncated");
+    assert_eq!(deserialize(&[]), ERROR);
+    let mut wrong_version = good.clone();
+    wrong_version[8] = 99;
+    assert_eq!(deserialize(&wrong_version), ERROR);
+    let text = String::from_utf8_lossy(&good[12..]).replace("\"end_winding_c\"", "\"end_winding\"");
+    let mut wrong_state = good[..12].to_vec();
+    wrong_state.extend_from_slice(text.as_bytes());
+    assert_eq!(deserialize(&wrong_state), ERROR, "model state of the wrong shape");
+    let mut flipped = good.clone();
+    for i in (12..flipped.len()).step_by(7) {
+        flipped[i] ^= 0x5a;
+    }
+    assert_eq!(deserialize(&flipped), ERROR);
+    // the instance is unharmed by all of this
+    let vr = Fmu::vr(ModelKind::MotorThermal, "end_winding_temperature");
+    assert_eq!(motor.get(vr), 338.15);
+}
+
+#[test]
+fn many_instances_in_many_threads_do_not_interfere() {
+    let reference: Vec<Vec<f64>> = (0..4).map(|i| {
+        let fmu = Fmu::new(ModelKind::MotorThermal);
+        fmu.initialize();
+        motor_run(&fmu, 50.0 + 50.0 * i as f64, 3000.0 * (i + 1) as f64, 300)
+    }).collect();
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..4)
+            .map(|i| {
+                scope.spawn(move || {
+                    let fmu = Fmu::new(ModelKind::MotorThermal);
+                    fmu.initialize();
+                    motor_run(&fmu, 50.0 + 50.0 * i as f64, 3000.0 * (i + 1) as f64, 300)
+                })
+            })
+            .collect();
+        for (i, h) in handles.into_iter().enumerate() {
+            assert_eq!(h.join().unwrap(), reference[i]);
+        }
+    });
+}
