@@ -1,5 +1,19 @@
 #!/usr/bin/env bash
-# Every test of the project: the Rust workspace (unit, integration, CLI).
+# Every test of the project: the Rust workspace (unit, integration, CLI, C ABI), then the
+# fmpy harness against freshly exported FMUs, in a local virtual environment.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
 cargo test --workspace --release --locked
+
+cargo build --release --locked --workspace --examples
+fmu_dir=target/fmus
+./target/release/derating export --out "$fmu_dir"
+
+venv=.venv
+if [ ! -x "$venv/bin/python" ]; then
+    python3 -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r tests/fmpy/requirements.txt
+DERATING_FMU_DIR="$PWD/$fmu_dir" DERATING_CORE_REFERENCE="$PWD/target/release/examples/core_reference" \
+    "$venv/bin/python" -m pytest -q tests/fmpy

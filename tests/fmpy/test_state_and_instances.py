@@ -1,0 +1,113 @@
+"""FMU state save/restore through fmpy, two instances in one process, and logging."""
+
+import ctypes
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+from fmpy.fmi1 import FMICallException
+
+from conftest import MODELS
+
+
+def slave(fmus, model, tmp_path, name="instance"):
+    md = read_model_description(fmus[model])
+    unzipdir = extract(fmus[model], unzipdir=str(tmp_path / f"{model}-{name}"))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    vrs = {v.name: v.valueReference for v in md.modelVariables}
+    return fmu, vrs
+
+
+def start(fmu):
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+
+
+def drive_motor(fmu, vrs, t0, n, torque=230.0, speed=900.0):
+    out = []
+    for k in range(n):
+        fmu.setReal([vrs["motor_torque"], vrs["motor_speed"]], [torque, speed])
+        out.append(fmu.getReal([vrs["end_winding_temperature"], vrs["total_loss"]]))
+        fmu.doStep(currentCommunicationPoint=t0 + k * 0.5, communicationStepSize=0.5)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmu_state_save_restore_and_serialize_reproduce_a_run(fmus, tmp_path, model):
+    fmu, vrs = slave(fmus, model, tmp_path)
+    start(fmu)
+    md = read_model_description(fmus[model])
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+
+    def run(t0, n):
+        rows = []
+        for k in range(n):
+            rows.append(fmu.getReal(outs))
+            fmu.doStep(currentCommunicationPoint=t0 + k * 0.5, communicationStepSize=0.5)
+        return np.array(rows)
+
+    run(0.0, 60)
+    state = fmu.getFMUstate()
+    serialized = fmu.serializeFMUstate(state)
+    first = run(30.0, 80)
+    fmu.setFMUstate(state)
+    np.testing.assert_array_equal(run(30.0, 80), first)
+    restored = fmu.deSerializeFMUstate(serialized)
+    fmu.setFMUstate(restored)
+    np.testing.assert_array_equal(run(30.0, 80), first)
+    fmu.freeFMUstate(state)
+    fmu.freeFMUstate(restored)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_two_instances_in_one_process_do_not_interfere(fmus, tmp_path):
+    a, vrs = slave(fmus, "MotorThermal", tmp_path, "a")
+    b, _ = slave(fmus, "MotorThermal", tmp_path, "b")
+    start(a)
+    start(b)
+    alone, _ = slave(fmus, "MotorThermal", tmp_path, "alone")
+    start(alone)
+    reference = drive_motor(alone, vrs, 0.0, 100, torque=230.0)
+    # interleaved calls with different inputs
+    got_a, got_b = [], []
+    for k in range(100):
+        got_a.append(drive_motor(a, vrs, k * 0.5, 1, torque=230.0)[0])
+        got_b.append(drive_motor(b, vrs, k * 0.5, 1, torque=40.0)[0])
+    np.testing.assert_array_equal(np.array(got_a), reference)
+    assert not np.array_equal(np.array(got_b), reference)
+    for fmu in (a, b, alone):
+        fmu.terminate()
+        fmu.freeInstance()
+
+
+def test_errors_reach_the_logger_with_percent_escaped(fmus, tmp_path):
+    messages = []
+
+    def logger(env, instance, status, category, message):
+        messages.append((status, category.decode(), message.decode()))
+
+    md = read_model_description(fmus["Vehicle"])
+    unzipdir = extract(fmus["Vehicle"], unzipdir=str(tmp_path / "log"))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="Vehicle", instanceName="log")
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(lambda n, size: None)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(lambda p: None)
+    fmu.instantiate(callbacks=callbacks, loggingOn=True)
+    with pytest.raises(FMICallException):
+        fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.01)
+    assert any(s == 3 and "fmi2DoStep is not allowed in state Instantiated" in m for s, _, m in messages), messages
+    vrs = {v.name: v.valueReference for v in md.modelVariables}
+    fmu.setString([vrs["track_file"]], ["100%-missing.json"])
+    with pytest.raises(FMICallException):
+        fmu.enterInitializationMode()
+    assert any("100%%-missing.json" in m for _, _, m in messages), messages
+    fmu.reset()
+    fmu.setDebugLogging(True, ["logEvents"])
+    with pytest.raises(FMICallException):
+        fmu.setDebugLogging(True, ["noSuchCategory"])
+    fmu.freeInstance()

@@ -1,0 +1,47 @@
+"""fmpy's validator and a plain fmpy simulation accept every FMU."""
+
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from conftest import MODELS
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_validator_finds_no_problem(fmus, model):
+    assert validate_fmu(fmus[model]) == []
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_model_description_declares_what_we_promise(fmus, model):
+    md = read_model_description(fmus[model])
+    assert md.fmiVersion == "2.0"
+    cs = md.coSimulation
+    assert cs.modelIdentifier == model
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and cs.canHandleVariableCommunicationStepSize
+    units = {u.name: u for u in md.unitDefinitions}
+    for unit, display in [("K", "degC"), ("rad/s", "rpm")]:
+        if unit in units:
+            assert [d.name for d in units[unit].displayUnits] == [display]
+    assert "rad/s" in units
+    assert {c.name for c in md.logCategories} >= {"logStatusError", "logEvents", "logCalls"}
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert [u.variable for u in md.outputs] == outputs
+    assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
+
+
+def test_direct_feedthrough_is_declared(fmus):
+    deps = lambda model, name: sorted(
+        d.name for u in read_model_description(fmus[model]).outputs if u.variable.name == name for d in u.dependencies
+    )
+    assert deps("Vehicle", "motor_torque") == ["allowed_torque_negative", "allowed_torque_positive"]
+    assert deps("Vehicle", "motor_speed") == []
+    assert deps("DeratingController", "allowed_torque_positive") == ["coolant_inlet_temperature", "end_winding_temperature", "motor_speed"]
+    assert deps("MotorThermal", "end_winding_copper_loss") == ["motor_speed", "motor_torque"]
+    assert deps("MotorThermal", "end_winding_temperature") == []
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmpy_simulates_with_defaults(fmus, model):
+    result = simulate_fmu(fmus[model], stop_time=2.0)
+    assert len(result) > 10 and result["time"][-1] == pytest.approx(2.0)
