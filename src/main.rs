@@ -7,8 +7,12 @@ mod report;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result};
+use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
+use derating::importer::LogTarget;
+use derating::run_fmu::{run_fmu, RunFmuOptions};
 use clap::{Parser, Subcommand, ValueEnum};
 use fmu_core::derating::{EnduranceTable, Strategy};
 use fmu_core::metrics::Summary;
@@ -80,6 +84,15 @@ enum Command {
         /// Skip the PNG figures.
         #[arg(long)]
         no_plots: bool,
+        /// Run fmu-core directly instead of the three FMUs through the master.
+        #[arg(long)]
+        in_process: bool,
+        /// Take the FMUs from this folder [default: export them on the fly].
+        #[arg(long, value_name = "DIR", conflicts_with = "in_process")]
+        fmus: Option<PathBuf>,
+        /// Write FMU log messages to this file instead of stderr.
+        #[arg(long, value_name = "FILE")]
+        log: Option<PathBuf>,
     },
     /// Steady node temperatures and losses per node at a constant operating point.
     SteadyState {
@@ -114,6 +127,23 @@ enum Command {
     },
     /// Print the default parameters as TOML: a starting point for `--params`.
     Params,
+    /// Simulate any FMI 2.0 Co-Simulation FMU with fixed steps.
+    RunFmu {
+        fmu: PathBuf,
+        #[arg(long)]
+        stop_time: f64,
+        #[arg(long)]
+        step: f64,
+        /// Inputs: a CSV with `time` and one column per input (linear between rows).
+        #[arg(long, value_name = "CSV")]
+        input: Option<PathBuf>,
+        /// Outputs: time and every output, one row per communication point [default: stdout].
+        #[arg(long, value_name = "CSV")]
+        out: Option<PathBuf>,
+        /// Write FMU log messages to this file instead of stderr.
+        #[arg(long, value_name = "FILE")]
+        log: Option<PathBuf>,
+    },
     /// Write MotorThermal.fmu, DeratingController.fmu and Vehicle.fmu (FMI 2.0 Co-Simulation).
     Export {
         /// Output folder.
@@ -143,7 +173,22 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Simulate { laps, strategy, out, no_plots } => simulate_command(&laps, strategy, &out, no_plots),
+        Command::Simulate { laps, strategy, out, no_plots, in_process, fmus, log } => {
+            let engine = if in_process { Engine::InProcess } else { Engine::Fmus { dir: fmus, log: log_target(log.as_deref())? } };
+            simulate_command(&laps, strategy, &out, no_plots, &engine)
+        }
+        Command::RunFmu { fmu, stop_time, step, input, out, log } => {
+            let options = RunFmuOptions { fmu, stop_time, step, input, output: out.clone(), log: log_target(log.as_deref())? };
+            let (header, rows) = run_fmu(&options)?;
+            if out.is_none() {
+                let mut text = header.join(",") + "\n";
+                for row in rows {
+                    text += &(row.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(",") + "\n");
+                }
+                emit(&text)?;
+            }
+            Ok(())
+        }
         Command::SteadyState { speed, torque, coolant, params, json } => steady_state_command(speed, torque, coolant, params.as_deref(), json),
         Command::Lut { params, json } => lut_command(params.as_deref(), json),
         Command::Aging { laps, r12_factor } => aging_command(&laps, r12_factor),
@@ -192,21 +237,53 @@ fn progress_bar(hidden: bool, label: String) -> ProgressBar {
     bar
 }
 
-fn run_laps(params: &Params, track: &Track, options: &RunOptions, json: bool) -> SimResult {
-    let bar = progress_bar(json, options.strategy.name().to_string());
-    let result = simulate(params, track, options, &mut |fraction| bar.set_position((fraction * 1000.0) as u64));
-    bar.finish_and_clear();
-    result
+/// How the laps are driven.
+enum Engine {
+    InProcess,
+    /// Through the three FMUs: from a folder, or exported on the fly.
+    Fmus { dir: Option<PathBuf>, log: LogTarget },
 }
 
-fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots: bool) -> Result<()> {
+fn log_target(path: Option<&Path>) -> Result<LogTarget> {
+    Ok(match path {
+        Some(p) => LogTarget::File(Arc::new(Mutex::new(std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?))),
+        None => LogTarget::Stderr,
+    })
+}
+
+fn run_laps(params: &Params, track: &Track, track_file: Option<&Path>, options: &RunOptions, json: bool, engine: &Engine, fmu_dir: Option<&Path>) -> Result<SimResult> {
+    let bar = progress_bar(json, options.strategy.name().to_string());
+    let mut progress = |fraction: f64| bar.set_position((fraction * 1000.0) as u64);
+    let result = match (engine, fmu_dir) {
+        (Engine::Fmus { log, .. }, Some(dir)) => {
+            let fmu_options = FmuRunOptions { fmu_dir: dir, track_file, record_every: options.record_every, log: log.clone() };
+            simulate_through_fmus(params, track, options.strategy, &fmu_options, &mut progress)?
+        }
+        _ => simulate(params, track, options, &mut progress),
+    };
+    bar.finish_and_clear();
+    Ok(result)
+}
+
+fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots: bool, engine: &Engine) -> Result<()> {
     let (params, track) = load(args)?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    // FMUs exported on the fly live in a temporary folder for this run only.
+    let exported;
+    let fmu_dir: Option<PathBuf> = match engine {
+        Engine::InProcess => None,
+        Engine::Fmus { dir: Some(dir), .. } => Some(dir.clone()),
+        Engine::Fmus { dir: None, .. } => {
+            exported = tempfile::Builder::new().prefix("derating-fmus-").tempdir()?;
+            export_fmus(exported.path(), None)?;
+            Some(exported.path().to_path_buf())
+        }
+    };
     plots::register_font();
     let motor = Motor::new(params.motor.clone());
     let mut summaries = Vec::new();
     for strategy in choice.strategies() {
-        let result = run_laps(&params, &track, &RunOptions::new(strategy), args.json);
+        let result = run_laps(&params, &track, args.track.as_deref(), &RunOptions::new(strategy), args.json, engine, fmu_dir.as_deref())?;
         let name = strategy.name();
         report::write_series_csv(&out.join(format!("{name}.csv")), &result.series)?;
         if !no_plots {
@@ -220,7 +297,8 @@ fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summaries)?);
     } else {
-        println!("{} laps of {} ({:.1} m), dt = {} s", params.sim.laps, track.name, track.length(), params.sim.dt);
+        let how = if fmu_dir.is_some() { "through MotorThermal, DeratingController and Vehicle FMUs" } else { "in-process (fmu-core)" };
+        println!("{} laps of {} ({:.1} m), dt = {} s, {how}", params.sim.laps, track.name, track.length(), params.sim.dt);
         print!("{}", report::summary_table(&summaries));
         println!("\nresults in {}/", out.display());
     }
@@ -317,7 +395,7 @@ fn aging_command(args: &LapArgs, r12_factor: f64) -> Result<()> {
         p.plp.learning.enabled = learning;
         let mut options = RunOptions::new(Strategy::Plp);
         options.plant_thermal = is_aged.then(|| aged.clone());
-        let result = run_laps(&p, &track, &options, args.json);
+        let result = run_laps(&p, &track, None, &options, args.json, &Engine::InProcess, None)?;
         let last_resort_s = result.series.iter().filter(|s| s.end_winding_c > p.plp.last_resort.start_c).count() as f64 * p.sim.dt;
         let factor = result.series.last().map_or(1.0, |s| s.learning_factor);
         let mut summary = result.summary;

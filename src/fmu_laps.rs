@@ -1,0 +1,181 @@
+//! The lap study run through the three FMUs by the master, with the same metrics code as
+//! the in-process run. The FMUs are reached only through their modelDescription and C ABI:
+//! parameters are matched by the FMUs' documented naming (a core path without its unit
+//! suffix) and converted by the unit each variable declares.
+
+use std::path::Path;
+
+use fmu_core::derating::Strategy;
+use fmu_core::metrics::MetricsRecorder;
+use fmu_core::params::{leaves, rad_s_to_rpm};
+use fmu_core::sim::{step_record, time_limit_s, SimResult, Sample};
+use fmu_core::thermal::NodeTemps;
+use fmu_core::track::Track;
+use fmu_core::vehicle::Vehicle;
+use fmu_core::Params;
+use model_description::{Causality, ModelDescription, SimpleTypeKind, VariableKind};
+
+use crate::importer::{Instance, LogTarget};
+use crate::master::{MasterError, Result, System, SystemFile, LAP_SYSTEM_TOML};
+
+const KELVIN: f64 = 273.15;
+
+/// The core value of an FMU parameter, converted to the unit the FMU declares.
+fn fmu_value(unit: Option<&str>, core_path: &str, core: f64) -> f64 {
+    match (unit, core_path) {
+        (Some("K"), p) if p.ends_with("_c") => core + KELVIN,
+        (Some("rad/s"), p) if p.ends_with("_rpm") => fmu_core::params::rpm_to_rad_s(core),
+        (Some("m/s"), p) if p.ends_with("_kmh") => core / 3.6,
+        _ => core,
+    }
+}
+
+/// Start values for every FMU parameter that corresponds to a core parameter.
+fn parameter_starts(description: &ModelDescription, params: &Params) -> Vec<(String, toml::Value)> {
+    let tree = serde_json::to_value(params).expect("parameters serialise");
+    let core = leaves(&tree);
+    let mut starts = Vec::new();
+    for v in description.model_variables.variables.iter().filter(|v| v.causality() == Causality::Parameter) {
+        let Some((path, value)) = core.iter().find(|(p, _)| [p.as_str(), p.trim_end_matches("_c"), p.trim_end_matches("_rpm"), p.trim_end_matches("_kmh")].contains(&v.name.as_str()))
+        else {
+            continue;
+        };
+        let start = match (&v.kind, value) {
+            (VariableKind::Real(r), serde_json::Value::Number(n)) => toml::Value::Float(fmu_value(r.unit.as_deref(), path, n.as_f64().unwrap_or(f64::NAN))),
+            (VariableKind::Integer(_), serde_json::Value::Number(n)) => toml::Value::Integer(n.as_i64().unwrap_or(0)),
+            (VariableKind::Boolean(_), serde_json::Value::Bool(b)) => toml::Value::Boolean(*b),
+            _ => continue,
+        };
+        starts.push((v.name.clone(), start));
+    }
+    starts
+}
+
+/// The enumeration value of `item` in the type `type_name`, from the description.
+fn enumeration_value(description: &ModelDescription, type_name: &str, item: &str) -> Option<i64> {
+    description.type_definitions.as_ref()?.simple_types.iter().find(|t| t.name == type_name).and_then(|t| match &t.kind {
+        SimpleTypeKind::Enumeration(e) => e.items.iter().find(|i| i.name == item).map(|i| i.value as i64),
+        _ => None,
+    })
+}
+
+pub struct FmuRunOptions<'a> {
+    pub fmu_dir: &'a Path,
+    /// The track file the vehicle FMU should read (None: its embedded circuit).
+    pub track_file: Option<&'a Path>,
+    pub record_every: usize,
+    pub log: LogTarget,
+}
+
+/// Indices into the value buffers read each step.
+const VEHICLE: [&str; 5] = ["distance", "vehicle_speed", "desired_speed", "motor_speed", "motor_torque"];
+const CONTROLLER: [&str; 7] = ["max_torque", "allowed_torque_positive", "allowed_torque_negative", "normalised_torque_motor", "normalised_torque_generator", "load_ratio", "learning_factor"];
+const MOTOR: [&str; 6] = ["end_winding_temperature", "stator_temperature", "rotor_temperature", "end_winding_copper_loss", "total_loss", "electrical_power"];
+
+fn value_references(instance: &Instance, names: &[&str]) -> Result<Vec<u32>> {
+    names.iter().map(|n| Ok(instance.fmu().variable(n)?.value_reference)).collect()
+}
+
+/// Loads the lap system with the parameters applied, ready at t = 0.
+pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) -> Result<System> {
+    let mut file = SystemFile::parse(LAP_SYSTEM_TOML)?;
+    for component in &mut file.components {
+        let fmu_path = options.fmu_dir.join(&component.fmu);
+        let description = crate::importer::read_description(&fmu_path)?;
+        for (name, value) in parameter_starts(&description, params) {
+            component.start.insert(name, value);
+        }
+        let inlet = toml::Value::Float(params.sim.coolant_inlet_c + KELVIN);
+        match component.name.as_str() {
+            "controller" => {
+                let value = enumeration_value(&description, "Strategy", strategy.name()).ok_or_else(|| MasterError::System(format!("{}: no strategy `{}`", fmu_path.display(), strategy.name())))?;
+                component.start.insert("strategy".into(), toml::Value::Integer(value));
+                component.start.insert("coolant_inlet_temperature".into(), inlet);
+            }
+            "motor" => {
+                component.start.insert("coolant_inlet_temperature".into(), inlet);
+            }
+            "vehicle" => {
+                component.start.insert("nominal_step".into(), toml::Value::Float(params.sim.dt));
+                if let Some(track) = options.track_file {
+                    let absolute = std::fs::canonicalize(track).map_err(|e| MasterError::System(format!("{}: {e}", track.display())))?;
+                    component.start.insert("track_file".into(), toml::Value::String(absolute.to_string_lossy().into_owned()));
+                }
+            }
+            _ => {}
+        }
+    }
+    System::new(&file, options.fmu_dir, params.sim.dt, 0.0, options.log.clone())
+}
+
+/// Drives `params.sim.laps` laps through the FMUs.
+pub fn simulate_through_fmus(params: &Params, track: &Track, strategy: Strategy, options: &FmuRunOptions, progress: &mut dyn FnMut(f64)) -> Result<SimResult> {
+    let mut system = lap_system(params, strategy, options)?;
+    let dt = params.sim.dt;
+    let laps = params.sim.laps as usize;
+    let limit = time_limit_s(&Vehicle::new(params, track), params.sim.laps);
+    let vrs = |system: &mut System, name: &str, names: &[&str]| value_references(system.component(name).expect("lap system component"), names);
+    let (vehicle_vrs, controller_vrs, motor_vrs) = (vrs(&mut system, "vehicle", &VEHICLE)?, vrs(&mut system, "controller", &CONTROLLER)?, vrs(&mut system, "motor", &MOTOR)?);
+    let active_vr = vrs(&mut system, "controller", &["derating_active"])?;
+    let (mut v, mut c, mut m, mut active) = ([0.0; 5], [0.0; 7], [0.0; 6], [false]);
+    let lap_length = track.length();
+    let mut metrics = MetricsRecorder::new(lap_length, params.sim.fluctuation_bin_rpm, NodeTemps::uniform(params.sim.initial_temp_c));
+    let mut series = Vec::new();
+    let mut step_index = 0usize;
+    let mut last_temps = NodeTemps::uniform(params.sim.initial_temp_c);
+    while metrics.completed_laps() < laps && system.time() < limit {
+        system.propagate()?;
+        let time_s = system.time();
+        system.component("vehicle").unwrap().get_real(&vehicle_vrs, &mut v)?;
+        let controller = system.component("controller").unwrap();
+        controller.get_real(&controller_vrs, &mut c)?;
+        controller.get_boolean(&active_vr, &mut active)?;
+        system.component("motor").unwrap().get_real(&motor_vrs, &mut m)?;
+        system.advance()?;
+        let mut distance_end = [0.0];
+        system.component("vehicle").unwrap().get_real(&vehicle_vrs[..1], &mut distance_end)?;
+        let mut row = Sample {
+            time_s,
+            distance_m: v[0],
+            speed_kmh: v[1] * 3.6,
+            desired_speed_kmh: v[2] * 3.6,
+            motor_speed_rpm: rad_s_to_rpm(v[3]),
+            motor_torque_nm: v[4],
+            max_torque_nm: c[0],
+            allowed_positive_nm: c[1],
+            allowed_negative_nm: c[2],
+            normalised_motor: c[3],
+            normalised_generator: c[4],
+            derating_active: active[0],
+            load_ratio: c[5],
+            learning_factor: c[6],
+            end_winding_c: m[0] - KELVIN,
+            stator_c: m[1] - KELVIN,
+            rotor_c: m[2] - KELVIN,
+            end_winding_loss_w: m[3],
+            total_loss_w: m[4],
+            electrical_power_w: m[5],
+            fluctuation_motor: 0.0,
+            fluctuation_generator: 0.0,
+        };
+        metrics.record(&step_record(&row, dt, distance_end[0]));
+        if options.record_every > 0 && step_index % options.record_every == 0 {
+            row.fluctuation_motor = metrics.fluctuation_motor();
+            row.fluctuation_generator = metrics.fluctuation_generator();
+            series.push(row);
+        }
+        step_index += 1;
+        if step_index % 2048 == 0 {
+            progress((distance_end[0] / (lap_length * laps as f64)).min(1.0));
+        }
+    }
+    let mut end = [0.0; 3];
+    system.component("motor").unwrap().get_real(&motor_vrs[..3], &mut end)?;
+    last_temps.end_winding_c = end[0] - KELVIN;
+    last_temps.stator_c = end[1] - KELVIN;
+    last_temps.rotor_c = end[2] - KELVIN;
+    metrics.record_final_temps(&last_temps);
+    system.terminate()?;
+    let completed = metrics.completed_laps() >= laps;
+    Ok(SimResult { summary: metrics.summary(strategy.name(), completed), series })
+}

@@ -1,0 +1,486 @@
+//! Importing FMI 2.0 Co-Simulation FMUs like any importer: unzip into a private temporary
+//! directory, read modelDescription.xml with the modelDescription crate, `dlopen` the binary
+//! through libc and resolve all 34 functions, and wrap an instance in a safe API.
+
+use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use model_description::{Causality, ModelDescription, ScalarVariable, VariableKind};
+
+/// Everything that can go wrong, naming the FMU file and the cause.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct ImportError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+pub type Result<T> = std::result::Result<T, ImportError>;
+
+fn fail<T>(path: &Path, message: impl Into<String>) -> Result<T> {
+    Err(ImportError { path: path.to_path_buf(), message: message.into() })
+}
+
+/// Refuses archives that would unpack to more than this (zip bombs).
+const MAX_UNPACKED_BYTES: u64 = 2 << 30;
+const MAX_ENTRIES: usize = 100_000;
+
+/// Unpacks `archive` into `into`, refusing entries that would escape it (absolute paths,
+/// `..`, symbolic links) before anything is written.
+fn unpack(archive: &Path, into: &Path) -> Result<()> {
+    let file = std::fs::File::open(archive).or_else(|e| fail(archive, format!("cannot open: {e}")))?;
+    let mut zip = zip::ZipArchive::new(file).or_else(|e| fail(archive, format!("not a zip archive: {e}")))?;
+    if zip.len() > MAX_ENTRIES {
+        return fail(archive, format!("{} entries is more than an FMU needs", zip.len()));
+    }
+    let mut total = 0u64;
+    let mut plan = Vec::with_capacity(zip.len());
+    for i in 0..zip.len() {
+        let entry = zip.by_index_raw(i).or_else(|e| fail(archive, format!("entry {i}: {e}")))?;
+        let Some(relative) = entry.enclosed_name() else {
+            return fail(archive, format!("entry `{}` would be written outside the FMU's directory", entry.name()));
+        };
+        if entry.is_symlink() {
+            return fail(archive, format!("entry `{}` is a symbolic link", entry.name()));
+        }
+        total = total.saturating_add(entry.size());
+        if total > MAX_UNPACKED_BYTES {
+            return fail(archive, "unpacks to more than 2 GiB");
+        }
+        plan.push((i, relative, entry.is_dir()));
+    }
+    for (i, relative, is_dir) in plan {
+        let target = into.join(&relative);
+        if is_dir {
+            std::fs::create_dir_all(&target).or_else(|e| fail(archive, format!("{}: {e}", target.display())))?;
+            continue;
+        }
+        if let Some(parent) = target.parent() {
+            std::fs::create_dir_all(parent).or_else(|e| fail(archive, format!("{}: {e}", parent.display())))?;
+        }
+        let mut entry = zip.by_index(i).or_else(|e| fail(archive, format!("entry {i}: {e}")))?;
+        let mut out = std::fs::File::create(&target).or_else(|e| fail(archive, format!("{}: {e}", target.display())))?;
+        // Read at most the declared size (+1 to notice a lie), so a forged header cannot flood the disk.
+        let declared = entry.size();
+        let copied = std::io::copy(&mut (&mut entry).take(declared + 1), &mut out).or_else(|e| fail(archive, format!("{}: {e}", relative.display())))?;
+        if copied > declared {
+            return fail(archive, format!("entry `{}` is larger than its header says", relative.display()));
+        }
+        out.flush().or_else(|e| fail(archive, format!("{}: {e}", target.display())))?;
+    }
+    Ok(())
+}
+
+/// The modelDescription.xml of an archive, read without unpacking or loading anything.
+pub fn read_description(archive: &Path) -> Result<ModelDescription> {
+    let file = std::fs::File::open(archive).or_else(|e| fail(archive, format!("cannot open: {e}")))?;
+    let mut zip = zip::ZipArchive::new(file).or_else(|e| fail(archive, format!("not a zip archive: {e}")))?;
+    let mut entry = zip.by_name("modelDescription.xml").or_else(|e| fail(archive, format!("modelDescription.xml: {e}")))?;
+    let mut xml = String::new();
+    (&mut entry).take(64 << 20).read_to_string(&mut xml).or_else(|e| fail(archive, format!("modelDescription.xml: {e}")))?;
+    ModelDescription::from_xml(&xml).or_else(|e| fail(archive, e.to_string()))
+}
+
+// The FMI 2.0 C types, as an importer declares them.
+type Component = *mut c_void;
+type FmuStatePtr = *mut c_void;
+type Status = c_int;
+type LoggerFn = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char);
+
+#[repr(C)]
+struct CallbackFunctions {
+    logger: Option<LoggerFn>,
+    allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
+    step_finished: Option<unsafe extern "C" fn(*mut c_void, c_int)>,
+    component_environment: *mut c_void,
+}
+
+macro_rules! fmi_functions {
+    ($($field:ident = $name:literal : $ty:ty,)*) => {
+        /// All 34 functions of the FMI 2.0 Co-Simulation API, resolved from the binary.
+        #[allow(dead_code)]
+        struct Functions { $($field: $ty,)* }
+
+        impl Functions {
+            const NAMES: &'static [&'static str] = &[$($name,)*];
+
+            /// # Safety
+            /// `handle` must be a live dlopen handle.
+            unsafe fn resolve(handle: *mut c_void, path: &Path) -> Result<Self> {
+                Ok(Self { $($field: {
+                    let symbol = unsafe { libc::dlsym(handle, concat!($name, "\0").as_ptr() as *const c_char) };
+                    if symbol.is_null() {
+                        return fail(path, format!("the binary does not export {}", $name));
+                    }
+                    // SAFETY: the symbol is the FMI function of this name, whose C type is $ty.
+                    unsafe { std::mem::transmute::<*mut c_void, $ty>(symbol) }
+                },)* })
+            }
+        }
+    };
+}
+
+fmi_functions! {
+    get_types_platform = "fmi2GetTypesPlatform": unsafe extern "C" fn() -> *const c_char,
+    get_version = "fmi2GetVersion": unsafe extern "C" fn() -> *const c_char,
+    set_debug_logging = "fmi2SetDebugLogging": unsafe extern "C" fn(Component, c_int, usize, *const *const c_char) -> Status,
+    instantiate = "fmi2Instantiate": unsafe extern "C" fn(*const c_char, c_int, *const c_char, *const c_char, *const CallbackFunctions, c_int, c_int) -> Component,
+    free_instance = "fmi2FreeInstance": unsafe extern "C" fn(Component),
+    setup_experiment = "fmi2SetupExperiment": unsafe extern "C" fn(Component, c_int, f64, f64, c_int, f64) -> Status,
+    enter_initialization_mode = "fmi2EnterInitializationMode": unsafe extern "C" fn(Component) -> Status,
+    exit_initialization_mode = "fmi2ExitInitializationMode": unsafe extern "C" fn(Component) -> Status,
+    terminate = "fmi2Terminate": unsafe extern "C" fn(Component) -> Status,
+    reset = "fmi2Reset": unsafe extern "C" fn(Component) -> Status,
+    get_real = "fmi2GetReal": unsafe extern "C" fn(Component, *const c_uint, usize, *mut f64) -> Status,
+    get_integer = "fmi2GetInteger": unsafe extern "C" fn(Component, *const c_uint, usize, *mut c_int) -> Status,
+    get_boolean = "fmi2GetBoolean": unsafe extern "C" fn(Component, *const c_uint, usize, *mut c_int) -> Status,
+    get_string = "fmi2GetString": unsafe extern "C" fn(Component, *const c_uint, usize, *mut *const c_char) -> Status,
+    set_real = "fmi2SetReal": unsafe extern "C" fn(Component, *const c_uint, usize, *const f64) -> Status,
+    set_integer = "fmi2SetInteger": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_int) -> Status,
+    set_boolean = "fmi2SetBoolean": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_int) -> Status,
+    set_string = "fmi2SetString": unsafe extern "C" fn(Component, *const c_uint, usize, *const *const c_char) -> Status,
+    get_fmu_state = "fmi2GetFMUstate": unsafe extern "C" fn(Component, *mut FmuStatePtr) -> Status,
+    set_fmu_state = "fmi2SetFMUstate": unsafe extern "C" fn(Component, FmuStatePtr) -> Status,
+    free_fmu_state = "fmi2FreeFMUstate": unsafe extern "C" fn(Component, *mut FmuStatePtr) -> Status,
+    serialized_fmu_state_size = "fmi2SerializedFMUstateSize": unsafe extern "C" fn(Component, FmuStatePtr, *mut usize) -> Status,
+    serialize_fmu_state = "fmi2SerializeFMUstate": unsafe extern "C" fn(Component, FmuStatePtr, *mut c_char, usize) -> Status,
+    deserialize_fmu_state = "fmi2DeSerializeFMUstate": unsafe extern "C" fn(Component, *const c_char, usize, *mut FmuStatePtr) -> Status,
+    get_directional_derivative = "fmi2GetDirectionalDerivative": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_uint, usize, *const f64, *mut f64) -> Status,
+    set_real_input_derivatives = "fmi2SetRealInputDerivatives": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_int, *const f64) -> Status,
+    get_real_output_derivatives = "fmi2GetRealOutputDerivatives": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_int, *mut f64) -> Status,
+    do_step = "fmi2DoStep": unsafe extern "C" fn(Component, f64, f64, c_int) -> Status,
+    cancel_step = "fmi2CancelStep": unsafe extern "C" fn(Component) -> Status,
+    get_status = "fmi2GetStatus": unsafe extern "C" fn(Component, c_int, *mut c_int) -> Status,
+    get_real_status = "fmi2GetRealStatus": unsafe extern "C" fn(Component, c_int, *mut f64) -> Status,
+    get_integer_status = "fmi2GetIntegerStatus": unsafe extern "C" fn(Component, c_int, *mut c_int) -> Status,
+    get_boolean_status = "fmi2GetBooleanStatus": unsafe extern "C" fn(Component, c_int, *mut c_int) -> Status,
+    get_string_status = "fmi2GetStringStatus": unsafe extern "C" fn(Component, c_int, *mut *const c_char) -> Status,
+}
+
+/// An FMU unpacked and loaded; instances keep it alive.
+pub struct Fmu {
+    pub path: PathBuf,
+    pub description: ModelDescription,
+    directory: tempfile::TempDir,
+    handle: *mut c_void,
+    functions: Functions,
+}
+
+// SAFETY: the library handle and function pointers are immutable after loading; FMI
+// functions themselves are called through `Instance`, one thread at a time per instance.
+unsafe impl Send for Fmu {}
+unsafe impl Sync for Fmu {}
+
+impl Drop for Fmu {
+    fn drop(&mut self) {
+        // SAFETY: every instance holds an Arc<Fmu>, so none is alive when this runs.
+        unsafe { libc::dlclose(self.handle) };
+    }
+}
+
+fn dl_error() -> String {
+    // SAFETY: dlerror returns null or a NUL-terminated message.
+    let message = unsafe { libc::dlerror() };
+    if message.is_null() {
+        "unknown dlopen error".into()
+    } else {
+        unsafe { CStr::from_ptr(message) }.to_string_lossy().into_owned()
+    }
+}
+
+impl Fmu {
+    pub fn load(path: &Path) -> Result<Arc<Fmu>> {
+        let directory = tempfile::Builder::new().prefix("derating-fmu-").tempdir().or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
+        unpack(path, directory.path())?;
+        let xml_path = directory.path().join("modelDescription.xml");
+        let xml = std::fs::read_to_string(&xml_path).or_else(|e| fail(path, format!("modelDescription.xml: {e}")))?;
+        let description = ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))?;
+        if description.fmi_version != "2.0" {
+            return fail(path, format!("fmiVersion {} is not 2.0", description.fmi_version));
+        }
+        let Some(cs) = &description.co_simulation else { return fail(path, "the FMU does not support Co-Simulation") };
+        let identifier = &cs.model_identifier;
+        if identifier.is_empty() || identifier.contains(['/', '\\']) || identifier.contains("..") {
+            return fail(path, format!("modelIdentifier `{identifier}` is not a plain file name"));
+        }
+        let binary = directory.path().join("binaries/linux64").join(format!("{identifier}.so"));
+        if !binary.is_file() {
+            return fail(path, format!("no binary binaries/linux64/{identifier}.so"));
+        }
+        let c_binary = CString::new(binary.as_os_str().as_encoded_bytes()).or_else(|_| fail(path, "binary path contains NUL"))?;
+        // SAFETY: loading a shared library runs its initialisers: that is what importing an FMU is.
+        let handle = unsafe { libc::dlopen(c_binary.as_ptr(), libc::RTLD_NOW | libc::RTLD_LOCAL) };
+        if handle.is_null() {
+            return fail(path, format!("cannot load binaries/linux64/{identifier}.so: {}", dl_error()));
+        }
+        // SAFETY: `handle` was just returned by dlopen.
+        let functions = match unsafe { Functions::resolve(handle, path) } {
+            Ok(f) => f,
+            Err(e) => {
+                unsafe { libc::dlclose(handle) };
+                return Err(e);
+            }
+        };
+        // SAFETY: fmi2GetVersion takes nothing and returns a static string.
+        let version = unsafe { CStr::from_ptr((functions.get_version)()) }.to_string_lossy().into_owned();
+        if version != "2.0" {
+            unsafe { libc::dlclose(handle) };
+            return fail(path, format!("the binary reports FMI version {version}"));
+        }
+        Ok(Arc::new(Fmu { path: path.to_path_buf(), description, directory, handle, functions }))
+    }
+
+    pub fn function_names() -> &'static [&'static str] {
+        Functions::NAMES
+    }
+
+    pub fn resources_uri(&self) -> String {
+        let dir = self.directory.path().join("resources");
+        let mut uri = String::from("file://");
+        for byte in dir.as_os_str().as_encoded_bytes() {
+            match byte {
+                b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'/' | b'-' | b'_' | b'.' | b'~' => uri.push(*byte as char),
+                other => uri.push_str(&format!("%{other:02X}")),
+            }
+        }
+        uri.push('/');
+        uri
+    }
+
+    pub fn variable(&self, name: &str) -> Result<&ScalarVariable> {
+        self.description.variable(name).ok_or_else(|| ImportError { path: self.path.clone(), message: format!("no variable `{name}`") })
+    }
+
+    pub fn outputs(&self) -> impl Iterator<Item = &ScalarVariable> {
+        self.description.model_variables.variables.iter().filter(|v| v.causality() == Causality::Output)
+    }
+}
+
+/// Where FMU log messages go.
+#[derive(Clone)]
+pub enum LogTarget {
+    Stderr,
+    File(Arc<Mutex<std::fs::File>>),
+    /// Collected in memory (tests).
+    Memory(Arc<Mutex<Vec<String>>>),
+}
+
+struct LogContext {
+    fmu: String,
+    target: LogTarget,
+}
+
+const STATUS_NAMES: [&str; 6] = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"];
+
+/// The callback handed to FMUs. Declared without the variadic tail: FMUs that follow the
+/// standard's advice pass preformatted messages, whose '%%' we turn back into '%'.
+unsafe extern "C" fn log_message(env: *mut c_void, instance: *const c_char, status: c_int, category: *const c_char, message: *const c_char) {
+    let text = |p: *const c_char| if p.is_null() { String::new() } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() };
+    // SAFETY: env is the LogContext this importer registered with the instance.
+    let Some(context) = (unsafe { (env as *const LogContext).as_ref() }) else { return };
+    let status = STATUS_NAMES.get(status as usize).copied().unwrap_or("?");
+    let line = format!("[{}:{}] {status} {}: {}", context.fmu, text(instance), text(category), text(message).replace("%%", "%"));
+    match &context.target {
+        LogTarget::Stderr => eprintln!("{line}"),
+        LogTarget::File(file) => {
+            if let Ok(mut f) = file.lock() {
+                let _ = writeln!(f, "{line}");
+            }
+        }
+        LogTarget::Memory(lines) => {
+            if let Ok(mut l) = lines.lock() {
+                l.push(line);
+            }
+        }
+    }
+}
+
+/// One instance of an FMU; freed on drop.
+pub struct Instance {
+    fmu: Arc<Fmu>,
+    component: Component,
+    pub name: String,
+    _callbacks: Box<CallbackFunctions>,
+    _log: Box<LogContext>,
+}
+
+// SAFETY: an instance is used by one thread at a time (&mut self on every call that steps it).
+unsafe impl Send for Instance {}
+
+/// A saved FMU state; free it through the instance it came from.
+pub struct SavedState(FmuStatePtr);
+
+impl Instance {
+    pub fn new(fmu: &Arc<Fmu>, name: &str, logging_on: bool, target: LogTarget) -> Result<Instance> {
+        let log = Box::new(LogContext { fmu: fmu.description.model_name.clone(), target });
+        let callbacks = Box::new(CallbackFunctions {
+            logger: Some(log_message),
+            allocate_memory: None,
+            free_memory: None,
+            step_finished: None,
+            component_environment: &*log as *const LogContext as *mut c_void,
+        });
+        let c_name = CString::new(name).or_else(|_| fail(&fmu.path, "instance name contains NUL"))?;
+        let guid = CString::new(fmu.description.guid.as_str()).or_else(|_| fail(&fmu.path, "GUID contains NUL"))?;
+        let resources = CString::new(fmu.resources_uri()).or_else(|_| fail(&fmu.path, "resource path contains NUL"))?;
+        // SAFETY: all pointers are valid NUL-terminated strings or our boxed callbacks, which outlive the instance.
+        let component = unsafe { (fmu.functions.instantiate)(c_name.as_ptr(), 1, guid.as_ptr(), resources.as_ptr(), &*callbacks, 0, logging_on as c_int) };
+        if component.is_null() {
+            return fail(&fmu.path, format!("fmi2Instantiate failed for instance `{name}`"));
+        }
+        Ok(Instance { fmu: fmu.clone(), component, name: name.into(), _callbacks: callbacks, _log: log })
+    }
+
+    pub fn fmu(&self) -> &Arc<Fmu> {
+        &self.fmu
+    }
+
+    fn check(&self, function: &str, status: Status) -> Result<()> {
+        if status <= 1 {
+            return Ok(());
+        }
+        let name = STATUS_NAMES.get(status as usize).copied().unwrap_or("unknown status");
+        fail(&self.fmu.path, format!("{function} on `{}` returned fmi2{name}", self.name))
+    }
+
+    pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Result<()> {
+        let f = self.fmu.functions.setup_experiment;
+        // SAFETY: a live component (here and in every method below).
+        let status = unsafe { f(self.component, 0, 0.0, start_time, stop_time.is_some() as c_int, stop_time.unwrap_or(0.0)) };
+        self.check("fmi2SetupExperiment", status)
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> Result<()> {
+        let status = unsafe { (self.fmu.functions.enter_initialization_mode)(self.component) };
+        self.check("fmi2EnterInitializationMode", status)
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> Result<()> {
+        let status = unsafe { (self.fmu.functions.exit_initialization_mode)(self.component) };
+        self.check("fmi2ExitInitializationMode", status)
+    }
+
+    pub fn terminate(&mut self) -> Result<()> {
+        let status = unsafe { (self.fmu.functions.terminate)(self.component) };
+        self.check("fmi2Terminate", status)
+    }
+
+    #[inline]
+    pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        assert_eq!(vrs.len(), out.len());
+        let status = unsafe { (self.fmu.functions.get_real)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        self.check("fmi2GetReal", status)
+    }
+
+    #[inline]
+    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<()> {
+        assert_eq!(vrs.len(), values.len());
+        let status = unsafe { (self.fmu.functions.set_real)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check("fmi2SetReal", status)
+    }
+
+    pub fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Result<()> {
+        assert_eq!(vrs.len(), out.len());
+        let status = unsafe { (self.fmu.functions.get_integer)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        self.check("fmi2GetInteger", status)
+    }
+
+    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<()> {
+        assert_eq!(vrs.len(), values.len());
+        let status = unsafe { (self.fmu.functions.set_integer)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check("fmi2SetInteger", status)
+    }
+
+    pub fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> Result<()> {
+        let mut raw = vec![0 as c_int; vrs.len()];
+        let status = unsafe { (self.fmu.functions.get_boolean)(self.component, vrs.as_ptr(), vrs.len(), raw.as_mut_ptr()) };
+        self.check("fmi2GetBoolean", status)?;
+        for (o, r) in out.iter_mut().zip(raw) {
+            *o = r != 0;
+        }
+        Ok(())
+    }
+
+    pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<()> {
+        let raw: Vec<c_int> = values.iter().map(|&b| b as c_int).collect();
+        let status = unsafe { (self.fmu.functions.set_boolean)(self.component, vrs.as_ptr(), vrs.len(), raw.as_ptr()) };
+        self.check("fmi2SetBoolean", status)
+    }
+
+    pub fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> Result<()> {
+        let owned: Vec<CString> = values.iter().map(|v| CString::new(*v)).collect::<std::result::Result<_, _>>().or_else(|_| fail(&self.fmu.path, "string value contains NUL"))?;
+        let pointers: Vec<*const c_char> = owned.iter().map(|s| s.as_ptr()).collect();
+        let status = unsafe { (self.fmu.functions.set_string)(self.component, vrs.as_ptr(), vrs.len(), pointers.as_ptr()) };
+        self.check("fmi2SetString", status)
+    }
+
+    /// A value of any numeric type as f64, by variable.
+    pub fn get_number(&mut self, variable: &ScalarVariable) -> Result<f64> {
+        let vr = [variable.value_reference];
+        Ok(match &variable.kind {
+            VariableKind::Real(_) => {
+                let mut v = [0.0];
+                self.get_real(&vr, &mut v)?;
+                v[0]
+            }
+            VariableKind::Integer(_) | VariableKind::Enumeration(_) => {
+                let mut v = [0];
+                self.get_integer(&vr, &mut v)?;
+                v[0] as f64
+            }
+            VariableKind::Boolean(_) => {
+                let mut v = [false];
+                self.get_boolean(&vr, &mut v)?;
+                v[0] as u8 as f64
+            }
+            VariableKind::String(_) => return fail(&self.fmu.path, format!("`{}` is a String", variable.name)),
+        })
+    }
+
+    /// Sets a numeric variable of any type from an f64.
+    pub fn set_number(&mut self, variable: &ScalarVariable, value: f64) -> Result<()> {
+        let vr = [variable.value_reference];
+        match &variable.kind {
+            VariableKind::Real(_) => self.set_real(&vr, &[value]),
+            VariableKind::Integer(_) | VariableKind::Enumeration(_) => self.set_integer(&vr, &[value as i32]),
+            VariableKind::Boolean(_) => self.set_boolean(&vr, &[value != 0.0]),
+            VariableKind::String(_) => fail(&self.fmu.path, format!("`{}` is a String", variable.name)),
+        }
+    }
+
+    #[inline]
+    pub fn do_step(&mut self, time: f64, h: f64) -> Result<()> {
+        let status = unsafe { (self.fmu.functions.do_step)(self.component, time, h, 1) };
+        if status > 1 {
+            return fail(&self.fmu.path, format!("fmi2DoStep on `{}` at t = {time} s returned status {status}", self.name));
+        }
+        Ok(())
+    }
+
+    pub fn get_state(&mut self) -> Result<SavedState> {
+        let mut state: FmuStatePtr = std::ptr::null_mut();
+        let status = unsafe { (self.fmu.functions.get_fmu_state)(self.component, &mut state) };
+        self.check("fmi2GetFMUstate", status)?;
+        Ok(SavedState(state))
+    }
+
+    pub fn set_state(&mut self, state: &SavedState) -> Result<()> {
+        let status = unsafe { (self.fmu.functions.set_fmu_state)(self.component, state.0) };
+        self.check("fmi2SetFMUstate", status)
+    }
+
+    pub fn free_state(&mut self, mut state: SavedState) -> Result<()> {
+        let status = unsafe { (self.fmu.functions.free_fmu_state)(self.component, &mut state.0) };
+        self.check("fmi2FreeFMUstate", status)
+    }
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        // SAFETY: the component is live and freed exactly once, here.
+        unsafe { (self.fmu.functions.free_instance)(self.component) };
+    }
+}

@@ -1,0 +1,7 @@
+//! The `derating` package: the FMU importer and co-simulation master, and the lap study
+//! run through the FMUs. The command line (src/main.rs) sits on top.
+
+pub mod fmu_laps;
+pub mod importer;
+pub mod master;
+pub mod run_fmu;
