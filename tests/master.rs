@@ -1,0 +1,219 @@
+//! The importer and master seen from outside: a hand-written C FMU compiled here, hostile
+//! archives, Gauss-Seidel against Jacobi, algebraic loops, and the lap study through the
+//! project's FMUs against the in-process run.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
+use derating::importer::{Fmu, LogTarget};
+use derating::master::{MasterError, System, SystemFile};
+use derating::run_fmu::{run_fmu, RunFmuOptions};
+use fmu_core::derating::Strategy;
+use fmu_core::sim::{simulate, RunOptions};
+use fmu_core::track::Track;
+use fmu_core::Params;
+use zip::write::SimpleFileOptions;
+
+const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/lag");
+
+fn zip_fmu(path: &Path, entries: &[(&str, &[u8])]) {
+    let mut zip = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
+    for (name, bytes) in entries {
+        zip.start_file(*name, SimpleFileOptions::default()).unwrap();
+        zip.write_all(bytes).unwrap();
+    }
+    zip.finish().unwrap();
+}
+
+fn compile(source: &Path, out: &Path, extra: &[&str]) {
+    let status = Command::new("cc").args(["-shared", "-fPIC", "-O2", "-o"]).arg(out).arg(source).args(extra).arg("-lm").status().expect("a C compiler (cc)");
+    assert!(status.success());
+}
+
+/// The lag FMU, built from its C source and hand-written modelDescription.xml.
+fn lag_fmu(dir: &Path) -> PathBuf {
+    let so = dir.join("lag.so");
+    compile(&Path::new(FIXTURE).join("lag.c"), &so, &[]);
+    let path = dir.join("lag.fmu");
+    zip_fmu(&path, &[("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()), ("binaries/linux64/lag.so", &std::fs::read(&so).unwrap())]);
+    path
+}
+
+fn memory_log() -> LogTarget {
+    LogTarget::Memory(Default::default())
+}
+
+#[test]
+fn run_fmu_simulates_a_foreign_fmu() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = lag_fmu(dir.path());
+    let input = dir.path().join("in.csv");
+    std::fs::write(&input, "time,u\n0,1\n1,1\n1,3\n3,3\n").unwrap();
+    let out = dir.path().join("out.csv");
+    let options = RunFmuOptions { fmu, stop_time: 3.0, step: 0.1, input: Some(input), output: Some(out.clone()), log: memory_log() };
+    let (header, rows) = run_fmu(&options).unwrap();
+    assert_eq!(header, ["time", "y", "z"]);
+    assert_eq!(rows.len(), 31);
+    // up to t = 1 the lag follows 1 - exp(-t/T) exactly at the communication points
+    for row in &rows[..=10] {
+        let expected = 1.0 - (-row[0] / 0.5f64).exp();
+        assert!((row[1] - expected).abs() < 1e-12, "t={}: {} vs {expected}", row[0], row[1]);
+    }
+    assert_eq!(rows[5][2], 2.0, "feedthrough sees the input of its own point");
+    assert_eq!(rows[20][2], 6.0);
+    let text = std::fs::read_to_string(out).unwrap();
+    assert!(text.starts_with("\"time\",\"y\",\"z\"\n"));
+}
+
+fn two_lags(dir: &Path, algorithm: &str, loop_back: bool) -> SystemFile {
+    lag_fmu(dir);
+    let back = if loop_back { "[[connections]]\nfrom = \"b.z\"\nto = \"a.u\"\n" } else { "" };
+    SystemFile::parse(&format!(
+        "algorithm = \"{algorithm}\"\n[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = {{ u = 1.0 }}\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"a.z\"\nto = \"b.u\"\n{back}"
+    ))
+    .unwrap()
+}
+
+#[test]
+fn gauss_seidel_resolves_feedthrough_at_the_same_point_and_jacobi_does_not() {
+    let dir = tempfile::tempdir().unwrap();
+    lag_fmu(dir.path());
+    // a.z -> b.u -> (feedthrough) b.z -> c.u, with a.u = 1 and gain 2
+    let chain = |algorithm: &str| {
+        SystemFile::parse(&format!(
+            "algorithm = \"{algorithm}\"\n[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = {{ u = 1.0 }}\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"b.z\"\nto = \"c.u\"\n[[connections]]\nfrom = \"a.z\"\nto = \"b.u\"\n"
+        ))
+        .unwrap()
+    };
+    let input_of_c = |algorithm: &str| {
+        let mut system = System::new(&chain(algorithm), dir.path(), 0.1, 0.0, memory_log()).unwrap();
+        let order: Vec<String> = system.evaluation_order().iter().map(|s| s.to_string()).collect();
+        let c = system.component("c").unwrap();
+        let u = c.fmu().variable("u").unwrap().clone();
+        (c.get_number(&u).unwrap(), order)
+    };
+    let (gauss_seidel, order) = input_of_c("gauss-seidel");
+    assert_eq!(order, ["a.z", "b.z"], "ordered by feedthrough, not by declaration");
+    assert_eq!(gauss_seidel, 4.0, "the whole chain is resolved at the same point");
+    let (jacobi, _) = input_of_c("jacobi");
+    assert_eq!(jacobi, 0.0, "Jacobi passes on the values read before any input was set");
+}
+
+#[test]
+fn an_algebraic_loop_is_reported_with_its_variables() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = two_lags(dir.path(), "gauss-seidel", true);
+    match System::new(&file, dir.path(), 0.1, 0.0, memory_log()) {
+        Err(MasterError::AlgebraicLoop(cycle)) => assert!(cycle.contains("a.z") && cycle.contains("b.z"), "{cycle}"),
+        Err(other) => panic!("wrong error: {other}"),
+        Ok(_) => panic!("the loop went unnoticed"),
+    }
+    // Jacobi breaks the loop with a one-step delay, so it runs
+    let file = two_lags(dir.path(), "jacobi", true);
+    assert!(System::new(&file, dir.path(), 0.1, 0.0, memory_log()).is_ok());
+}
+
+#[test]
+fn hostile_and_malformed_archives_are_refused_and_write_nothing_outside() {
+    let dir = tempfile::tempdir().unwrap();
+    let md = std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap();
+    let so = dir.path().join("lag.so");
+    compile(&Path::new(FIXTURE).join("lag.c"), &so, &[]);
+    let binary = std::fs::read(&so).unwrap();
+    let escape = dir.path().join("escaped.txt");
+    let cases: Vec<(&str, Vec<(&str, Vec<u8>)>, &str)> = vec![
+        ("dotdot", vec![("modelDescription.xml", md.clone()), ("../escaped.txt", b"x".to_vec())], "outside"),
+        ("absolute", vec![("/tmp/derating-absolute-escape.txt", b"x".to_vec()), ("modelDescription.xml", md.clone())], "outside"),
+        ("no-description", vec![("binaries/linux64/lag.so", binary.clone())], "modelDescription.xml"),
+        ("bad-xml", vec![("modelDescription.xml", b"<fmiModelDescription fmiVersion=".to_vec())], "modelDescription"),
+        ("fmi1", vec![("modelDescription.xml", String::from_utf8(md.clone()).unwrap().replace("fmiVersion=\"2.0\"", "fmiVersion=\"1.0\"").into_bytes())], "1.0"),
+        ("model-exchange-only", vec![("modelDescription.xml", String::from_utf8(md.clone()).unwrap().replace("<CoSimulation modelIdentifier=\"lag\" canHandleVariableCommunicationStepSize=\"true\"/>", "").into_bytes())], "Co-Simulation"),
+        ("no-binary", vec![("modelDescription.xml", md.clone())], "lag.so"),
+        ("not-a-library", vec![("modelDescription.xml", md.clone()), ("binaries/linux64/lag.so", b"\x7fELF garbage".to_vec())], "cannot load"),
+        ("traversing-identifier", vec![("modelDescription.xml", String::from_utf8(md.clone()).unwrap().replace("modelIdentifier=\"lag\"", "modelIdentifier=\"../../lag\"").into_bytes())], "plain file name"),
+    ];
+    for (name, entries, expected) in cases {
+        let path = dir.path().join(format!("{name}.fmu"));
+        let borrowed: Vec<(&str, &[u8])> = entries.iter().map(|(n, b)| (*n, b.as_slice())).collect();
+        zip_fmu(&path, &borrowed);
+        let error = Fmu::load(&path).err().unwrap_or_else(|| panic!("{name} was accepted")).to_string();
+        assert!(error.contains(&format!("{name}.fmu")) && error.contains(expected), "{name}: {error}");
+    }
+    assert!(!escape.exists());
+    assert!(!Path::new("/tmp/derating-absolute-escape.txt").exists());
+    // a symbolic link entry
+    let path = dir.path().join("symlink.fmu");
+    let mut zip = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+    zip.add_symlink("modelDescription.xml", "/etc/passwd", SimpleFileOptions::default()).unwrap();
+    zip.finish().unwrap();
+    assert!(Fmu::load(&path).err().unwrap().to_string().contains("symbolic link"));
+    // a library missing one of the 34 functions
+    let partial = dir.path().join("partial.so");
+    compile(&Path::new(FIXTURE).join("lag.c"), &partial, &["-DOMIT_CANCEL_STEP"]);
+    let path = dir.path().join("partial.fmu");
+    zip_fmu(&path, &[("modelDescription.xml", &md), ("binaries/linux64/lag.so", &std::fs::read(&partial).unwrap())]);
+    assert!(Fmu::load(&path).err().unwrap().to_string().contains("does not export fmi2CancelStep"));
+    std::fs::write(dir.path().join("garbage.fmu"), b"PK\x03\x04 not really").unwrap();
+    assert!(Fmu::load(&dir.path().join("garbage.fmu")).err().unwrap().to_string().contains("zip"));
+}
+
+fn exported_fmus() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let binary = fmu_export::package::locate_binary(&std::env::current_exe().unwrap()).unwrap();
+    fmu_export::package::export_all(&binary, dir.path()).unwrap();
+    dir
+}
+
+#[test]
+fn the_lap_study_through_fmus_agrees_with_the_in_process_run() {
+    let fmus = exported_fmus();
+    let params = Params::default();
+    let track = Track::default_circuit();
+    for strategy in [Strategy::Basic, Strategy::Plp] {
+        let mut options = RunOptions::new(strategy);
+        options.record_every = 0;
+        let direct = simulate(&params, &track, &options, &mut |_| {}).summary;
+        let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log() };
+        let coupled = simulate_through_fmus(&params, &track, strategy, &fmu_options, &mut |_| {}).unwrap().summary;
+        let close = |a: f64, b: f64, what: &str| assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-12), "{strategy:?} {what}: {a} vs {b}");
+        assert_eq!(coupled.lap_times_s.len(), direct.lap_times_s.len());
+        for (a, b) in coupled.lap_times_s.iter().zip(&direct.lap_times_s) {
+            close(*a, *b, "lap time");
+        }
+        close(coupled.total_time_s, direct.total_time_s, "total time");
+        close(coupled.fluctuation_motor, direct.fluctuation_motor, "fluctuation motor");
+        close(coupled.fluctuation_generator, direct.fluctuation_generator, "fluctuation generator");
+        close(coupled.energy_kwh_per_100km, direct.energy_kwh_per_100km, "energy");
+        close(coupled.max_temp_c.end_winding, direct.max_temp_c.end_winding, "max end winding");
+        close(coupled.max_temp_c.stator, direct.max_temp_c.stator, "max stator");
+        close(coupled.max_temp_c.rotor, direct.max_temp_c.rotor, "max rotor");
+        close(coupled.derating_active_since_s.unwrap(), direct.derating_active_since_s.unwrap(), "derating start");
+    }
+}
+
+#[test]
+fn parameters_reach_the_fmus() {
+    let fmus = exported_fmus();
+    let mut params = Params::default();
+    params.sim.laps = 1;
+    params.thermal.r12 = 0.12;
+    params.sim.coolant_inlet_c = 50.0;
+    let track = Track::default_circuit();
+    let mut options = RunOptions::new(Strategy::Basic);
+    options.record_every = 0;
+    let direct = simulate(&params, &track, &options, &mut |_| {}).summary;
+    let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log() };
+    let coupled = simulate_through_fmus(&params, &track, Strategy::Basic, &fmu_options, &mut |_| {}).unwrap().summary;
+    assert!((coupled.max_temp_c.end_winding - direct.max_temp_c.end_winding).abs() < 1e-9 * direct.max_temp_c.end_winding);
+    assert!(direct.max_temp_c.end_winding != run_default_max(&track));
+}
+
+fn run_default_max(track: &Track) -> f64 {
+    let mut params = Params::default();
+    params.sim.laps = 1;
+    let mut options = RunOptions::new(Strategy::Basic);
+    options.record_every = 0;
+    simulate(&params, track, &options, &mut |_| {}).summary.max_temp_c.end_winding
+}
