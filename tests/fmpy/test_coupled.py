@@ -1,0 +1,52 @@
+"""fmpy drives the three FMUs in the master's coupling order and agrees with the Rust
+master's CSV (1e-9); a stored one-lap reference guards against drift."""
+
+import csv
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from coupled_loop import Coupled
+
+COLUMNS = ["time_s", "distance_m", "speed_kmh", "motor_speed_rpm", "motor_torque_nm", "allowed_positive_nm", "normalised_motor", "end_winding_c", "end_winding_loss_w"]
+REFERENCE = Path(__file__).parent / "reference" / "one_lap_plp.csv"
+
+
+def derating_binary():
+    return os.environ.get("DERATING_BIN", str(ROOT / "target" / "release" / "derating"))
+
+
+def master_csv(fmu_dir, out, laps, strategy="plp"):
+    subprocess.run([derating_binary(), "simulate", "--fmus", str(fmu_dir), "--strategy", strategy, "--laps", str(laps), "--no-plots", "--json", "--out", str(out)], check=True, stdout=subprocess.DEVNULL)
+    with open(Path(out) / f"{strategy}.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("strategy", ["plp", "basic"])
+def test_fmpy_loop_agrees_with_the_rust_master(fmu_dir, tmp_path, strategy):
+    # three laps: derating becomes active early in the third
+    rows = master_csv(fmu_dir, tmp_path / "master", 3, strategy)
+    coupled = Coupled(fmu_dir, tmp_path / "fmpy", strategy=strategy)
+    got = coupled.run(len(rows))
+    coupled.close()
+    assert any(r["derating_active"] == "true" for r in rows), "the comparison covers active derating"
+    for column in COLUMNS:
+        expected = np.array([float(r[column]) for r in rows])
+        actual = np.array([r[column] for r in got])
+        np.testing.assert_allclose(actual, expected, rtol=1e-9, atol=1e-9, err_msg=column)
+
+
+def test_one_lap_matches_the_stored_reference(fmu_dir, tmp_path):
+    rows = master_csv(fmu_dir, tmp_path, 1)[::100]
+    with open(REFERENCE) as f:
+        reference = list(csv.DictReader(f))
+    assert len(rows) == len(reference)
+    for column in COLUMNS:
+        expected = np.array([float(r[column]) for r in reference])
+        actual = np.array([float(r[column]) for r in rows])
+        # tolerance for other compilers and libm's; a model change moves far more
+        np.testing.assert_allclose(actual, expected, rtol=1e-6, atol=1e-6, err_msg=column)
