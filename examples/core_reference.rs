@@ -77,7 +77,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                     vehicle.desired_speed(),
                     vehicle.state.distance,
                     laps.completed() as f64,
-                    laps.lap_times(0.0).last().copied().unwrap_or(0.0),
+                    laps.last_lap_time(0.0),
                 ];
                 writer.write_record(values.iter().map(|v| format!("{v:e}")))?;
             }

@@ -78,10 +78,11 @@ struct Component {
     instance: Instance,
 }
 
-/// One move of the propagation plan: read an output into a slot, or write slots to inputs.
+/// One move of the propagation plan: read outputs of one component into slots, or write
+/// slots to inputs of one component; `scratch` keeps the call free of allocation.
 enum Action {
-    Get { component: usize, vr: u32, slot: usize },
-    Set { component: usize, vr: u32, slot: usize },
+    Get { component: usize, vrs: Vec<u32>, slots: Vec<usize>, scratch: Vec<f64> },
+    Set { component: usize, vrs: Vec<u32>, slots: Vec<usize>, scratch: Vec<f64> },
 }
 
 pub struct System {
@@ -142,10 +143,20 @@ impl System {
 
     /// Passes every connection's value on, in the plan's order.
     pub fn propagate(&mut self) -> Result<()> {
-        for action in &self.plan {
-            match *action {
-                Action::Get { component, vr, slot } => self.components[component].instance.get_real(&[vr], std::slice::from_mut(&mut self.slots[slot]))?,
-                Action::Set { component, vr, slot } => self.components[component].instance.set_real(&[vr], &[self.slots[slot]])?,
+        for action in &mut self.plan {
+            match action {
+                Action::Get { component, vrs, slots, scratch } => {
+                    self.components[*component].instance.get_real(vrs, scratch)?;
+                    for (&slot, &value) in slots.iter().zip(scratch.iter()) {
+                        self.slots[slot] = value;
+                    }
+                }
+                Action::Set { component, vrs, slots, scratch } => {
+                    for (value, &slot) in scratch.iter_mut().zip(slots.iter()) {
+                        *value = self.slots[slot];
+                    }
+                    self.components[*component].instance.set_real(vrs, scratch)?;
+                }
             }
         }
         Ok(())
@@ -179,9 +190,9 @@ impl System {
     pub fn evaluation_order(&self) -> Vec<&str> {
         self.plan
             .iter()
-            .filter_map(|a| match a {
-                Action::Get { slot, .. } => Some(self.slot_names[*slot].as_str()),
-                Action::Set { .. } => None,
+            .flat_map(|a| match a {
+                Action::Get { slots, .. } => slots.iter().map(|&s| self.slot_names[s].as_str()).collect(),
+                Action::Set { .. } => Vec::new(),
             })
             .collect()
     }
@@ -241,11 +252,11 @@ fn plan(file: &SystemFile, names: &[String], components: &[Component]) -> Result
         outputs.iter().position(|(c, v)| *c == component && components[*c].instance.fmu().description.variable(v).map(|x| x.value_reference) == Some(vr))
     };
     let n = outputs.len();
+    // depends[i]: outputs that must be read before output i (empty for Jacobi)
+    let mut depends: Vec<Vec<usize>> = vec![Vec::new(); n];
     let order: Vec<usize> = match file.algorithm {
         Algorithm::Jacobi => (0..n).collect(),
         Algorithm::GaussSeidel => {
-            // depends[i]: outputs that must be read before output i
-            let mut depends: Vec<Vec<usize>> = vec![Vec::new(); n];
             for (i, (component, variable)) in outputs.iter().enumerate() {
                 let fmu = components[*component].instance.fmu();
                 let feedthrough = fmu.description.feedthrough(variable).unwrap_or_default();
@@ -258,27 +269,54 @@ fn plan(file: &SystemFile, names: &[String], components: &[Component]) -> Result
             topological_order(&depends).map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| slot_names[i].clone()).collect::<Vec<_>>().join(" -> ")))?
         }
     };
-    let mut actions = Vec::new();
-    let sets_of = |slot: usize| {
-        connections.iter().filter(move |k| slot_of(k.from.0, k.from.1) == Some(slot)).map(move |k| Action::Set { component: k.to.0, vr: k.to.1, slot })
-    };
-    let get_of = |slot: usize| {
+    // Consecutive outputs of one component that do not wait on each other are read in one
+    // call (Jacobi: all of a component's outputs); then their values go out, one call per
+    // receiving component.
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for &slot in &order {
+        match groups.last_mut() {
+            Some(group) if outputs[group[0]].0 == outputs[slot].0 && group.iter().all(|g| !depends[slot].contains(g)) => group.push(slot),
+            _ => groups.push(vec![slot]),
+        }
+    }
+    let vr_of = |slot: usize| {
         let (component, variable) = &outputs[slot];
-        let vr = components[*component].instance.fmu().description.variable(variable).expect("checked").value_reference;
-        Action::Get { component: *component, vr, slot }
+        components[*component].instance.fmu().description.variable(variable).expect("checked").value_reference
     };
+    let get = |group: &[usize]| Action::Get { component: outputs[group[0]].0, vrs: group.iter().map(|&s| vr_of(s)).collect(), slots: group.to_vec(), scratch: vec![0.0; group.len()] };
+    let sets = |group: &[usize]| {
+        let mut by_target: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
+        for &slot in group {
+            for k in connections.iter().filter(|k| slot_of(k.from.0, k.from.1) == Some(slot)) {
+                match by_target.iter_mut().find(|(c, _, _)| *c == k.to.0) {
+                    Some((_, vrs, slots)) => {
+                        vrs.push(k.to.1);
+                        slots.push(slot);
+                    }
+                    None => by_target.push((k.to.0, vec![k.to.1], vec![slot])),
+                }
+            }
+        }
+        by_target.into_iter().map(|(component, vrs, slots)| Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, slots }).collect::<Vec<_>>()
+    };
+    let mut actions = Vec::new();
     match file.algorithm {
         Algorithm::GaussSeidel => {
-            for &slot in &order {
-                actions.push(get_of(slot));
-                actions.extend(sets_of(slot));
+            for group in &groups {
+                actions.push(get(group));
+                actions.extend(sets(group));
             }
         }
         Algorithm::Jacobi => {
-            actions.extend(order.iter().map(|&s| get_of(s)));
+            let mut by_component: Vec<Vec<usize>> = Vec::new();
             for &slot in &order {
-                actions.extend(sets_of(slot));
+                match by_component.iter_mut().find(|g| outputs[g[0]].0 == outputs[slot].0) {
+                    Some(g) => g.push(slot),
+                    None => by_component.push(vec![slot]),
+                }
             }
+            actions.extend(by_component.iter().map(|g| get(g)));
+            actions.extend(sets(&order));
         }
     }
     Ok((actions, slot_names))

@@ -258,6 +258,11 @@ impl DeratingController {
         self.table.as_ref()
     }
 
+    /// Load ratio tau of the floating windows (1 for strategies without windows).
+    pub fn load_ratio(&self) -> f64 {
+        if self.strategy == Strategy::Plp { self.state.windows.load_ratio() } else { 1.0 }
+    }
+
     pub fn learning_factor(&self) -> f64 {
         self.state.learning.factor
     }
@@ -285,7 +290,7 @@ impl DeratingController {
                 symmetric(factor, factor < 1.0, 1.0)
             }
             Strategy::Plp => {
-                let load_ratio = self.state.windows.load_ratio();
+                let load_ratio = self.load_ratio();
                 let last_resort = linear_curve(&self.plp.last_resort, end_winding_c) * envelope;
                 if !(self.state.latched || end_winding_c >= self.plp.activation_c) {
                     return TorqueLimits { positive: last_resort, negative: -last_resort, envelope, derating_active: false, load_ratio };

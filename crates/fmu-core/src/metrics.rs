@@ -90,6 +90,15 @@ impl LapCounter {
         &self.crossings_s
     }
 
+    /// Time of the last completed lap [s] (0 before the first), the first measured from `start_s`.
+    pub fn last_lap_time(&self, start_s: f64) -> f64 {
+        match self.crossings_s.as_slice() {
+            [] => 0.0,
+            [only] => only - start_s,
+            [.., before, last] => last - before,
+        }
+    }
+
     /// Lap times [s], the first measured from `start_s`.
     pub fn lap_times(&self, start_s: f64) -> Vec<f64> {
         let mut previous = start_s;

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::fsm::State;
-use crate::models::{DynModel, ModelKind, Values};
+use crate::models::{DynModel, ModelKind, OutputGroup, Values};
 use crate::spec::{Causality, Kind, Variable, LOG_CATEGORIES};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -80,7 +80,8 @@ pub struct Instance {
     values: Values,
     model: Option<Box<dyn DynModel>>,
     model_stale: bool,
-    outputs_stale: bool,
+    state_outputs_stale: bool,
+    feedthrough_outputs_stale: bool,
     time: f64,
     resources: Option<PathBuf>,
     logging_on: bool,
@@ -102,7 +103,8 @@ impl Instance {
             values: Values::start(spec),
             model: None,
             model_stale: true,
-            outputs_stale: true,
+            state_outputs_stale: true,
+            feedthrough_outputs_stale: true,
             time: 0.0,
             resources,
             logging_on,
@@ -145,30 +147,49 @@ impl Instance {
         Ok(())
     }
 
-    /// Builds the model from the parameters if they changed since, then the outputs.
-    fn refresh(&mut self) -> FmiResult<()> {
+    /// Builds the model from the parameters if they changed since.
+    fn ensure_model(&mut self) -> FmiResult<()> {
         if self.model.is_none() || self.model_stale {
             let model = self.kind.build(&self.values, self.resources.as_deref()).map_err(|e| FmiError::model(format!("cannot initialise {}: {e}", self.kind.registered().spec.identifier)))?;
             self.model = Some(model);
             self.model_stale = false;
-            self.outputs_stale = true;
-        }
-        if self.outputs_stale {
-            if let Some(model) = &self.model {
-                model.update_outputs(&mut self.values);
-            }
-            self.outputs_stale = false;
+            self.mark_outputs_stale();
         }
         Ok(())
     }
 
+    fn mark_outputs_stale(&mut self) {
+        self.state_outputs_stale = true;
+        self.feedthrough_outputs_stale = true;
+    }
+
+    /// Brings the outputs among `vrs` up to date (each group only if it is stale).
+    fn refresh(&mut self, vrs: &[u32]) -> FmiResult<()> {
+        self.ensure_model()?;
+        let groups = &self.kind.registered().output_group;
+        let model = self.model.as_ref().expect("ensure_model built it");
+        for (group, stale) in [(OutputGroup::State, &mut self.state_outputs_stale), (OutputGroup::Feedthrough, &mut self.feedthrough_outputs_stale)] {
+            if *stale && vrs.iter().any(|&vr| groups[vr as usize] == Some(group)) {
+                model.outputs(&mut self.values, group);
+                *stale = false;
+            }
+        }
+        Ok(())
+    }
+
+    /// Every output up to date (for snapshots and initialisation).
+    fn refresh_all(&mut self) -> FmiResult<()> {
+        let all: Vec<u32> = (0..self.variables().len() as u32).collect();
+        self.refresh(&all)
+    }
+
     pub fn enter_initialization_mode(&mut self) -> FmiResult<()> {
         self.state = State::InitializationMode;
-        self.refresh()
+        self.ensure_model()
     }
 
     pub fn exit_initialization_mode(&mut self) -> FmiResult<()> {
-        self.refresh()?;
+        self.refresh_all()?;
         self.state = State::StepComplete;
         Ok(())
     }
@@ -183,7 +204,7 @@ impl Instance {
         self.values = Values::start(spec);
         self.model = None;
         self.model_stale = true;
-        self.outputs_stale = true;
+        self.mark_outputs_stale();
         self.time = 0.0;
         self.state = State::Instantiated;
         Ok(())
@@ -198,11 +219,11 @@ impl Instance {
     }
 
     /// Values of numeric variables (Real, Integer/Enumeration, Boolean) by reference.
-    pub fn get_numbers(&mut self, vrs: &[u32], accepts: impl Fn(&Kind) -> bool + Copy, type_name: &str, out: &mut dyn FnMut(usize, f64)) -> FmiResult<()> {
+    pub fn get_numbers(&mut self, vrs: &[u32], accepts: impl Fn(&Kind) -> bool + Copy, type_name: &str, mut out: impl FnMut(usize, f64)) -> FmiResult<()> {
         for &vr in vrs {
             self.variable(vr, accepts, type_name)?;
         }
-        self.refresh()?;
+        self.refresh(vrs)?;
         for (i, &vr) in vrs.iter().enumerate() {
             out(i, self.values.numbers[vr as usize]);
         }
@@ -237,13 +258,16 @@ impl Instance {
                 }
             }
         }
+        let feeds_through = &self.kind.registered().feeds_through;
         for (&vr, &value) in vrs.iter().zip(values) {
             self.values.numbers[vr as usize] = value;
-            if self.variables()[vr as usize].causality == Causality::Parameter {
-                self.model_stale = true;
+            match self.variables()[vr as usize].causality {
+                Causality::Parameter => self.model_stale = true,
+                // An input only the step reads leaves every output as it is.
+                _ if feeds_through[vr as usize] => self.feedthrough_outputs_stale = true,
+                _ => {}
             }
         }
-        self.outputs_stale = true;
         Ok(())
     }
 
@@ -263,7 +287,6 @@ impl Instance {
             self.values.strings[vr as usize] = value.clone();
         }
         self.model_stale = true;
-        self.outputs_stale = true;
         Ok(())
     }
 
@@ -275,8 +298,8 @@ impl Instance {
         if !communication_point.is_finite() || (communication_point - self.time).abs() > tolerance {
             return Err(FmiError::usage(format!("communication point {communication_point} does not continue the last one, {}", self.time)));
         }
-        self.refresh()?;
-        let model = self.model.as_mut().expect("refresh built the model");
+        self.ensure_model()?;
+        let model = self.model.as_mut().expect("ensure_model built it");
         match model.do_step(&self.values, communication_point, h) {
             Ok(events) => {
                 for event in events {
@@ -286,7 +309,7 @@ impl Instance {
             Err(e) => return Err(FmiError::model(format!("step from t = {communication_point} s failed: {e}"))),
         }
         self.time = communication_point + h;
-        self.outputs_stale = true;
+        self.mark_outputs_stale();
         Ok(())
     }
 
@@ -323,7 +346,7 @@ impl Instance {
         self.values = snapshot.values.clone();
         self.time = snapshot.time;
         self.state = snapshot.state;
-        self.outputs_stale = true;
+        self.mark_outputs_stale();
         Ok(())
     }
 

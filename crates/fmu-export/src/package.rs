@@ -130,7 +130,9 @@ pub fn write_fmu(kind: ModelKind, binary: &[u8], out_dir: &Path) -> Result<PathB
     ];
     entries.extend(resources(kind).into_iter().map(|(name, bytes)| (name.to_string(), bytes.to_vec())));
     for (name, bytes) in &entries {
-        let options = if name.ends_with(".so") { options.unix_permissions(0o755) } else { options };
+        // The binary is stored, not deflated: importers unpack it on every load, and inflating
+        // it cost more than the rest of loading together.
+        let options = if name.ends_with(".so") { options.compression_method(zip::CompressionMethod::Stored).unix_permissions(0o755) } else { options };
         zip.start_file(name.as_str(), options).map_err(zip_err)?;
         zip.write_all(bytes).map_err(io(&partial))?;
     }

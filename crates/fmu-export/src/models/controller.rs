@@ -69,7 +69,13 @@ impl FmuModel for DeratingControllerFmu {
         Ok(Self { core: DeratingController::new(strategy_from(values.get(V::StrategyParameter))?, &params) })
     }
 
-    fn update_outputs(&self, values: &mut Values) {
+    fn state_outputs(&self, values: &mut Values) {
+        values.set(V::LoadRatio, self.core.load_ratio());
+        values.set(V::LearningFactor, self.core.learning_factor());
+        values.set(V::PredictedEndWinding, K.to_fmu(self.core.predicted_end_winding_c()));
+    }
+
+    fn feedthrough_outputs(&self, values: &mut Values) {
         let limits = self.core.limits(rad_s_to_rpm(values.get(V::MotorSpeed)), K.to_core(values.get(V::EndWinding)), K.to_core(values.get(V::CoolantInlet)));
         values.set(V::AllowedPositive, limits.positive);
         values.set(V::AllowedNegative, limits.negative);
@@ -77,9 +83,6 @@ impl FmuModel for DeratingControllerFmu {
         values.set(V::NormalisedMotor, limits.normalised_motor());
         values.set(V::NormalisedGenerator, limits.normalised_generator());
         values.set(V::DeratingActive, if limits.derating_active { 1.0 } else { 0.0 });
-        values.set(V::LoadRatio, limits.load_ratio);
-        values.set(V::LearningFactor, self.core.learning_factor());
-        values.set(V::PredictedEndWinding, K.to_fmu(self.core.predicted_end_winding_c()));
     }
 
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String> {

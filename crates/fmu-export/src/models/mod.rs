@@ -13,7 +13,7 @@ use serde::de::DeserializeOwned;
 use serde::Deserialize as _;
 use serde::Serialize;
 
-use crate::spec::{Kind, ModelSpec};
+use crate::spec::{Causality, Kind, ModelSpec};
 
 pub use controller::DeratingControllerFmu;
 pub use motor_thermal::MotorThermalFmu;
@@ -89,14 +89,24 @@ impl Values {
     }
 }
 
+/// Outputs are computed in two groups, each only when read after something it depends on
+/// changed: after a step for the state group, after an input it feeds through for the other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OutputGroup {
+    State,
+    Feedthrough,
+}
+
 /// What a model must provide; everything else (state machine, get/set, FMU state,
 /// logging, the XML) is shared.
 pub trait FmuModel: Sized + Clone + Send + 'static {
     type State: Serialize + DeserializeOwned + Clone;
     fn spec() -> ModelSpec;
     fn build(spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Self, String>;
-    /// Outputs from the inputs and the state at the current communication point.
-    fn update_outputs(&self, values: &mut Values);
+    /// Outputs that depend on the state only (declared with no input dependencies).
+    fn state_outputs(&self, values: &mut Values);
+    /// Outputs with direct feedthrough: from the inputs and the state at this instant.
+    fn feedthrough_outputs(&self, values: &mut Values);
     /// Advances from `time` by `h`; returns messages for the logEvents category.
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String>;
     fn state(&self) -> Self::State;
@@ -105,7 +115,7 @@ pub trait FmuModel: Sized + Clone + Send + 'static {
 
 /// The object-safe face of a model inside an instance.
 pub trait DynModel: Send {
-    fn update_outputs(&self, values: &mut Values);
+    fn outputs(&self, values: &mut Values, group: OutputGroup);
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String>;
     fn state_json(&self) -> serde_json::Value;
     fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), String>;
@@ -113,8 +123,11 @@ pub trait DynModel: Send {
 }
 
 impl<M: FmuModel> DynModel for M {
-    fn update_outputs(&self, values: &mut Values) {
-        FmuModel::update_outputs(self, values)
+    fn outputs(&self, values: &mut Values, group: OutputGroup) {
+        match group {
+            OutputGroup::State => self.state_outputs(values),
+            OutputGroup::Feedthrough => self.feedthrough_outputs(values),
+        }
     }
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String> {
         FmuModel::do_step(self, values, time, h)
@@ -145,6 +158,10 @@ pub struct Registered {
     pub kind: ModelKind,
     pub spec: ModelSpec,
     pub guid: String,
+    /// Per value reference: the output group of an output.
+    pub output_group: Vec<Option<OutputGroup>>,
+    /// Per value reference: an input some output depends on directly.
+    pub feeds_through: Vec<bool>,
 }
 
 impl ModelKind {
@@ -162,7 +179,13 @@ impl ModelKind {
                         ModelKind::Vehicle => VehicleFmu::spec(),
                     };
                     let guid = spec.guid();
-                    Registered { kind, spec, guid }
+                    let output_group = spec
+                        .variables
+                        .iter()
+                        .map(|v| (v.causality == Causality::Output).then_some(if v.depends_on.is_empty() { OutputGroup::State } else { OutputGroup::Feedthrough }))
+                        .collect();
+                    let feeds_through = spec.variables.iter().map(|v| spec.variables.iter().any(|o| o.depends_on.contains(&v.name.as_str()))).collect();
+                    Registered { kind, spec, guid, output_group, feeds_through }
                 })
                 .collect()
         });
@@ -196,5 +219,37 @@ impl ModelKind {
             ModelKind::DeratingController => Box::new(DeratingControllerFmu::build(spec, values, resources)?),
             ModelKind::Vehicle => Box::new(VehicleFmu::build(spec, values, resources)?),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each output group writes exactly its outputs, so lazy refreshing can never serve a
+    /// value that was not computed.
+    #[test]
+    fn output_groups_cover_their_outputs_exactly() {
+        for kind in ModelKind::ALL {
+            let registered = kind.registered();
+            let mut values = Values::start(&registered.spec);
+            let model = kind.build(&values, None).unwrap();
+            for (group_under_test, other) in [(OutputGroup::State, OutputGroup::Feedthrough), (OutputGroup::Feedthrough, OutputGroup::State)] {
+                for (i, g) in registered.output_group.iter().enumerate() {
+                    if g.is_some() {
+                        values.numbers[i] = f64::NAN;
+                    }
+                }
+                model.outputs(&mut values, group_under_test);
+                for (i, g) in registered.output_group.iter().enumerate() {
+                    let name = &registered.spec.variables[i].name;
+                    if *g == Some(group_under_test) {
+                        assert!(!values.numbers[i].is_nan(), "{kind:?}: {name} not written by its group");
+                    } else if *g == Some(other) {
+                        assert!(values.numbers[i].is_nan(), "{kind:?}: {name} written by the wrong group");
+                    }
+                }
+            }
+        }
     }
 }

@@ -50,14 +50,17 @@ impl FmuModel for MotorThermalFmu {
         Ok(Self { core: MotorThermal::new(&values.params(spec)?) })
     }
 
-    fn update_outputs(&self, values: &mut Values) {
-        let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
-        let torque = values.get(V::MotorTorque);
-        let losses = self.core.losses(torque, speed_rpm);
+    fn state_outputs(&self, values: &mut Values) {
         let temps = self.core.temps;
         values.set(V::EndWinding, K.to_fmu(temps.end_winding_c));
         values.set(V::Stator, K.to_fmu(temps.stator_c));
         values.set(V::Rotor, K.to_fmu(temps.rotor_c));
+    }
+
+    fn feedthrough_outputs(&self, values: &mut Values) {
+        let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
+        let torque = values.get(V::MotorTorque);
+        let losses = self.core.losses(torque, speed_rpm);
         values.set(V::HeatEndWinding, losses.end_winding);
         values.set(V::HeatStator, losses.stator);
         values.set(V::HeatRotor, losses.rotor);

@@ -1,5 +1,6 @@
 //! Vehicle: the forward-backward longitudinal model on a closed circuit.
 
+use std::cell::Cell;
 use std::path::{Path, PathBuf};
 
 use fmu_core::metrics::LapCounter;
@@ -39,6 +40,8 @@ pub struct VehicleFmu {
     vehicle: Vehicle,
     laps: LapCounter,
     planned_step: f64,
+    /// The plan the motor-torque output was computed from, reused by the step that follows.
+    last_plan: Cell<Option<(f64, f64, StepPlan)>>,
 }
 
 fn load_track(file: &str, resources: Option<&Path>) -> Result<Track, String> {
@@ -61,8 +64,17 @@ fn load_track(file: &str, resources: Option<&Path>) -> Result<Track, String> {
 }
 
 impl VehicleFmu {
+    /// The plan for the current state and allowed torques over `planned_step`.
     fn plan(&self, values: &Values) -> StepPlan {
-        self.vehicle.plan(values.get(V::AllowedPositive), values.get(V::AllowedNegative), self.planned_step)
+        let (positive, negative) = (values.get(V::AllowedPositive), values.get(V::AllowedNegative));
+        match self.last_plan.get() {
+            Some((p, n, plan)) if p == positive && n == negative && plan.dt == self.planned_step => plan,
+            _ => {
+                let plan = self.vehicle.plan(positive, negative, self.planned_step);
+                self.last_plan.set(Some((positive, negative, plan)));
+                plan
+            }
+        }
     }
 }
 
@@ -86,17 +98,20 @@ impl FmuModel for VehicleFmu {
         let track = load_track(values.string(V::TrackFile), resources)?;
         let vehicle = Vehicle::new(&params, &track);
         let laps = LapCounter::new(vehicle.lap_length());
-        Ok(Self { vehicle, laps, planned_step: values.get(V::NominalStep) })
+        Ok(Self { vehicle, laps, planned_step: values.get(V::NominalStep), last_plan: Cell::new(None) })
     }
 
-    fn update_outputs(&self, values: &mut Values) {
+    fn feedthrough_outputs(&self, values: &mut Values) {
         values.set(V::MotorTorque, self.plan(values).motor_torque);
+    }
+
+    fn state_outputs(&self, values: &mut Values) {
         values.set(V::MotorSpeed, rpm_to_rad_s(self.vehicle.motor_speed_rpm()));
         values.set(V::VehicleSpeed, self.vehicle.state.speed);
         values.set(V::DesiredSpeed, self.vehicle.desired_speed());
         values.set(V::Distance, self.vehicle.state.distance);
         values.set(V::CompletedLaps, self.laps.completed() as f64);
-        values.set(V::LastLapTime, self.laps.lap_times(0.0).last().copied().unwrap_or(0.0));
+        values.set(V::LastLapTime, self.laps.last_lap_time(0.0));
     }
 
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String> {
@@ -104,6 +119,7 @@ impl FmuModel for VehicleFmu {
         let plan = self.plan(values);
         let start = self.vehicle.state.distance;
         self.vehicle.apply(&plan);
+        self.last_plan.set(None);
         let laps_before = self.laps.completed();
         self.laps.record(time, h, start, self.vehicle.state.distance);
         Ok(if self.laps.completed() > laps_before {
@@ -121,5 +137,6 @@ impl FmuModel for VehicleFmu {
         self.vehicle.state = state.vehicle;
         self.laps = state.laps;
         self.planned_step = state.planned_step;
+        self.last_plan.set(None);
     }
 }

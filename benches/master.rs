@@ -1,0 +1,61 @@
+//! `cargo bench --bench master`: five laps through the three FMUs against fmu-core
+//! in-process, and the master's own cost per FMU step on trivial FMUs.
+
+use std::hint::black_box;
+use std::io::Write;
+use std::path::Path;
+use std::process::Command;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
+use derating::importer::LogTarget;
+use derating::master::{System, SystemFile};
+use fmu_core::derating::Strategy;
+use fmu_core::sim::{simulate, RunOptions};
+use fmu_core::track::Track;
+use fmu_core::Params;
+
+fn five_laps(c: &mut Criterion) {
+    let fmus = tempfile::tempdir().unwrap();
+    let binary = fmu_export::package::locate_binary(&std::env::current_exe().unwrap()).unwrap();
+    fmu_export::package::export_all(&binary, fmus.path()).unwrap();
+    let params = Params::default();
+    let track = Track::default_circuit();
+    let mut group = c.benchmark_group("five_laps_whole_run");
+    group.sample_size(10);
+    for strategy in [Strategy::Basic, Strategy::Plp] {
+        let mut options = RunOptions::new(strategy);
+        options.record_every = 0;
+        group.bench_function(format!("in_process/{}", strategy.name()), |b| b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s)));
+        let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: LogTarget::Stderr };
+        group.bench_function(format!("through_fmus/{}", strategy.name()), |b| {
+            b.iter(|| black_box(simulate_through_fmus(&params, &track, strategy, &fmu_options, &mut |_| {}).unwrap().summary.total_time_s))
+        });
+    }
+    group.finish();
+}
+
+/// Three hand-written lag FMUs in a chain: the FMUs do almost nothing, so a step's time is
+/// the master's propagation plus the FFI calls.
+fn master_overhead(c: &mut Criterion) {
+    let dir = tempfile::tempdir().unwrap();
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/lag");
+    let so = dir.path().join("lag.so");
+    assert!(Command::new("cc").args(["-shared", "-fPIC", "-O2", "-o"]).arg(&so).arg(fixture.join("lag.c")).arg("-lm").status().unwrap().success());
+    let mut zip = zip::ZipWriter::new(std::fs::File::create(dir.path().join("lag.fmu")).unwrap());
+    let options = zip::write::SimpleFileOptions::default();
+    zip.start_file("modelDescription.xml", options).unwrap();
+    zip.write_all(&std::fs::read(fixture.join("modelDescription.xml")).unwrap()).unwrap();
+    zip.start_file("binaries/linux64/lag.so", options).unwrap();
+    zip.write_all(&std::fs::read(&so).unwrap()).unwrap();
+    zip.finish().unwrap();
+    let file = SystemFile::parse(
+        "[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = { u = 1.0 }\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"a.z\"\nto = \"b.u\"\n[[connections]]\nfrom = \"b.z\"\nto = \"c.u\"\n",
+    )
+    .unwrap();
+    let mut system = System::new(&file, dir.path(), 1e-3, 0.0, LogTarget::Stderr).unwrap();
+    c.bench_function("master_step_3_trivial_fmus", |b| b.iter(|| system.step().unwrap()));
+}
+
+criterion_group!(benches, five_laps, master_overhead);
+criterion_main!(benches);
