@@ -3,6 +3,9 @@
 use std::path::Path;
 
 use fmu_core::params::rad_s_to_rpm;
+use std::cell::Cell;
+
+use fmu_core::motor::NodeLosses;
 use fmu_core::thermal::{MotorThermal, NodeTemps};
 
 use super::{declare_variables, FmuModel, Values};
@@ -29,6 +32,21 @@ declare_variables!(V {
 #[derive(Clone)]
 pub struct MotorThermalFmu {
     core: MotorThermal,
+    /// The losses the outputs were computed from (torque, speed in rpm), reused by the step.
+    last_losses: Cell<Option<(f64, f64, NodeLosses)>>,
+}
+
+impl MotorThermalFmu {
+    fn losses(&self, torque: f64, speed_rpm: f64) -> NodeLosses {
+        match self.last_losses.get() {
+            Some((t, n, losses)) if t == torque && n == speed_rpm => losses,
+            _ => {
+                let losses = self.core.losses(torque, speed_rpm);
+                self.last_losses.set(Some((torque, speed_rpm, losses)));
+                losses
+            }
+        }
+    }
 }
 
 impl FmuModel for MotorThermalFmu {
@@ -47,7 +65,7 @@ impl FmuModel for MotorThermalFmu {
     }
 
     fn build(spec: &ModelSpec, values: &Values, _resources: Option<&Path>) -> Result<Self, String> {
-        Ok(Self { core: MotorThermal::new(&values.params(spec)?) })
+        Ok(Self { core: MotorThermal::new(&values.params(spec)?), last_losses: Cell::new(None) })
     }
 
     fn state_outputs(&self, values: &mut Values) {
@@ -60,7 +78,7 @@ impl FmuModel for MotorThermalFmu {
     fn feedthrough_outputs(&self, values: &mut Values) {
         let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
         let torque = values.get(V::MotorTorque);
-        let losses = self.core.losses(torque, speed_rpm);
+        let losses = self.losses(torque, speed_rpm);
         values.set(V::HeatEndWinding, losses.end_winding);
         values.set(V::HeatStator, losses.stator);
         values.set(V::HeatRotor, losses.rotor);
@@ -71,7 +89,9 @@ impl FmuModel for MotorThermalFmu {
 
     fn do_step(&mut self, values: &Values, _time: f64, h: f64) -> Result<Vec<String>, String> {
         let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
-        self.core.step(values.get(V::MotorTorque), speed_rpm, K.to_core(values.get(V::CoolantInlet)), h);
+        let losses = self.losses(values.get(V::MotorTorque), speed_rpm);
+        self.core.network.step(&mut self.core.temps, &losses, speed_rpm, K.to_core(values.get(V::CoolantInlet)), h);
+        self.last_losses.set(None);
         Ok(Vec::new())
     }
 
@@ -81,5 +101,6 @@ impl FmuModel for MotorThermalFmu {
 
     fn set_state(&mut self, state: NodeTemps) {
         self.core.temps = state;
+        self.last_losses.set(None);
     }
 }
