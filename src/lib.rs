@@ -5,3 +5,4 @@ pub mod fmu_laps;
 pub mod importer;
 pub mod master;
 pub mod run_fmu;
+pub mod optimize;

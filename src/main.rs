@@ -127,6 +127,20 @@ enum Command {
     },
     /// Print the default parameters as TOML: a starting point for `--params`.
     Params,
+    /// NSGA-II over the PLP windows and negative power factor: lap time against drivability.
+    Optimize {
+        #[command(flatten)]
+        laps: LapArgs,
+        #[arg(long, default_value_t = 40)]
+        population: usize,
+        #[arg(long, default_value_t = 25)]
+        generations: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Results folder (pareto.csv, pareto.png).
+        #[arg(long, default_value = "results/optimize")]
+        out: PathBuf,
+    },
     /// Simulate any FMI 2.0 Co-Simulation FMU with fixed steps.
     RunFmu {
         fmu: PathBuf,
@@ -198,6 +212,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Optimize { laps, population, generations, seed, out } => optimize_command(&laps, population, generations, seed, &out),
         Command::Params => {
             print!("{}", toml::to_string_pretty(&Params::default())?);
             Ok(())
@@ -373,6 +388,69 @@ fn lut_command(params: Option<&Path>, json: bool) -> Result<()> {
         text.push('\n');
     }
     emit(&text)
+}
+
+fn optimize_command(args: &LapArgs, population: usize, generations: usize, seed: u64, out: &Path) -> Result<()> {
+    use derating::optimize::{knee, FrontPoint, PlpProblem, BOUNDS, ENERGY_LIMIT};
+    let (params, track) = load(args)?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let problem = PlpProblem::new(&params, &track);
+    let settings = nsga2::Settings { population, generations, seed, ..nsga2::Settings::default() };
+    let bar = progress_bar(args.json, "generation".into());
+    bar.set_length(generations as u64);
+    let started = std::time::Instant::now();
+    let outcome = nsga2::optimize(&problem, &settings, &mut |g| bar.set_position(g as u64));
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    let front: Vec<FrontPoint> = outcome
+        .archive
+        .iter()
+        .map(|i| FrontPoint {
+            window_long_s: i.x[0],
+            window_short_s: i.x[1],
+            negative_power_factor: i.x[2],
+            total_time_s: i.evaluation.objectives[0],
+            fluctuation_motor: i.evaluation.objectives[1],
+            energy_kwh_per_100km: i.evaluation.data[0],
+        })
+        .collect();
+    let defaults = problem.run(&[params.plp.window_long_s, params.plp.window_short_s, params.plp.negative_power_factor]);
+    let mut basic_options = RunOptions::new(Strategy::Basic);
+    basic_options.record_every = 0;
+    let basic = simulate(&params, &track, &basic_options, &mut |_| {}).summary;
+    let mut writer = csv::Writer::from_path(out.join("pareto.csv"))?;
+    for p in &front {
+        writer.serialize(p)?;
+    }
+    writer.flush()?;
+    plots::register_font();
+    plots::pareto(&out.join("pareto.png"), &front, (basic.total_time_s, basic.fluctuation_motor), (defaults.total_time_s, defaults.fluctuation_motor))?;
+    if args.json {
+        #[derive(Serialize)]
+        struct Report<'a> {
+            front: &'a [FrontPoint],
+            knee: Option<&'a FrontPoint>,
+            evaluations: usize,
+            seconds: f64,
+        }
+        let report = Report { front: &front, knee: knee(&front).map(|i| &front[i]), evaluations: population * (generations + 1), seconds };
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!(
+        "NSGA-II: population {population} x {generations} generations ({} evaluations) in {seconds:.1} s; bounds {}; energy <= {ENERGY_LIMIT} kWh/100 km",
+        population * (generations + 1),
+        BOUNDS.iter().map(|(n, lo, hi)| format!("{n} [{lo}, {hi}]")).collect::<Vec<_>>().join(", ")
+    );
+    println!("{:>14} {:>15} {:>22} {:>13} {:>13} {:>18}", "dt_fl/s", "dt_fl,s/s", "f_pv,gen", "total time/s", "fluct. motor", "energy/kWh/100km");
+    let k = knee(&front);
+    for (i, p) in front.iter().enumerate() {
+        let mark = if Some(i) == k { "  <- knee" } else { "" };
+        println!("{:>14.2} {:>15.2} {:>22.3} {:>13.2} {:>13.1} {:>18.1}{mark}", p.window_long_s, p.window_short_s, p.negative_power_factor, p.total_time_s, p.fluctuation_motor, p.energy_kwh_per_100km);
+    }
+    println!("defaults (60 s, 10 s, 0.3): {:.2} s, fluct. {:.1}; basic: {:.2} s, fluct. {:.1}", defaults.total_time_s, defaults.fluctuation_motor, basic.total_time_s, basic.fluctuation_motor);
+    println!("results in {}/", out.display());
+    Ok(())
 }
 
 /// Writes to stdout; a reader that went away (`| head`) is no error.

@@ -52,3 +52,30 @@ fn steady_state_json_balances_heat() {
     let v: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     assert!(v["temperature_c"]["end_winding"].as_f64().unwrap() > 65.0);
 }
+
+#[test]
+fn optimize_gives_a_feasible_non_dominated_front_deterministically() {
+    let out = std::env::temp_dir().join(format!("derating-opt-{}", std::process::id()));
+    let run = || {
+        let output = derating().args(["optimize", "--json", "--population", "8", "--generations", "2", "--laps", "3", "--seed", "5", "--out"]).arg(&out).output().unwrap();
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        v["front"].clone()
+    };
+    let front = run();
+    let points = front.as_array().unwrap();
+    assert!(!points.is_empty());
+    for p in points {
+        assert!(p["energy_kwh_per_100km"].as_f64().unwrap() <= 85.0);
+        assert!(p["window_short_s"].as_f64().unwrap() <= p["window_long_s"].as_f64().unwrap());
+    }
+    for a in points {
+        for b in points {
+            let (ta, fa, tb, fb) = (a["total_time_s"].as_f64().unwrap(), a["fluctuation_motor"].as_f64().unwrap(), b["total_time_s"].as_f64().unwrap(), b["fluctuation_motor"].as_f64().unwrap());
+            assert!(!(ta <= tb && fa <= fb && (ta < tb || fa < fb)), "a front point dominates another");
+        }
+    }
+    assert_eq!(run(), front, "same seed, same front");
+    assert!(out.join("pareto.csv").exists() && out.join("pareto.png").exists());
+    std::fs::remove_dir_all(&out).unwrap();
+}

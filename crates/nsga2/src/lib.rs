@@ -16,11 +16,13 @@ use rayon::prelude::*;
 pub struct Evaluation {
     pub objectives: Vec<f64>,
     pub violation: f64,
+    /// Further figures of the evaluation the caller wants back (not optimised).
+    pub data: Vec<f64>,
 }
 
 impl Evaluation {
     pub fn feasible(objectives: Vec<f64>) -> Self {
-        Self { objectives, violation: 0.0 }
+        Self { objectives, violation: 0.0, data: Vec::new() }
     }
 }
 
@@ -323,8 +325,8 @@ mod tests {
         assert!(!dominates(&[1.0, 2.0], &[1.0, 2.0]));
         assert!(!dominates(&[0.0, 3.0], &[1.0, 2.0]));
         let feasible = Evaluation::feasible(vec![9.0, 9.0]);
-        let infeasible = Evaluation { objectives: vec![0.0, 0.0], violation: 1.0 };
-        let less = Evaluation { objectives: vec![5.0, 5.0], violation: 0.5 };
+        let infeasible = Evaluation { objectives: vec![0.0, 0.0], violation: 1.0, data: vec![] };
+        let less = Evaluation { objectives: vec![5.0, 5.0], violation: 0.5, data: vec![] };
         assert!(constrained_dominates(&feasible, &infeasible));
         assert!(constrained_dominates(&less, &infeasible));
     }
