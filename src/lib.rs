@@ -6,3 +6,4 @@ pub mod importer;
 pub mod master;
 pub mod run_fmu;
 pub mod optimize;
+pub mod fit;

@@ -32,6 +32,12 @@ struct Cli {
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Circuit {
+    Handling,
+    TestTrack,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum StrategyChoice {
     Basic,
     Plp,
@@ -127,6 +133,33 @@ enum Command {
     },
     /// Print the default parameters as TOML: a starting point for `--params`.
     Params,
+    /// Write a virtual test-bench log (synthetic: a finer thermal network with sensor lag and noise).
+    BenchData {
+        /// Circuit of the load cycle: the handling circuit (fit) or the test track (validation).
+        #[arg(long, value_enum, default_value = "handling")]
+        circuit: Circuit,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, value_name = "CSV")]
+        out: PathBuf,
+    },
+    /// Fit the nine thermal parameters to bench data with NSGA-II and validate on a second log.
+    Fit {
+        #[arg(long, value_name = "CSV")]
+        measurements: PathBuf,
+        #[arg(long, value_name = "CSV")]
+        validation: Option<PathBuf>,
+        #[arg(long, default_value_t = 60)]
+        population: usize,
+        #[arg(long, default_value_t = 80)]
+        generations: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value = "results/fit")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// NSGA-II over the PLP windows and negative power factor: lap time against drivability.
     Optimize {
         #[command(flatten)]
@@ -213,6 +246,21 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Optimize { laps, population, generations, seed, out } => optimize_command(&laps, population, generations, seed, &out),
+        Command::BenchData { circuit, seed, out } => {
+            let track = match circuit {
+                Circuit::Handling => Track::default_circuit(),
+                Circuit::TestTrack => Track::test_track(),
+            };
+            let rows = derating::fit::bench_log(&Params::default(), &track, seed);
+            let mut writer = csv::Writer::from_path(&out).with_context(|| format!("cannot write {}", out.display()))?;
+            for row in &rows {
+                writer.serialize(row)?;
+            }
+            writer.flush()?;
+            eprintln!("{} rows ({:.0} s) of synthetic bench data on {} written to {}", rows.len(), rows.last().map_or(0.0, |r| r.time_s), track.name, out.display());
+            Ok(())
+        }
+        Command::Fit { measurements, validation, population, generations, seed, out, json } => fit_command(&measurements, validation.as_deref(), population, generations, seed, &out, json),
         Command::Params => {
             print!("{}", toml::to_string_pretty(&Params::default())?);
             Ok(())
@@ -450,6 +498,77 @@ fn optimize_command(args: &LapArgs, population: usize, generations: usize, seed:
     }
     println!("defaults (60 s, 10 s, 0.3): {:.2} s, fluct. {:.1}; basic: {:.2} s, fluct. {:.1}", defaults.total_time_s, defaults.fluctuation_motor, basic.total_time_s, basic.fluctuation_motor);
     println!("results in {}/", out.display());
+    Ok(())
+}
+
+fn fit_command(measurements: &Path, validation: Option<&Path>, population: usize, generations: usize, seed: u64, out: &Path, json: bool) -> Result<()> {
+    use derating::fit::{apply, compromise, validate, FitProblem, Measurements, BOUNDS};
+    let input_error = |message: String| files::InputError { path: measurements.to_path_buf(), message };
+    let fit_data = Measurements::read(measurements).map_err(input_error)?;
+    let check_data = validation.map(|p| Measurements::read(p).map_err(|message| files::InputError { path: p.to_path_buf(), message })).transpose()?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let defaults = Params::default();
+    let problem = FitProblem { measurements: &fit_data, motor: defaults.motor.clone() };
+    let settings = nsga2::Settings { population, generations, seed, ..nsga2::Settings::default() };
+    let bar = progress_bar(json, "generation".into());
+    bar.set_length(generations as u64);
+    let started = std::time::Instant::now();
+    let outcome = nsga2::optimize(&problem, &settings, &mut |g| bar.set_position(g as u64));
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    let front: Vec<(Vec<f64>, [f64; 2])> = outcome.archive.iter().map(|i| (i.x.clone(), [i.evaluation.objectives[0], i.evaluation.objectives[1]])).collect();
+    let chosen = compromise(&front).context("the fit found no solution")?;
+    let (thermal, motor) = apply(&front[chosen].0, &defaults.motor);
+    let mut writer = csv::Writer::from_path(out.join("fit_front.csv"))?;
+    let mut header: Vec<String> = BOUNDS.iter().map(|b| b.0.to_string()).collect();
+    header.extend(["rms_end_winding_k".into(), "rms_rotor_k".into(), "chosen".into()]);
+    writer.write_record(&header)?;
+    for (i, (p, f)) in front.iter().enumerate() {
+        let mut record: Vec<String> = p.iter().map(|v| v.to_string()).collect();
+        record.extend([f[0].sqrt().to_string(), f[1].sqrt().to_string(), (i == chosen).to_string()]);
+        writer.write_record(&record)?;
+    }
+    writer.flush()?;
+    let fitted = Params { thermal: thermal.clone(), motor: motor.clone(), ..Params::default() };
+    std::fs::write(out.join("fitted.toml"), format!("# thermal fit of {} (use with --params)\n{}", measurements.display(), toml::to_string_pretty(&fitted)?))?;
+    plots::register_font();
+    plots::fit_front(&out.join("fit_front.png"), &front, chosen)?;
+    let table = match &check_data {
+        Some(data) => {
+            let (v, ew, rt) = validate(data, &thermal, &motor);
+            plots::validation(&out.join("validation.png"), data, &ew, &rt)?;
+            Some(v)
+        }
+        None => None,
+    };
+    if json {
+        #[derive(Serialize)]
+        struct Report<'a> {
+            thermal: &'a fmu_core::params::ThermalParams,
+            iron_stator_share: f64,
+            rms_end_winding_k: f64,
+            rms_rotor_k: f64,
+            validation: Option<derating::fit::Validation>,
+            front_size: usize,
+            seconds: f64,
+        }
+        let f = front[chosen].1;
+        let report = Report { thermal: &thermal, iron_stator_share: motor.iron_stator_share, rms_end_winding_k: f[0].sqrt(), rms_rotor_k: f[1].sqrt(), validation: table, front_size: front.len(), seconds };
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!("NSGA-II: population {population} x {generations} generations in {seconds:.1} s; {} points on the front", front.len());
+    println!("compromise (smallest RMS sum): RMS end windings {:.2} K, rotor {:.2} K on the fit data", front[chosen].1[0].sqrt(), front[chosen].1[1].sqrt());
+    for (name, value) in BOUNDS.iter().map(|b| b.0).zip(&front[chosen].0) {
+        println!("  {name:<18} {value:.5}");
+    }
+    if let Some(v) = table {
+        println!("\nvalidation on {} (the paper's Table 1):", validation.unwrap().display());
+        println!("{:>34} {:>27} {:>28} {:>20}", "deviation max. temp. end windings", "deviation max. temp. rotor", "mean deviation end windings", "mean deviation rotor");
+        println!("{:>32.2} K {:>25.2} K {:>26.2} K {:>18.2} K", v.max_temp_deviation_end_winding_k, v.max_temp_deviation_rotor_k, v.mean_deviation_end_winding_k, v.mean_deviation_rotor_k);
+        println!("(paper: 1.6 K, 3.8 K, 2.6 K, 2.0 K; tolerance 5 K)");
+    }
+    println!("results in {}/ (fitted.toml works as --params)", out.display());
     Ok(())
 }
 

@@ -188,3 +188,43 @@ pub fn pareto(path: &Path, front: &[derating::optimize::FrontPoint], basic: (f64
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).position(SeriesLabelPosition::MiddleRight).draw().map_err(draw_err)?;
     root.present().map_err(draw_err)
 }
+
+/// The thermal fit's Pareto front (RMS deviations) with the chosen compromise marked.
+pub fn fit_front(path: &Path, front: &[(Vec<f64>, [f64; 2])], chosen: usize) -> Result<()> {
+    let root = BitMapBackend::new(path, (800, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let rms: Vec<(f64, f64)> = front.iter().map(|(_, f)| (f[0].sqrt(), f[1].sqrt())).collect();
+    let (x0, x1) = bounds(rms.iter().map(|p| p.0));
+    let (y0, y1) = bounds(rms.iter().map(|p| p.1));
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Thermal fit: Pareto front (F_ew, F_rt as RMS)", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(draw_err)?;
+    chart.configure_mesh().x_desc("RMS deviation end windings / K").y_desc("RMS deviation rotor / K").label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
+    chart.draw_series(rms.iter().map(|&p| Circle::new(p, 3, BLUE.filled()))).map_err(draw_err)?;
+    chart.draw_series([Cross::new(rms[chosen], 8, RED.stroke_width(3))]).map_err(draw_err)?;
+    root.present().map_err(draw_err)
+}
+
+/// Paper Fig. 4: measured and simulated temperatures of the validation load cycle.
+pub fn validation(path: &Path, data: &derating::fit::Measurements, ew: &[f64], rt: &[f64]) -> Result<()> {
+    let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    line_panel(
+        &root,
+        "Validation load cycle: measured (bench) and simulated (4-node fit)",
+        "time / s",
+        "temperature / degC",
+        &data.time_s,
+        &[
+            Curve { label: "end windings measured", color: RGBColor(255, 150, 150), y: data.end_winding_c.clone() },
+            Curve { label: "end windings simulated", color: RED, y: ew.to_vec() },
+            Curve { label: "rotor measured", color: RGBColor(150, 150, 255), y: data.rotor_c.clone() },
+            Curve { label: "rotor simulated", color: BLUE, y: rt.to_vec() },
+        ],
+    )?;
+    root.present().map_err(draw_err)
+}

@@ -26,3 +26,4 @@ pub enum Error {
     #[error("no steady state at {torque} N*m and {speed_rpm} rpm: thermal runaway")]
     ThermalRunaway { torque: f64, speed_rpm: f64 },
 }
+pub mod bench;

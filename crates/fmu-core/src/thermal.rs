@@ -7,7 +7,8 @@
 //! The exponential comes from the symmetric matrix C^-1/2 G C^-1/2, so it is stable for
 //! any step and needs no ODE solver.
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, DimDiff, DimName, DimSub, Matrix3, OMatrix, OVector, SymmetricEigen, Vector3, U1};
 
 use crate::motor::{CopperTemps, Motor, NodeLosses};
 use crate::params::ThermalParams;
@@ -91,17 +92,9 @@ impl ThermalNetwork {
     /// Advances `temps` by `h` seconds with the losses, speed and inlet held constant.
     pub fn step(&self, temps: &mut NodeTemps, losses: &NodeLosses, speed_rpm: f64, inlet_c: f64, h: f64) {
         let (g, coupling) = self.conductances(speed_rpm);
-        let steady = g.cholesky().expect("conductance matrix is positive definite").solve(&(coupling * inlet_c + losses_vector(losses)));
-        let c = self.capacities();
-        let sqrt_c = c.map(f64::sqrt);
-        let inv_sqrt_c = sqrt_c.map(|v| 1.0 / v);
-        // S = C^-1/2 G C^-1/2 is symmetric, so its exponential is Q exp(-L h) Q^T.
-        let s = Matrix3::from_fn(|i, j| g[(i, j)] * inv_sqrt_c[i] * inv_sqrt_c[j]);
-        let eig = SymmetricEigen::new(s);
-        let y0 = (temps.to_vector() - steady).component_mul(&sqrt_c);
-        let decay = eig.eigenvalues.map(|lambda| (-lambda * h).exp());
-        let y = eig.eigenvectors * (eig.eigenvectors.transpose() * y0).component_mul(&decay);
-        *temps = NodeTemps::from_vector(steady + y.component_mul(&inv_sqrt_c));
+        let mut x = temps.to_vector();
+        exact_step(&g, &(coupling * inlet_c + losses_vector(losses)), &self.capacities(), &mut x, h);
+        *temps = NodeTemps::from_vector(x);
     }
 
     /// Time derivative of the node temperatures [K/s] (for reference solvers and tests).
@@ -112,6 +105,27 @@ impl ThermalNetwork {
         let c = self.capacities();
         [flow[0] / c[0], flow[1] / c[1], flow[2] / c[2]]
     }
+}
+
+/// One exact step of any lumped network C x' = rhs - G x with `rhs` (heat sources and the
+/// coupling to fixed-temperature nodes) held over the step: x(h) = x* + exp(-C^-1 G h)(x - x*)
+/// with the steady state x* = G^-1 rhs. G is symmetric positive definite when every node has
+/// a path to a fixed temperature, so the exponential comes from the symmetric matrix
+/// S = C^-1/2 G C^-1/2 = Q L Q^T: stable for any step.
+pub fn exact_step<D>(g: &OMatrix<f64, D, D>, rhs: &OVector<f64, D>, capacities: &OVector<f64, D>, x: &mut OVector<f64, D>, h: f64)
+where
+    D: DimName + DimSub<U1>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D> + Allocator<D, DimDiff<D, U1>> + Allocator<DimDiff<D, U1>>,
+{
+    let steady = g.clone().cholesky().expect("conductance matrix is positive definite").solve(rhs);
+    let sqrt_c = capacities.map(f64::sqrt);
+    let inv_sqrt_c = sqrt_c.map(|v| 1.0 / v);
+    let s = OMatrix::<f64, D, D>::from_fn(|i, j| g[(i, j)] * inv_sqrt_c[i] * inv_sqrt_c[j]);
+    let eig = SymmetricEigen::new(s);
+    let y0 = (x.clone() - steady.clone()).component_mul(&sqrt_c);
+    let decay = eig.eigenvalues.map(|lambda| (-lambda * h).exp());
+    let y = &eig.eigenvectors * (eig.eigenvectors.transpose() * y0).component_mul(&decay);
+    *x = steady + y.component_mul(&inv_sqrt_c);
 }
 
 fn losses_vector(l: &NodeLosses) -> Vector3<f64> {

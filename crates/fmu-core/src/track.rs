@@ -10,6 +10,8 @@ use crate::Error;
 
 /// The circuit every command uses unless told otherwise.
 pub const DEFAULT_TRACK_JSON: &str = include_str!("../../../assets/handling-circuit.json");
+/// A second, synthetic circuit: the virtual test bench's validation load cycle.
+pub const TEST_TRACK_JSON: &str = include_str!("../../../assets/test-track.json");
 
 /// One piece of track: length and curvature at start and end (1/m, positive = left turn).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -55,6 +57,11 @@ impl Track {
     /// The embedded default circuit.
     pub fn default_circuit() -> Self {
         Self::from_json(DEFAULT_TRACK_JSON).expect("the embedded track is valid")
+    }
+
+    /// The synthetic validation circuit.
+    pub fn test_track() -> Self {
+        Self::from_json(TEST_TRACK_JSON).expect("the embedded track is valid")
     }
 
     /// The project's segment format: `{"name": .., "segments": [{"L":..,"k0":..,"k1":..}]}`.
