@@ -45,6 +45,15 @@ struct Row {
 }
 
 impl Measurements {
+    pub fn push(&mut self, r: &fmu_core::bench::BenchRow) {
+        self.time_s.push(r.time_s);
+        self.speed_rpm.push(r.speed_rpm);
+        self.torque_nm.push(r.torque_nm);
+        self.coolant_c.push(r.coolant_c);
+        self.end_winding_c.push(r.end_winding_c);
+        self.rotor_c.push(r.rotor_c);
+    }
+
     pub fn read(path: &Path) -> Result<Self, String> {
         let mut reader = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut m = Measurements::default();
@@ -54,12 +63,7 @@ impl Measurements {
             if values.iter().any(|v| !v.is_finite()) || m.time_s.last().is_some_and(|&t| r.time_s <= t) {
                 return Err(format!("{}: line {}: values must be finite and time increasing", path.display(), line + 2));
             }
-            m.time_s.push(r.time_s);
-            m.speed_rpm.push(r.speed_rpm);
-            m.torque_nm.push(r.torque_nm);
-            m.coolant_c.push(r.coolant_c);
-            m.end_winding_c.push(r.end_winding_c);
-            m.rotor_c.push(r.rotor_c);
+            m.push(&fmu_core::bench::BenchRow { time_s: r.time_s, speed_rpm: r.speed_rpm, torque_nm: r.torque_nm, coolant_c: r.coolant_c, end_winding_c: r.end_winding_c, rotor_c: r.rotor_c });
         }
         if m.time_s.len() < 2 {
             return Err(format!("{}: fewer than two rows", path.display()));

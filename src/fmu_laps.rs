@@ -6,9 +6,8 @@
 use std::path::Path;
 
 use fmu_core::derating::Strategy;
-use fmu_core::metrics::MetricsRecorder;
 use fmu_core::params::{leaves, rad_s_to_rpm};
-use fmu_core::sim::{step_record, time_limit_s, SimResult, Sample};
+use fmu_core::sim::{time_limit_s, LapRecorder, SimResult, Sample};
 use fmu_core::thermal::NodeTemps;
 use fmu_core::track::Track;
 use fmu_core::vehicle::Vehicle;
@@ -111,19 +110,13 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
 /// Drives `params.sim.laps` laps through the FMUs.
 pub fn simulate_through_fmus(params: &Params, track: &Track, strategy: Strategy, options: &FmuRunOptions, progress: &mut dyn FnMut(f64)) -> Result<SimResult> {
     let mut system = lap_system(params, strategy, options)?;
-    let dt = params.sim.dt;
-    let laps = params.sim.laps as usize;
     let limit = time_limit_s(&Vehicle::new(params, track), params.sim.laps);
     let vrs = |system: &mut System, name: &str, names: &[&str]| value_references(system.component(name).expect("lap system component"), names);
     let (vehicle_vrs, controller_vrs, motor_vrs) = (vrs(&mut system, "vehicle", &VEHICLE)?, vrs(&mut system, "controller", &CONTROLLER)?, vrs(&mut system, "motor", &MOTOR)?);
     let active_vr = vrs(&mut system, "controller", &["derating_active"])?;
     let (mut v, mut c, mut m, mut active) = ([0.0; 5], [0.0; 7], [0.0; 6], [false]);
-    let lap_length = track.length();
-    let mut metrics = MetricsRecorder::new(lap_length, params.sim.fluctuation_bin_rpm, NodeTemps::uniform(params.sim.initial_temp_c));
-    let mut series = Vec::new();
-    let mut step_index = 0usize;
-    let mut last_temps = NodeTemps::uniform(params.sim.initial_temp_c);
-    while metrics.completed_laps() < laps && system.time() < limit {
+    let mut recorder = LapRecorder::new(params, track.length(), limit, options.record_every, progress);
+    while recorder.running(system.time()) {
         system.propagate()?;
         let time_s = system.time();
         system.component("vehicle").unwrap().get_real(&vehicle_vrs, &mut v)?;
@@ -134,7 +127,7 @@ pub fn simulate_through_fmus(params: &Params, track: &Track, strategy: Strategy,
         system.advance()?;
         let mut distance_end = [0.0];
         system.component("vehicle").unwrap().get_real(&vehicle_vrs[..1], &mut distance_end)?;
-        let mut row = Sample {
+        let row = Sample {
             time_s,
             distance_m: v[0],
             speed_kmh: v[1] * 3.6,
@@ -158,24 +151,11 @@ pub fn simulate_through_fmus(params: &Params, track: &Track, strategy: Strategy,
             fluctuation_motor: 0.0,
             fluctuation_generator: 0.0,
         };
-        metrics.record(&step_record(&row, dt, distance_end[0]));
-        if options.record_every > 0 && step_index % options.record_every == 0 {
-            row.fluctuation_motor = metrics.fluctuation_motor();
-            row.fluctuation_generator = metrics.fluctuation_generator();
-            series.push(row);
-        }
-        step_index += 1;
-        if step_index % 2048 == 0 {
-            progress((distance_end[0] / (lap_length * laps as f64)).min(1.0));
-        }
+        recorder.record(row, distance_end[0]);
     }
     let mut end = [0.0; 3];
     system.component("motor").unwrap().get_real(&motor_vrs[..3], &mut end)?;
-    last_temps.end_winding_c = end[0] - KELVIN;
-    last_temps.stator_c = end[1] - KELVIN;
-    last_temps.rotor_c = end[2] - KELVIN;
-    metrics.record_final_temps(&last_temps);
+    let last_temps = NodeTemps { end_winding_c: end[0] - KELVIN, stator_c: end[1] - KELVIN, rotor_c: end[2] - KELVIN };
     system.terminate()?;
-    let completed = metrics.completed_laps() >= laps;
-    Ok(SimResult { summary: metrics.summary(strategy.name(), completed), series })
+    Ok(recorder.finish(strategy, &last_temps))
 }

@@ -6,15 +6,9 @@ use fmu_core::track::Track;
 use fmu_core::Params;
 
 fn measurements(track: &Track, seed: u64) -> Measurements {
-    let rows = bench_log(&Params::default(), track, seed);
     let mut m = Measurements::default();
-    for r in rows {
-        m.time_s.push(r.time_s);
-        m.speed_rpm.push(r.speed_rpm);
-        m.torque_nm.push(r.torque_nm);
-        m.coolant_c.push(r.coolant_c);
-        m.end_winding_c.push(r.end_winding_c);
-        m.rotor_c.push(r.rotor_c);
+    for row in bench_log(&Params::default(), track, seed) {
+        m.push(&row);
     }
     m
 }

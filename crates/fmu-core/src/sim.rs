@@ -167,29 +167,71 @@ pub fn time_limit_s(vehicle: &Vehicle, laps: u32) -> f64 {
     10.0 * vehicle.profile().lap_time() * laps as f64
 }
 
+/// Takes the rows of a lap run, whoever produces them (fmu-core in-process or FMUs through a
+/// master): metrics, the kept time series, progress, and when to stop.
+pub struct LapRecorder<'a> {
+    metrics: MetricsRecorder,
+    series: Vec<Sample>,
+    record_every: usize,
+    dt: f64,
+    laps: usize,
+    limit_s: f64,
+    total_distance: f64,
+    steps: usize,
+    progress: &'a mut dyn FnMut(f64),
+}
+
+impl<'a> LapRecorder<'a> {
+    pub fn new(params: &Params, lap_length: f64, limit_s: f64, record_every: usize, progress: &'a mut dyn FnMut(f64)) -> Self {
+        let initial = crate::thermal::NodeTemps::uniform(params.sim.initial_temp_c);
+        Self {
+            metrics: MetricsRecorder::new(lap_length, params.sim.fluctuation_bin_rpm, initial),
+            series: Vec::new(),
+            record_every,
+            dt: params.sim.dt,
+            laps: params.sim.laps as usize,
+            limit_s,
+            total_distance: lap_length * params.sim.laps as f64,
+            steps: 0,
+            progress,
+        }
+    }
+
+    /// True while laps remain and the time limit is not reached at `time_s`.
+    pub fn running(&self, time_s: f64) -> bool {
+        self.metrics.completed_laps() < self.laps && time_s < self.limit_s
+    }
+
+    /// The row of a step that drove to `distance_end_m`.
+    pub fn record(&mut self, mut row: Sample, distance_end_m: f64) {
+        self.metrics.record(&step_record(&row, self.dt, distance_end_m));
+        if self.record_every > 0 && self.steps % self.record_every == 0 {
+            row.fluctuation_motor = self.metrics.fluctuation_motor();
+            row.fluctuation_generator = self.metrics.fluctuation_generator();
+            self.series.push(row);
+        }
+        self.steps += 1;
+        if self.steps % 2048 == 0 {
+            (self.progress)((distance_end_m / self.total_distance).min(1.0));
+        }
+    }
+
+    /// The result, with the temperatures after the last step counted for the maxima.
+    pub fn finish(mut self, strategy: Strategy, final_temps: &crate::thermal::NodeTemps) -> SimResult {
+        self.metrics.record_final_temps(final_temps);
+        let completed = self.metrics.completed_laps() >= self.laps;
+        SimResult { summary: self.metrics.summary(strategy.name(), completed), series: self.series }
+    }
+}
+
 /// Drives `params.sim.laps` laps; `progress` is told the completed fraction now and then.
 pub fn simulate(params: &Params, track: &Track, options: &RunOptions, progress: &mut dyn FnMut(f64)) -> SimResult {
     let mut system = LapSystem::new(params, track, options);
-    let laps = params.sim.laps as usize;
     let limit = time_limit_s(&system.vehicle, params.sim.laps);
-    let mut metrics = MetricsRecorder::new(system.vehicle.lap_length(), params.sim.fluctuation_bin_rpm, system.motor.temps);
-    let mut series = Vec::new();
-    let mut step_index = 0usize;
-    let lap_length = system.vehicle.lap_length();
-    while metrics.completed_laps() < laps && system.time() < limit {
-        let mut row = system.step();
-        metrics.record(&step_record(&row, params.sim.dt, system.vehicle.state.distance));
-        if options.record_every > 0 && step_index % options.record_every == 0 {
-            row.fluctuation_motor = metrics.fluctuation_motor();
-            row.fluctuation_generator = metrics.fluctuation_generator();
-            series.push(row);
-        }
-        step_index += 1;
-        if step_index % 2048 == 0 {
-            progress((system.vehicle.state.distance / (lap_length * laps as f64)).min(1.0));
-        }
+    let mut recorder = LapRecorder::new(params, system.vehicle.lap_length(), limit, options.record_every, progress);
+    while recorder.running(system.time()) {
+        let row = system.step();
+        recorder.record(row, system.vehicle.state.distance);
     }
-    metrics.record_final_temps(&system.motor.temps);
-    let completed = metrics.completed_laps() >= laps;
-    SimResult { summary: metrics.summary(options.strategy.name(), completed), series }
+    recorder.finish(options.strategy, &system.motor.temps)
 }
