@@ -12,10 +12,10 @@ fn main() {
     let dir = std::path::PathBuf::from(std::env::args().nth(1).expect("FMU folder"));
     let params = Params::default();
     let options = FmuRunOptions { fmu_dir: &dir, track_file: None, record_every: 0, log: LogTarget::Stderr };
-    let loads: f64 = (0..10).map(|_| load_only(&dir)).sum::<f64>() / 10.0;
+    let loads: f64 = (0..3).map(|_| load_only(&dir)).sum::<f64>() / 3.0;
     println!("unpack + dlopen of the three FMUs: {:.1} ms", loads * 1e3);
     for strategy in [Strategy::Basic, Strategy::Plp] {
-        let n = 10;
+        let n: usize = std::env::var("RUNS").ok().and_then(|v| v.parse().ok()).unwrap_or(10);
         let start = Instant::now();
         for _ in 0..n {
             drop(lap_system(&params, strategy, &options).unwrap());

@@ -75,6 +75,8 @@ pub const SNAPSHOT_FORMAT_VERSION: u32 = 1;
 
 pub struct Instance {
     pub kind: ModelKind,
+    /// The model's declaration, looked up once.
+    registered: &'static crate::models::Registered,
     pub state: State,
     pub name: String,
     values: Values,
@@ -95,9 +97,11 @@ fn category_index(name: &str) -> Option<usize> {
 
 impl Instance {
     pub fn new(kind: ModelKind, name: &str, resources: Option<PathBuf>, logging_on: bool, sink: Box<dyn LogSink>) -> Self {
-        let spec = &kind.registered().spec;
+        let registered = kind.registered();
+        let spec = &registered.spec;
         Self {
             kind,
+            registered,
             state: State::Instantiated,
             name: name.into(),
             values: Values::start(spec),
@@ -113,8 +117,9 @@ impl Instance {
         }
     }
 
+    #[inline]
     fn variables(&self) -> &'static [Variable] {
-        &self.kind.registered().spec.variables
+        &self.registered.spec.variables
     }
 
     /// Errors and fatal errors are always reported; the rest when logging is on for the category.
@@ -148,6 +153,7 @@ impl Instance {
     }
 
     /// Builds the model from the parameters if they changed since.
+    #[inline]
     fn ensure_model(&mut self) -> FmiResult<()> {
         if self.model.is_none() || self.model_stale {
             let model = self.kind.build(&self.values, self.resources.as_deref()).map_err(|e| FmiError::model(format!("cannot initialise {}: {e}", self.kind.registered().spec.identifier)))?;
@@ -166,7 +172,7 @@ impl Instance {
     /// Brings the outputs among `vrs` up to date (each group only if it is stale).
     fn refresh(&mut self, vrs: &[u32]) -> FmiResult<()> {
         self.ensure_model()?;
-        let groups = &self.kind.registered().output_group;
+        let groups = &self.registered.output_group;
         let model = self.model.as_ref().expect("ensure_model built it");
         for (group, stale) in [(OutputGroup::State, &mut self.state_outputs_stale), (OutputGroup::Feedthrough, &mut self.feedthrough_outputs_stale)] {
             if *stale && vrs.iter().any(|&vr| groups[vr as usize] == Some(group)) {
@@ -210,6 +216,7 @@ impl Instance {
         Ok(())
     }
 
+    #[inline]
     fn variable(&self, vr: u32, accepts: impl Fn(&Kind) -> bool, type_name: &str) -> FmiResult<&'static Variable> {
         let v = self.variables().get(vr as usize).ok_or_else(|| FmiError::usage(format!("unknown value reference {vr}")))?;
         if !accepts(&v.kind) {
@@ -258,7 +265,7 @@ impl Instance {
                 }
             }
         }
-        let feeds_through = &self.kind.registered().feeds_through;
+        let feeds_through = &self.registered.feeds_through;
         for (&vr, &value) in vrs.iter().zip(values) {
             self.values.numbers[vr as usize] = value;
             match self.variables()[vr as usize].causality {

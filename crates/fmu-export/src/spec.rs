@@ -373,10 +373,15 @@ impl ModelSpec {
         }
     }
 
-    /// A deterministic GUID from the model's interface (its description without the GUID).
+    /// A deterministic GUID from the model's interface: identifier, version and every
+    /// variable's name, value reference, type, causality, variability, unit and start value.
+    /// (A compact text rather than the whole XML: every instance's library computes it.)
     pub fn guid(&self) -> String {
-        let xml = self.description_without_guid().to_xml().expect("a generated description serialises");
-        format!("{{{}}}", uuid::Uuid::new_v5(&uuid::Uuid::NAMESPACE_OID, xml.as_bytes()))
+        let mut interface = format!("{} {}\n", self.identifier, env!("CARGO_PKG_VERSION"));
+        for (vr, v) in self.variables.iter().enumerate() {
+            interface += &format!("{vr} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}\n", v.name, v.kind, v.causality, v.variability, v.unit, v.start, v.start_string, v.min, v.depends_on);
+        }
+        format!("{{{}}}", uuid::Uuid::new_v5(&uuid::Uuid::NAMESPACE_OID, interface.as_bytes()))
     }
 
     pub fn model_description(&self) -> md::ModelDescription {
