@@ -12,6 +12,7 @@ use std::sync::{Arc, Mutex};
 use anyhow::{Context, Result};
 use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
 use derating::importer::LogTarget;
+use derating::master::{System, SystemFile};
 use derating::run_fmu::{run_fmu, RunFmuOptions};
 use clap::{Parser, Subcommand, ValueEnum};
 use fmu_core::derating::{EnduranceTable, Strategy};
@@ -174,6 +175,27 @@ enum Command {
         #[arg(long, default_value = "results/optimize")]
         out: PathBuf,
     },
+    /// Simulate a system of FMUs (a system file, see assets/lap-system.toml) with the master.
+    RunSystem {
+        system: PathBuf,
+        #[arg(long)]
+        stop_time: f64,
+        #[arg(long)]
+        step: f64,
+        /// Variables to record, `component.variable`, comma separated [default: every connected output].
+        #[arg(long, value_delimiter = ',')]
+        record: Vec<String>,
+        /// Record every N-th communication point.
+        #[arg(long, default_value_t = 1)]
+        interval: u64,
+        /// FMU paths in the system file are relative to this folder [default: the file's folder].
+        #[arg(long, value_name = "DIR")]
+        fmus: Option<PathBuf>,
+        #[arg(long, value_name = "CSV")]
+        out: Option<PathBuf>,
+        #[arg(long, value_name = "FILE")]
+        log: Option<PathBuf>,
+    },
     /// Simulate any FMI 2.0 Co-Simulation FMU with fixed steps.
     RunFmu {
         fmu: PathBuf,
@@ -223,6 +245,24 @@ fn run(cli: Cli) -> Result<()> {
         Command::Simulate { laps, strategy, out, no_plots, in_process, fmus, log } => {
             let engine = if in_process { Engine::InProcess } else { Engine::Fmus { dir: fmus, log: log_target(log.as_deref())? } };
             simulate_command(&laps, strategy, &out, no_plots, &engine)
+        }
+        Command::RunSystem { system, stop_time, step, record, interval, fmus, out, log } => {
+            let text = std::fs::read_to_string(&system).map_err(|e| files::InputError { path: system.clone(), message: e.to_string() })?;
+            let file = SystemFile::parse(&text).map_err(|e| files::InputError { path: system.clone(), message: e.to_string() })?;
+            let base = fmus.unwrap_or_else(|| system.parent().map(Path::to_path_buf).unwrap_or_default());
+            let mut master = System::new(&file, &base, step, 0.0, log_target(log.as_deref())?)?;
+            let ports: Vec<String> = if record.is_empty() { master.evaluation_order().iter().map(|s| s.to_string()).collect() } else { record };
+            let rows = master.run(stop_time, &ports, interval)?;
+            master.terminate()?;
+            let mut text = std::iter::once("\"time\"".to_string()).chain(ports.iter().map(|p| format!("\"{p}\""))).collect::<Vec<_>>().join(",") + "\n";
+            for row in rows {
+                text += &(row.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(",") + "\n");
+            }
+            match out {
+                Some(path) => std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?,
+                None => emit(&text)?,
+            }
+            Ok(())
         }
         Command::RunFmu { fmu, stop_time, step, input, out, log } => {
             let options = RunFmuOptions { fmu, stop_time, step, input, output: out.clone(), log: log_target(log.as_deref())? };

@@ -197,6 +197,37 @@ impl System {
             .collect()
     }
 
+    /// The value of `component.variable` (any numeric type) now.
+    pub fn value(&mut self, port: &str) -> Result<f64> {
+        let names: Vec<String> = self.components.iter().map(|c| c.name.clone()).collect();
+        let (index, variable) = split_port(port, &names)?;
+        let instance = &mut self.components[index].instance;
+        let v = instance.fmu().variable(variable)?.clone();
+        Ok(instance.get_number(&v)?)
+    }
+
+    /// Runs to `stop_time`, recording `ports` every `interval` steps (and at the end): the
+    /// rows are time first, then the ports in order.
+    pub fn run(&mut self, stop_time: f64, ports: &[String], interval: u64) -> Result<Vec<Vec<f64>>> {
+        let steps = ((stop_time - self.start_time) / self.step).round().max(0.0) as u64;
+        let interval = interval.max(1);
+        let mut rows = Vec::new();
+        for k in 0..=steps {
+            self.propagate()?;
+            if k % interval == 0 || k == steps {
+                let mut row = vec![self.time()];
+                for port in ports {
+                    row.push(self.value(port)?);
+                }
+                rows.push(row);
+            }
+            if k < steps {
+                self.advance()?;
+            }
+        }
+        Ok(rows)
+    }
+
     pub fn terminate(&mut self) -> Result<()> {
         for c in &mut self.components {
             c.instance.terminate()?;

@@ -217,3 +217,28 @@ fn run_default_max(track: &Track) -> f64 {
     options.record_every = 0;
     simulate(&params, track, &options, &mut |_| {}).summary.max_temp_c.end_winding
 }
+
+#[test]
+fn run_system_records_the_chosen_variables_at_the_interval_via_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    lag_fmu(dir.path());
+    let system = dir.path().join("system.toml");
+    std::fs::write(&system, "[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = { u = 1.0, T = 0.25 }\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"a.y\"\nto = \"b.u\"\n").unwrap();
+    let out = dir.path().join("out.csv");
+    let status = Command::new(env!("CARGO_BIN_EXE_derating"))
+        .args(["run-system"])
+        .arg(&system)
+        .args(["--stop-time", "1", "--step", "0.01", "--interval", "10", "--record", "a.y,b.z", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "\"time\",\"a.y\",\"b.z\"");
+    assert_eq!(lines.len(), 12, "t = 0, 0.1, ..., 1.0");
+    let last: Vec<f64> = lines[11].split(',').map(|v| v.parse().unwrap()).collect();
+    assert!((last[0] - 1.0).abs() < 1e-12);
+    assert!((last[1] - (1.0 - (-1.0f64 / 0.25).exp())).abs() < 1e-12, "a.y at t = 1");
+    assert!((last[2] - 2.0 * last[1]).abs() < 1e-12, "b.z = gain * b.u = 2 a.y at the same point");
+}
