@@ -242,3 +242,14 @@ fn run_system_records_the_chosen_variables_at_the_interval_via_the_cli() {
     assert!((last[1] - (1.0 - (-1.0f64 / 0.25).exp())).abs() < 1e-12, "a.y at t = 1");
     assert!((last[2] - 2.0 * last[1]).abs() < 1e-12, "b.z = gain * b.u = 2 a.y at the same point");
 }
+
+#[test]
+fn every_packaged_fmu_exports_all_34_functions() {
+    let fmus = exported_fmus();
+    assert_eq!(Fmu::function_names().len(), 34);
+    for name in ["MotorThermal", "DeratingController", "Vehicle"] {
+        // loading resolves every one of the 34 names with dlsym and fails on a missing one
+        let fmu = Fmu::load(&fmus.path().join(format!("{name}.fmu"))).unwrap();
+        assert_eq!(fmu.description.co_simulation.as_ref().unwrap().model_identifier, name);
+    }
+}
