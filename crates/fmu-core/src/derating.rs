@@ -79,37 +79,24 @@ impl EnduranceTable {
 
     /// Bilinear interpolation, clamped to the grid's edges [W].
     pub fn endurable_loss(&self, speed_rpm: f64, inlet_c: f64) -> f64 {
-        let (i, u) = locate(&self.speeds_rpm, speed_rpm.abs());
-        let (j, w) = locate(&self.inlets_c, inlet_c);
+        let (i0, i1, u) = locate(&self.speeds_rpm, speed_rpm.abs());
+        let (j0, j1, w) = locate(&self.inlets_c, inlet_c);
         let at = |a: usize, b: usize| self.loss_w[a][b];
-        let lo = at(i, j) + (at(i, j + 1) - at(i, j)) * w;
-        let hi = at(i + 1, j) + (at(i + 1, j + 1) - at(i + 1, j)) * w;
+        let lo = at(i0, j0) + (at(i0, j1) - at(i0, j0)) * w;
+        let hi = at(i1, j0) + (at(i1, j1) - at(i1, j0)) * w;
         lo + (hi - lo) * u
     }
 }
 
-/// Interval index and fraction of `x` on an ascending grid, clamped; works for one point too.
-fn locate(grid: &[f64], x: f64) -> (usize, f64) {
+/// The two grid points around `x` on an ascending grid and the fraction between them,
+/// clamped to the ends; a one-point grid gives that point twice.
+fn locate(grid: &[f64], x: f64) -> (usize, usize, f64) {
     if grid.len() < 2 {
-        return (0, 0.0);
+        return (0, 0, 0.0);
     }
-    let last = grid.len() - 2;
-    let i = grid.partition_point(|&g| g <= x).saturating_sub(1).min(last);
+    let i = grid.partition_point(|&g| g <= x).saturating_sub(1).min(grid.len() - 2);
     let u = ((x - grid[i]) / (grid[i + 1] - grid[i])).clamp(0.0, 1.0);
-    (i, u)
-}
-
-/// Index of the second axis at grid size 1 must still be valid: pad single-point grids.
-impl EnduranceTable {
-    fn padded(mut self) -> Self {
-        if self.inlets_c.len() == 1 {
-            for row in self.loss_w.iter_mut().chain(self.torque_nm.iter_mut()) {
-                row.push(row[0]);
-            }
-            self.inlets_c.push(self.inlets_c[0] + 1.0);
-        }
-        self
-    }
+    (i, i + 1, u)
 }
 
 /// The torque whose steady end-winding temperature equals `critical_c` (Illinois regula falsi).
@@ -225,10 +212,11 @@ pub struct DeratingController {
 impl DeratingController {
     /// Builds the controller; the PLP table is generated here from the thermal parameters.
     pub fn new(strategy: Strategy, params: &Params) -> Self {
-        let motor = Motor::new(params.motor.clone());
-        let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
-        let table = (strategy == Strategy::Plp).then(|| Arc::new(EnduranceTable::generate(&motor, &net, &params.plp).padded()));
-        Self::with_table(strategy, params, table)
+        let mut controller = Self::with_table(strategy, params, None);
+        if strategy == Strategy::Plp {
+            controller.table = Some(Arc::new(EnduranceTable::generate(&controller.motor, &controller.net, &controller.plp)));
+        }
+        controller
     }
 
     /// As `new`, reusing a table made for the same motor and thermal parameters.
@@ -382,6 +370,20 @@ mod tests {
         // Fig. 6: the endurable loss falls with speed and with inlet temperature.
         assert!(table.loss_w[0][0] > table.loss_w[60][0]);
         assert!(table.loss_w[20][0] > table.loss_w[20][table.inlets_c.len() - 1]);
+    }
+
+    #[test]
+    fn a_table_with_one_inlet_temperature_still_interpolates() {
+        let mut params = Params::default();
+        params.plp.table_inlet_min_c = 65.0;
+        params.plp.table_inlet_max_c = 65.0;
+        let motor = Motor::new(params.motor.clone());
+        let net = ThermalNetwork::new(params.thermal.clone(), 15_000.0);
+        let table = EnduranceTable::generate(&motor, &net, &params.plp);
+        assert_eq!(table.inlets_c, vec![65.0]);
+        let at_grid = table.loss_w[4][0];
+        assert_eq!(table.endurable_loss(1000.0, 40.0), at_grid);
+        assert!(table.endurable_loss(1125.0, 90.0) < at_grid);
     }
 
     #[test]
