@@ -212,14 +212,11 @@ pub struct DeratingController {
 impl DeratingController {
     /// Builds the controller; the PLP table is generated here from the thermal parameters.
     pub fn new(strategy: Strategy, params: &Params) -> Self {
-        let mut controller = Self::with_table(strategy, params, None);
-        if strategy == Strategy::Plp {
-            controller.table = Some(Arc::new(EnduranceTable::generate(&controller.motor, &controller.net, &controller.plp)));
-        }
-        controller
+        Self::with_table(strategy, params, None)
     }
 
-    /// As `new`, reusing a table made for the same motor and thermal parameters.
+    /// As `new`, reusing a table made for the same motor and thermal parameters (a PLP
+    /// controller without one generates its own).
     pub fn with_table(strategy: Strategy, params: &Params, table: Option<Arc<EnduranceTable>>) -> Self {
         let motor = Motor::new(params.motor.clone());
         let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
@@ -234,6 +231,10 @@ impl DeratingController {
             },
             active_since_s: None,
             time_s: 0.0,
+        };
+        let table = match table {
+            None if strategy == Strategy::Plp => Some(Arc::new(EnduranceTable::generate(&motor, &net, &params.plp))),
+            given => given,
         };
         Self { strategy, motor, net, basic: params.basic.clone(), plp: params.plp.clone(), table, state }
     }

@@ -82,10 +82,7 @@ pub struct LapSystem {
 
 impl LapSystem {
     pub fn new(params: &Params, track: &Track, options: &RunOptions) -> Self {
-        let controller = match &options.table {
-            Some(table) if options.strategy == Strategy::Plp => DeratingController::with_table(options.strategy, params, Some(table.clone())),
-            _ => DeratingController::new(options.strategy, params),
-        };
+        let controller = DeratingController::with_table(options.strategy, params, options.table.clone());
         let mut plant = params.clone();
         if let Some(thermal) = &options.plant_thermal {
             plant.thermal = thermal.clone();
