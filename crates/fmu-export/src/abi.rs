@@ -304,13 +304,13 @@ pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
 }
 
 fn is_real(k: &Kind) -> bool {
-    *k == Kind::Real
+    matches!(k, Kind::Real)
 }
 fn is_integer(k: &Kind) -> bool {
     matches!(k, Kind::Integer | Kind::Enumeration(..))
 }
 fn is_boolean(k: &Kind) -> bool {
-    *k == Kind::Boolean
+    matches!(k, Kind::Boolean)
 }
 
 #[no_mangle]

@@ -156,11 +156,17 @@ impl Instance {
     #[inline]
     fn ensure_model(&mut self) -> FmiResult<()> {
         if self.model.is_none() || self.model_stale {
-            let model = self.kind.build(&self.values, self.resources.as_deref()).map_err(|e| FmiError::model(format!("cannot initialise {}: {e}", self.kind.registered().spec.identifier)))?;
-            self.model = Some(model);
-            self.model_stale = false;
-            self.mark_outputs_stale();
+            return self.build_model();
         }
+        Ok(())
+    }
+
+    #[cold]
+    fn build_model(&mut self) -> FmiResult<()> {
+        let model = self.kind.build(&self.values, self.resources.as_deref()).map_err(|e| FmiError::model(format!("cannot initialise {}: {e}", self.registered.spec.identifier)))?;
+        self.model = Some(model);
+        self.model_stale = false;
+        self.mark_outputs_stale();
         Ok(())
     }
 
@@ -218,11 +224,18 @@ impl Instance {
 
     #[inline]
     fn variable(&self, vr: u32, accepts: impl Fn(&Kind) -> bool, type_name: &str) -> FmiResult<&'static Variable> {
-        let v = self.variables().get(vr as usize).ok_or_else(|| FmiError::usage(format!("unknown value reference {vr}")))?;
-        if !accepts(&v.kind) {
-            return Err(FmiError::usage(format!("value reference {vr} (`{}`) is not of type {type_name}", v.name)));
+        match self.variables().get(vr as usize) {
+            Some(v) if accepts(&v.kind) => Ok(v),
+            _ => Err(self.reference_error(vr, type_name)),
         }
-        Ok(v)
+    }
+
+    #[cold]
+    fn reference_error(&self, vr: u32, type_name: &str) -> FmiError {
+        match self.variables().get(vr as usize) {
+            None => FmiError::usage(format!("unknown value reference {vr}")),
+            Some(v) => FmiError::usage(format!("value reference {vr} (`{}`) is not of type {type_name}", v.name)),
+        }
     }
 
     /// Values of numeric variables (Real, Integer/Enumeration, Boolean) by reference.
