@@ -100,7 +100,8 @@ struct CallbackFunctions {
 
 macro_rules! fmi_functions {
     ($($field:ident = $name:literal : $ty:ty,)*) => {
-        /// All 34 functions of the FMI 2.0 Co-Simulation API, resolved from the binary.
+        /// All 34 functions of the FMI 2.0 Co-Simulation API, resolved from the binary: all
+        /// are required to load, not all are called (hence the allowance).
         #[allow(dead_code)]
         struct Functions { $($field: $ty,)* }
 

@@ -524,8 +524,8 @@ pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> c_int {
     unsafe { dispatch(c, Function::CancelStep, |_| Err(FmiError::usage("no asynchronous step to cancel"))) }
 }
 
+// fmi2StatusKind values; fmi2PendingStatus (1) has no answer here: steps never pend.
 const DO_STEP_STATUS: c_int = 0;
-const PENDING_STATUS: c_int = 1;
 const LAST_SUCCESSFUL_TIME: c_int = 2;
 const TERMINATED: c_int = 3;
 
@@ -580,7 +580,6 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: 
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStringStatus(c: Component, kind: c_int, _value: *mut *const c_char) -> c_int {
-    let _ = PENDING_STATUS;
     unsafe { dispatch(c, Function::GetStringStatus, |_| Err(no_such_status(kind, "String"))) }
 }
 
