@@ -14,7 +14,7 @@ use fmu_core::vehicle::Vehicle;
 use fmu_core::Params;
 use model_description::{Causality, ModelDescription, SimpleTypeKind, VariableKind};
 
-use crate::importer::{Instance, LogTarget};
+use crate::importer::{Fmu, Instance, LogTarget};
 use crate::master::{MasterError, Result, System, SystemFile, LAP_SYSTEM_TOML};
 
 const KELVIN: f64 = 273.15;
@@ -77,34 +77,30 @@ fn value_references(instance: &Instance, names: &[&str]) -> Result<Vec<u32>> {
 
 /// Loads the lap system with the parameters applied, ready at t = 0.
 pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) -> Result<System> {
-    let mut file = SystemFile::parse(LAP_SYSTEM_TOML)?;
-    for component in &mut file.components {
-        let fmu_path = options.fmu_dir.join(&component.fmu);
-        let description = crate::importer::read_description(&fmu_path)?;
-        for (name, value) in parameter_starts(&description, params) {
-            component.start.insert(name, value);
-        }
+    let file = SystemFile::parse(LAP_SYSTEM_TOML)?;
+    let track_file = options.track_file.map(|t| std::fs::canonicalize(t).map_err(|e| MasterError::System(format!("{}: {e}", t.display())))).transpose()?;
+    let starts = |component: &str, fmu: &Fmu| -> Result<Vec<(String, toml::Value)>> {
+        let description = &fmu.description;
+        let mut starts = parameter_starts(description, params);
         let inlet = toml::Value::Float(params.sim.coolant_inlet_c + KELVIN);
-        match component.name.as_str() {
+        match component {
             "controller" => {
-                let value = enumeration_value(&description, "Strategy", strategy.name()).ok_or_else(|| MasterError::System(format!("{}: no strategy `{}`", fmu_path.display(), strategy.name())))?;
-                component.start.insert("strategy".into(), toml::Value::Integer(value));
-                component.start.insert("coolant_inlet_temperature".into(), inlet);
+                let value = enumeration_value(description, "Strategy", strategy.name()).ok_or_else(|| MasterError::System(format!("{}: no strategy `{}`", fmu.path.display(), strategy.name())))?;
+                starts.push(("strategy".into(), toml::Value::Integer(value)));
+                starts.push(("coolant_inlet_temperature".into(), inlet));
             }
-            "motor" => {
-                component.start.insert("coolant_inlet_temperature".into(), inlet);
-            }
+            "motor" => starts.push(("coolant_inlet_temperature".into(), inlet)),
             "vehicle" => {
-                component.start.insert("nominal_step".into(), toml::Value::Float(params.sim.dt));
-                if let Some(track) = options.track_file {
-                    let absolute = std::fs::canonicalize(track).map_err(|e| MasterError::System(format!("{}: {e}", track.display())))?;
-                    component.start.insert("track_file".into(), toml::Value::String(absolute.to_string_lossy().into_owned()));
+                starts.push(("nominal_step".into(), toml::Value::Float(params.sim.dt)));
+                if let Some(track) = &track_file {
+                    starts.push(("track_file".into(), toml::Value::String(track.to_string_lossy().into_owned())));
                 }
             }
             _ => {}
         }
-    }
-    System::new(&file, options.fmu_dir, params.sim.dt, 0.0, options.log.clone())
+        Ok(starts)
+    };
+    System::with_starts(&file, options.fmu_dir, params.sim.dt, 0.0, options.log.clone(), &starts)
 }
 
 /// Drives `params.sim.laps` laps through the FMUs.

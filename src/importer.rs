@@ -73,16 +73,6 @@ fn unpack(archive: &Path, into: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The modelDescription.xml of an archive, read without unpacking or loading anything.
-pub fn read_description(archive: &Path) -> Result<ModelDescription> {
-    let file = std::fs::File::open(archive).or_else(|e| fail(archive, format!("cannot open: {e}")))?;
-    let mut zip = zip::ZipArchive::new(file).or_else(|e| fail(archive, format!("not a zip archive: {e}")))?;
-    let mut entry = zip.by_name("modelDescription.xml").or_else(|e| fail(archive, format!("modelDescription.xml: {e}")))?;
-    let mut xml = String::new();
-    (&mut entry).take(64 << 20).read_to_string(&mut xml).or_else(|e| fail(archive, format!("modelDescription.xml: {e}")))?;
-    ModelDescription::from_xml(&xml).or_else(|e| fail(archive, e.to_string()))
-}
-
 // The FMI 2.0 C types, as an importer declares them.
 type Component = *mut c_void;
 type FmuStatePtr = *mut c_void;

@@ -73,6 +73,9 @@ impl SystemFile {
     }
 }
 
+/// Start values for a component (by name) from its loaded FMU.
+pub type StartValues<'a> = dyn Fn(&str, &Fmu) -> Result<Vec<(String, toml::Value)>> + 'a;
+
 struct Component {
     name: String,
     instance: Instance,
@@ -106,6 +109,12 @@ fn split_port<'a>(port: &'a str, names: &[String]) -> Result<(usize, &'a str)> {
 impl System {
     /// Loads, instantiates and initialises a system; FMU paths are relative to `base`.
     pub fn new(file: &SystemFile, base: &Path, step: f64, start_time: f64, log: LogTarget) -> Result<System> {
+        Self::with_starts(file, base, step, start_time, log, &|_, _| Ok(Vec::new()))
+    }
+
+    /// As `new`, with start values a caller derives from each component's description
+    /// (applied after the system file's own).
+    pub fn with_starts(file: &SystemFile, base: &Path, step: f64, start_time: f64, log: LogTarget, starts: &StartValues<'_>) -> Result<System> {
         if !(step.is_finite() && step > 0.0) {
             return Err(MasterError::System(format!("step {step} must be positive")));
         }
@@ -115,8 +124,8 @@ impl System {
             let fmu = Fmu::load(&base.join(&def.fmu))?;
             let mut instance = Instance::new(&fmu, &def.name, false, log.clone())?;
             instance.setup_experiment(start_time, None)?;
-            for (name, value) in &def.start {
-                set_start(&mut instance, &fmu, name, value)?;
+            for (name, value) in def.start.iter().map(|(n, v)| (n.clone(), v.clone())).chain(starts(&def.name, &fmu)?) {
+                set_start(&mut instance, &fmu, &name, &value)?;
             }
             components.push(Component { name: def.name.clone(), instance });
         }
