@@ -122,9 +122,13 @@ fn hostile_and_malformed_archives_are_refused_and_write_nothing_outside() {
     let so = dir.path().join("lag.so");
     compile(&Path::new(FIXTURE).join("lag.c"), &so, &[]);
     let binary = std::fs::read(&so).unwrap();
-    let escape = dir.path().join("escaped.txt");
-    let cases: Vec<(&str, Vec<(&str, Vec<u8>)>, &str)> = vec![
-        ("dotdot", vec![("modelDescription.xml", md.clone()), ("../escaped.txt", b"x".to_vec())], "outside"),
+    // The archive unpacks into a fresh folder in the temporary directory: `..` would land here.
+    let escape_name = format!("derating-escape-{}.txt", std::process::id());
+    let escape = std::env::temp_dir().join(&escape_name);
+    let dotdot = format!("../{escape_name}");
+    type Case<'a> = (&'a str, Vec<(&'a str, Vec<u8>)>, &'a str);
+    let cases: Vec<Case> = vec![
+        ("dotdot", vec![("modelDescription.xml", md.clone()), (dotdot.as_str(), b"x".to_vec())], "outside"),
         ("absolute", vec![("/tmp/derating-absolute-escape.txt", b"x".to_vec()), ("modelDescription.xml", md.clone())], "outside"),
         ("no-description", vec![("binaries/linux64/lag.so", binary.clone())], "modelDescription.xml"),
         ("bad-xml", vec![("modelDescription.xml", b"<fmiModelDescription fmiVersion=".to_vec())], "modelDescription"),

@@ -202,13 +202,13 @@ impl<'a> LapRecorder<'a> {
     /// The row of a step that drove to `distance_end_m`.
     pub fn record(&mut self, mut row: Sample, distance_end_m: f64) {
         self.metrics.record(&step_record(&row, self.dt, distance_end_m));
-        if self.record_every > 0 && self.steps % self.record_every == 0 {
+        if self.record_every > 0 && self.steps.is_multiple_of(self.record_every) {
             row.fluctuation_motor = self.metrics.fluctuation_motor();
             row.fluctuation_generator = self.metrics.fluctuation_generator();
             self.series.push(row);
         }
         self.steps += 1;
-        if self.steps % 2048 == 0 {
+        if self.steps.is_multiple_of(2048) {
             (self.progress)((distance_end_m / self.total_distance).min(1.0));
         }
     }

@@ -235,9 +235,7 @@ mod tests {
     fn one_node_analytic_case() {
         // Huge stator and rotor capacities freeze them at the inlet temperature, leaving the
         // end winding as a first-order lag with R = R12 || R23 and C = C2.
-        let mut p = ThermalParams::default();
-        p.c3 = 1e30;
-        p.c4 = 1e30;
+        let p = ThermalParams { c3: 1e30, c4: 1e30, ..ThermalParams::default() };
         let net = ThermalNetwork::new(p.clone(), 15_000.0);
         let losses = NodeLosses { end_winding: 2000.0, stator: 0.0, rotor: 0.0 };
         let r = p.r12 * p.r23 / (p.r12 + p.r23);
@@ -288,9 +286,7 @@ mod tests {
     #[test]
     fn runaway_is_an_error_not_a_hang() {
         let motor = Motor::new(MotorParams::default());
-        let mut p = ThermalParams::default();
-        p.r12 = 50.0;
-        p.r23 = 50.0;
+        let p = ThermalParams { r12: 50.0, r23: 50.0, ..ThermalParams::default() };
         let net = ThermalNetwork::new(p, 15_000.0);
         assert!(steady_state(&motor, &net, 250.0, 1000.0, 65.0).is_err());
     }
