@@ -309,16 +309,25 @@ fn plan(file: &SystemFile, names: &[String], components: &[Component]) -> Result
             topological_order(&depends).map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| slot_names[i].clone()).collect::<Vec<_>>().join(" -> ")))?
         }
     };
-    // Consecutive outputs of one component that do not wait on each other are read in one
-    // call (Jacobi: all of a component's outputs); then their values go out, one call per
-    // receiving component.
-    let mut groups: Vec<Vec<usize>> = Vec::new();
+    // Gauss-Seidel works level by level: an output's level is one more than the highest of
+    // the outputs it waits on, so the outputs of one level never wait on each other. Each
+    // level reads its outputs with one call per component, then passes them on with one call
+    // per receiving component (Jacobi: one level holding everything).
+    let mut level = vec![0usize; n];
     for &slot in &order {
-        match groups.last_mut() {
-            Some(group) if outputs[group[0]].0 == outputs[slot].0 && group.iter().all(|g| !depends[slot].contains(g)) => group.push(slot),
-            _ => groups.push(vec![slot]),
-        }
+        level[slot] = depends[slot].iter().map(|&d| level[d] + 1).max().unwrap_or(0);
     }
+    let levels = level.iter().copied().max().map_or(0, |m| m + 1);
+    let by_component = |slots: &[usize]| {
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        for &slot in slots {
+            match groups.iter_mut().find(|g| outputs[g[0]].0 == outputs[slot].0) {
+                Some(g) => g.push(slot),
+                None => groups.push(vec![slot]),
+            }
+        }
+        groups
+    };
     let vr_of = |slot: usize| {
         let (component, variable) = &outputs[slot];
         components[*component].instance.fmu().description.variable(variable).expect("checked").value_reference
@@ -340,24 +349,11 @@ fn plan(file: &SystemFile, names: &[String], components: &[Component]) -> Result
         by_target.into_iter().map(|(component, vrs, slots)| Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, slots }).collect::<Vec<_>>()
     };
     let mut actions = Vec::new();
-    match file.algorithm {
-        Algorithm::GaussSeidel => {
-            for group in &groups {
-                actions.push(get(group));
-                actions.extend(sets(group));
-            }
-        }
-        Algorithm::Jacobi => {
-            let mut by_component: Vec<Vec<usize>> = Vec::new();
-            for &slot in &order {
-                match by_component.iter_mut().find(|g| outputs[g[0]].0 == outputs[slot].0) {
-                    Some(g) => g.push(slot),
-                    None => by_component.push(vec![slot]),
-                }
-            }
-            actions.extend(by_component.iter().map(|g| get(g)));
-            actions.extend(sets(&order));
-        }
+    // (Jacobi has no dependencies, so everything is on level 0.)
+    for l in 0..levels {
+        let slots: Vec<usize> = order.iter().copied().filter(|&s| level[s] == l).collect();
+        actions.extend(by_component(&slots).iter().map(|g| get(g)));
+        actions.extend(sets(&slots));
     }
     Ok((actions, slot_names))
 }
