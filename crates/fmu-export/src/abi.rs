@@ -11,8 +11,7 @@ use std::path::PathBuf;
 
 use crate::fsm::{Function, State};
 use crate::instance::{FmiError, FmiResult, Instance, LogSink, Snapshot, Status};
-use crate::models::ModelKind;
-use crate::spec::Kind;
+use crate::models::{ModelKind, TypeCode};
 
 pub type Component = *mut c_void;
 pub type FmuState = *mut c_void;
@@ -303,22 +302,13 @@ pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
     unsafe { dispatch(c, Function::Reset, |h| ok(h.instance.reset())) }
 }
 
-fn is_real(k: &Kind) -> bool {
-    matches!(k, Kind::Real)
-}
-fn is_integer(k: &Kind) -> bool {
-    matches!(k, Kind::Integer | Kind::Enumeration(..))
-}
-fn is_boolean(k: &Kind) -> bool {
-    matches!(k, Kind::Boolean)
-}
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *mut f64) -> c_int {
     unsafe {
         dispatch(c, Function::GetReal, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
-            ok(h.instance.get_numbers(vrs, is_real, "Real", |i, v| values[i] = v))
+            ok(h.instance.get_numbers(vrs, TypeCode::Real, |i, v| values[i] = v))
         })
     }
 }
@@ -328,7 +318,7 @@ pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const ValueReference,
     unsafe {
         dispatch(c, Function::GetInteger, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
-            ok(h.instance.get_numbers(vrs, is_integer, "Integer", |i, v| values[i] = v as c_int))
+            ok(h.instance.get_numbers(vrs, TypeCode::Integer, |i, v| values[i] = v as c_int))
         })
     }
 }
@@ -338,7 +328,7 @@ pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const ValueReference,
     unsafe {
         dispatch(c, Function::GetBoolean, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
-            ok(h.instance.get_numbers(vrs, is_boolean, "Boolean", |i, v| values[i] = (v != 0.0) as FmiBoolean))
+            ok(h.instance.get_numbers(vrs, TypeCode::Boolean, |i, v| values[i] = (v != 0.0) as FmiBoolean))
         })
     }
 }
@@ -363,7 +353,7 @@ pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const ValueReference, nv
     unsafe {
         dispatch(c, Function::SetReal, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
-            ok(h.instance.set_numbers(vrs, values, is_real, "Real"))
+            ok(h.instance.set_numbers(vrs, values, TypeCode::Real))
         })
     }
 }
@@ -374,7 +364,7 @@ pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const ValueReference,
         dispatch(c, Function::SetInteger, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
             let values: Vec<f64> = values.iter().map(|&v| v as f64).collect();
-            ok(h.instance.set_numbers(vrs, &values, is_integer, "Integer"))
+            ok(h.instance.set_numbers(vrs, &values, TypeCode::Integer))
         })
     }
 }
@@ -385,7 +375,7 @@ pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const ValueReference,
         dispatch(c, Function::SetBoolean, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
             let values: Vec<f64> = values.iter().map(|&v| if v != 0 { 1.0 } else { 0.0 }).collect();
-            ok(h.instance.set_numbers(vrs, &values, is_boolean, "Boolean"))
+            ok(h.instance.set_numbers(vrs, &values, TypeCode::Boolean))
         })
     }
 }

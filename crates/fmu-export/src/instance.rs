@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::fsm::State;
-use crate::models::{DynModel, ModelKind, OutputGroup, Values};
-use crate::spec::{Causality, Kind, Variable, LOG_CATEGORIES};
+use crate::models::{DynModel, ModelKind, OutputGroup, Settable, Slot, TypeCode, Values, FEEDTHROUGH_GROUP, STATE_GROUP};
+use crate::spec::{Causality, Variable, LOG_CATEGORIES};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(i32)]
@@ -175,24 +175,25 @@ impl Instance {
         self.feedthrough_outputs_stale = true;
     }
 
-    /// Brings the outputs among `vrs` up to date (each group only if it is stale).
-    fn refresh(&mut self, vrs: &[u32]) -> FmiResult<()> {
+    /// Brings the output groups in `groups` (bits) up to date, each only if it is stale.
+    #[inline]
+    fn refresh_groups(&mut self, groups: u8) -> FmiResult<()> {
         self.ensure_model()?;
-        let groups = &self.registered.output_group;
         let model = self.model.as_ref().expect("ensure_model built it");
-        for (group, stale) in [(OutputGroup::State, &mut self.state_outputs_stale), (OutputGroup::Feedthrough, &mut self.feedthrough_outputs_stale)] {
-            if *stale && vrs.iter().any(|&vr| groups[vr as usize] == Some(group)) {
-                model.outputs(&mut self.values, group);
-                *stale = false;
-            }
+        if groups & STATE_GROUP != 0 && self.state_outputs_stale {
+            model.outputs(&mut self.values, OutputGroup::State);
+            self.state_outputs_stale = false;
+        }
+        if groups & FEEDTHROUGH_GROUP != 0 && self.feedthrough_outputs_stale {
+            model.outputs(&mut self.values, OutputGroup::Feedthrough);
+            self.feedthrough_outputs_stale = false;
         }
         Ok(())
     }
 
-    /// Every output up to date (for snapshots and initialisation).
+    /// Every output up to date (for initialisation).
     fn refresh_all(&mut self) -> FmiResult<()> {
-        let all: Vec<u32> = (0..self.variables().len() as u32).collect();
-        self.refresh(&all)
+        self.refresh_groups(STATE_GROUP | FEEDTHROUGH_GROUP)
     }
 
     pub fn enter_initialization_mode(&mut self) -> FmiResult<()> {
@@ -222,69 +223,80 @@ impl Instance {
         Ok(())
     }
 
+    /// The slot of `vr` if it is of type `code`.
     #[inline]
-    fn variable(&self, vr: u32, accepts: impl Fn(&Kind) -> bool, type_name: &str) -> FmiResult<&'static Variable> {
-        match self.variables().get(vr as usize) {
-            Some(v) if accepts(&v.kind) => Ok(v),
-            _ => Err(self.reference_error(vr, type_name)),
+    fn slot(&self, vr: u32, code: TypeCode) -> FmiResult<&'static Slot> {
+        match self.registered.slots.get(vr as usize) {
+            Some(slot) if slot.type_code == code => Ok(slot),
+            _ => Err(self.reference_error(vr, code)),
         }
     }
 
     #[cold]
-    fn reference_error(&self, vr: u32, type_name: &str) -> FmiError {
+    fn reference_error(&self, vr: u32, code: TypeCode) -> FmiError {
         match self.variables().get(vr as usize) {
             None => FmiError::usage(format!("unknown value reference {vr}")),
-            Some(v) => FmiError::usage(format!("value reference {vr} (`{}`) is not of type {type_name}", v.name)),
+            Some(v) => FmiError::usage(format!("value reference {vr} (`{}`) is not of type {code:?}", v.name)),
         }
     }
 
     /// Values of numeric variables (Real, Integer/Enumeration, Boolean) by reference.
-    pub fn get_numbers(&mut self, vrs: &[u32], accepts: impl Fn(&Kind) -> bool + Copy, type_name: &str, mut out: impl FnMut(usize, f64)) -> FmiResult<()> {
+    pub fn get_numbers(&mut self, vrs: &[u32], code: TypeCode, mut out: impl FnMut(usize, f64)) -> FmiResult<()> {
+        let mut groups = 0u8;
         for &vr in vrs {
-            self.variable(vr, accepts, type_name)?;
+            groups |= self.slot(vr, code)?.group_bits;
         }
-        self.refresh(vrs)?;
+        self.refresh_groups(groups)?;
         for (i, &vr) in vrs.iter().enumerate() {
             out(i, self.values.numbers[vr as usize]);
         }
         Ok(())
     }
 
-    fn check_settable(&self, v: &Variable) -> FmiResult<()> {
+    #[cold]
+    fn not_settable(&self, vr: u32) -> FmiError {
+        let v = &self.variables()[vr as usize];
         match v.causality {
-            Causality::Input => Ok(()),
-            Causality::Parameter if matches!(self.state, State::Instantiated | State::InitializationMode) => Ok(()),
-            Causality::Parameter => Err(FmiError::usage(format!("`{}` is a fixed parameter: it can be set only before fmi2ExitInitializationMode", v.name))),
-            _ => Err(FmiError::usage(format!("`{}` is an output and cannot be set", v.name))),
+            Causality::Parameter => FmiError::usage(format!("`{}` is a fixed parameter: it can be set only before fmi2ExitInitializationMode", v.name)),
+            _ => FmiError::usage(format!("`{}` is an output and cannot be set", v.name)),
+        }
+    }
+
+    #[cold]
+    fn invalid_value(&self, vr: u32, value: f64) -> FmiError {
+        let v = &self.variables()[vr as usize];
+        match v.min {
+            Some(min) if value < min => FmiError::usage(format!("{value} is below the minimum {min} of `{}`", v.name)),
+            _ => FmiError::usage(format!("{value} is not a valid value for `{}`", v.name)),
         }
     }
 
     /// Sets numeric variables; every value is checked before any is written.
-    pub fn set_numbers(&mut self, vrs: &[u32], values: &[f64], accepts: impl Fn(&Kind) -> bool + Copy, type_name: &str) -> FmiResult<()> {
+    pub fn set_numbers(&mut self, vrs: &[u32], values: &[f64], code: TypeCode) -> FmiResult<()> {
+        let parameters_open = matches!(self.state, State::Instantiated | State::InitializationMode);
         for (&vr, &value) in vrs.iter().zip(values) {
-            let v = self.variable(vr, accepts, type_name)?;
-            self.check_settable(v)?;
-            let valid = match &v.kind {
-                Kind::Real => value.is_finite(),
-                Kind::Enumeration(_, items) => (1..=items.len() as i64).contains(&(value as i64)),
+            let slot = self.slot(vr, code)?;
+            match slot.settable {
+                Settable::Input => {}
+                Settable::Parameter if parameters_open => {}
+                _ => return Err(self.not_settable(vr)),
+            }
+            let valid = match code {
+                TypeCode::Real => value.is_finite() && value >= slot.min,
+                TypeCode::Integer if slot.items > 0 => (1..=slot.items).contains(&(value as i64)),
                 _ => true,
             };
             if !valid {
-                return Err(FmiError::usage(format!("{value} is not a valid value for `{}`", v.name)));
-            }
-            if let (Some(min), Kind::Real) = (v.min, &v.kind) {
-                if value < min {
-                    return Err(FmiError::usage(format!("{value} is below the minimum {min} of `{}`", v.name)));
-                }
+                return Err(self.invalid_value(vr, value));
             }
         }
-        let feeds_through = &self.registered.feeds_through;
         for (&vr, &value) in vrs.iter().zip(values) {
             self.values.numbers[vr as usize] = value;
-            match self.variables()[vr as usize].causality {
-                Causality::Parameter => self.model_stale = true,
+            let slot = &self.registered.slots[vr as usize];
+            match slot.settable {
+                Settable::Parameter => self.model_stale = true,
                 // An input only the step reads leaves every output as it is.
-                _ if feeds_through[vr as usize] => self.feedthrough_outputs_stale = true,
+                _ if slot.feeds_through => self.feedthrough_outputs_stale = true,
                 _ => {}
             }
         }
@@ -293,15 +305,19 @@ impl Instance {
 
     pub fn get_strings(&mut self, vrs: &[u32]) -> FmiResult<Vec<String>> {
         for &vr in vrs {
-            self.variable(vr, |k| *k == Kind::String, "String")?;
+            self.slot(vr, TypeCode::String)?;
         }
         Ok(vrs.iter().map(|&vr| self.values.strings[vr as usize].clone()).collect())
     }
 
     pub fn set_strings(&mut self, vrs: &[u32], values: &[String]) -> FmiResult<()> {
+        let parameters_open = matches!(self.state, State::Instantiated | State::InitializationMode);
         for &vr in vrs {
-            let v = self.variable(vr, |k| *k == Kind::String, "String")?;
-            self.check_settable(v)?;
+            match self.slot(vr, TypeCode::String)?.settable {
+                Settable::Input => {}
+                Settable::Parameter if parameters_open => {}
+                _ => return Err(self.not_settable(vr)),
+            }
         }
         for (&vr, value) in vrs.iter().zip(values) {
             self.values.strings[vr as usize] = value.clone();

@@ -158,10 +158,65 @@ pub struct Registered {
     pub kind: ModelKind,
     pub spec: ModelSpec,
     pub guid: String,
-    /// Per value reference: the output group of an output.
-    pub output_group: Vec<Option<OutputGroup>>,
-    /// Per value reference: an input some output depends on directly.
-    pub feeds_through: Vec<bool>,
+    /// Per value reference, packed for the get/set paths.
+    pub slots: Vec<Slot>,
+}
+
+/// The FMI type a value reference is read and written with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TypeCode {
+    Real,
+    /// Integer and Enumeration variables.
+    Integer,
+    Boolean,
+    String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Settable {
+    Never,
+    Input,
+    Parameter,
+}
+
+/// What fmi2Get/Set need to know of one variable, without touching its declaration.
+#[derive(Debug, Clone, Copy)]
+pub struct Slot {
+    pub type_code: TypeCode,
+    pub settable: Settable,
+    /// Bit 0: a state output, bit 1: a feedthrough output.
+    pub group_bits: u8,
+    /// An input some output depends on directly.
+    pub feeds_through: bool,
+    /// Lower bound of a Real (-inf if none).
+    pub min: f64,
+    /// Number of items of an enumeration (0 otherwise).
+    pub items: i64,
+}
+
+pub const STATE_GROUP: u8 = 1;
+pub const FEEDTHROUGH_GROUP: u8 = 2;
+
+fn slot_of(v: &crate::spec::Variable, all: &[crate::spec::Variable]) -> Slot {
+    let (type_code, items) = match &v.kind {
+        Kind::Real => (TypeCode::Real, 0),
+        Kind::Integer => (TypeCode::Integer, 0),
+        Kind::Enumeration(_, items) => (TypeCode::Integer, items.len() as i64),
+        Kind::Boolean => (TypeCode::Boolean, 0),
+        Kind::String => (TypeCode::String, 0),
+    };
+    let settable = match v.causality {
+        Causality::Input => Settable::Input,
+        Causality::Parameter => Settable::Parameter,
+        _ => Settable::Never,
+    };
+    let group_bits = match v.causality {
+        Causality::Output if v.depends_on.is_empty() => STATE_GROUP,
+        Causality::Output => FEEDTHROUGH_GROUP,
+        _ => 0,
+    };
+    let feeds_through = all.iter().any(|o| o.depends_on.contains(&v.name.as_str()));
+    Slot { type_code, settable, group_bits, feeds_through, min: v.min.unwrap_or(f64::NEG_INFINITY), items }
 }
 
 impl ModelKind {
@@ -179,13 +234,8 @@ impl ModelKind {
                         ModelKind::Vehicle => VehicleFmu::spec(),
                     };
                     let guid = spec.guid();
-                    let output_group = spec
-                        .variables
-                        .iter()
-                        .map(|v| (v.causality == Causality::Output).then_some(if v.depends_on.is_empty() { OutputGroup::State } else { OutputGroup::Feedthrough }))
-                        .collect();
-                    let feeds_through = spec.variables.iter().map(|v| spec.variables.iter().any(|o| o.depends_on.contains(&v.name.as_str()))).collect();
-                    Registered { kind, spec, guid, output_group, feeds_through }
+                    let slots = spec.variables.iter().map(|v| slot_of(v, &spec.variables)).collect();
+                    Registered { kind, spec, guid, slots }
                 })
                 .collect()
         });
@@ -234,18 +284,18 @@ mod tests {
             let registered = kind.registered();
             let mut values = Values::start(&registered.spec);
             let model = kind.build(&values, None).unwrap();
-            for (group_under_test, other) in [(OutputGroup::State, OutputGroup::Feedthrough), (OutputGroup::Feedthrough, OutputGroup::State)] {
-                for (i, g) in registered.output_group.iter().enumerate() {
-                    if g.is_some() {
+            for (group_under_test, bit) in [(OutputGroup::State, STATE_GROUP), (OutputGroup::Feedthrough, FEEDTHROUGH_GROUP)] {
+                for (i, slot) in registered.slots.iter().enumerate() {
+                    if slot.group_bits != 0 {
                         values.numbers[i] = f64::NAN;
                     }
                 }
                 model.outputs(&mut values, group_under_test);
-                for (i, g) in registered.output_group.iter().enumerate() {
+                for (i, slot) in registered.slots.iter().enumerate() {
                     let name = &registered.spec.variables[i].name;
-                    if *g == Some(group_under_test) {
+                    if slot.group_bits == bit {
                         assert!(!values.numbers[i].is_nan(), "{kind:?}: {name} not written by its group");
-                    } else if *g == Some(other) {
+                    } else if slot.group_bits != 0 {
                         assert!(values.numbers[i].is_nan(), "{kind:?}: {name} written by the wrong group");
                     }
                 }
