@@ -8,7 +8,8 @@ use fmu_core::motor::Motor;
 use fmu_core::params::{MotorParams, ThermalParams};
 use fmu_core::thermal::{NodeTemps, ThermalNetwork};
 use nsga2::{Evaluation, Problem};
-use serde::{Deserialize, Serialize};
+use fmu_core::bench::BenchRow;
+use serde::Serialize;
 
 /// Documented bounds of the nine parameters: (name, lower, upper).
 pub const BOUNDS: [(&str, f64, f64); 9] = [
@@ -34,18 +35,8 @@ pub struct Measurements {
     pub rotor_c: Vec<f64>,
 }
 
-#[derive(Deserialize)]
-struct Row {
-    time_s: f64,
-    speed_rpm: f64,
-    torque_nm: f64,
-    coolant_c: f64,
-    end_winding_c: f64,
-    rotor_c: f64,
-}
-
 impl Measurements {
-    pub fn push(&mut self, r: &fmu_core::bench::BenchRow) {
+    pub fn push(&mut self, r: &BenchRow) {
         self.time_s.push(r.time_s);
         self.speed_rpm.push(r.speed_rpm);
         self.torque_nm.push(r.torque_nm);
@@ -57,13 +48,13 @@ impl Measurements {
     pub fn read(path: &Path) -> Result<Self, String> {
         let mut reader = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut m = Measurements::default();
-        for (line, row) in reader.deserialize::<Row>().enumerate() {
+        for (line, row) in reader.deserialize::<BenchRow>().enumerate() {
             let r = row.map_err(|e| format!("{}: line {}: {e}", path.display(), line + 2))?;
             let values = [r.time_s, r.speed_rpm, r.torque_nm, r.coolant_c, r.end_winding_c, r.rotor_c];
             if values.iter().any(|v| !v.is_finite()) || m.time_s.last().is_some_and(|&t| r.time_s <= t) {
                 return Err(format!("{}: line {}: values must be finite and time increasing", path.display(), line + 2));
             }
-            m.push(&fmu_core::bench::BenchRow { time_s: r.time_s, speed_rpm: r.speed_rpm, torque_nm: r.torque_nm, coolant_c: r.coolant_c, end_winding_c: r.end_winding_c, rotor_c: r.rotor_c });
+            m.push(&r);
         }
         if m.time_s.len() < 2 {
             return Err(format!("{}: fewer than two rows", path.display()));

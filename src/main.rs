@@ -13,7 +13,7 @@ use anyhow::{Context, Result};
 use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
 use derating::importer::LogTarget;
 use derating::master::{System, SystemFile};
-use derating::run_fmu::{run_fmu, RunFmuOptions};
+use derating::run_fmu::{csv_text, run_fmu, RunFmuOptions};
 use clap::{Parser, Subcommand, ValueEnum};
 use fmu_core::derating::{EnduranceTable, Strategy};
 use fmu_core::metrics::Summary;
@@ -254,10 +254,8 @@ fn run(cli: Cli) -> Result<()> {
             let ports: Vec<String> = if record.is_empty() { master.evaluation_order().iter().map(|s| s.to_string()).collect() } else { record };
             let rows = master.run(stop_time, &ports, interval)?;
             master.terminate()?;
-            let mut text = std::iter::once("\"time\"".to_string()).chain(ports.iter().map(|p| format!("\"{p}\""))).collect::<Vec<_>>().join(",") + "\n";
-            for row in rows {
-                text += &(row.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(",") + "\n");
-            }
+            let header: Vec<String> = std::iter::once("time".to_string()).chain(ports).collect();
+            let text = csv_text(&header, &rows);
             match out {
                 Some(path) => std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?,
                 None => emit(&text)?,
@@ -268,11 +266,7 @@ fn run(cli: Cli) -> Result<()> {
             let options = RunFmuOptions { fmu, stop_time, step, input, output: out.clone(), log: log_target(log.as_deref())? };
             let (header, rows) = run_fmu(&options)?;
             if out.is_none() {
-                let mut text = header.join(",") + "\n";
-                for row in rows {
-                    text += &(row.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(",") + "\n");
-                }
-                emit(&text)?;
+                emit(&csv_text(&header, &rows))?;
             }
             Ok(())
         }

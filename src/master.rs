@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use model_description::{Causality, VariableKind};
+use model_description::{Causality, ScalarVariable, VariableKind};
 use serde::Deserialize;
 
 use crate::importer::{Fmu, ImportError, Instance, LogTarget};
@@ -206,18 +206,17 @@ impl System {
             .collect()
     }
 
-    /// The value of `component.variable` (any numeric type) now.
-    pub fn value(&mut self, port: &str) -> Result<f64> {
+    /// Component index and variable of `component.variable`, resolved once.
+    fn resolve(&self, port: &str) -> Result<(usize, ScalarVariable)> {
         let names: Vec<String> = self.components.iter().map(|c| c.name.clone()).collect();
         let (index, variable) = split_port(port, &names)?;
-        let instance = &mut self.components[index].instance;
-        let v = instance.fmu().variable(variable)?.clone();
-        Ok(instance.get_number(&v)?)
+        Ok((index, self.components[index].instance.fmu().variable(variable)?.clone()))
     }
 
     /// Runs to `stop_time`, recording `ports` every `interval` steps (and at the end): the
     /// rows are time first, then the ports in order.
     pub fn run(&mut self, stop_time: f64, ports: &[String], interval: u64) -> Result<Vec<Vec<f64>>> {
+        let ports = ports.iter().map(|p| self.resolve(p)).collect::<Result<Vec<_>>>()?;
         let steps = ((stop_time - self.start_time) / self.step).round().max(0.0) as u64;
         let interval = interval.max(1);
         let mut rows = Vec::new();
@@ -225,8 +224,8 @@ impl System {
             self.propagate()?;
             if k % interval == 0 || k == steps {
                 let mut row = vec![self.time()];
-                for port in ports {
-                    row.push(self.value(port)?);
+                for (index, variable) in &ports {
+                    row.push(self.components[*index].instance.get_number(variable)?);
                 }
                 rows.push(row);
             }
@@ -261,13 +260,19 @@ fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::
 /// The propagation plan. Nodes are connected outputs; an output depends on the outputs
 /// feeding the inputs it has direct feedthrough from (per ModelStructure).
 fn plan(file: &SystemFile, names: &[String], components: &[Component]) -> Result<(Vec<Action>, Vec<String>)> {
+    /// A connected output: a node of the plan, and the slot its value lives in.
+    struct Output {
+        component: usize,
+        name: String,
+        vr: u32,
+    }
     struct Connection {
-        from: (usize, u32),
+        from_slot: usize,
         to: (usize, u32),
         to_name: String,
     }
-    let mut connections = Vec::new();
-    let mut outputs: Vec<(usize, String)> = Vec::new();
+    let mut connections: Vec<Connection> = Vec::new();
+    let mut outputs: Vec<Output> = Vec::new();
     for c in &file.connections {
         let (from_c, from_v) = split_port(&c.from, names)?;
         let (to_c, to_v) = split_port(&c.to, names)?;
@@ -279,81 +284,66 @@ fn plan(file: &SystemFile, names: &[String], components: &[Component]) -> Result
         if !matches!(from_var.kind, VariableKind::Real(_)) || !matches!(to_var.kind, VariableKind::Real(_)) {
             return Err(MasterError::System(format!("{} -> {}: only Real variables can be connected", c.from, c.to)));
         }
-        if connections.iter().any(|k: &Connection| k.to == (to_c, to_var.value_reference)) {
+        if connections.iter().any(|k| k.to == (to_c, to_var.value_reference)) {
             return Err(MasterError::System(format!("{} is connected twice", c.to)));
         }
-        if !outputs.iter().any(|(oc, ov)| *oc == from_c && ov == from_v) {
-            outputs.push((from_c, from_v.to_string()));
-        }
-        connections.push(Connection { from: (from_c, from_var.value_reference), to: (to_c, to_var.value_reference), to_name: to_v.to_string() });
+        let from_slot = match outputs.iter().position(|o| o.component == from_c && o.name == from_v) {
+            Some(slot) => slot,
+            None => {
+                outputs.push(Output { component: from_c, name: from_v.to_string(), vr: from_var.value_reference });
+                outputs.len() - 1
+            }
+        };
+        connections.push(Connection { from_slot, to: (to_c, to_var.value_reference), to_name: to_v.to_string() });
     }
-    let slot_names: Vec<String> = outputs.iter().map(|(c, v)| format!("{}.{v}", names[*c])).collect();
-    let slot_of = |component: usize, vr: u32| {
-        outputs.iter().position(|(c, v)| *c == component && components[*c].instance.fmu().description.variable(v).map(|x| x.value_reference) == Some(vr))
-    };
+    let slot_names: Vec<String> = outputs.iter().map(|o| format!("{}.{}", names[o.component], o.name)).collect();
     let n = outputs.len();
-    // depends[i]: outputs that must be read before output i (empty for Jacobi)
+    // depends[i]: outputs that must be read before output i. Jacobi waits on nothing, so its
+    // order is the declaration order and every output is on level 0 below.
     let mut depends: Vec<Vec<usize>> = vec![Vec::new(); n];
-    let order: Vec<usize> = match file.algorithm {
-        Algorithm::Jacobi => (0..n).collect(),
-        Algorithm::GaussSeidel => {
-            for (i, (component, variable)) in outputs.iter().enumerate() {
-                let fmu = components[*component].instance.fmu();
-                let feedthrough = fmu.description.feedthrough(variable).unwrap_or_default();
-                for input in feedthrough {
-                    if let Some(k) = connections.iter().find(|k| k.to.0 == *component && k.to_name == input.name) {
-                        depends[i].push(slot_of(k.from.0, k.from.1).expect("every connection's source is a node"));
-                    }
+    if file.algorithm == Algorithm::GaussSeidel {
+        for (i, output) in outputs.iter().enumerate() {
+            let feedthrough = components[output.component].instance.fmu().description.feedthrough(&output.name).unwrap_or_default();
+            for input in feedthrough {
+                if let Some(k) = connections.iter().find(|k| k.to.0 == output.component && k.to_name == input.name) {
+                    depends[i].push(k.from_slot);
                 }
             }
-            topological_order(&depends).map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| slot_names[i].clone()).collect::<Vec<_>>().join(" -> ")))?
         }
-    };
-    // Gauss-Seidel works level by level: an output's level is one more than the highest of
-    // the outputs it waits on, so the outputs of one level never wait on each other. Each
-    // level reads its outputs with one call per component, then passes them on with one call
-    // per receiving component (Jacobi: one level holding everything).
+    }
+    let order = topological_order(&depends).map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| slot_names[i].clone()).collect::<Vec<_>>().join(" -> ")))?;
+    // Level by level: an output's level is one more than the highest of the outputs it waits
+    // on, so the outputs of one level never wait on each other. Each level reads its outputs
+    // with one call per component, then passes them on with one call per receiving component.
     let mut level = vec![0usize; n];
     for &slot in &order {
         level[slot] = depends[slot].iter().map(|&d| level[d] + 1).max().unwrap_or(0);
     }
     let levels = level.iter().copied().max().map_or(0, |m| m + 1);
-    let by_component = |slots: &[usize]| {
-        let mut groups: Vec<Vec<usize>> = Vec::new();
-        for &slot in slots {
-            match groups.iter_mut().find(|g| outputs[g[0]].0 == outputs[slot].0) {
-                Some(g) => g.push(slot),
-                None => groups.push(vec![slot]),
+    // (component, value references, slots) per component, in order of first appearance
+    fn grouped(items: impl Iterator<Item = (usize, u32, usize)>) -> Vec<(usize, Vec<u32>, Vec<usize>)> {
+        let mut groups: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
+        for (component, vr, slot) in items {
+            match groups.iter_mut().find(|(c, _, _)| *c == component) {
+                Some((_, vrs, slots)) => {
+                    vrs.push(vr);
+                    slots.push(slot);
+                }
+                None => groups.push((component, vec![vr], vec![slot])),
             }
         }
         groups
-    };
-    let vr_of = |slot: usize| {
-        let (component, variable) = &outputs[slot];
-        components[*component].instance.fmu().description.variable(variable).expect("checked").value_reference
-    };
-    let get = |group: &[usize]| Action::Get { component: outputs[group[0]].0, vrs: group.iter().map(|&s| vr_of(s)).collect(), slots: group.to_vec(), scratch: vec![0.0; group.len()] };
-    let sets = |group: &[usize]| {
-        let mut by_target: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
-        for &slot in group {
-            for k in connections.iter().filter(|k| slot_of(k.from.0, k.from.1) == Some(slot)) {
-                match by_target.iter_mut().find(|(c, _, _)| *c == k.to.0) {
-                    Some((_, vrs, slots)) => {
-                        vrs.push(k.to.1);
-                        slots.push(slot);
-                    }
-                    None => by_target.push((k.to.0, vec![k.to.1], vec![slot])),
-                }
-            }
-        }
-        by_target.into_iter().map(|(component, vrs, slots)| Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, slots }).collect::<Vec<_>>()
-    };
+    }
     let mut actions = Vec::new();
-    // (Jacobi has no dependencies, so everything is on level 0.)
     for l in 0..levels {
         let slots: Vec<usize> = order.iter().copied().filter(|&s| level[s] == l).collect();
-        actions.extend(by_component(&slots).iter().map(|g| get(g)));
-        actions.extend(sets(&slots));
+        for (component, vrs, slots) in grouped(slots.iter().map(|&s| (outputs[s].component, outputs[s].vr, s))) {
+            actions.push(Action::Get { component, scratch: vec![0.0; vrs.len()], vrs, slots });
+        }
+        let sinks = slots.iter().flat_map(|&s| connections.iter().filter(move |k| k.from_slot == s).map(move |k| (k.to.0, k.to.1, s)));
+        for (component, vrs, slots) in grouped(sinks) {
+            actions.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, slots });
+        }
     }
     Ok((actions, slot_names))
 }

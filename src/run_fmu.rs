@@ -2,7 +2,6 @@
 //! a CSV (linear between rows, held outside them), outputs to a CSV (cross-check style: a
 //! header of names, one row per communication point, feedthrough seeing that point's inputs).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use model_description::{Causality, ScalarVariable, VariableKind};
@@ -125,11 +124,16 @@ pub fn run_fmu(options: &RunFmuOptions) -> Result<(Vec<String>, Vec<Vec<f64>>)> 
     Ok((header, rows))
 }
 
-fn write_csv(path: &Path, header: &[String], rows: &[Vec<f64>]) -> std::io::Result<()> {
-    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(out, "{}", header.iter().map(|h| format!("\"{h}\"")).collect::<Vec<_>>().join(","))?;
+/// Cross-check style CSV: a header of quoted names, then one row of numbers per point
+/// (shortest representation that reads back exactly).
+pub fn csv_text(header: &[String], rows: &[Vec<f64>]) -> String {
+    let mut text = header.iter().map(|h| format!("\"{h}\"")).collect::<Vec<_>>().join(",") + "\n";
     for row in rows {
-        writeln!(out, "{}", row.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(","))?;
+        text += &(row.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(",") + "\n");
     }
-    out.flush()
+    text
+}
+
+fn write_csv(path: &Path, header: &[String], rows: &[Vec<f64>]) -> std::io::Result<()> {
+    std::fs::write(path, csv_text(header, rows))
 }

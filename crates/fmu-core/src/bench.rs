@@ -8,7 +8,7 @@ use nalgebra::{SMatrix, SVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::motor::{CopperTemps, Motor};
 use crate::thermal::exact_step;
@@ -68,7 +68,7 @@ impl Default for BenchParams {
 }
 
 /// One sample of the bench log.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct BenchRow {
     pub time_s: f64,
     pub speed_rpm: f64,
@@ -106,7 +106,7 @@ pub fn run_bench(bench: &BenchParams, motor: &Motor, cycle: &[(f64, f64)], dt: f
         let share = motor.p.end_winding_share;
         let slot_copper = (1.0 - share) / share * motor.end_winding_loss(torque, speed_rpm, x[SLOT]);
         let all = motor.losses(torque, speed_rpm, CopperTemps { end_winding_c: x[EW_HOT], stator_c: x[SLOT] });
-        let magnets = motor_magnet_loss(motor, torque, speed_rpm);
+        let magnets = motor.magnet_loss(torque, speed_rpm);
         let stator_iron = all.stator - slot_copper;
         let mut p = SVector::<f64, NODES>::zeros();
         p[EW_HOT] = bench.hot_spot_share * motor.end_winding_loss(torque, speed_rpm, x[EW_HOT]);
@@ -122,11 +122,6 @@ pub fn run_bench(bench: &BenchParams, motor: &Motor, cycle: &[(f64, f64)], dt: f
         sensor_rt += lag_rt * (x[MAGNETS] - sensor_rt);
     }
     rows
-}
-
-fn motor_magnet_loss(motor: &Motor, torque: f64, speed_rpm: f64) -> f64 {
-    let x = speed_rpm.abs() / motor.p.max_speed_rpm;
-    motor.p.magnet_loss * x * x * (0.5 + 0.5 * torque.abs() / motor.p.max_torque)
 }
 
 fn conductances(bench: &BenchParams, speed_fraction: f64) -> (SMatrix<f64, NODES, NODES>, SVector<f64, NODES>) {

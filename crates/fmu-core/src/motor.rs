@@ -91,9 +91,15 @@ impl Motor {
         let x = speed_rpm.abs() / self.p.max_speed_rpm;
         let load = torque.abs() / self.p.max_torque;
         let iron = (self.p.iron_loss_linear * x + self.p.iron_loss_quadratic * x * x) * (0.7 + 0.3 * load);
-        let magnet = self.p.magnet_loss * x * x * (0.5 + 0.5 * load);
+        let magnet = self.magnet_loss(torque, speed_rpm);
         let f_fe = self.p.iron_stator_share;
         NodeLosses { end_winding, stator: slot + f_fe * iron, rotor: (1.0 - f_fe) * iron + magnet }
+    }
+
+    /// Magnet loss [W] (it heats the rotor).
+    pub fn magnet_loss(&self, torque: f64, speed_rpm: f64) -> f64 {
+        let x = speed_rpm.abs() / self.p.max_speed_rpm;
+        self.p.magnet_loss * x * x * (0.5 + 0.5 * torque.abs() / self.p.max_torque)
     }
 
     /// Electrical power drawn [W]: mechanical power plus all losses (negative when regenerating).
