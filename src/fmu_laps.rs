@@ -14,7 +14,7 @@ use fmu_core::vehicle::Vehicle;
 use fmu_core::Params;
 use model_description::{Causality, ModelDescription, SimpleTypeKind, VariableKind};
 
-use crate::importer::{Fmu, Instance, LogTarget};
+use crate::importer::{Fmu, LogTarget};
 use crate::master::{MasterError, Result, System, SystemFile, LAP_SYSTEM_TOML};
 
 const KELVIN: f64 = 273.15;
@@ -66,13 +66,56 @@ pub struct FmuRunOptions<'a> {
     pub log: LogTarget,
 }
 
-/// Indices into the value buffers read each step.
-const VEHICLE: [&str; 5] = ["distance", "vehicle_speed", "desired_speed", "motor_speed", "motor_torque"];
-const CONTROLLER: [&str; 7] = ["max_torque", "allowed_torque_positive", "allowed_torque_negative", "normalised_torque_motor", "normalised_torque_generator", "load_ratio", "learning_factor"];
-const MOTOR: [&str; 6] = ["end_winding_temperature", "stator_temperature", "rotor_temperature", "end_winding_copper_loss", "total_loss", "electrical_power"];
+/// The outputs a lap study reads at each communication point, in the order of `row`.
+const WATCHED: [&str; 19] = [
+    "vehicle.distance",
+    "vehicle.vehicle_speed",
+    "vehicle.desired_speed",
+    "vehicle.motor_speed",
+    "vehicle.motor_torque",
+    "controller.max_torque",
+    "controller.allowed_torque_positive",
+    "controller.allowed_torque_negative",
+    "controller.normalised_torque_motor",
+    "controller.normalised_torque_generator",
+    "controller.derating_active",
+    "controller.load_ratio",
+    "controller.learning_factor",
+    "motor.end_winding_temperature",
+    "motor.stator_temperature",
+    "motor.rotor_temperature",
+    "motor.end_winding_copper_loss",
+    "motor.total_loss",
+    "motor.electrical_power",
+];
 
-fn value_references(instance: &Instance, names: &[&str]) -> Result<Vec<u32>> {
-    names.iter().map(|n| Ok(instance.fmu().variable(n)?.value_reference)).collect()
+/// The row of a communication point from the watched outputs (SI from the FMUs, the
+/// units of `Sample` out).
+fn row(time_s: f64, w: &[f64; 19]) -> Sample {
+    Sample {
+        time_s,
+        distance_m: w[0],
+        speed_kmh: w[1] * 3.6,
+        desired_speed_kmh: w[2] * 3.6,
+        motor_speed_rpm: rad_s_to_rpm(w[3]),
+        motor_torque_nm: w[4],
+        max_torque_nm: w[5],
+        allowed_positive_nm: w[6],
+        allowed_negative_nm: w[7],
+        normalised_motor: w[8],
+        normalised_generator: w[9],
+        derating_active: w[10] != 0.0,
+        load_ratio: w[11],
+        learning_factor: w[12],
+        end_winding_c: w[13] - KELVIN,
+        stator_c: w[14] - KELVIN,
+        rotor_c: w[15] - KELVIN,
+        end_winding_loss_w: w[16],
+        total_loss_w: w[17],
+        electrical_power_w: w[18],
+        fluctuation_motor: 0.0,
+        fluctuation_generator: 0.0,
+    }
 }
 
 /// Loads the lap system with the parameters applied, ready at t = 0.
@@ -103,55 +146,32 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
     System::with_starts(&file, options.fmu_dir, params.sim.dt, 0.0, options.log.clone(), &starts)
 }
 
-/// Drives `params.sim.laps` laps through the FMUs.
+/// Drives `params.sim.laps` laps through the FMUs. Each communication point's row also
+/// completes the step before it (its distance is where that step ended), so the master
+/// reads every output once per point, within the propagation's own calls.
 pub fn simulate_through_fmus(params: &Params, track: &Track, strategy: Strategy, options: &FmuRunOptions, progress: &mut dyn FnMut(f64)) -> Result<SimResult> {
     let mut system = lap_system(params, strategy, options)?;
     let limit = time_limit_s(&Vehicle::new(params, track), params.sim.laps);
-    let vrs = |system: &mut System, name: &str, names: &[&str]| value_references(system.component(name).expect("lap system component"), names);
-    let (vehicle_vrs, controller_vrs, motor_vrs) = (vrs(&mut system, "vehicle", &VEHICLE)?, vrs(&mut system, "controller", &CONTROLLER)?, vrs(&mut system, "motor", &MOTOR)?);
-    let active_vr = vrs(&mut system, "controller", &["derating_active"])?;
-    let (mut v, mut c, mut m, mut active) = ([0.0; 5], [0.0; 7], [0.0; 6], [false]);
+    let slots = system.watch(&WATCHED)?;
+    let mut watched = [0.0; 19];
     let mut recorder = LapRecorder::new(params, track.length(), limit, options.record_every, progress);
-    while recorder.running(system.time()) {
-        system.propagate()?;
-        let time_s = system.time();
-        system.component("vehicle").unwrap().get_real(&vehicle_vrs, &mut v)?;
-        let controller = system.component("controller").unwrap();
-        controller.get_real(&controller_vrs, &mut c)?;
-        controller.get_boolean(&active_vr, &mut active)?;
-        system.component("motor").unwrap().get_real(&motor_vrs, &mut m)?;
+    let mut pending: Option<Sample> = None;
+    let last = loop {
+        for (value, &slot) in watched.iter_mut().zip(&slots) {
+            *value = system.value(slot);
+        }
+        let now = row(system.time(), &watched);
+        if let Some(previous) = pending.take() {
+            recorder.record(previous, now.distance_m);
+        }
+        if !recorder.running(now.time_s) {
+            break now;
+        }
+        pending = Some(now);
         system.advance()?;
-        let mut distance_end = [0.0];
-        system.component("vehicle").unwrap().get_real(&vehicle_vrs[..1], &mut distance_end)?;
-        let row = Sample {
-            time_s,
-            distance_m: v[0],
-            speed_kmh: v[1] * 3.6,
-            desired_speed_kmh: v[2] * 3.6,
-            motor_speed_rpm: rad_s_to_rpm(v[3]),
-            motor_torque_nm: v[4],
-            max_torque_nm: c[0],
-            allowed_positive_nm: c[1],
-            allowed_negative_nm: c[2],
-            normalised_motor: c[3],
-            normalised_generator: c[4],
-            derating_active: active[0],
-            load_ratio: c[5],
-            learning_factor: c[6],
-            end_winding_c: m[0] - KELVIN,
-            stator_c: m[1] - KELVIN,
-            rotor_c: m[2] - KELVIN,
-            end_winding_loss_w: m[3],
-            total_loss_w: m[4],
-            electrical_power_w: m[5],
-            fluctuation_motor: 0.0,
-            fluctuation_generator: 0.0,
-        };
-        recorder.record(row, distance_end[0]);
-    }
-    let mut end = [0.0; 3];
-    system.component("motor").unwrap().get_real(&motor_vrs[..3], &mut end)?;
-    let last_temps = NodeTemps { end_winding_c: end[0] - KELVIN, stator_c: end[1] - KELVIN, rotor_c: end[2] - KELVIN };
+        system.propagate()?;
+    };
+    let last_temps = NodeTemps { end_winding_c: last.end_winding_c, stator_c: last.stator_c, rotor_c: last.rotor_c };
     system.terminate()?;
     Ok(recorder.finish(strategy, &last_temps))
 }

@@ -329,10 +329,16 @@ impl Instance {
         &self.fmu
     }
 
+    #[inline]
     fn check(&self, function: &str, status: Status) -> Result<()> {
         if status <= 1 {
             return Ok(());
         }
+        self.failed(function, status)
+    }
+
+    #[cold]
+    fn failed(&self, function: &str, status: Status) -> Result<()> {
         let name = STATUS_NAMES.get(status as usize).copied().unwrap_or("unknown status");
         fail(&self.fmu.path, format!("{function} on `{}` returned fmi2{name}", self.name))
     }
@@ -373,6 +379,7 @@ impl Instance {
         self.check("fmi2SetReal", status)
     }
 
+    #[inline]
     pub fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Result<()> {
         assert_eq!(vrs.len(), out.len());
         let status = unsafe { (self.fmu.functions.get_integer)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
@@ -387,12 +394,19 @@ impl Instance {
 
     pub fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> Result<()> {
         let mut raw = vec![0 as c_int; vrs.len()];
-        let status = unsafe { (self.fmu.functions.get_boolean)(self.component, vrs.as_ptr(), vrs.len(), raw.as_mut_ptr()) };
-        self.check("fmi2GetBoolean", status)?;
+        self.get_boolean_raw(vrs, &mut raw)?;
         for (o, r) in out.iter_mut().zip(raw) {
             *o = r != 0;
         }
         Ok(())
+    }
+
+    /// fmi2Boolean values as the C API gives them (0 is false), into a caller's buffer.
+    #[inline]
+    pub fn get_boolean_raw(&mut self, vrs: &[u32], out: &mut [c_int]) -> Result<()> {
+        assert_eq!(vrs.len(), out.len());
+        let status = unsafe { (self.fmu.functions.get_boolean)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        self.check("fmi2GetBoolean", status)
     }
 
     pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<()> {

@@ -81,22 +81,51 @@ struct Component {
     instance: Instance,
 }
 
+/// How the master reads an output: connected outputs are Real; watched ones may be any
+/// numeric type (held as f64 in their slot).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ReadType {
+    Real,
+    Integer,
+    Boolean,
+}
+
 /// One move of the propagation plan: read outputs of one component into slots, or write
-/// slots to inputs of one component; `scratch` keeps the call free of allocation.
+/// slots to inputs of one component; the scratch buffers keep the calls free of allocation.
 enum Action {
-    Get { component: usize, vrs: Vec<u32>, slots: Vec<usize>, scratch: Vec<f64> },
+    Get { component: usize, read: ReadType, vrs: Vec<u32>, slots: Vec<usize>, reals: Vec<f64>, ints: Vec<i32> },
     Set { component: usize, vrs: Vec<u32>, slots: Vec<usize>, scratch: Vec<f64> },
+}
+
+/// An output the master reads each communication point: connected, watched, or both.
+struct Node {
+    component: usize,
+    name: String,
+    vr: u32,
+    read: ReadType,
+    /// Nodes that must be read (and passed on) before this one: the sources of the
+    /// connected inputs it has direct feedthrough from.
+    depends: Vec<usize>,
+    connected: bool,
+}
+
+struct Connection {
+    from: usize,
+    to_component: usize,
+    to_vr: u32,
 }
 
 pub struct System {
     components: Vec<Component>,
+    algorithm: Algorithm,
+    nodes: Vec<Node>,
+    connections: Vec<Connection>,
     plan: Vec<Action>,
+    /// The latest value of every node, indexed like `nodes`.
     slots: Vec<f64>,
     step: f64,
     start_time: f64,
     ticks: u64,
-    /// Output variable names per slot, for messages and results.
-    slot_names: Vec<String>,
 }
 
 /// (component index, variable name) of `component.variable`.
@@ -118,7 +147,6 @@ impl System {
         if !(step.is_finite() && step > 0.0) {
             return Err(MasterError::System(format!("step {step} must be positive")));
         }
-        let names: Vec<String> = file.components.iter().map(|c| c.name.clone()).collect();
         let mut components = Vec::new();
         for def in &file.components {
             let fmu = Fmu::load(&base.join(&def.fmu))?;
@@ -129,9 +157,8 @@ impl System {
             }
             components.push(Component { name: def.name.clone(), instance });
         }
-        let (plan, slot_names) = plan(file, &names, &components)?;
-        let slots = vec![0.0; slot_names.len()];
-        let mut system = System { components, plan, slots, step, start_time, ticks: 0, slot_names };
+        let mut system = System { components, algorithm: file.algorithm, nodes: Vec::new(), connections: Vec::new(), plan: Vec::new(), slots: Vec::new(), step, start_time, ticks: 0 };
+        system.connect(&file.connections)?;
         for c in &mut system.components {
             c.instance.enter_initialization_mode()?;
         }
@@ -142,6 +169,126 @@ impl System {
         Ok(system)
     }
 
+    fn component_names(&self) -> Vec<String> {
+        self.components.iter().map(|c| c.name.clone()).collect()
+    }
+
+    /// The node reading `component.variable`, added if it is new.
+    fn node(&mut self, component: usize, variable: &ScalarVariable) -> Result<usize> {
+        if let Some(i) = self.nodes.iter().position(|n| n.component == component && n.vr == variable.value_reference && n.name == variable.name) {
+            return Ok(i);
+        }
+        let read = match &variable.kind {
+            VariableKind::Real(_) => ReadType::Real,
+            VariableKind::Integer(_) | VariableKind::Enumeration(_) => ReadType::Integer,
+            VariableKind::Boolean(_) => ReadType::Boolean,
+            VariableKind::String(_) => return Err(MasterError::System(format!("{}.{} is a String: only numbers can be read", self.components[component].name, variable.name))),
+        };
+        self.nodes.push(Node { component, name: variable.name.clone(), vr: variable.value_reference, read, depends: Vec::new(), connected: false });
+        self.slots.push(0.0);
+        Ok(self.nodes.len() - 1)
+    }
+
+    fn connect(&mut self, connections: &[ConnectionFile]) -> Result<()> {
+        let names = self.component_names();
+        for c in connections {
+            let (from_c, from_v) = split_port(&c.from, &names)?;
+            let (to_c, to_v) = split_port(&c.to, &names)?;
+            let from_var = self.components[from_c].instance.fmu().variable(from_v)?.clone();
+            let to_var = self.components[to_c].instance.fmu().variable(to_v)?.clone();
+            if from_var.causality() != Causality::Output || to_var.causality() != Causality::Input {
+                return Err(MasterError::System(format!("{} -> {}: connections go from an output to an input", c.from, c.to)));
+            }
+            if !matches!(from_var.kind, VariableKind::Real(_)) || !matches!(to_var.kind, VariableKind::Real(_)) {
+                return Err(MasterError::System(format!("{} -> {}: only Real variables can be connected", c.from, c.to)));
+            }
+            if self.connections.iter().any(|k| k.to_component == to_c && k.to_vr == to_var.value_reference) {
+                return Err(MasterError::System(format!("{} is connected twice", c.to)));
+            }
+            let from = self.node(from_c, &from_var)?;
+            self.nodes[from].connected = true;
+            self.connections.push(Connection { from, to_component: to_c, to_vr: to_var.value_reference });
+        }
+        // Jacobi waits on nothing among connected outputs: every one is read before any input is set.
+        if self.algorithm == Algorithm::GaussSeidel {
+            for i in 0..self.nodes.len() {
+                self.nodes[i].depends = self.feedthrough_sources(i);
+            }
+        }
+        self.replan()
+    }
+
+    /// The nodes feeding the connected inputs that node `i` has direct feedthrough from.
+    fn feedthrough_sources(&self, i: usize) -> Vec<usize> {
+        let node = &self.nodes[i];
+        let fmu = self.components[node.component].instance.fmu();
+        let inputs = fmu.description.feedthrough(&node.name).unwrap_or_default();
+        inputs
+            .iter()
+            .filter_map(|input| self.connections.iter().find(|k| k.to_component == node.component && k.to_vr == input.value_reference).map(|k| k.from))
+            .collect()
+    }
+
+    /// Reads `ports` (`component.variable`, outputs of any numeric type) at every communication
+    /// point from now on, each as soon as the inputs it depends on are set, in the calls the
+    /// propagation makes anyway. Returns their slots for `value`.
+    pub fn watch<S: AsRef<str>>(&mut self, ports: &[S]) -> Result<Vec<usize>> {
+        let names = self.component_names();
+        let mut slots = Vec::new();
+        for port in ports {
+            let (component, variable) = split_port(port.as_ref(), &names)?;
+            let variable = self.components[component].instance.fmu().variable(variable)?.clone();
+            let i = self.node(component, &variable)?;
+            if !self.nodes[i].connected {
+                self.nodes[i].depends = self.feedthrough_sources(i);
+            }
+            slots.push(i);
+        }
+        self.replan()?;
+        // The new reads take effect at once: values at the current communication point.
+        self.propagate()?;
+        Ok(slots)
+    }
+
+    /// The value of a watched (or connected) output at the last propagation.
+    #[inline]
+    pub fn value(&self, slot: usize) -> f64 {
+        self.slots[slot]
+    }
+
+    /// The propagation plan, level by level. A node's level is one more than the highest of
+    /// the nodes it waits on, so the nodes of one level never wait on each other. Each level
+    /// reads its nodes with one call per component and type, then passes the connected ones
+    /// on with one call per receiving component.
+    fn replan(&mut self) -> Result<()> {
+        let depends: Vec<Vec<usize>> = self.nodes.iter().map(|n| n.depends.clone()).collect();
+        let label = |i: usize| format!("{}.{}", self.components[self.nodes[i].component].name, self.nodes[i].name);
+        let order = topological_order(&depends).map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| label(i)).collect::<Vec<_>>().join(" -> ")))?;
+        let mut level = vec![0usize; self.nodes.len()];
+        for &i in &order {
+            level[i] = depends[i].iter().map(|&d| level[d] + 1).max().unwrap_or(0);
+            // Under Jacobi a watched feedthrough output is read after the inputs are set.
+            if self.algorithm == Algorithm::Jacobi && !self.nodes[i].connected && !self.nodes[i].depends.is_empty() {
+                level[i] = 1;
+            }
+        }
+        let levels = level.iter().copied().max().map_or(0, |m| m + 1);
+        let mut plan = Vec::new();
+        for l in 0..levels {
+            let at_level: Vec<usize> = order.iter().copied().filter(|&i| level[i] == l).collect();
+            let reads = grouped(at_level.iter().map(|&i| ((self.nodes[i].component, self.nodes[i].read), self.nodes[i].vr, i)));
+            for ((component, read), vrs, slots) in reads {
+                plan.push(Action::Get { component, read, reals: vec![0.0; vrs.len()], ints: vec![0; vrs.len()], vrs, slots });
+            }
+            let sinks = at_level.iter().flat_map(|&i| self.connections.iter().filter(move |k| k.from == i).map(move |k| (k.to_component, k.to_vr, i)));
+            for (component, vrs, slots) in grouped(sinks) {
+                plan.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, slots });
+            }
+        }
+        self.plan = plan;
+        Ok(())
+    }
+
     pub fn time(&self) -> f64 {
         self.start_time + self.ticks as f64 * self.step
     }
@@ -150,14 +297,29 @@ impl System {
         self.step
     }
 
-    /// Passes every connection's value on, in the plan's order.
+    /// Reads every node and passes every connection's value on, in the plan's order.
     pub fn propagate(&mut self) -> Result<()> {
         for action in &mut self.plan {
             match action {
-                Action::Get { component, vrs, slots, scratch } => {
-                    self.components[*component].instance.get_real(vrs, scratch)?;
-                    for (&slot, &value) in slots.iter().zip(scratch.iter()) {
-                        self.slots[slot] = value;
+                Action::Get { component, read, vrs, slots, reals, ints } => {
+                    let instance = &mut self.components[*component].instance;
+                    match read {
+                        ReadType::Real => {
+                            instance.get_real(vrs, reals)?;
+                            for (&slot, &value) in slots.iter().zip(reals.iter()) {
+                                self.slots[slot] = value;
+                            }
+                        }
+                        ReadType::Integer | ReadType::Boolean => {
+                            if *read == ReadType::Integer {
+                                instance.get_integer(vrs, ints)?;
+                            } else {
+                                instance.get_boolean_raw(vrs, ints)?;
+                            }
+                            for (&slot, &value) in slots.iter().zip(ints.iter()) {
+                                self.slots[slot] = if *read == ReadType::Boolean { (value != 0) as u8 as f64 } else { value as f64 };
+                            }
+                        }
                     }
                 }
                 Action::Set { component, vrs, slots, scratch } => {
@@ -191,43 +353,28 @@ impl System {
         self.components.iter_mut().find(|c| c.name == name).map(|c| &mut c.instance)
     }
 
-    pub fn component_names(&self) -> Vec<&str> {
-        self.components.iter().map(|c| c.name.as_str()).collect()
-    }
-
     /// Connected outputs in the order they are read.
-    pub fn evaluation_order(&self) -> Vec<&str> {
+    pub fn evaluation_order(&self) -> Vec<String> {
         self.plan
             .iter()
             .flat_map(|a| match a {
-                Action::Get { slots, .. } => slots.iter().map(|&s| self.slot_names[s].as_str()).collect(),
+                Action::Get { component, slots, .. } => slots.iter().filter(|&&s| self.nodes[s].connected).map(|&s| format!("{}.{}", self.components[*component].name, self.nodes[s].name)).collect(),
                 Action::Set { .. } => Vec::new(),
             })
             .collect()
     }
 
-    /// Component index and variable of `component.variable`, resolved once.
-    fn resolve(&self, port: &str) -> Result<(usize, ScalarVariable)> {
-        let names: Vec<String> = self.components.iter().map(|c| c.name.clone()).collect();
-        let (index, variable) = split_port(port, &names)?;
-        Ok((index, self.components[index].instance.fmu().variable(variable)?.clone()))
-    }
-
     /// Runs to `stop_time`, recording `ports` every `interval` steps (and at the end): the
     /// rows are time first, then the ports in order.
     pub fn run(&mut self, stop_time: f64, ports: &[String], interval: u64) -> Result<Vec<Vec<f64>>> {
-        let ports = ports.iter().map(|p| self.resolve(p)).collect::<Result<Vec<_>>>()?;
+        let slots = self.watch(ports)?;
         let steps = ((stop_time - self.start_time) / self.step).round().max(0.0) as u64;
         let interval = interval.max(1);
         let mut rows = Vec::new();
         for k in 0..=steps {
             self.propagate()?;
             if k % interval == 0 || k == steps {
-                let mut row = vec![self.time()];
-                for (index, variable) in &ports {
-                    row.push(self.components[*index].instance.get_number(variable)?);
-                }
-                rows.push(row);
+                rows.push(std::iter::once(self.time()).chain(slots.iter().map(|&s| self.slots[s])).collect());
             }
             if k < steps {
                 self.advance()?;
@@ -244,6 +391,21 @@ impl System {
     }
 }
 
+/// (key, value references, slots) per key, in order of first appearance.
+fn grouped<K: PartialEq>(items: impl Iterator<Item = (K, u32, usize)>) -> Vec<(K, Vec<u32>, Vec<usize>)> {
+    let mut groups: Vec<(K, Vec<u32>, Vec<usize>)> = Vec::new();
+    for (key, vr, slot) in items {
+        match groups.iter_mut().find(|(k, _, _)| *k == key) {
+            Some((_, vrs, slots)) => {
+                vrs.push(vr);
+                slots.push(slot);
+            }
+            None => groups.push((key, vec![vr], vec![slot])),
+        }
+    }
+    groups
+}
+
 fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::Value) -> Result<()> {
     let variable = fmu.variable(name)?.clone();
     let bad = || MasterError::System(format!("{}: start value of `{name}` has the wrong type", fmu.path.display()));
@@ -255,97 +417,6 @@ fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::
         _ => return Err(bad()),
     }
     Ok(())
-}
-
-/// The propagation plan. Nodes are connected outputs; an output depends on the outputs
-/// feeding the inputs it has direct feedthrough from (per ModelStructure).
-fn plan(file: &SystemFile, names: &[String], components: &[Component]) -> Result<(Vec<Action>, Vec<String>)> {
-    /// A connected output: a node of the plan, and the slot its value lives in.
-    struct Output {
-        component: usize,
-        name: String,
-        vr: u32,
-    }
-    struct Connection {
-        from_slot: usize,
-        to: (usize, u32),
-        to_name: String,
-    }
-    let mut connections: Vec<Connection> = Vec::new();
-    let mut outputs: Vec<Output> = Vec::new();
-    for c in &file.connections {
-        let (from_c, from_v) = split_port(&c.from, names)?;
-        let (to_c, to_v) = split_port(&c.to, names)?;
-        let from_var = components[from_c].instance.fmu().variable(from_v)?;
-        let to_var = components[to_c].instance.fmu().variable(to_v)?;
-        if from_var.causality() != Causality::Output || to_var.causality() != Causality::Input {
-            return Err(MasterError::System(format!("{} -> {}: connections go from an output to an input", c.from, c.to)));
-        }
-        if !matches!(from_var.kind, VariableKind::Real(_)) || !matches!(to_var.kind, VariableKind::Real(_)) {
-            return Err(MasterError::System(format!("{} -> {}: only Real variables can be connected", c.from, c.to)));
-        }
-        if connections.iter().any(|k| k.to == (to_c, to_var.value_reference)) {
-            return Err(MasterError::System(format!("{} is connected twice", c.to)));
-        }
-        let from_slot = match outputs.iter().position(|o| o.component == from_c && o.name == from_v) {
-            Some(slot) => slot,
-            None => {
-                outputs.push(Output { component: from_c, name: from_v.to_string(), vr: from_var.value_reference });
-                outputs.len() - 1
-            }
-        };
-        connections.push(Connection { from_slot, to: (to_c, to_var.value_reference), to_name: to_v.to_string() });
-    }
-    let slot_names: Vec<String> = outputs.iter().map(|o| format!("{}.{}", names[o.component], o.name)).collect();
-    let n = outputs.len();
-    // depends[i]: outputs that must be read before output i. Jacobi waits on nothing, so its
-    // order is the declaration order and every output is on level 0 below.
-    let mut depends: Vec<Vec<usize>> = vec![Vec::new(); n];
-    if file.algorithm == Algorithm::GaussSeidel {
-        for (i, output) in outputs.iter().enumerate() {
-            let feedthrough = components[output.component].instance.fmu().description.feedthrough(&output.name).unwrap_or_default();
-            for input in feedthrough {
-                if let Some(k) = connections.iter().find(|k| k.to.0 == output.component && k.to_name == input.name) {
-                    depends[i].push(k.from_slot);
-                }
-            }
-        }
-    }
-    let order = topological_order(&depends).map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| slot_names[i].clone()).collect::<Vec<_>>().join(" -> ")))?;
-    // Level by level: an output's level is one more than the highest of the outputs it waits
-    // on, so the outputs of one level never wait on each other. Each level reads its outputs
-    // with one call per component, then passes them on with one call per receiving component.
-    let mut level = vec![0usize; n];
-    for &slot in &order {
-        level[slot] = depends[slot].iter().map(|&d| level[d] + 1).max().unwrap_or(0);
-    }
-    let levels = level.iter().copied().max().map_or(0, |m| m + 1);
-    // (component, value references, slots) per component, in order of first appearance
-    fn grouped(items: impl Iterator<Item = (usize, u32, usize)>) -> Vec<(usize, Vec<u32>, Vec<usize>)> {
-        let mut groups: Vec<(usize, Vec<u32>, Vec<usize>)> = Vec::new();
-        for (component, vr, slot) in items {
-            match groups.iter_mut().find(|(c, _, _)| *c == component) {
-                Some((_, vrs, slots)) => {
-                    vrs.push(vr);
-                    slots.push(slot);
-                }
-                None => groups.push((component, vec![vr], vec![slot])),
-            }
-        }
-        groups
-    }
-    let mut actions = Vec::new();
-    for l in 0..levels {
-        let slots: Vec<usize> = order.iter().copied().filter(|&s| level[s] == l).collect();
-        for (component, vrs, slots) in grouped(slots.iter().map(|&s| (outputs[s].component, outputs[s].vr, s))) {
-            actions.push(Action::Get { component, scratch: vec![0.0; vrs.len()], vrs, slots });
-        }
-        let sinks = slots.iter().flat_map(|&s| connections.iter().filter(move |k| k.from_slot == s).map(move |k| (k.to.0, k.to.1, s)));
-        for (component, vrs, slots) in grouped(sinks) {
-            actions.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, slots });
-        }
-    }
-    Ok((actions, slot_names))
 }
 
 /// Kahn's algorithm, ties broken by index so the order is deterministic; on a cycle, the
