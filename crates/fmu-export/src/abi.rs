@@ -308,7 +308,7 @@ pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nv
     unsafe {
         dispatch(c, Function::GetReal, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
-            ok(h.instance.get_numbers(vrs, TypeCode::Real, |i, v| values[i] = v))
+            ok(h.instance.get_numbers(vrs, TypeCode::Real, values, |v| v))
         })
     }
 }
@@ -318,7 +318,7 @@ pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const ValueReference,
     unsafe {
         dispatch(c, Function::GetInteger, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
-            ok(h.instance.get_numbers(vrs, TypeCode::Integer, |i, v| values[i] = v as c_int))
+            ok(h.instance.get_numbers(vrs, TypeCode::Integer, values, |v| v as c_int))
         })
     }
 }
@@ -328,7 +328,7 @@ pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const ValueReference,
     unsafe {
         dispatch(c, Function::GetBoolean, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
-            ok(h.instance.get_numbers(vrs, TypeCode::Boolean, |i, v| values[i] = (v != 0.0) as FmiBoolean))
+            ok(h.instance.get_numbers(vrs, TypeCode::Boolean, values, |v| (v != 0.0) as FmiBoolean))
         })
     }
 }

@@ -81,15 +81,20 @@ pub struct Instance {
     pub name: String,
     values: Values,
     model: Option<Box<dyn DynModel>>,
-    model_stale: bool,
-    state_outputs_stale: bool,
-    feedthrough_outputs_stale: bool,
+    /// What must be recomputed before it is read: the output groups' bits, and MODEL_STALE
+    /// when a parameter changed (which makes every group stale too). One mask, so the
+    /// common get finds in one test that nothing is to be done.
+    stale: u8,
     time: f64,
     resources: Option<PathBuf>,
     logging_on: bool,
     categories: [bool; LOG_CATEGORIES.len()],
     sink: Box<dyn LogSink>,
 }
+
+/// Set when the model must be rebuilt from the parameters.
+const MODEL_STALE: u8 = 4;
+const EVERYTHING_STALE: u8 = MODEL_STALE | STATE_GROUP | FEEDTHROUGH_GROUP;
 
 fn category_index(name: &str) -> Option<usize> {
     LOG_CATEGORIES.iter().position(|(n, _)| *n == name)
@@ -106,9 +111,7 @@ impl Instance {
             name: name.into(),
             values: Values::start(spec),
             model: None,
-            model_stale: true,
-            state_outputs_stale: true,
-            feedthrough_outputs_stale: true,
+            stale: EVERYTHING_STALE,
             time: 0.0,
             resources,
             logging_on,
@@ -123,7 +126,15 @@ impl Instance {
     }
 
     /// Errors and fatal errors are always reported; the rest when logging is on for the category.
+    #[inline]
     pub fn log(&self, status: Status, category: &str, message: &str) {
+        if self.logging_on || matches!(status, Status::Error | Status::Fatal) {
+            self.log_filtered(status, category, message);
+        }
+    }
+
+    #[cold]
+    fn log_filtered(&self, status: Status, category: &str, message: &str) {
         let always = matches!(status, Status::Error | Status::Fatal);
         let enabled = self.logging_on && category_index(category).is_none_or(|i| self.categories[i]);
         if always || enabled {
@@ -155,8 +166,8 @@ impl Instance {
     /// Builds the model from the parameters if they changed since.
     #[inline]
     fn ensure_model(&mut self) -> FmiResult<()> {
-        if self.model.is_none() || self.model_stale {
-            return self.build_model();
+        if self.stale & MODEL_STALE != 0 || self.model.is_none() {
+            self.build_model()?;
         }
         Ok(())
     }
@@ -165,34 +176,37 @@ impl Instance {
     fn build_model(&mut self) -> FmiResult<()> {
         let model = self.kind.build(&self.values, self.resources.as_deref()).map_err(|e| FmiError::model(format!("cannot initialise {}: {e}", self.registered.spec.identifier)))?;
         self.model = Some(model);
-        self.model_stale = false;
-        self.mark_outputs_stale();
+        self.stale = STATE_GROUP | FEEDTHROUGH_GROUP;
         Ok(())
-    }
-
-    fn mark_outputs_stale(&mut self) {
-        self.state_outputs_stale = true;
-        self.feedthrough_outputs_stale = true;
     }
 
     /// Brings the output groups in `groups` (bits) up to date, each only if it is stale.
     #[inline]
     fn refresh_groups(&mut self, groups: u8) -> FmiResult<()> {
+        if groups & self.stale != 0 {
+            self.refresh_stale(groups)?;
+        }
+        Ok(())
+    }
+
+    #[inline(never)]
+    fn refresh_stale(&mut self, groups: u8) -> FmiResult<()> {
         self.ensure_model()?;
         let model = self.model.as_ref().expect("ensure_model built it");
-        if groups & STATE_GROUP != 0 && self.state_outputs_stale {
+        let due = groups & self.stale;
+        if due & STATE_GROUP != 0 {
             model.outputs(&mut self.values, OutputGroup::State);
-            self.state_outputs_stale = false;
         }
-        if groups & FEEDTHROUGH_GROUP != 0 && self.feedthrough_outputs_stale {
+        if due & FEEDTHROUGH_GROUP != 0 {
             model.outputs(&mut self.values, OutputGroup::Feedthrough);
-            self.feedthrough_outputs_stale = false;
         }
+        self.stale &= !due;
         Ok(())
     }
 
     /// Every output up to date (for initialisation).
     fn refresh_all(&mut self) -> FmiResult<()> {
+        self.ensure_model()?;
         self.refresh_groups(STATE_GROUP | FEEDTHROUGH_GROUP)
     }
 
@@ -216,8 +230,7 @@ impl Instance {
         let spec = &self.kind.registered().spec;
         self.values = Values::start(spec);
         self.model = None;
-        self.model_stale = true;
-        self.mark_outputs_stale();
+        self.stale = EVERYTHING_STALE;
         self.time = 0.0;
         self.state = State::Instantiated;
         Ok(())
@@ -240,15 +253,18 @@ impl Instance {
         }
     }
 
-    /// Values of numeric variables (Real, Integer/Enumeration, Boolean) by reference.
-    pub fn get_numbers(&mut self, vrs: &[u32], code: TypeCode, mut out: impl FnMut(usize, f64)) -> FmiResult<()> {
+    /// Values of numeric variables (Real, Integer/Enumeration, Boolean) by reference, each
+    /// converted by `convert` into `out`.
+    #[inline]
+    pub fn get_numbers<T>(&mut self, vrs: &[u32], code: TypeCode, out: &mut [T], convert: impl Fn(f64) -> T) -> FmiResult<()> {
         let mut groups = 0u8;
         for &vr in vrs {
             groups |= self.slot(vr, code)?.group_bits;
         }
         self.refresh_groups(groups)?;
-        for (i, &vr) in vrs.iter().enumerate() {
-            out(i, self.values.numbers[vr as usize]);
+        let numbers = &self.values.numbers;
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            *o = convert(numbers[vr as usize]);
         }
         Ok(())
     }
@@ -274,13 +290,16 @@ impl Instance {
     /// Sets numeric variables; every value is checked before any is written.
     pub fn set_numbers(&mut self, vrs: &[u32], values: &[f64], code: TypeCode) -> FmiResult<()> {
         let parameters_open = matches!(self.state, State::Instantiated | State::InitializationMode);
+        let mut becomes_stale = 0u8;
         for (&vr, &value) in vrs.iter().zip(values) {
             let slot = self.slot(vr, code)?;
-            match slot.settable {
-                Settable::Input => {}
-                Settable::Parameter if parameters_open => {}
+            becomes_stale |= match slot.settable {
+                // An input only the step reads leaves every output as it is.
+                Settable::Input if slot.feeds_through => FEEDTHROUGH_GROUP,
+                Settable::Input => 0,
+                Settable::Parameter if parameters_open => EVERYTHING_STALE,
                 _ => return Err(self.not_settable(vr)),
-            }
+            };
             let valid = match code {
                 TypeCode::Real => value.is_finite() && value >= slot.min,
                 TypeCode::Integer if slot.items > 0 => (1..=slot.items).contains(&(value as i64)),
@@ -290,16 +309,11 @@ impl Instance {
                 return Err(self.invalid_value(vr, value));
             }
         }
+        let numbers = &mut self.values.numbers;
         for (&vr, &value) in vrs.iter().zip(values) {
-            self.values.numbers[vr as usize] = value;
-            let slot = &self.registered.slots[vr as usize];
-            match slot.settable {
-                Settable::Parameter => self.model_stale = true,
-                // An input only the step reads leaves every output as it is.
-                _ if slot.feeds_through => self.feedthrough_outputs_stale = true,
-                _ => {}
-            }
+            numbers[vr as usize] = value;
         }
+        self.stale |= becomes_stale;
         Ok(())
     }
 
@@ -322,7 +336,7 @@ impl Instance {
         for (&vr, value) in vrs.iter().zip(values) {
             self.values.strings[vr as usize] = value.clone();
         }
-        self.model_stale = true;
+        self.stale = EVERYTHING_STALE;
         Ok(())
     }
 
@@ -345,7 +359,7 @@ impl Instance {
             Err(e) => return Err(FmiError::model(format!("step from t = {communication_point} s failed: {e}"))),
         }
         self.time = communication_point + h;
-        self.mark_outputs_stale();
+        self.stale |= STATE_GROUP | FEEDTHROUGH_GROUP;
         Ok(())
     }
 
@@ -359,7 +373,7 @@ impl Instance {
             state: self.state,
             time: self.time,
             values: self.values.clone(),
-            model: if self.model_stale { None } else { self.model.as_ref().map(|m| m.clone_box()) },
+            model: if self.stale & MODEL_STALE != 0 { None } else { self.model.as_ref().map(|m| m.clone_box()) },
             model_state: None,
         }
     }
@@ -377,12 +391,11 @@ impl Instance {
             }
             (None, None) => None,
         };
-        self.model_stale = model.is_none();
+        self.stale = if model.is_none() { EVERYTHING_STALE } else { STATE_GROUP | FEEDTHROUGH_GROUP };
         self.model = model;
         self.values = snapshot.values.clone();
         self.time = snapshot.time;
         self.state = snapshot.state;
-        self.mark_outputs_stale();
         Ok(())
     }
 
