@@ -21,7 +21,11 @@ impl FluctuationNumber {
     }
 
     pub fn record(&mut self, speed_rpm: f64, normalised_torque: f64) {
-        let bin = (speed_rpm.abs() / self.bin_rpm).floor() as usize;
+        if !speed_rpm.is_finite() {
+            return;
+        }
+        // Truncation is floor for the non-negative quotient.
+        let bin = (speed_rpm.abs() / self.bin_rpm) as usize;
         if bin >= self.last_by_bin.len() {
             self.last_by_bin.resize(bin + 1, f64::NAN);
         }

@@ -44,8 +44,9 @@ impl SpeedProfile {
 
     /// Desired speed [m/s] at distance `s` (any lap), linear between grid points.
     pub fn speed_at(&self, s: f64) -> f64 {
-        let x = s.rem_euclid(self.lap_length) / self.cell;
-        let i = (x.floor() as usize).min(self.speed.len() - 1);
+        let x = self.position_in_lap(s) / self.cell;
+        // Truncation is floor for x >= 0, without a libm call in the hottest lookup.
+        let i = (x as usize).min(self.speed.len() - 1);
         let u = x - i as f64;
         let a = self.speed[i];
         let b = self.speed[(i + 1) % self.speed.len()];
@@ -54,6 +55,16 @@ impl SpeedProfile {
 
     pub fn lap_length(&self) -> f64 {
         self.lap_length
+    }
+
+    /// `s` folded into [0, lap length): the lap count by truncation rather than `rem_euclid`
+    /// (a software fmod, the costliest part of a vehicle step); within 1 ulp of s.
+    fn position_in_lap(&self, s: f64) -> f64 {
+        if s < 0.0 || !s.is_finite() {
+            return s.rem_euclid(self.lap_length);
+        }
+        let laps = (s / self.lap_length) as u64 as f64;
+        (s - laps * self.lap_length).clamp(0.0, self.lap_length)
     }
 
     /// Lap time of the profile car [s], integrating ds / v with the trapezoidal mean speed.

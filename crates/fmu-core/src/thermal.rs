@@ -3,12 +3,11 @@
 //! Node 1 is the coolant at the inlet temperature (infinite capacity); nodes 2, 3, 4 are the
 //! end windings, the stator (iron + slot copper) and the rotor (iron + magnets). With the
 //! losses held over a step the network is a linear ODE C x' = -G x + g T1 + P, which is
-//! stepped exactly: x(h) = x* + exp(-C^-1 G h) (x(0) - x*), with x* the steady state.
-//! The exponential comes from the symmetric matrix C^-1/2 G C^-1/2, so it is stable for
-//! any step and needs no ODE solver.
+//! stepped exactly: x(h) = x* + exp(-C^-1 G h) (x(0) - x*), with x* the steady state,
+//! summed as a series to rounding (see `exact_step`): stable for any step, no ODE solver.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{DefaultAllocator, DimDiff, DimName, DimSub, Matrix3, OMatrix, OVector, SymmetricEigen, Vector3, U1};
+use nalgebra::{DefaultAllocator, DimName, Matrix3, OMatrix, OVector, Vector3};
 
 use crate::motor::{CopperTemps, Motor, NodeLosses};
 use crate::params::ThermalParams;
@@ -108,24 +107,80 @@ impl ThermalNetwork {
 }
 
 /// One exact step of any lumped network C x' = rhs - G x with `rhs` (heat sources and the
-/// coupling to fixed-temperature nodes) held over the step: x(h) = x* + exp(-C^-1 G h)(x - x*)
-/// with the steady state x* = G^-1 rhs. G is symmetric positive definite when every node has
-/// a path to a fixed temperature, so the exponential comes from the symmetric matrix
-/// S = C^-1/2 G C^-1/2 = Q L Q^T: stable for any step.
+/// coupling to fixed-temperature nodes) held over the step. With A = C^-1 G and b = C^-1 rhs
+/// the step is the affine map x -> exp(-A h) x + (I - exp(-A h)) A^-1 b, summed here as its
+/// Taylor series until a further term no longer changes the sum in f64, so the result is
+/// the exact solution to rounding. A communication step is short against the network's
+/// time constants (|A h| is about 0.01 at 10 ms): a handful of matrix-vector products. A
+/// long step (|A h| > 1/2) sums the map over h / 2^s and squares it s times, so any step
+/// is exact and stable. G needs no factorisation, the eigenvalues need not be found.
 pub fn exact_step<D>(g: &OMatrix<f64, D, D>, rhs: &OVector<f64, D>, capacities: &OVector<f64, D>, x: &mut OVector<f64, D>, h: f64)
 where
-    D: DimName + DimSub<U1>,
-    DefaultAllocator: Allocator<D, D> + Allocator<D> + Allocator<D, DimDiff<D, U1>> + Allocator<DimDiff<D, U1>>,
+    D: DimName,
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
-    let steady = g.clone().cholesky().expect("conductance matrix is positive definite").solve(rhs);
-    let sqrt_c = capacities.map(f64::sqrt);
-    let inv_sqrt_c = sqrt_c.map(|v| 1.0 / v);
-    let s = OMatrix::<f64, D, D>::from_fn(|i, j| g[(i, j)] * inv_sqrt_c[i] * inv_sqrt_c[j]);
-    let eig = SymmetricEigen::new(s);
-    let y0 = (x.clone() - steady.clone()).component_mul(&sqrt_c);
-    let decay = eig.eigenvalues.map(|lambda| (-lambda * h).exp());
-    let y = &eig.eigenvectors * (eig.eigenvectors.transpose() * y0).component_mul(&decay);
-    *x = steady + y.component_mul(&inv_sqrt_c);
+    let inv_c = capacities.map(|c| 1.0 / c);
+    let a = OMatrix::<f64, D, D>::from_fn(|i, j| g[(i, j)] * inv_c[i]);
+    let b = rhs.component_mul(&inv_c);
+    // The infinity norm bounds every term's shrinking factor |A h| / k.
+    let norm = a.row_iter().map(|row| row.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max) * h;
+    if norm <= MAX_TAYLOR_NORM {
+        *x = taylor_action(&a, &b, x, h);
+        return;
+    }
+    let squarings = (norm / MAX_TAYLOR_NORM).log2().ceil().clamp(1.0, 64.0) as i32;
+    let (mut e, mut d) = taylor_map(&a, &b, h / 2f64.powi(squarings));
+    for _ in 0..squarings {
+        d = &e * &d + &d;
+        e = &e * &e;
+    }
+    *x = &e * &*x + d;
+}
+
+/// Largest |A h| the Taylor sums take directly: each term is at most half the one before.
+const MAX_TAYLOR_NORM: f64 = 0.5;
+/// A bound the sums never reach: at |A h| <= 1/2 the 30th term is below 1e-40 of the first.
+const MAX_TAYLOR_TERMS: i32 = 40;
+
+/// x(h) = x + sum over k >= 1 of h^k / k! (-A)^(k-1) (b - A x): the exact solution's series.
+fn taylor_action<D>(a: &OMatrix<f64, D, D>, b: &OVector<f64, D>, x: &OVector<f64, D>, h: f64) -> OVector<f64, D>
+where
+    D: DimName,
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let mut term = (b - a * x) * h;
+    let mut sum = x.clone();
+    for k in 2..=MAX_TAYLOR_TERMS {
+        let next = &sum + &term;
+        if next == sum {
+            break;
+        }
+        sum = next;
+        term = (a * &term) * (-h / k as f64);
+    }
+    sum
+}
+
+/// The step's affine map x -> E x + d over h (|A h| <= 1/2), each part by its Taylor series.
+fn taylor_map<D>(a: &OMatrix<f64, D, D>, b: &OVector<f64, D>, h: f64) -> (OMatrix<f64, D, D>, OVector<f64, D>)
+where
+    D: DimName,
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let minus_ah = a * -h;
+    let mut e = OMatrix::<f64, D, D>::identity();
+    let mut d = OVector::<f64, D>::zeros();
+    let (mut e_term, mut d_term) = (e.clone(), b * h);
+    for k in 1..=MAX_TAYLOR_TERMS {
+        e_term = &e_term * &minus_ah / k as f64;
+        let (next_e, next_d) = (&e + &e_term, &d + &d_term);
+        if next_e == e && next_d == d {
+            break;
+        }
+        (e, d) = (next_e, next_d);
+        d_term = &minus_ah * &d_term / (k + 1) as f64;
+    }
+    (e, d)
 }
 
 fn losses_vector(l: &NodeLosses) -> Vector3<f64> {
@@ -228,6 +283,24 @@ mod tests {
             for (a, b) in [(exact.end_winding_c, reference.end_winding_c), (exact.stator_c, reference.stator_c), (exact.rotor_c, reference.rotor_c)] {
                 assert!((a - b).abs() < 1e-6, "h={h}: {a} vs {b}");
             }
+        }
+    }
+
+    /// A long step (summed over h / 2^s, then squared) and many short ones (the series
+    /// applied to the state directly) are the same exact solution.
+    #[test]
+    fn long_and_short_steps_agree() {
+        let net = network();
+        let losses = NodeLosses { end_winding: 2500.0, stator: 3500.0, rotor: 500.0 };
+        let start = NodeTemps { end_winding_c: 90.0, stator_c: 75.0, rotor_c: 80.0 };
+        let mut long = start;
+        net.step(&mut long, &losses, 7000.0, 65.0, 20.0);
+        let mut short = start;
+        for _ in 0..2000 {
+            net.step(&mut short, &losses, 7000.0, 65.0, 0.01);
+        }
+        for (a, b) in [(long.end_winding_c, short.end_winding_c), (long.stator_c, short.stator_c), (long.rotor_c, short.rotor_c)] {
+            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
         }
     }
 

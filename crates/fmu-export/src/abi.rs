@@ -226,7 +226,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
         // SAFETY: null or a NUL-terminated string.
         let guid = match unsafe { text(guid, "fmuGUID") } {
             Ok(g) => g,
-            Err(e) => return fail(e.message),
+            Err(e) => return fail(e.message.clone()),
         };
         let Some(kind) = ModelKind::from_guid(&guid) else {
             let known: Vec<String> = ModelKind::ALL.iter().map(|k| format!("{} {}", k.registered().spec.identifier, k.registered().guid)).collect();

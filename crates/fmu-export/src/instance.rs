@@ -22,22 +22,36 @@ pub enum Status {
 
 /// A failed call: its status and what to tell the user. `poisons` moves the instance to the
 /// Error state (the model itself failed); argument and call-order errors leave it as it was.
+/// Boxed, so a result is two registers and the hot paths never move a message around.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FmiError {
+pub struct FmiError(Box<ErrorDetail>);
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ErrorDetail {
     pub status: Status,
     pub message: String,
     pub poisons: bool,
 }
 
+impl std::ops::Deref for FmiError {
+    type Target = ErrorDetail;
+    fn deref(&self) -> &ErrorDetail {
+        &self.0
+    }
+}
+
 impl FmiError {
+    #[cold]
     pub fn usage(message: impl Into<String>) -> Self {
-        Self { status: Status::Error, message: message.into(), poisons: false }
+        Self(Box::new(ErrorDetail { status: Status::Error, message: message.into(), poisons: false }))
     }
+    #[cold]
     pub fn model(message: impl Into<String>) -> Self {
-        Self { status: Status::Error, message: message.into(), poisons: true }
+        Self(Box::new(ErrorDetail { status: Status::Error, message: message.into(), poisons: true }))
     }
+    #[cold]
     pub fn discard(message: impl Into<String>) -> Self {
-        Self { status: Status::Discard, message: message.into(), poisons: false }
+        Self(Box::new(ErrorDetail { status: Status::Discard, message: message.into(), poisons: false }))
     }
 }
 
