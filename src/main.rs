@@ -178,10 +178,13 @@ enum Command {
     /// Simulate a system of FMUs (a system file, see assets/lap-system.toml) with the master.
     RunSystem {
         system: PathBuf,
+        #[arg(long, required_unless_present = "print_plan")]
+        stop_time: Option<f64>,
+        #[arg(long, required_unless_present = "print_plan")]
+        step: Option<f64>,
+        /// Print the master's calls for one communication point (with the recorded variables) and stop.
         #[arg(long)]
-        stop_time: f64,
-        #[arg(long)]
-        step: f64,
+        print_plan: bool,
         /// Variables to record, `component.variable`, comma separated [default: every connected output].
         #[arg(long, value_delimiter = ',')]
         record: Vec<String>,
@@ -246,12 +249,17 @@ fn run(cli: Cli) -> Result<()> {
             let engine = if in_process { Engine::InProcess } else { Engine::Fmus { dir: fmus, log: log_target(log.as_deref())? } };
             simulate_command(&laps, strategy, &out, no_plots, &engine)
         }
-        Command::RunSystem { system, stop_time, step, record, interval, fmus, out, log } => {
+        Command::RunSystem { system, stop_time, step, print_plan, record, interval, fmus, out, log } => {
             let text = std::fs::read_to_string(&system).map_err(|e| files::InputError { path: system.clone(), message: e.to_string() })?;
             let file = SystemFile::parse(&text).map_err(|e| files::InputError { path: system.clone(), message: e.to_string() })?;
             let base = fmus.unwrap_or_else(|| system.parent().map(Path::to_path_buf).unwrap_or_default());
-            let mut master = System::new(&file, &base, step, 0.0, log_target(log.as_deref())?)?;
-            let ports: Vec<String> = if record.is_empty() { master.evaluation_order().iter().map(|s| s.to_string()).collect() } else { record };
+            let mut master = System::new(&file, &base, step.unwrap_or(1.0), 0.0, log_target(log.as_deref())?)?;
+            let ports: Vec<String> = if record.is_empty() { master.evaluation_order() } else { record };
+            if print_plan {
+                master.watch(&ports)?;
+                return emit(&(master.describe_plan().join("\n") + "\n"));
+            }
+            let stop_time = stop_time.context("--stop-time is required unless --print-plan is given")?;
             let rows = master.run(stop_time, &ports, interval)?;
             master.terminate()?;
             let header: Vec<String> = std::iter::once("time".to_string()).chain(ports).collect();

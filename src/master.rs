@@ -364,6 +364,38 @@ impl System {
             .collect()
     }
 
+    /// The calls of one propagation, a line each: `get COMPONENT OUTPUT...` or
+    /// `set COMPONENT INPUT<-COMPONENT.OUTPUT...` (then each component's fmi2DoStep).
+    pub fn describe_plan(&self) -> Vec<String> {
+        let port = |node: usize| format!("{}.{}", self.components[self.nodes[node].component].name, self.nodes[node].name);
+        self.plan
+            .iter()
+            .map(|action| match action {
+                Action::Get { component, read, slots, .. } => {
+                    let names: Vec<&str> = slots.iter().map(|&s| self.nodes[s].name.as_str()).collect();
+                    let call = match read {
+                        ReadType::Real => "get",
+                        ReadType::Integer => "get-integer",
+                        ReadType::Boolean => "get-boolean",
+                    };
+                    format!("{call} {} {}", self.components[*component].name, names.join(" "))
+                }
+                Action::Set { component, vrs, slots, .. } => {
+                    let fmu = self.components[*component].instance.fmu();
+                    let inputs: Vec<String> = vrs
+                        .iter()
+                        .zip(slots)
+                        .map(|(&vr, &s)| {
+                            let input = fmu.description.model_variables.variables.iter().find(|v| v.value_reference == vr && v.causality() == Causality::Input).map_or("?", |v| v.name.as_str());
+                            format!("{input}<-{}", port(s))
+                        })
+                        .collect();
+                    format!("set {} {}", self.components[*component].name, inputs.join(" "))
+                }
+            })
+            .collect()
+    }
+
     /// Runs to `stop_time`, recording `ports` every `interval` steps (and at the end): the
     /// rows are time first, then the ports in order.
     pub fn run(&mut self, stop_time: f64, ports: &[String], interval: u64) -> Result<Vec<Vec<f64>>> {

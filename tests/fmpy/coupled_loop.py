@@ -7,14 +7,21 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 KELVIN = 273.15
-# (source, sinks) in the order the master reads them (see `derating`'s evaluation_order)
-CONNECTIONS = [
-    ("vehicle.motor_speed", ["controller.motor_speed", "motor.motor_speed"]),
-    ("motor.end_winding_temperature", ["controller.end_winding_temperature"]),
-    ("controller.allowed_torque_positive", ["vehicle.allowed_torque_positive"]),
-    ("controller.allowed_torque_negative", ["vehicle.allowed_torque_negative"]),
-    ("vehicle.motor_torque", ["motor.motor_torque"]),
-    ("motor.end_winding_copper_loss", ["controller.end_winding_loss"]),
+# The Rust master's plan for assets/lap-system.toml with the outputs this loop records:
+# level by level (by direct feedthrough), one getReal per component and level reading its
+# connected and recorded outputs, then one setReal per receiving component. Each set names
+# (input, source output); the source was read earlier in the same level or before.
+PLAN = [
+    ("get", "vehicle", ["motor_speed", "distance", "vehicle_speed"]),
+    ("get", "motor", ["end_winding_temperature"]),
+    ("set", "controller", [("motor_speed", "vehicle.motor_speed"), ("end_winding_temperature", "motor.end_winding_temperature")]),
+    ("set", "motor", [("motor_speed", "vehicle.motor_speed")]),
+    ("get", "controller", ["allowed_torque_positive", "allowed_torque_negative", "normalised_torque_motor"]),
+    ("set", "vehicle", [("allowed_torque_positive", "controller.allowed_torque_positive"), ("allowed_torque_negative", "controller.allowed_torque_negative")]),
+    ("get", "vehicle", ["motor_torque"]),
+    ("set", "motor", [("motor_torque", "vehicle.motor_torque")]),
+    ("get", "motor", ["end_winding_copper_loss"]),
+    ("set", "controller", [("end_winding_loss", "motor.end_winding_copper_loss")]),
 ]
 FILES = {"vehicle": "Vehicle.fmu", "controller": "DeratingController.fmu", "motor": "MotorThermal.fmu"}
 
@@ -37,25 +44,27 @@ class Coupled:
             if name == "vehicle":
                 slave.setReal([self.vrs[name]["nominal_step"]], [dt])
         self.dt, self.ticks = dt, 0
-        self.plan = [(self._port(src), [self._port(s) for s in sinks]) for src, sinks in CONNECTIONS]
+        self.values = {}
+        self.actions = []
+        for action, component, names in PLAN:
+            slave, vrs = self.slaves[component], self.vrs[component]
+            if action == "get":
+                self.actions.append((True, slave, [vrs[n] for n in names], [f"{component}.{n}" for n in names]))
+            else:
+                self.actions.append((False, slave, [vrs[n] for n, _ in names], [source for _, source in names]))
         for slave in self.slaves.values():
             slave.enterInitializationMode()
         self.propagate()
         for slave in self.slaves.values():
             slave.exitInitializationMode()
 
-    def _port(self, port):
-        component, variable = port.split(".")
-        return self.slaves[component], self.vrs[component][variable]
-
-    def get(self, component, names):
-        return self.slaves[component].getReal([self.vrs[component][n] for n in names])
-
     def propagate(self):
-        for (slave, vr), sinks in self.plan:
-            value = slave.getReal([vr])
-            for sink, sink_vr in sinks:
-                sink.setReal([sink_vr], value)
+        values = self.values
+        for is_get, slave, vrs, ports in self.actions:
+            if is_get:
+                values.update(zip(ports, slave.getReal(vrs)))
+            else:
+                slave.setReal(vrs, [values[p] for p in ports])
 
     def advance(self):
         t = self.ticks * self.dt
@@ -69,14 +78,12 @@ class Coupled:
         for k in range(steps):
             self.propagate()
             if k % record_every == 0:
-                distance, speed, motor_speed, torque = self.get("vehicle", ["distance", "vehicle_speed", "motor_speed", "motor_torque"])
-                positive, normalised = self.get("controller", ["allowed_torque_positive", "normalised_torque_motor"])
-                end_winding, loss = self.get("motor", ["end_winding_temperature", "end_winding_copper_loss"])
+                v = self.values
                 rows.append({
-                    "time_s": self.ticks * self.dt, "distance_m": distance, "speed_kmh": speed * 3.6,
-                    "motor_speed_rpm": motor_speed * 30 / math.pi, "motor_torque_nm": torque,
-                    "allowed_positive_nm": positive, "normalised_motor": normalised,
-                    "end_winding_c": end_winding - KELVIN, "end_winding_loss_w": loss,
+                    "time_s": self.ticks * self.dt, "distance_m": v["vehicle.distance"], "speed_kmh": v["vehicle.vehicle_speed"] * 3.6,
+                    "motor_speed_rpm": v["vehicle.motor_speed"] * 30 / math.pi, "motor_torque_nm": v["vehicle.motor_torque"],
+                    "allowed_positive_nm": v["controller.allowed_torque_positive"], "normalised_motor": v["controller.normalised_torque_motor"],
+                    "end_winding_c": v["motor.end_winding_temperature"] - KELVIN, "end_winding_loss_w": v["motor.end_winding_copper_loss"],
                 })
             self.advance()
         return rows

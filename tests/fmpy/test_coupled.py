@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from coupled_loop import Coupled
+from coupled_loop import PLAN, Coupled
 
 COLUMNS = ["time_s", "distance_m", "speed_kmh", "motor_speed_rpm", "motor_torque_nm", "allowed_positive_nm", "normalised_motor", "end_winding_c", "end_winding_loss_w"]
 REFERENCE = Path(__file__).parent / "reference" / "one_lap_plp.csv"
@@ -24,6 +24,16 @@ def master_csv(fmu_dir, out, laps, strategy="plp"):
     subprocess.run([derating_binary(), "simulate", "--fmus", str(fmu_dir), "--strategy", strategy, "--laps", str(laps), "--no-plots", "--json", "--out", str(out)], check=True, stdout=subprocess.DEVNULL)
     with open(Path(out) / f"{strategy}.csv") as f:
         return list(csv.DictReader(f))
+
+
+def test_the_fmpy_loop_makes_the_rust_masters_calls(fmu_dir):
+    recorded = [f"{c}.{n}" for action, c, names in PLAN if action == "get" for n in names]
+    printed = subprocess.run(
+        [derating_binary(), "run-system", str(ROOT / "assets" / "lap-system.toml"), "--fmus", str(fmu_dir), "--print-plan", "--record", ",".join(recorded)],
+        check=True, capture_output=True, text=True,
+    ).stdout.split("\n")
+    ours = [f"{action} {c} " + " ".join(n if action == "get" else f"{n[0]}<-{n[1]}" for n in names) for action, c, names in PLAN]
+    assert [line for line in printed if line] == ours
 
 
 @pytest.mark.parametrize("strategy", ["plp", "basic"])
