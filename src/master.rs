@@ -90,11 +90,12 @@ enum ReadType {
     Boolean,
 }
 
-/// One move of the propagation plan: read outputs of one component into slots, or write
-/// slots to inputs of one component; the scratch buffers keep the calls free of allocation.
+/// One move of the propagation plan: read outputs of one component straight into a run of
+/// slots, or gather slots into the inputs of one component. The nodes of one Get own
+/// consecutive slots, so a Real read needs no copy; the buffers keep calls allocation-free.
 enum Action {
-    Get { component: usize, read: ReadType, vrs: Vec<u32>, slots: Vec<usize>, reals: Vec<f64>, ints: Vec<i32> },
-    Set { component: usize, vrs: Vec<u32>, slots: Vec<usize>, scratch: Vec<f64> },
+    Get { component: usize, read: ReadType, vrs: Vec<u32>, nodes: Vec<usize>, slots: std::ops::Range<usize>, ints: Vec<i32> },
+    Set { component: usize, vrs: Vec<u32>, nodes: Vec<usize>, sources: Vec<usize>, scratch: Vec<f64> },
 }
 
 /// An output the master reads each communication point: connected, watched, or both.
@@ -121,8 +122,10 @@ pub struct System {
     nodes: Vec<Node>,
     connections: Vec<Connection>,
     plan: Vec<Action>,
-    /// The latest value of every node, indexed like `nodes`.
+    /// The latest value of every node, at the node's position in the plan.
     slots: Vec<f64>,
+    /// Each node's slot.
+    position: Vec<usize>,
     step: f64,
     start_time: f64,
     ticks: u64,
@@ -157,7 +160,7 @@ impl System {
             }
             components.push(Component { name: def.name.clone(), instance });
         }
-        let mut system = System { components, algorithm: file.algorithm, nodes: Vec::new(), connections: Vec::new(), plan: Vec::new(), slots: Vec::new(), step, start_time, ticks: 0 };
+        let mut system = System { components, algorithm: file.algorithm, nodes: Vec::new(), connections: Vec::new(), plan: Vec::new(), slots: Vec::new(), position: Vec::new(), step, start_time, ticks: 0 };
         system.connect(&file.connections)?;
         for c in &mut system.components {
             c.instance.enter_initialization_mode()?;
@@ -185,7 +188,6 @@ impl System {
             VariableKind::String(_) => return Err(MasterError::System(format!("{}.{} is a String: only numbers can be read", self.components[component].name, variable.name))),
         };
         self.nodes.push(Node { component, name: variable.name.clone(), vr: variable.value_reference, read, depends: Vec::new(), connected: false });
-        self.slots.push(0.0);
         Ok(self.nodes.len() - 1)
     }
 
@@ -231,7 +233,7 @@ impl System {
 
     /// Reads `ports` (`component.variable`, outputs of any numeric type) at every communication
     /// point from now on, each as soon as the inputs it depends on are set, in the calls the
-    /// propagation makes anyway. Returns their slots for `value`.
+    /// propagation makes anyway. Returns their handles for `value`.
     pub fn watch<S: AsRef<str>>(&mut self, ports: &[S]) -> Result<Vec<usize>> {
         let names = self.component_names();
         let mut slots = Vec::new();
@@ -252,8 +254,8 @@ impl System {
 
     /// The value of a watched (or connected) output at the last propagation.
     #[inline]
-    pub fn value(&self, slot: usize) -> f64 {
-        self.slots[slot]
+    pub fn value(&self, handle: usize) -> f64 {
+        self.slots[self.position[handle]]
     }
 
     /// The propagation plan, level by level. A node's level is one more than the highest of
@@ -274,17 +276,27 @@ impl System {
         }
         let levels = level.iter().copied().max().map_or(0, |m| m + 1);
         let mut plan = Vec::new();
+        let mut position = vec![0; self.nodes.len()];
+        let mut next_slot = 0;
         for l in 0..levels {
             let at_level: Vec<usize> = order.iter().copied().filter(|&i| level[i] == l).collect();
             let reads = grouped(at_level.iter().map(|&i| ((self.nodes[i].component, self.nodes[i].read), self.nodes[i].vr, i)));
-            for ((component, read), vrs, slots) in reads {
-                plan.push(Action::Get { component, read, reals: vec![0.0; vrs.len()], ints: vec![0; vrs.len()], vrs, slots });
+            for ((component, read), vrs, nodes) in reads {
+                for (k, &node) in nodes.iter().enumerate() {
+                    position[node] = next_slot + k;
+                }
+                let slots = next_slot..next_slot + nodes.len();
+                next_slot = slots.end;
+                plan.push(Action::Get { component, read, ints: vec![0; vrs.len()], vrs, nodes, slots });
             }
             let sinks = at_level.iter().flat_map(|&i| self.connections.iter().filter(move |k| k.from == i).map(move |k| (k.to_component, k.to_vr, i)));
-            for (component, vrs, slots) in grouped(sinks) {
-                plan.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, slots });
+            for (component, vrs, nodes) in grouped(sinks) {
+                let sources = nodes.iter().map(|&n| position[n]).collect();
+                plan.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, nodes, sources });
             }
         }
+        self.slots = vec![0.0; self.nodes.len()];
+        self.position = position;
         self.plan = plan;
         Ok(())
     }
@@ -301,29 +313,27 @@ impl System {
     pub fn propagate(&mut self) -> Result<()> {
         for action in &mut self.plan {
             match action {
-                Action::Get { component, read, vrs, slots, reals, ints } => {
+                Action::Get { component, read, vrs, slots, ints, .. } => {
                     let instance = &mut self.components[*component].instance;
+                    let out = &mut self.slots[slots.clone()];
                     match read {
-                        ReadType::Real => {
-                            instance.get_real(vrs, reals)?;
-                            for (&slot, &value) in slots.iter().zip(reals.iter()) {
-                                self.slots[slot] = value;
+                        ReadType::Real => instance.get_real(vrs, out)?,
+                        ReadType::Integer => {
+                            instance.get_integer(vrs, ints)?;
+                            for (o, &v) in out.iter_mut().zip(ints.iter()) {
+                                *o = v as f64;
                             }
                         }
-                        ReadType::Integer | ReadType::Boolean => {
-                            if *read == ReadType::Integer {
-                                instance.get_integer(vrs, ints)?;
-                            } else {
-                                instance.get_boolean_raw(vrs, ints)?;
-                            }
-                            for (&slot, &value) in slots.iter().zip(ints.iter()) {
-                                self.slots[slot] = if *read == ReadType::Boolean { (value != 0) as u8 as f64 } else { value as f64 };
+                        ReadType::Boolean => {
+                            instance.get_boolean_raw(vrs, ints)?;
+                            for (o, &v) in out.iter_mut().zip(ints.iter()) {
+                                *o = (v != 0) as u8 as f64;
                             }
                         }
                     }
                 }
-                Action::Set { component, vrs, slots, scratch } => {
-                    for (value, &slot) in scratch.iter_mut().zip(slots.iter()) {
+                Action::Set { component, vrs, sources, scratch, .. } => {
+                    for (value, &slot) in scratch.iter_mut().zip(sources.iter()) {
                         *value = self.slots[slot];
                     }
                     self.components[*component].instance.set_real(vrs, scratch)?;
@@ -358,7 +368,7 @@ impl System {
         self.plan
             .iter()
             .flat_map(|a| match a {
-                Action::Get { component, slots, .. } => slots.iter().filter(|&&s| self.nodes[s].connected).map(|&s| format!("{}.{}", self.components[*component].name, self.nodes[s].name)).collect(),
+                Action::Get { component, nodes, .. } => nodes.iter().filter(|&&n| self.nodes[n].connected).map(|&n| format!("{}.{}", self.components[*component].name, self.nodes[n].name)).collect(),
                 Action::Set { .. } => Vec::new(),
             })
             .collect()
@@ -371,8 +381,8 @@ impl System {
         self.plan
             .iter()
             .map(|action| match action {
-                Action::Get { component, read, slots, .. } => {
-                    let names: Vec<&str> = slots.iter().map(|&s| self.nodes[s].name.as_str()).collect();
+                Action::Get { component, read, nodes, .. } => {
+                    let names: Vec<&str> = nodes.iter().map(|&n| self.nodes[n].name.as_str()).collect();
                     let call = match read {
                         ReadType::Real => "get",
                         ReadType::Integer => "get-integer",
@@ -380,11 +390,11 @@ impl System {
                     };
                     format!("{call} {} {}", self.components[*component].name, names.join(" "))
                 }
-                Action::Set { component, vrs, slots, .. } => {
+                Action::Set { component, vrs, nodes, .. } => {
                     let fmu = self.components[*component].instance.fmu();
                     let inputs: Vec<String> = vrs
                         .iter()
-                        .zip(slots)
+                        .zip(nodes)
                         .map(|(&vr, &s)| {
                             let input = fmu.description.model_variables.variables.iter().find(|v| v.value_reference == vr && v.causality() == Causality::Input).map_or("?", |v| v.name.as_str());
                             format!("{input}<-{}", port(s))
@@ -399,14 +409,14 @@ impl System {
     /// Runs to `stop_time`, recording `ports` every `interval` steps (and at the end): the
     /// rows are time first, then the ports in order.
     pub fn run(&mut self, stop_time: f64, ports: &[String], interval: u64) -> Result<Vec<Vec<f64>>> {
-        let slots = self.watch(ports)?;
+        let handles = self.watch(ports)?;
         let steps = ((stop_time - self.start_time) / self.step).round().max(0.0) as u64;
         let interval = interval.max(1);
         let mut rows = Vec::new();
         for k in 0..=steps {
             self.propagate()?;
             if k % interval == 0 || k == steps {
-                rows.push(std::iter::once(self.time()).chain(slots.iter().map(|&s| self.slots[s])).collect());
+                rows.push(std::iter::once(self.time()).chain(handles.iter().map(|&h| self.value(h))).collect());
             }
             if k < steps {
                 self.advance()?;
@@ -423,7 +433,7 @@ impl System {
     }
 }
 
-/// (key, value references, slots) per key, in order of first appearance.
+/// (key, value references, nodes) per key, in order of first appearance.
 fn grouped<K: PartialEq>(items: impl Iterator<Item = (K, u32, usize)>) -> Vec<(K, Vec<u32>, Vec<usize>)> {
     let mut groups: Vec<(K, Vec<u32>, Vec<usize>)> = Vec::new();
     for (key, vr, slot) in items {
