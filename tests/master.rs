@@ -102,6 +102,29 @@ fn gauss_seidel_resolves_feedthrough_at_the_same_point_and_jacobi_does_not() {
 }
 
 #[test]
+fn watched_outputs_are_read_once_their_inputs_are_set() {
+    let dir = tempfile::tempdir().unwrap();
+    lag_fmu(dir.path());
+    let file = SystemFile::parse(
+        "[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = { u = 1.0 }\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"a.z\"\nto = \"b.u\"\n[[connections]]\nfrom = \"b.z\"\nto = \"c.u\"\n",
+    )
+    .unwrap();
+    let mut system = System::new(&file, dir.path(), 0.1, 0.0, memory_log()).unwrap();
+    // c.z = 2 c.u feeds through from c.u, which is set from b.z: it must be read after that set
+    let handles = system.watch(&["c.z", "a.y", "b.z"]).unwrap();
+    assert_eq!([system.value(handles[0]), system.value(handles[1]), system.value(handles[2])], [8.0, 0.0, 4.0]);
+    let plan = system.describe_plan();
+    let set_c = plan.iter().position(|l| l == "set c u<-b.z").unwrap();
+    let get_c = plan.iter().position(|l| l == "get c z").unwrap();
+    assert!(get_c > set_c, "{plan:?}");
+    // b.z is connected and watched: one read serves both
+    assert_eq!(plan.iter().filter(|l| l.starts_with("get b")).count(), 1, "{plan:?}");
+    let error = system.watch(&["c.nothing"]).unwrap_err().to_string();
+    assert!(error.contains("nothing"), "{error}");
+    assert!(system.watch(&["nobody.z"]).is_err());
+}
+
+#[test]
 fn an_algebraic_loop_is_reported_with_its_variables() {
     let dir = tempfile::tempdir().unwrap();
     let file = two_lags(dir.path(), "gauss-seidel", true);
