@@ -45,11 +45,12 @@ impl SpeedProfile {
     /// Desired speed [m/s] at distance `s` (any lap), linear between grid points.
     pub fn speed_at(&self, s: f64) -> f64 {
         let x = self.position_in_lap(s) / self.cell;
+        let last = self.speed.len() - 1;
         // Truncation is floor for x >= 0, without a libm call in the hottest lookup.
-        let i = (x as usize).min(self.speed.len() - 1);
+        let i = (x as i64).clamp(0, last as i64) as usize;
         let u = x - i as f64;
         let a = self.speed[i];
-        let b = self.speed[(i + 1) % self.speed.len()];
+        let b = if i == last { self.speed[0] } else { self.speed[i + 1] };
         a + (b - a) * u
     }
 
@@ -60,10 +61,11 @@ impl SpeedProfile {
     /// `s` folded into [0, lap length): the lap count by truncation rather than `rem_euclid`
     /// (a software fmod, the costliest part of a vehicle step); within 1 ulp of s.
     fn position_in_lap(&self, s: f64) -> f64 {
-        if s < 0.0 || !s.is_finite() {
+        // false for NaN too, which rem_euclid passes on
+        if !(0.0..f64::INFINITY).contains(&s) {
             return s.rem_euclid(self.lap_length);
         }
-        let laps = (s / self.lap_length) as u64 as f64;
+        let laps = (s / self.lap_length) as i64 as f64;
         (s - laps * self.lap_length).clamp(0.0, self.lap_length)
     }
 
