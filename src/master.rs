@@ -274,6 +274,15 @@ impl System {
                 level[i] = 1;
             }
         }
+        // A watched output keeps its value once its inputs are set, so it joins the first
+        // read of its component (and type) at or after its level: no call of its own.
+        for i in (0..self.nodes.len()).filter(|&i| !self.nodes[i].connected) {
+            let (component, read) = (self.nodes[i].component, self.nodes[i].read);
+            let joinable = (0..self.nodes.len()).filter(|&k| self.nodes[k].connected && self.nodes[k].component == component && self.nodes[k].read == read).map(|k| level[k]).filter(|&l| l >= level[i]).min();
+            if let Some(l) = joinable {
+                level[i] = l;
+            }
+        }
         let levels = level.iter().copied().max().map_or(0, |m| m + 1);
         let mut plan = Vec::new();
         let mut position = vec![0; self.nodes.len()];

@@ -117,7 +117,8 @@ fn watched_outputs_are_read_once_their_inputs_are_set() {
     let set_c = plan.iter().position(|l| l == "set c u<-b.z").unwrap();
     let get_c = plan.iter().position(|l| l == "get c z").unwrap();
     assert!(get_c > set_c, "{plan:?}");
-    // b.z is connected and watched: one read serves both
+    // a.y (a state) joins the read of the connected a.z; b.z is connected and watched: one read serves both
+    assert!(plan.contains(&"get a z y".to_string()), "{plan:?}");
     assert_eq!(plan.iter().filter(|l| l.starts_with("get b")).count(), 1, "{plan:?}");
     let error = system.watch(&["c.nothing"]).unwrap_err().to_string();
     assert!(error.contains("nothing"), "{error}");
