@@ -33,10 +33,16 @@ fn fmu_value(unit: Option<&str>, core_path: &str, core: f64) -> f64 {
 fn parameter_starts(description: &ModelDescription, params: &Params) -> Vec<(String, toml::Value)> {
     let tree = serde_json::to_value(params).expect("parameters serialise");
     let core = leaves(&tree);
+    // Each core path under the names an FMU may give it (the path without its unit suffix).
+    let mut by_name: std::collections::HashMap<&str, (&str, &serde_json::Value)> = std::collections::HashMap::new();
+    for (path, value) in &core {
+        for name in [path.as_str(), path.trim_end_matches("_c"), path.trim_end_matches("_rpm"), path.trim_end_matches("_kmh")] {
+            by_name.entry(name).or_insert((path.as_str(), value));
+        }
+    }
     let mut starts = Vec::new();
     for v in description.model_variables.variables.iter().filter(|v| v.causality() == Causality::Parameter) {
-        let Some((path, value)) = core.iter().find(|(p, _)| [p.as_str(), p.trim_end_matches("_c"), p.trim_end_matches("_rpm"), p.trim_end_matches("_kmh")].contains(&v.name.as_str()))
-        else {
+        let Some(&(path, value)) = by_name.get(v.name.as_str()) else {
             continue;
         };
         let start = match (&v.kind, value) {
