@@ -231,9 +231,10 @@ impl System {
             .collect()
     }
 
-    /// Reads `ports` (`component.variable`, outputs of any numeric type) at every communication
-    /// point from now on, each as soon as the inputs it depends on are set, in the calls the
-    /// propagation makes anyway. Returns their handles for `value`.
+    /// Reads `ports` (`component.variable`, any numeric variable) at every communication point
+    /// from now on: an output as soon as the inputs it depends on are set, an input once it is
+    /// set, anything else after all connections are passed on; in the calls the propagation
+    /// makes anyway where it can. Returns their handles for `value`.
     pub fn watch<S: AsRef<str>>(&mut self, ports: &[S]) -> Result<Vec<usize>> {
         let names = self.component_names();
         let mut slots = Vec::new();
@@ -242,7 +243,13 @@ impl System {
             let variable = self.components[component].instance.fmu().variable(variable)?.clone();
             let i = self.node(component, &variable)?;
             if !self.nodes[i].connected {
-                self.nodes[i].depends = self.feedthrough_sources(i);
+                self.nodes[i].depends = match variable.causality() {
+                    Causality::Output => self.feedthrough_sources(i),
+                    // an input is read once the master has set it
+                    Causality::Input => self.connections.iter().filter(|k| k.to_component == component && k.to_vr == variable.value_reference).map(|k| k.from).collect(),
+                    // ModelStructure says nothing of the rest: read after every connection is passed on
+                    _ => (0..self.nodes.len()).filter(|&k| self.nodes[k].connected).collect(),
+                };
             }
             slots.push(i);
         }

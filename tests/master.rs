@@ -120,6 +120,11 @@ fn watched_outputs_are_read_once_their_inputs_are_set() {
     // a.y (a state) joins the read of the connected a.z; b.z is connected and watched: one read serves both
     assert!(plan.contains(&"get a z y".to_string()), "{plan:?}");
     assert_eq!(plan.iter().filter(|l| l.starts_with("get b")).count(), 1, "{plan:?}");
+    // an input is read after the master sets it, a parameter after everything
+    let later = system.watch(&["c.u", "c.gain"]).unwrap();
+    assert_eq!([system.value(later[0]), system.value(later[1])], [4.0, 2.0]);
+    let plan = system.describe_plan();
+    assert!(plan.iter().position(|l| l.starts_with("get c") && l.contains(" u")).unwrap() > plan.iter().position(|l| l == "set c u<-b.z").unwrap(), "{plan:?}");
     let error = system.watch(&["c.nothing"]).unwrap_err().to_string();
     assert!(error.contains("nothing"), "{error}");
     assert!(system.watch(&["nobody.z"]).is_err());
