@@ -123,7 +123,7 @@ where
     let a = OMatrix::<f64, D, D>::from_fn(|i, j| g[(i, j)] * inv_c[i]);
     let b = rhs.component_mul(&inv_c);
     // The infinity norm bounds every term's shrinking factor |A h| / k.
-    let norm = a.row_iter().map(|row| row.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max) * h;
+    let norm = a.row_iter().map(|row| row.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max) * h.abs();
     if norm <= MAX_TAYLOR_NORM {
         *x = taylor_action(&a, &b, x, h);
         return;
