@@ -104,9 +104,9 @@ struct Node {
     name: String,
     vr: u32,
     read: ReadType,
-    /// Nodes that must be read (and passed on) before this one: the sources of the
-    /// connected inputs it has direct feedthrough from.
-    depends: Vec<usize>,
+    /// Connections that must be passed on before this read: those into the inputs it has
+    /// direct feedthrough from (their sources are read before it).
+    waits_for: Vec<usize>,
     connected: bool,
 }
 
@@ -187,7 +187,7 @@ impl System {
             VariableKind::Boolean(_) => ReadType::Boolean,
             VariableKind::String(_) => return Err(MasterError::System(format!("{}.{} is a String: only numbers can be read", self.components[component].name, variable.name))),
         };
-        self.nodes.push(Node { component, name: variable.name.clone(), vr: variable.value_reference, read, depends: Vec::new(), connected: false });
+        self.nodes.push(Node { component, name: variable.name.clone(), vr: variable.value_reference, read, waits_for: Vec::new(), connected: false });
         Ok(self.nodes.len() - 1)
     }
 
@@ -214,21 +214,19 @@ impl System {
         // Jacobi waits on nothing among connected outputs: every one is read before any input is set.
         if self.algorithm == Algorithm::GaussSeidel {
             for i in 0..self.nodes.len() {
-                self.nodes[i].depends = self.feedthrough_sources(i);
+                self.nodes[i].waits_for = self.feedthrough_connections(i);
             }
         }
         self.replan()
     }
 
-    /// The nodes feeding the connected inputs that node `i` has direct feedthrough from.
-    fn feedthrough_sources(&self, i: usize) -> Vec<usize> {
+    /// The connections into the inputs that node `i` has direct feedthrough from.
+    fn feedthrough_connections(&self, i: usize) -> Vec<usize> {
         let node = &self.nodes[i];
         let fmu = self.components[node.component].instance.fmu();
-        let inputs = fmu.description.feedthrough(&node.name).unwrap_or_default();
-        inputs
-            .iter()
-            .filter_map(|input| self.connections.iter().find(|k| k.to_component == node.component && k.to_vr == input.value_reference).map(|k| k.from))
-            .collect()
+        // An output ModelStructure does not list may depend on anything: assume every input.
+        let inputs = fmu.description.feedthrough(&node.name).unwrap_or_else(|| fmu.description.model_variables.variables.iter().filter(|v| v.causality() == Causality::Input).collect());
+        inputs.iter().filter_map(|input| self.connections.iter().position(|k| k.to_component == node.component && k.to_vr == input.value_reference)).collect()
     }
 
     /// Reads `ports` (`component.variable`, any numeric variable) at every communication point
@@ -243,12 +241,14 @@ impl System {
             let variable = self.components[component].instance.fmu().variable(variable)?.clone();
             let i = self.node(component, &variable)?;
             if !self.nodes[i].connected {
-                self.nodes[i].depends = match variable.causality() {
-                    Causality::Output => self.feedthrough_sources(i),
+                let into_component = |k: &&Connection| k.to_component == component;
+                let connections = self.connections.iter().enumerate();
+                self.nodes[i].waits_for = match variable.causality() {
+                    Causality::Output => self.feedthrough_connections(i),
                     // an input is read once the master has set it
-                    Causality::Input => self.connections.iter().filter(|k| k.to_component == component && k.to_vr == variable.value_reference).map(|k| k.from).collect(),
-                    // ModelStructure says nothing of the rest: read after every connection is passed on
-                    _ => (0..self.nodes.len()).filter(|&k| self.nodes[k].connected).collect(),
+                    Causality::Input => connections.filter(|(_, k)| into_component(k) && k.to_vr == variable.value_reference).map(|(k, _)| k).collect(),
+                    // ModelStructure says nothing of the rest: read after every input is set
+                    _ => connections.filter(|(_, k)| into_component(k)).map(|(k, _)| k).collect(),
                 };
             }
             slots.push(i);
@@ -267,17 +267,19 @@ impl System {
 
     /// The propagation plan, level by level. A node's level is one more than the highest of
     /// the nodes it waits on, so the nodes of one level never wait on each other. Each level
-    /// reads its nodes with one call per component and type, then passes the connected ones
-    /// on with one call per receiving component.
+    /// reads its nodes with one call per component and type, then passes values on with one
+    /// call per receiving component: each connection at a level between its source's read
+    /// and the first read that needs it, chosen so that a component's inputs go in as few
+    /// calls as possible.
     fn replan(&mut self) -> Result<()> {
-        let depends: Vec<Vec<usize>> = self.nodes.iter().map(|n| n.depends.clone()).collect();
+        let depends: Vec<Vec<usize>> = self.nodes.iter().map(|n| n.waits_for.iter().map(|&k| self.connections[k].from).collect()).collect();
         let label = |i: usize| format!("{}.{}", self.components[self.nodes[i].component].name, self.nodes[i].name);
         let order = topological_order(&depends).map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| label(i)).collect::<Vec<_>>().join(" -> ")))?;
         let mut level = vec![0usize; self.nodes.len()];
         for &i in &order {
             level[i] = depends[i].iter().map(|&d| level[d] + 1).max().unwrap_or(0);
             // Under Jacobi a watched feedthrough output is read after the inputs are set.
-            if self.algorithm == Algorithm::Jacobi && !self.nodes[i].connected && !self.nodes[i].depends.is_empty() {
+            if self.algorithm == Algorithm::Jacobi && !self.nodes[i].connected && !self.nodes[i].waits_for.is_empty() {
                 level[i] = 1;
             }
         }
@@ -291,6 +293,7 @@ impl System {
             }
         }
         let levels = level.iter().copied().max().map_or(0, |m| m + 1);
+        let set_level = self.set_levels(&level, levels);
         let mut plan = Vec::new();
         let mut position = vec![0; self.nodes.len()];
         let mut next_slot = 0;
@@ -305,7 +308,7 @@ impl System {
                 next_slot = slots.end;
                 plan.push(Action::Get { component, read, ints: vec![0; vrs.len()], vrs, nodes, slots });
             }
-            let sinks = at_level.iter().flat_map(|&i| self.connections.iter().filter(move |k| k.from == i).map(move |k| (k.to_component, k.to_vr, i)));
+            let sinks = (0..self.connections.len()).filter(|&k| set_level[k] == l).map(|k| (self.connections[k].to_component, self.connections[k].to_vr, self.connections[k].from));
             for (component, vrs, nodes) in grouped(sinks) {
                 let sources = nodes.iter().map(|&n| position[n]).collect();
                 plan.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, nodes, sources });
@@ -315,6 +318,37 @@ impl System {
         self.position = position;
         self.plan = plan;
         Ok(())
+    }
+
+    /// The level each connection is passed on at. Connection k may go at any level from its
+    /// source's (sets follow a level's reads) to one before the first read waiting on it (the
+    /// last level if none does: before the step). Per receiving component, the earliest
+    /// deadline among the unplaced connections takes all whose window contains it: the fewest
+    /// calls (interval stabbing).
+    fn set_levels(&self, level: &[usize], levels: usize) -> Vec<usize> {
+        let n = self.connections.len();
+        let start: Vec<usize> = self.connections.iter().map(|k| level[k.from]).collect();
+        let mut deadline = vec![levels.saturating_sub(1); n];
+        for (i, node) in self.nodes.iter().enumerate() {
+            for &k in &node.waits_for {
+                deadline[k] = deadline[k].min(level[i].saturating_sub(1));
+            }
+        }
+        let mut placed = vec![usize::MAX; n];
+        let mut by_deadline: Vec<usize> = (0..n).collect();
+        by_deadline.sort_by_key(|&k| (deadline[k], k));
+        for &k in &by_deadline {
+            if placed[k] != usize::MAX {
+                continue;
+            }
+            let at = deadline[k];
+            for &j in &by_deadline {
+                if placed[j] == usize::MAX && self.connections[j].to_component == self.connections[k].to_component && start[j] <= at && at <= deadline[j] {
+                    placed[j] = at;
+                }
+            }
+        }
+        placed
     }
 
     pub fn time(&self) -> f64 {

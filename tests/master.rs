@@ -226,6 +226,22 @@ fn the_lap_study_through_fmus_agrees_with_the_in_process_run() {
     }
 }
 
+/// The lap system's plan: feedthrough resolved at the same point in five reads and four
+/// writes; the motor's speed waits for its torque so both go in one call.
+#[test]
+fn the_lap_plan_makes_the_fewest_calls_feedthrough_allows() {
+    let fmus = exported_fmus();
+    let file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
+    let system = System::new(&file, fmus.path(), 0.01, 0.0, memory_log()).unwrap();
+    let plan = system.describe_plan();
+    assert_eq!(plan.iter().filter(|l| l.starts_with("get ")).count(), 5, "{plan:?}");
+    assert_eq!(plan.iter().filter(|l| l.starts_with("set ")).count(), 4, "{plan:?}");
+    let position = |line: &str| plan.iter().position(|l| l == line).unwrap_or_else(|| panic!("{line} not in {plan:?}"));
+    let motor_inputs = position("set motor motor_speed<-vehicle.motor_speed motor_torque<-vehicle.motor_torque");
+    assert!(position("get vehicle motor_torque") < motor_inputs && motor_inputs < position("get motor end_winding_copper_loss"));
+    assert!(position("set controller motor_speed<-vehicle.motor_speed end_winding_temperature<-motor.end_winding_temperature") < position("get controller allowed_torque_positive allowed_torque_negative"));
+}
+
 #[test]
 fn parameters_reach_the_fmus() {
     let fmus = exported_fmus();
