@@ -151,56 +151,30 @@ fmi_functions! {
     get_string_status = "fmi2GetStringStatus": unsafe extern "C" fn(Component, c_int, *mut *const c_char) -> Status,
 }
 
-/// An FMU unpacked and loaded; instances keep it alive.
-pub struct Fmu {
-    pub path: PathBuf,
-    pub description: ModelDescription,
-    directory: tempfile::TempDir,
+/// A loaded binary: the dlopen handle and its 34 functions, closed when the last FMU that
+/// uses it is dropped. It keeps the folder its file was unpacked into.
+struct Library {
     handle: *mut c_void,
     functions: Functions,
+    file: PathBuf,
+    _directory: Arc<tempfile::TempDir>,
 }
 
 // SAFETY: the library handle and function pointers are immutable after loading; FMI
 // functions themselves are called through `Instance`, one thread at a time per instance.
-unsafe impl Send for Fmu {}
-unsafe impl Sync for Fmu {}
+unsafe impl Send for Library {}
+unsafe impl Sync for Library {}
 
-impl Drop for Fmu {
+impl Drop for Library {
     fn drop(&mut self) {
-        // SAFETY: every instance holds an Arc<Fmu>, so none is alive when this runs.
+        // SAFETY: every instance holds an Arc<Fmu> holding this, so none is alive when this runs.
         unsafe { libc::dlclose(self.handle) };
     }
 }
 
-fn dl_error() -> String {
-    // SAFETY: dlerror returns null or a NUL-terminated message.
-    let message = unsafe { libc::dlerror() };
-    if message.is_null() {
-        "unknown dlopen error".into()
-    } else {
-        unsafe { CStr::from_ptr(message) }.to_string_lossy().into_owned()
-    }
-}
-
-impl Fmu {
-    pub fn load(path: &Path) -> Result<Arc<Fmu>> {
-        let directory = tempfile::Builder::new().prefix("derating-fmu-").tempdir().or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
-        unpack(path, directory.path())?;
-        let xml_path = directory.path().join("modelDescription.xml");
-        let xml = std::fs::read_to_string(&xml_path).or_else(|e| fail(path, format!("modelDescription.xml: {e}")))?;
-        let description = ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))?;
-        if description.fmi_version != "2.0" {
-            return fail(path, format!("fmiVersion {} is not 2.0", description.fmi_version));
-        }
-        let Some(cs) = &description.co_simulation else { return fail(path, "the FMU does not support Co-Simulation") };
-        let identifier = &cs.model_identifier;
-        if identifier.is_empty() || identifier.contains(['/', '\\']) || identifier.contains("..") {
-            return fail(path, format!("modelIdentifier `{identifier}` is not a plain file name"));
-        }
-        let binary = directory.path().join("binaries/linux64").join(format!("{identifier}.so"));
-        if !binary.is_file() {
-            return fail(path, format!("no binary binaries/linux64/{identifier}.so"));
-        }
+impl Library {
+    /// dlopens `binary` (of the FMU at `path`) and resolves every function.
+    fn open(path: &Path, binary: &Path, identifier: &str, directory: Arc<tempfile::TempDir>) -> Result<Library> {
         let c_binary = CString::new(binary.as_os_str().as_encoded_bytes()).or_else(|_| fail(path, "binary path contains NUL"))?;
         // SAFETY: loading a shared library runs its initialisers: that is what importing an FMU is.
         let handle = unsafe { libc::dlopen(c_binary.as_ptr(), libc::RTLD_NOW | libc::RTLD_LOCAL) };
@@ -221,7 +195,93 @@ impl Fmu {
             unsafe { libc::dlclose(handle) };
             return fail(path, format!("the binary reports FMI version {version}"));
         }
-        Ok(Arc::new(Fmu { path: path.to_path_buf(), description, directory, handle, functions }))
+        Ok(Library { handle, functions, file: binary.to_path_buf(), _directory: directory })
+    }
+}
+
+/// An FMU unpacked and loaded; instances keep it alive.
+pub struct Fmu {
+    pub path: PathBuf,
+    pub description: ModelDescription,
+    directory: Arc<tempfile::TempDir>,
+    library: Arc<Library>,
+}
+
+fn dl_error() -> String {
+    // SAFETY: dlerror returns null or a NUL-terminated message.
+    let message = unsafe { libc::dlerror() };
+    if message.is_null() {
+        "unknown dlopen error".into()
+    } else {
+        unsafe { CStr::from_ptr(message) }.to_string_lossy().into_owned()
+    }
+}
+
+/// Whether two files hold the same bytes (sizes first, so different binaries cost nothing).
+fn same_bytes(a: &Path, b: &Path) -> bool {
+    let size = |p: &Path| std::fs::metadata(p).map(|m| m.len()).ok();
+    match (size(a), size(b)) {
+        (Some(x), Some(y)) if x == y => matches!((std::fs::read(a), std::fs::read(b)), (Ok(x), Ok(y)) if x == y),
+        _ => false,
+    }
+}
+
+impl Fmu {
+    pub fn load(path: &Path) -> Result<Arc<Fmu>> {
+        Self::load_sharing(path, &[])
+    }
+
+    /// Loads an FMU for a system that has already loaded `loaded`. The same archive again is
+    /// the same FMU (its instances share it); another archive whose binary is byte for byte
+    /// one already loaded shares that library, as instances of one FMU would: one copy of
+    /// the code in memory and in the caches. Neither happens for an FMU that declares
+    /// canBeInstantiatedOnlyOncePerProcess, and a second instance of such an FMU is refused.
+    pub fn load_sharing(path: &Path, loaded: &[Arc<Fmu>]) -> Result<Arc<Fmu>> {
+        let canonical = std::fs::canonicalize(path).or_else(|e| fail(path, format!("cannot open: {e}")))?;
+        if let Some(same) = loaded.iter().find(|f| std::fs::canonicalize(&f.path).is_ok_and(|p| p == canonical)) {
+            if same.once_per_process() {
+                return fail(path, "the FMU can be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess) and is in the system twice");
+            }
+            return Ok(same.clone());
+        }
+        let directory = tempfile::Builder::new().prefix("derating-fmu-").tempdir().or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
+        unpack(path, directory.path())?;
+        let xml_path = directory.path().join("modelDescription.xml");
+        let xml = std::fs::read_to_string(&xml_path).or_else(|e| fail(path, format!("modelDescription.xml: {e}")))?;
+        let description = ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))?;
+        if description.fmi_version != "2.0" {
+            return fail(path, format!("fmiVersion {} is not 2.0", description.fmi_version));
+        }
+        let Some(cs) = &description.co_simulation else { return fail(path, "the FMU does not support Co-Simulation") };
+        let identifier = &cs.model_identifier;
+        if identifier.is_empty() || identifier.contains(['/', '\\']) || identifier.contains("..") {
+            return fail(path, format!("modelIdentifier `{identifier}` is not a plain file name"));
+        }
+        let binary = directory.path().join("binaries/linux64").join(format!("{identifier}.so"));
+        if !binary.is_file() {
+            return fail(path, format!("no binary binaries/linux64/{identifier}.so"));
+        }
+        let directory = Arc::new(directory);
+        let once = cs.can_be_instantiated_only_once_per_process == Some(true);
+        let shared = if once { None } else { loaded.iter().find(|f| !f.once_per_process() && same_bytes(&f.library.file, &binary)).map(|f| f.library.clone()) };
+        let library = match shared {
+            Some(library) => library,
+            None => Arc::new(Library::open(path, &binary, identifier, directory.clone())?),
+        };
+        Ok(Arc::new(Fmu { path: path.to_path_buf(), description, directory, library }))
+    }
+
+    fn once_per_process(&self) -> bool {
+        self.description.co_simulation.as_ref().and_then(|c| c.can_be_instantiated_only_once_per_process) == Some(true)
+    }
+
+    /// Whether this FMU runs on the same loaded library as `other`.
+    pub fn shares_library_with(&self, other: &Fmu) -> bool {
+        Arc::ptr_eq(&self.library, &other.library)
+    }
+
+    fn functions(&self) -> &Functions {
+        &self.library.functions
     }
 
     pub fn function_names() -> &'static [&'static str] {
@@ -318,7 +378,7 @@ impl Instance {
         let guid = CString::new(fmu.description.guid.as_str()).or_else(|_| fail(&fmu.path, "GUID contains NUL"))?;
         let resources = CString::new(fmu.resources_uri()).or_else(|_| fail(&fmu.path, "resource path contains NUL"))?;
         // SAFETY: all pointers are valid NUL-terminated strings or our boxed callbacks, which outlive the instance.
-        let component = unsafe { (fmu.functions.instantiate)(c_name.as_ptr(), 1, guid.as_ptr(), resources.as_ptr(), &*callbacks, 0, logging_on as c_int) };
+        let component = unsafe { (fmu.functions().instantiate)(c_name.as_ptr(), 1, guid.as_ptr(), resources.as_ptr(), &*callbacks, 0, logging_on as c_int) };
         if component.is_null() {
             return fail(&fmu.path, format!("fmi2Instantiate failed for instance `{name}`"));
         }
@@ -344,51 +404,51 @@ impl Instance {
     }
 
     pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Result<()> {
-        let f = self.fmu.functions.setup_experiment;
+        let f = self.fmu.functions().setup_experiment;
         // SAFETY: a live component (here and in every method below).
         let status = unsafe { f(self.component, 0, 0.0, start_time, stop_time.is_some() as c_int, stop_time.unwrap_or(0.0)) };
         self.check("fmi2SetupExperiment", status)
     }
 
     pub fn enter_initialization_mode(&mut self) -> Result<()> {
-        let status = unsafe { (self.fmu.functions.enter_initialization_mode)(self.component) };
+        let status = unsafe { (self.fmu.functions().enter_initialization_mode)(self.component) };
         self.check("fmi2EnterInitializationMode", status)
     }
 
     pub fn exit_initialization_mode(&mut self) -> Result<()> {
-        let status = unsafe { (self.fmu.functions.exit_initialization_mode)(self.component) };
+        let status = unsafe { (self.fmu.functions().exit_initialization_mode)(self.component) };
         self.check("fmi2ExitInitializationMode", status)
     }
 
     pub fn terminate(&mut self) -> Result<()> {
-        let status = unsafe { (self.fmu.functions.terminate)(self.component) };
+        let status = unsafe { (self.fmu.functions().terminate)(self.component) };
         self.check("fmi2Terminate", status)
     }
 
     #[inline]
     pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
         assert_eq!(vrs.len(), out.len());
-        let status = unsafe { (self.fmu.functions.get_real)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        let status = unsafe { (self.fmu.functions().get_real)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
         self.check("fmi2GetReal", status)
     }
 
     #[inline]
     pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<()> {
         assert_eq!(vrs.len(), values.len());
-        let status = unsafe { (self.fmu.functions.set_real)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        let status = unsafe { (self.fmu.functions().set_real)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
         self.check("fmi2SetReal", status)
     }
 
     #[inline]
     pub fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Result<()> {
         assert_eq!(vrs.len(), out.len());
-        let status = unsafe { (self.fmu.functions.get_integer)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        let status = unsafe { (self.fmu.functions().get_integer)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
         self.check("fmi2GetInteger", status)
     }
 
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<()> {
         assert_eq!(vrs.len(), values.len());
-        let status = unsafe { (self.fmu.functions.set_integer)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        let status = unsafe { (self.fmu.functions().set_integer)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
         self.check("fmi2SetInteger", status)
     }
 
@@ -405,20 +465,20 @@ impl Instance {
     #[inline]
     pub fn get_boolean_raw(&mut self, vrs: &[u32], out: &mut [c_int]) -> Result<()> {
         assert_eq!(vrs.len(), out.len());
-        let status = unsafe { (self.fmu.functions.get_boolean)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        let status = unsafe { (self.fmu.functions().get_boolean)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
         self.check("fmi2GetBoolean", status)
     }
 
     pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<()> {
         let raw: Vec<c_int> = values.iter().map(|&b| b as c_int).collect();
-        let status = unsafe { (self.fmu.functions.set_boolean)(self.component, vrs.as_ptr(), vrs.len(), raw.as_ptr()) };
+        let status = unsafe { (self.fmu.functions().set_boolean)(self.component, vrs.as_ptr(), vrs.len(), raw.as_ptr()) };
         self.check("fmi2SetBoolean", status)
     }
 
     pub fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> Result<()> {
         let owned: Vec<CString> = values.iter().map(|v| CString::new(*v)).collect::<std::result::Result<_, _>>().or_else(|_| fail(&self.fmu.path, "string value contains NUL"))?;
         let pointers: Vec<*const c_char> = owned.iter().map(|s| s.as_ptr()).collect();
-        let status = unsafe { (self.fmu.functions.set_string)(self.component, vrs.as_ptr(), vrs.len(), pointers.as_ptr()) };
+        let status = unsafe { (self.fmu.functions().set_string)(self.component, vrs.as_ptr(), vrs.len(), pointers.as_ptr()) };
         self.check("fmi2SetString", status)
     }
 
@@ -458,7 +518,7 @@ impl Instance {
 
     #[inline]
     pub fn do_step(&mut self, time: f64, h: f64) -> Result<()> {
-        let status = unsafe { (self.fmu.functions.do_step)(self.component, time, h, 1) };
+        let status = unsafe { (self.fmu.functions().do_step)(self.component, time, h, 1) };
         if status > 1 {
             return fail(&self.fmu.path, format!("fmi2DoStep on `{}` at t = {time} s returned status {status}", self.name));
         }
@@ -467,18 +527,18 @@ impl Instance {
 
     pub fn get_state(&mut self) -> Result<SavedState> {
         let mut state: FmuStatePtr = std::ptr::null_mut();
-        let status = unsafe { (self.fmu.functions.get_fmu_state)(self.component, &mut state) };
+        let status = unsafe { (self.fmu.functions().get_fmu_state)(self.component, &mut state) };
         self.check("fmi2GetFMUstate", status)?;
         Ok(SavedState(state))
     }
 
     pub fn set_state(&mut self, state: &SavedState) -> Result<()> {
-        let status = unsafe { (self.fmu.functions.set_fmu_state)(self.component, state.0) };
+        let status = unsafe { (self.fmu.functions().set_fmu_state)(self.component, state.0) };
         self.check("fmi2SetFMUstate", status)
     }
 
     pub fn free_state(&mut self, mut state: SavedState) -> Result<()> {
-        let status = unsafe { (self.fmu.functions.free_fmu_state)(self.component, &mut state.0) };
+        let status = unsafe { (self.fmu.functions().free_fmu_state)(self.component, &mut state.0) };
         self.check("fmi2FreeFMUstate", status)
     }
 }
@@ -486,6 +546,6 @@ impl Instance {
 impl Drop for Instance {
     fn drop(&mut self) {
         // SAFETY: the component is live and freed exactly once, here.
-        unsafe { (self.fmu.functions.free_instance)(self.component) };
+        unsafe { (self.fmu.functions().free_instance)(self.component) };
     }
 }

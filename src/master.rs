@@ -151,8 +151,10 @@ impl System {
             return Err(MasterError::System(format!("step {step} must be positive")));
         }
         let mut components = Vec::new();
+        let mut loaded: Vec<Arc<Fmu>> = Vec::new();
         for def in &file.components {
-            let fmu = Fmu::load(&base.join(&def.fmu))?;
+            let fmu = Fmu::load_sharing(&base.join(&def.fmu), &loaded)?;
+            loaded.push(fmu.clone());
             let mut instance = Instance::new(&fmu, &def.name, false, log.clone())?;
             instance.setup_experiment(start_time, None)?;
             for (name, value) in def.start.iter().map(|(n, v)| (n.clone(), v.clone())).chain(starts(&def.name, &fmu)?) {

@@ -302,3 +302,29 @@ fn every_packaged_fmu_exports_all_34_functions() {
         assert_eq!(fmu.description.co_simulation.as_ref().unwrap().model_identifier, name);
     }
 }
+
+/// FMUs of one binary run on one loaded copy (the exporter's three do); an archive used twice
+/// is one FMU; an FMU that may be instantiated once per process is neither shared nor
+/// instantiated twice.
+#[test]
+fn identical_binaries_share_one_library_unless_the_fmu_forbids_it() {
+    let fmus = exported_fmus();
+    let vehicle = Fmu::load(&fmus.path().join("Vehicle.fmu")).unwrap();
+    let motor = Fmu::load_sharing(&fmus.path().join("MotorThermal.fmu"), std::slice::from_ref(&vehicle)).unwrap();
+    assert!(motor.shares_library_with(&vehicle));
+    assert_eq!(motor.description.model_name, "MotorThermal");
+    let dir = tempfile::tempdir().unwrap();
+    let lag = lag_fmu(dir.path());
+    let first = Fmu::load_sharing(&lag, std::slice::from_ref(&vehicle)).unwrap();
+    assert!(!first.shares_library_with(&vehicle));
+    let again = Fmu::load_sharing(&lag, &[vehicle.clone(), first.clone()]).unwrap();
+    assert!(std::sync::Arc::ptr_eq(&first, &again));
+    // the same binary as an FMU that allows one instance per process
+    let xml = std::fs::read_to_string(Path::new(FIXTURE).join("modelDescription.xml")).unwrap().replace("<CoSimulation ", "<CoSimulation canBeInstantiatedOnlyOncePerProcess=\"true\" ");
+    let once = dir.path().join("once.fmu");
+    zip_fmu(&once, &[("modelDescription.xml", xml.as_bytes()), ("binaries/linux64/lag.so", &std::fs::read(dir.path().join("lag.so")).unwrap())]);
+    let single = Fmu::load_sharing(&once, std::slice::from_ref(&first)).unwrap();
+    assert!(!single.shares_library_with(&first));
+    let error = Fmu::load_sharing(&once, &[single]).err().unwrap().to_string();
+    assert!(error.contains("once per process"), "{error}");
+}
