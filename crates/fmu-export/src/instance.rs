@@ -302,6 +302,7 @@ impl Instance {
     }
 
     /// Sets numeric variables; every value is checked before any is written.
+    #[inline]
     pub fn set_numbers(&mut self, vrs: &[u32], values: &[f64], code: TypeCode) -> FmiResult<()> {
         let parameters_open = matches!(self.state, State::Instantiated | State::InitializationMode);
         let mut becomes_stale = 0u8;
@@ -355,11 +356,12 @@ impl Instance {
     }
 
     pub fn do_step(&mut self, communication_point: f64, h: f64) -> FmiResult<()> {
-        if !(h.is_finite() && h > 0.0) {
+        // (comparisons, false for NaN: cheaper than is_finite on the hot path)
+        if !(h > 0.0 && h < f64::INFINITY) {
             return Err(FmiError::usage(format!("communication step size {h} must be positive and finite")));
         }
         let tolerance = 1e-9 * self.time.abs().max(1.0);
-        if !communication_point.is_finite() || (communication_point - self.time).abs() > tolerance {
+        if !((communication_point - self.time).abs() <= tolerance) {
             return Err(FmiError::usage(format!("communication point {communication_point} does not continue the last one, {}", self.time)));
         }
         self.ensure_model()?;
