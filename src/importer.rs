@@ -77,7 +77,12 @@ fn unpack(archive: &Path, into: &Path) -> Result<()> {
 type Component = *mut c_void;
 type FmuStatePtr = *mut c_void;
 type Status = c_int;
-type LoggerFn = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char);
+type LoggerFn = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
+
+extern "C" {
+    /// src/fmi2_logger.c: formats the printf-style message and calls `derating_log_text`.
+    fn derating_fmi2_logger(env: *mut c_void, instance: *const c_char, status: c_int, category: *const c_char, message: *const c_char, ...);
+}
 
 #[repr(C)]
 struct CallbackFunctions {
@@ -326,27 +331,30 @@ struct LogContext {
 
 const STATUS_NAMES: [&str; 6] = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"];
 
-/// The callback handed to FMUs. Declared without the variadic tail: FMUs that follow the
-/// standard's advice pass preformatted messages, whose '%%' we turn back into '%'.
-unsafe extern "C" fn log_message(env: *mut c_void, instance: *const c_char, status: c_int, category: *const c_char, message: *const c_char) {
-    let text = |p: *const c_char| if p.is_null() { String::new() } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() };
-    // SAFETY: env is the LogContext this importer registered with the instance.
-    let Some(context) = (unsafe { (env as *const LogContext).as_ref() }) else { return };
-    let status = STATUS_NAMES.get(status as usize).copied().unwrap_or("?");
-    let line = format!("[{}:{}] {status} {}: {}", context.fmu, text(instance), text(category), text(message).replace("%%", "%"));
-    match &context.target {
-        LogTarget::Stderr => eprintln!("{line}"),
-        LogTarget::File(file) => {
-            if let Ok(mut f) = file.lock() {
-                let _ = writeln!(f, "{line}");
+/// Where the C logger (src/fmi2_logger.c) delivers a formatted message. Nothing may unwind
+/// into C, so a panic here (a poisoned lock, say) loses the message, not the process.
+#[no_mangle]
+unsafe extern "C" fn derating_log_text(env: *mut c_void, instance: *const c_char, status: c_int, category: *const c_char, text: *const c_char) {
+    let _ = std::panic::catch_unwind(|| {
+        let read = |p: *const c_char| if p.is_null() { String::new() } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() };
+        // SAFETY: env is the LogContext this importer registered with the instance.
+        let Some(context) = (unsafe { (env as *const LogContext).as_ref() }) else { return };
+        let status = STATUS_NAMES.get(status as usize).copied().unwrap_or("?");
+        let line = format!("[{}:{}] {status} {}: {}", context.fmu, read(instance), read(category), read(text));
+        match &context.target {
+            LogTarget::Stderr => eprintln!("{line}"),
+            LogTarget::File(file) => {
+                if let Ok(mut f) = file.lock() {
+                    let _ = writeln!(f, "{line}");
+                }
+            }
+            LogTarget::Memory(lines) => {
+                if let Ok(mut l) = lines.lock() {
+                    l.push(line);
+                }
             }
         }
-        LogTarget::Memory(lines) => {
-            if let Ok(mut l) = lines.lock() {
-                l.push(line);
-            }
-        }
-    }
+    });
 }
 
 /// One instance of an FMU; freed on drop.
@@ -368,7 +376,7 @@ impl Instance {
     pub fn new(fmu: &Arc<Fmu>, name: &str, logging_on: bool, target: LogTarget) -> Result<Instance> {
         let log = Box::new(LogContext { fmu: fmu.description.model_name.clone(), target });
         let callbacks = Box::new(CallbackFunctions {
-            logger: Some(log_message),
+            logger: Some(derating_fmi2_logger),
             allocate_memory: None,
             free_memory: None,
             step_finished: None,

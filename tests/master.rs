@@ -328,3 +328,16 @@ fn identical_binaries_share_one_library_unless_the_fmu_forbids_it() {
     let error = Fmu::load_sharing(&once, &[single]).err().unwrap().to_string();
     assert!(error.contains("once per process"), "{error}");
 }
+
+/// FMUs log printf-style (a format and its arguments): the importer formats them.
+#[test]
+fn an_fmus_formatted_log_message_arrives_formatted() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = Fmu::load(&lag_fmu(dir.path())).unwrap();
+    let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let mut instance = derating::importer::Instance::new(&fmu, "lag1", false, LogTarget::Memory(lines.clone())).unwrap();
+    let error = instance.set_real(&[1], &[2.0]).unwrap_err().to_string();
+    assert!(error.contains("fmi2SetReal") && error.contains("fmi2Error"), "{error}");
+    let logged = lines.lock().unwrap().join("\n");
+    assert!(logged.contains("[Lag:lag1] Error logStatusError: fmi2SetReal: value reference 1 is not settable (100% of the request refused)"), "{logged}");
+}

@@ -361,7 +361,8 @@ impl Instance {
             return Err(FmiError::usage(format!("communication step size {h} must be positive and finite")));
         }
         let tolerance = 1e-9 * self.time.abs().max(1.0);
-        if !((communication_point - self.time).abs() <= tolerance) {
+        let off = (communication_point - self.time).abs();
+        if off.is_nan() || off > tolerance {
             return Err(FmiError::usage(format!("communication point {communication_point} does not continue the last one, {}", self.time)));
         }
         self.ensure_model()?;
