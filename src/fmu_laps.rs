@@ -97,7 +97,7 @@ const WATCHED: [&str; 19] = [
 
 /// The row of a communication point from the watched outputs (SI from the FMUs, the
 /// units of `Sample` out).
-fn row(time_s: f64, w: &[f64; 19]) -> Sample {
+fn row(time_s: f64, w: &[f64; WATCHED.len()]) -> Sample {
     Sample {
         time_s,
         distance_m: w[0],
@@ -159,7 +159,7 @@ pub fn simulate_through_fmus(params: &Params, track: &Track, strategy: Strategy,
     let mut system = lap_system(params, strategy, options)?;
     let limit = time_limit_s(&Vehicle::new(params, track), params.sim.laps);
     let slots = system.watch(&WATCHED)?;
-    let mut watched = [0.0; 19];
+    let mut watched = [0.0; WATCHED.len()];
     let mut recorder = LapRecorder::new(params, track.length(), limit, options.record_every, progress);
     let mut pending: Option<Sample> = None;
     let last = loop {
