@@ -9,7 +9,8 @@ use crate::track::Track;
 pub struct SpeedProfile {
     lap_length: f64,
     cell: f64,
-    /// Speed [m/s] at s = i * cell, i in 0..n (periodic: point n is point 0).
+    /// Speed [m/s] at s = i * cell, i in 0..=n: point n repeats point 0 (the lap is closed),
+    /// so a lookup needs no wrap-around.
     speed: Vec<f64>,
 }
 
@@ -39,40 +40,34 @@ impl SpeedProfile {
             let next = v[j + 1];
             v[j] = v[j].min((next * next + 2.0 * profile.max_deceleration * cell).sqrt());
         }
-        Self { lap_length, cell, speed: v[n..2 * n].to_vec() }
+        let mut speed = v[n..2 * n].to_vec();
+        speed.push(speed[0]);
+        Self { lap_length, cell, speed }
     }
 
     /// Desired speed [m/s] at distance `s` (any lap), linear between grid points.
     pub fn speed_at(&self, s: f64) -> f64 {
-        let x = self.position_in_lap(s) / self.cell;
-        let last = self.speed.len() - 1;
-        // Truncation is floor for x >= 0, without a libm call in the hottest lookup.
-        let i = (x as i64).clamp(0, last as i64) as usize;
-        let u = x - i as f64;
-        let a = self.speed[i];
-        let b = if i == last { self.speed[0] } else { self.speed[i + 1] };
-        a + (b - a) * u
+        let cells = self.speed.len() - 1;
+        // In grid cells, folded into this lap by the whole number of laps (no libm fmod or
+        // floor in the hottest lookup; truncation is floor for x >= 0).
+        let mut x = s / self.cell;
+        if !(0.0..f64::INFINITY).contains(&x) {
+            x = s.rem_euclid(self.lap_length) / self.cell;
+        }
+        let laps = (x / cells as f64) as i64;
+        let x = x - (laps * cells as i64) as f64;
+        let i = (x as i64).clamp(0, cells as i64 - 1) as usize;
+        let (a, b) = (self.speed[i], self.speed[i + 1]);
+        a + (b - a) * (x - i as f64)
     }
 
     pub fn lap_length(&self) -> f64 {
         self.lap_length
     }
 
-    /// `s` folded into [0, lap length): the lap count by truncation rather than `rem_euclid`
-    /// (a software fmod, the costliest part of a vehicle step); within 1 ulp of s.
-    fn position_in_lap(&self, s: f64) -> f64 {
-        // false for NaN too, which rem_euclid passes on
-        if !(0.0..f64::INFINITY).contains(&s) {
-            return s.rem_euclid(self.lap_length);
-        }
-        let laps = (s / self.lap_length) as i64 as f64;
-        (s - laps * self.lap_length).clamp(0.0, self.lap_length)
-    }
-
     /// Lap time of the profile car [s], integrating ds / v with the trapezoidal mean speed.
     pub fn lap_time(&self) -> f64 {
-        let n = self.speed.len();
-        (0..n).map(|i| 2.0 * self.cell / (self.speed[i] + self.speed[(i + 1) % n])).sum()
+        self.speed.windows(2).map(|pair| 2.0 * self.cell / (pair[0] + pair[1])).sum()
     }
 }
 
@@ -87,7 +82,8 @@ mod tests {
         let veh = VehicleParams::default();
         let prof = SpeedProfile::new(&track, &p, &veh);
         let cap = p.max_speed_kmh / 3.6;
-        let n = prof.speed.len();
+        let n = prof.speed.len() - 1;
+        assert_eq!(prof.speed[n], prof.speed[0], "the lap is closed");
         for i in 0..n {
             let v = prof.speed[i];
             let k = track.curvature(i as f64 * prof.cell).abs();
@@ -101,5 +97,24 @@ mod tests {
         }
         assert!(prof.speed.iter().cloned().fold(0.0, f64::max) > 50.0);
         assert!((prof.speed_at(0.0) - prof.speed_at(prof.lap_length())).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lookup_interpolates_and_repeats_every_lap() {
+        let prof = SpeedProfile::new(&Track::default_circuit(), &ProfileParams::default(), &VehicleParams::default());
+        let n = prof.speed.len() - 1;
+        for i in [0, 1, n / 3, n - 1] {
+            let s = i as f64 * prof.cell;
+            assert!((prof.speed_at(s) - prof.speed[i]).abs() < 1e-9, "grid point {i}");
+            let mid = prof.speed_at(s + 0.5 * prof.cell);
+            assert!((mid - 0.5 * (prof.speed[i] + prof.speed[i + 1])).abs() < 1e-9, "between {i} and {}", i + 1);
+            for lap in [1.0, 4.0, 1000.0] {
+                assert!((prof.speed_at(s + 0.3 * prof.cell + lap * prof.lap_length()) - prof.speed_at(s + 0.3 * prof.cell)).abs() < 1e-6, "lap {lap}");
+            }
+        }
+        // before the start, and nonsense, still give a speed of the profile or NaN, never a panic
+        assert!((prof.speed_at(-0.5 * prof.cell) - prof.speed_at(prof.lap_length() - 0.5 * prof.cell)).abs() < 1e-9);
+        assert!(prof.speed_at(f64::NAN).is_nan());
+        let _ = prof.speed_at(f64::INFINITY);
     }
 }
