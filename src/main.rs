@@ -22,7 +22,7 @@ use fmu_core::sim::{simulate, RunOptions, SimResult};
 use fmu_core::thermal::{steady_state, ThermalNetwork};
 use fmu_core::track::Track;
 use fmu_core::Params;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 #[derive(Parser)]
@@ -333,10 +333,19 @@ fn load(args: &LapArgs) -> Result<(Params, Track)> {
 }
 
 fn progress_bar(hidden: bool, label: String) -> ProgressBar {
+    progress_bar_in(None, hidden, label)
+}
+
+/// A bar of its own, or one line of `group` (bars of runs that go on side by side).
+fn progress_bar_in(group: Option<&MultiProgress>, hidden: bool, label: String) -> ProgressBar {
     if hidden || !std::io::stderr().is_terminal() {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(1000);
+    let bar = match group {
+        Some(group) => group.add(bar),
+        None => bar,
+    };
     bar.set_style(ProgressStyle::with_template("{msg:>12} [{bar:40}] {percent:>3}% {elapsed}").expect("valid template").progress_chars("=> "));
     bar.set_message(label);
     bar
@@ -357,7 +366,12 @@ fn log_target(path: Option<&Path>) -> Result<LogTarget> {
 }
 
 fn run_laps(params: &Params, track: &Track, track_file: Option<&Path>, options: &RunOptions, json: bool, engine: &Engine, fmu_dir: Option<&Path>) -> Result<SimResult> {
-    let bar = progress_bar(json, options.strategy.name().to_string());
+    run_laps_in(None, params, track, track_file, options, json, engine, fmu_dir)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_laps_in(group: Option<&MultiProgress>, params: &Params, track: &Track, track_file: Option<&Path>, options: &RunOptions, json: bool, engine: &Engine, fmu_dir: Option<&Path>) -> Result<SimResult> {
+    let bar = progress_bar_in(group, json, options.strategy.name().to_string());
     let mut progress = |fraction: f64| bar.set_position((fraction * 1000.0) as u64);
     let result = match (engine, fmu_dir) {
         (Engine::Fmus { log, .. }, Some(dir)) => {
@@ -386,9 +400,11 @@ fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots
     };
     plots::register_font();
     let motor = Motor::new(params.motor.clone());
-    let mut summaries = Vec::new();
-    for strategy in choice.strategies() {
-        let result = run_laps(&params, &track, args.track.as_deref(), &RunOptions::new(strategy), args.json, engine, fmu_dir.as_deref())?;
+    // The strategies are independent runs: each in its own thread, with its own FMU
+    // instances (the FMUs keep no global state), its CSV and its plots.
+    let bars = MultiProgress::new();
+    let one = |strategy: Strategy| -> Result<fmu_core::metrics::Summary> {
+        let result = run_laps_in(Some(&bars), &params, &track, args.track.as_deref(), &RunOptions::new(strategy), args.json, engine, fmu_dir.as_deref())?;
         let name = strategy.name();
         report::write_series_csv(&out.join(format!("{name}.csv")), &result.series)?;
         if !no_plots {
@@ -396,8 +412,12 @@ fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots
             plots::overview(&out.join(format!("{name}_overview.png")), name, &result.series)?;
             plots::operating_points(&out.join(format!("{name}_operating_points.png")), name, &result.series, &motor)?;
         }
-        summaries.push(result.summary);
-    }
+        Ok(result.summary)
+    };
+    let summaries = std::thread::scope(|scope| {
+        let runs: Vec<_> = choice.strategies().into_iter().map(|strategy| scope.spawn(move || one(strategy))).collect();
+        runs.into_iter().map(|run| run.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))).collect::<Result<Vec<_>>>()
+    })?;
     std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summaries)?)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summaries)?);

@@ -341,3 +341,28 @@ fn an_fmus_formatted_log_message_arrives_formatted() {
     let logged = lines.lock().unwrap().join("\n");
     assert!(logged.contains("[Lag:lag1] Error logStatusError: fmi2SetReal: value reference 1 is not settable (100% of the request refused)"), "{logged}");
 }
+
+/// Two lap systems on the same FMU files in two threads (as `derating simulate` runs the
+/// strategies) give what each gives alone: no state is shared between instances.
+#[test]
+fn lap_systems_in_parallel_threads_match_sequential_runs() {
+    let fmus = exported_fmus();
+    let mut params = Params::default();
+    params.sim.laps = 3;
+    let track = Track::default_circuit();
+    let run = |strategy: Strategy| {
+        let options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log() };
+        simulate_through_fmus(&params, &track, strategy, &options, &mut |_| {}).unwrap().summary
+    };
+    let alone: Vec<_> = [Strategy::Basic, Strategy::Plp].into_iter().map(run).collect();
+    let together: Vec<_> = std::thread::scope(|scope| {
+        let threads: Vec<_> = [Strategy::Basic, Strategy::Plp, Strategy::Basic, Strategy::Plp].into_iter().map(|s| scope.spawn(move || run(s))).collect();
+        threads.into_iter().map(|t| t.join().unwrap()).collect()
+    });
+    for (i, summary) in together.iter().enumerate() {
+        let reference = &alone[i % 2];
+        assert_eq!(summary.lap_times_s, reference.lap_times_s);
+        assert_eq!(summary.fluctuation_motor, reference.fluctuation_motor);
+        assert_eq!(summary.max_temp_c.end_winding, reference.max_temp_c.end_winding);
+    }
+}
