@@ -158,13 +158,13 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
 pub fn simulate_through_fmus(params: &Params, track: &Track, strategy: Strategy, options: &FmuRunOptions, progress: &mut dyn FnMut(f64)) -> Result<SimResult> {
     let mut system = lap_system(params, strategy, options)?;
     let limit = time_limit_s(&Vehicle::new(params, track), params.sim.laps);
-    let slots = system.watch(&WATCHED)?;
+    let handles = system.watch(&WATCHED)?;
     let mut watched = [0.0; WATCHED.len()];
     let mut recorder = LapRecorder::new(params, track.length(), limit, options.record_every, progress);
     let mut pending: Option<Sample> = None;
     let last = loop {
-        for (value, &slot) in watched.iter_mut().zip(&slots) {
-            *value = system.value(slot);
+        for (value, &handle) in watched.iter_mut().zip(&handles) {
+            *value = system.value(handle);
         }
         let now = row(system.time(), &watched);
         if let Some(previous) = pending.take() {

@@ -278,12 +278,10 @@ impl System {
         let label = |i: usize| format!("{}.{}", self.components[self.nodes[i].component].name, self.nodes[i].name);
         let order = topological_order(&depends).map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| label(i)).collect::<Vec<_>>().join(" -> ")))?;
         let mut level = vec![0usize; self.nodes.len()];
+        // (Under Jacobi connected outputs wait for nothing, so they are all on level 0 and a
+        // watched output that waits for a connection is read on level 1, after the inputs are set.)
         for &i in &order {
             level[i] = depends[i].iter().map(|&d| level[d] + 1).max().unwrap_or(0);
-            // Under Jacobi a watched feedthrough output is read after the inputs are set.
-            if self.algorithm == Algorithm::Jacobi && !self.nodes[i].connected && !self.nodes[i].waits_for.is_empty() {
-                level[i] = 1;
-            }
         }
         // A watched output keeps its value once its inputs are set, so it joins the first
         // read of its component (and type) at or after its level: no call of its own.

@@ -366,3 +366,22 @@ fn lap_systems_in_parallel_threads_match_sequential_runs() {
         assert_eq!(summary.max_temp_c.end_winding, reference.max_temp_c.end_winding);
     }
 }
+
+/// Under Jacobi too, a watched feedthrough output is read after the input it depends on is
+/// set at this point: it agrees with the input (z = gain u) at every communication point.
+#[test]
+fn jacobi_reads_watched_feedthrough_after_the_sets() {
+    let dir = tempfile::tempdir().unwrap();
+    lag_fmu(dir.path());
+    let file = SystemFile::parse(
+        "algorithm = \"jacobi\"\n[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = { u = 1.0 }\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"a.z\"\nto = \"b.u\"\n[[connections]]\nfrom = \"b.z\"\nto = \"c.u\"\n",
+    )
+    .unwrap();
+    let mut system = System::new(&file, dir.path(), 0.1, 0.0, memory_log()).unwrap();
+    let rows = system.run(1.0, &["c.z".to_string(), "c.u".to_string()], 1).unwrap();
+    assert_eq!(rows.len(), 11);
+    for row in &rows {
+        assert_eq!(row[1], 2.0 * row[2], "{row:?}");
+    }
+    assert!(rows.last().unwrap()[2] > 0.0);
+}
