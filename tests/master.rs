@@ -67,6 +67,15 @@ fn run_fmu_simulates_a_foreign_fmu() {
     assert!(text.starts_with("\"time\",\"y\",\"z\"\n"));
 }
 
+/// Three lag FMUs a, b, c with a.u = 1 (gain 2), connected in the order given.
+fn lag_chain(algorithm: &str, connections: &[(&str, &str)]) -> SystemFile {
+    let connections: String = connections.iter().map(|(from, to)| format!("[[connections]]\nfrom = \"{from}\"\nto = \"{to}\"\n")).collect();
+    SystemFile::parse(&format!(
+        "algorithm = \"{algorithm}\"\n[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = {{ u = 1.0 }}\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n{connections}"
+    ))
+    .unwrap()
+}
+
 fn two_lags(dir: &Path, algorithm: &str, loop_back: bool) -> SystemFile {
     lag_fmu(dir);
     let back = if loop_back { "[[connections]]\nfrom = \"b.z\"\nto = \"a.u\"\n" } else { "" };
@@ -81,12 +90,7 @@ fn gauss_seidel_resolves_feedthrough_at_the_same_point_and_jacobi_does_not() {
     let dir = tempfile::tempdir().unwrap();
     lag_fmu(dir.path());
     // a.z -> b.u -> (feedthrough) b.z -> c.u, with a.u = 1 and gain 2
-    let chain = |algorithm: &str| {
-        SystemFile::parse(&format!(
-            "algorithm = \"{algorithm}\"\n[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = {{ u = 1.0 }}\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"b.z\"\nto = \"c.u\"\n[[connections]]\nfrom = \"a.z\"\nto = \"b.u\"\n"
-        ))
-        .unwrap()
-    };
+    let chain = |algorithm: &str| lag_chain(algorithm, &[("b.z", "c.u"), ("a.z", "b.u")]);
     let input_of_c = |algorithm: &str| {
         let mut system = System::new(&chain(algorithm), dir.path(), 0.1, 0.0, memory_log()).unwrap();
         let order: Vec<String> = system.evaluation_order().iter().map(|s| s.to_string()).collect();
@@ -105,10 +109,7 @@ fn gauss_seidel_resolves_feedthrough_at_the_same_point_and_jacobi_does_not() {
 fn watched_outputs_are_read_once_their_inputs_are_set() {
     let dir = tempfile::tempdir().unwrap();
     lag_fmu(dir.path());
-    let file = SystemFile::parse(
-        "[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = { u = 1.0 }\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"a.z\"\nto = \"b.u\"\n[[connections]]\nfrom = \"b.z\"\nto = \"c.u\"\n",
-    )
-    .unwrap();
+    let file = lag_chain("gauss-seidel", &[("a.z", "b.u"), ("b.z", "c.u")]);
     let mut system = System::new(&file, dir.path(), 0.1, 0.0, memory_log()).unwrap();
     // c.z = 2 c.u feeds through from c.u, which is set from b.z: it must be read after that set
     let handles = system.watch(&["c.z", "a.y", "b.z"]).unwrap();
@@ -373,10 +374,7 @@ fn lap_systems_in_parallel_threads_match_sequential_runs() {
 fn jacobi_reads_watched_feedthrough_after_the_sets() {
     let dir = tempfile::tempdir().unwrap();
     lag_fmu(dir.path());
-    let file = SystemFile::parse(
-        "algorithm = \"jacobi\"\n[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = { u = 1.0 }\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"a.z\"\nto = \"b.u\"\n[[connections]]\nfrom = \"b.z\"\nto = \"c.u\"\n",
-    )
-    .unwrap();
+    let file = lag_chain("jacobi", &[("a.z", "b.u"), ("b.z", "c.u")]);
     let mut system = System::new(&file, dir.path(), 0.1, 0.0, memory_log()).unwrap();
     let rows = system.run(1.0, &["c.z".to_string(), "c.u".to_string()], 1).unwrap();
     assert_eq!(rows.len(), 11);
