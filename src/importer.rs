@@ -27,50 +27,105 @@ fn fail<T>(path: &Path, message: impl Into<String>) -> Result<T> {
 const MAX_UNPACKED_BYTES: u64 = 2 << 30;
 const MAX_ENTRIES: usize = 100_000;
 
-/// Unpacks `archive` into `into`, refusing entries that would escape it (absolute paths,
-/// `..`, symbolic links) before anything is written.
-fn unpack(archive: &Path, into: &Path) -> Result<()> {
-    let file = std::fs::File::open(archive).or_else(|e| fail(archive, format!("cannot open: {e}")))?;
-    let mut zip = zip::ZipArchive::new(file).or_else(|e| fail(archive, format!("not a zip archive: {e}")))?;
-    if zip.len() > MAX_ENTRIES {
-        return fail(archive, format!("{} entries is more than an FMU needs", zip.len()));
+/// An opened .fmu whose every entry was checked before anything is read or written: none
+/// would escape the unpack folder (absolute paths, `..`, symbolic links) and together they
+/// stay under the size limit.
+struct Archive<'a> {
+    path: &'a Path,
+    zip: zip::ZipArchive<std::fs::File>,
+    /// (index, path inside the FMU, is a folder) of every entry.
+    entries: Vec<(usize, PathBuf, bool)>,
+}
+
+impl<'a> Archive<'a> {
+    fn open(path: &'a Path) -> Result<Self> {
+        let file = std::fs::File::open(path).or_else(|e| fail(path, format!("cannot open: {e}")))?;
+        let mut zip = zip::ZipArchive::new(file).or_else(|e| fail(path, format!("not a zip archive: {e}")))?;
+        if zip.len() > MAX_ENTRIES {
+            return fail(path, format!("{} entries is more than an FMU needs", zip.len()));
+        }
+        let mut total = 0u64;
+        let mut entries = Vec::with_capacity(zip.len());
+        for i in 0..zip.len() {
+            let entry = zip.by_index_raw(i).or_else(|e| fail(path, format!("entry {i}: {e}")))?;
+            let Some(relative) = entry.enclosed_name() else {
+                return fail(path, format!("entry `{}` would be written outside the FMU's directory", entry.name()));
+            };
+            if entry.is_symlink() {
+                return fail(path, format!("entry `{}` is a symbolic link", entry.name()));
+            }
+            total = total.saturating_add(entry.size());
+            if total > MAX_UNPACKED_BYTES {
+                return fail(path, "unpacks to more than 2 GiB");
+            }
+            entries.push((i, relative, entry.is_dir()));
+        }
+        Ok(Self { path, zip, entries })
     }
-    let mut total = 0u64;
-    let mut plan = Vec::with_capacity(zip.len());
-    for i in 0..zip.len() {
-        let entry = zip.by_index_raw(i).or_else(|e| fail(archive, format!("entry {i}: {e}")))?;
-        let Some(relative) = entry.enclosed_name() else {
-            return fail(archive, format!("entry `{}` would be written outside the FMU's directory", entry.name()));
-        };
-        if entry.is_symlink() {
-            return fail(archive, format!("entry `{}` is a symbolic link", entry.name()));
-        }
-        total = total.saturating_add(entry.size());
-        if total > MAX_UNPACKED_BYTES {
-            return fail(archive, "unpacks to more than 2 GiB");
-        }
-        plan.push((i, relative, entry.is_dir()));
+
+    /// The index of the file entry at `relative`.
+    fn find(&self, relative: &Path) -> Option<usize> {
+        self.entries.iter().find(|(_, r, is_dir)| !is_dir && r == relative).map(|&(i, _, _)| i)
     }
-    for (i, relative, is_dir) in plan {
-        let target = into.join(&relative);
-        if is_dir {
-            std::fs::create_dir_all(&target).or_else(|e| fail(archive, format!("{}: {e}", target.display())))?;
-            continue;
-        }
-        if let Some(parent) = target.parent() {
-            std::fs::create_dir_all(parent).or_else(|e| fail(archive, format!("{}: {e}", parent.display())))?;
-        }
-        let mut entry = zip.by_index(i).or_else(|e| fail(archive, format!("entry {i}: {e}")))?;
-        let mut out = std::fs::File::create(&target).or_else(|e| fail(archive, format!("{}: {e}", target.display())))?;
-        // Read at most the declared size (+1 to notice a lie), so a forged header cannot flood the disk.
+
+    /// Streams entry `i` into `out`, at most its declared size (+1 to notice a lie), so a
+    /// forged header cannot flood the disk or the memory.
+    fn copy(&mut self, i: usize, out: &mut impl Write) -> Result<()> {
+        let mut entry = self.zip.by_index(i).or_else(|e| fail(self.path, format!("entry {i}: {e}")))?;
         let declared = entry.size();
-        let copied = std::io::copy(&mut (&mut entry).take(declared + 1), &mut out).or_else(|e| fail(archive, format!("{}: {e}", relative.display())))?;
+        let name = entry.name().to_string();
+        let copied = std::io::copy(&mut (&mut entry).take(declared + 1), out).or_else(|e| fail(self.path, format!("{name}: {e}")))?;
         if copied > declared {
-            return fail(archive, format!("entry `{}` is larger than its header says", relative.display()));
+            return fail(self.path, format!("entry `{name}` is larger than its header says"));
         }
-        out.flush().or_else(|e| fail(archive, format!("{}: {e}", target.display())))?;
+        Ok(())
     }
-    Ok(())
+
+    fn read(&mut self, i: usize) -> Result<Vec<u8>> {
+        let declared = self.zip.by_index_raw(i).map_or(0, |e| e.size());
+        let mut bytes = Vec::with_capacity(declared.min(MAX_UNPACKED_BYTES) as usize);
+        self.copy(i, &mut bytes)?;
+        Ok(bytes)
+    }
+
+    /// Whether entry `i` holds exactly `bytes`, compared as it streams (its CRC checked
+    /// too): no copy of it is made.
+    fn holds(&mut self, i: usize, bytes: &[u8]) -> Result<bool> {
+        let mut entry = self.zip.by_index(i).or_else(|e| fail(self.path, format!("entry {i}: {e}")))?;
+        if entry.size() != bytes.len() as u64 {
+            return Ok(false);
+        }
+        let mut chunk = [0u8; 1 << 16];
+        let mut at = 0;
+        loop {
+            let n = entry.read(&mut chunk).or_else(|e| fail(self.path, format!("{}: {e}", entry.name())))?;
+            if n == 0 {
+                return Ok(at == bytes.len());
+            }
+            if bytes.get(at..at + n) != Some(&chunk[..n]) {
+                return Ok(false);
+            }
+            at += n;
+        }
+    }
+
+    /// Writes every entry but `except` below `into`.
+    fn unpack(&mut self, into: &Path, except: Option<usize>) -> Result<()> {
+        for (i, relative, is_dir) in std::mem::take(&mut self.entries) {
+            let target = into.join(&relative);
+            let folder = if is_dir { Some(target.as_path()) } else { target.parent() };
+            if let Some(folder) = folder {
+                std::fs::create_dir_all(folder).or_else(|e| fail(self.path, format!("{}: {e}", folder.display())))?;
+            }
+            if is_dir || except == Some(i) {
+                continue;
+            }
+            let mut out = std::fs::File::create(&target).or_else(|e| fail(self.path, format!("{}: {e}", target.display())))?;
+            self.copy(i, &mut out)?;
+            out.flush().or_else(|e| fail(self.path, format!("{}: {e}", target.display())))?;
+        }
+        Ok(())
+    }
 }
 
 // The FMI 2.0 C types, as an importer declares them.
@@ -157,11 +212,12 @@ fmi_functions! {
 }
 
 /// A loaded binary: the dlopen handle and its 34 functions, closed when the last FMU that
-/// uses it is dropped. It keeps the folder its file was unpacked into.
+/// uses it is dropped. It keeps the folder its file was unpacked into, and the file's bytes,
+/// against which another FMU's binary is compared in memory.
 struct Library {
     handle: *mut c_void,
     functions: Functions,
-    file: PathBuf,
+    bytes: Vec<u8>,
     _directory: Arc<tempfile::TempDir>,
 }
 
@@ -178,8 +234,8 @@ impl Drop for Library {
 }
 
 impl Library {
-    /// dlopens `binary` (of the FMU at `path`) and resolves every function.
-    fn open(path: &Path, binary: &Path, identifier: &str, directory: Arc<tempfile::TempDir>) -> Result<Library> {
+    /// dlopens `binary` (of the FMU at `path`, holding `bytes`) and resolves every function.
+    fn open(path: &Path, binary: &Path, bytes: Vec<u8>, identifier: &str, directory: Arc<tempfile::TempDir>) -> Result<Library> {
         let c_binary = CString::new(binary.as_os_str().as_encoded_bytes()).or_else(|_| fail(path, "binary path contains NUL"))?;
         // SAFETY: loading a shared library runs its initialisers: that is what importing an FMU is.
         let handle = unsafe { libc::dlopen(c_binary.as_ptr(), libc::RTLD_NOW | libc::RTLD_LOCAL) };
@@ -200,7 +256,7 @@ impl Library {
             unsafe { libc::dlclose(handle) };
             return fail(path, format!("the binary reports FMI version {version}"));
         }
-        Ok(Library { handle, functions, file: binary.to_path_buf(), _directory: directory })
+        Ok(Library { handle, functions, bytes, _directory: directory })
     }
 }
 
@@ -222,15 +278,6 @@ fn dl_error() -> String {
     }
 }
 
-/// Whether two files hold the same bytes (sizes first, so different binaries cost nothing).
-fn same_bytes(a: &Path, b: &Path) -> bool {
-    let size = |p: &Path| std::fs::metadata(p).map(|m| m.len()).ok();
-    match (size(a), size(b)) {
-        (Some(x), Some(y)) if x == y => matches!((std::fs::read(a), std::fs::read(b)), (Ok(x), Ok(y)) if x == y),
-        _ => false,
-    }
-}
-
 impl Fmu {
     pub fn load(path: &Path) -> Result<Arc<Fmu>> {
         Self::load_sharing(path, &[])
@@ -249,10 +296,9 @@ impl Fmu {
             }
             return Ok(same.clone());
         }
-        let directory = tempfile::Builder::new().prefix("derating-fmu-").tempdir().or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
-        unpack(path, directory.path())?;
-        let xml_path = directory.path().join("modelDescription.xml");
-        let xml = std::fs::read_to_string(&xml_path).or_else(|e| fail(path, format!("modelDescription.xml: {e}")))?;
+        let mut archive = Archive::open(path)?;
+        let xml = archive.find(Path::new("modelDescription.xml")).map(|i| archive.read(i)).unwrap_or_else(|| fail(path, "no modelDescription.xml"))?;
+        let xml = String::from_utf8(xml).or_else(|_| fail(path, "modelDescription.xml is not UTF-8"))?;
         let description = ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))?;
         if description.fmi_version != "2.0" {
             return fail(path, format!("fmiVersion {} is not 2.0", description.fmi_version));
@@ -262,16 +308,28 @@ impl Fmu {
         if identifier.is_empty() || identifier.contains(['/', '\\']) || identifier.contains("..") {
             return fail(path, format!("modelIdentifier `{identifier}` is not a plain file name"));
         }
-        let binary = directory.path().join("binaries/linux64").join(format!("{identifier}.so"));
-        if !binary.is_file() {
-            return fail(path, format!("no binary binaries/linux64/{identifier}.so"));
-        }
-        let directory = Arc::new(directory);
+        let relative = Path::new("binaries/linux64").join(format!("{identifier}.so"));
+        let Some(binary_entry) = archive.find(&relative) else { return fail(path, format!("no binary {}", relative.display())) };
         let once = cs.can_be_instantiated_only_once_per_process == Some(true);
-        let shared = if once { None } else { loaded.iter().find(|f| !f.once_per_process() && same_bytes(&f.library.file, &binary)).map(|f| f.library.clone()) };
+        let mut shared = None;
+        for f in loaded.iter().filter(|f| !once && !f.once_per_process()) {
+            if archive.holds(binary_entry, &f.library.bytes)? {
+                shared = Some(f.library.clone());
+                break;
+            }
+        }
+        let directory = tempfile::Builder::new().prefix("derating-fmu-").tempdir().or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
+        // A shared binary is not written again: the FMU runs on the library already loaded.
+        archive.unpack(directory.path(), Some(binary_entry))?;
+        let directory = Arc::new(directory);
         let library = match shared {
             Some(library) => library,
-            None => Arc::new(Library::open(path, &binary, identifier, directory.clone())?),
+            None => {
+                let bytes = archive.read(binary_entry)?;
+                let binary = directory.path().join(&relative);
+                std::fs::write(&binary, &bytes).or_else(|e| fail(path, format!("{}: {e}", binary.display())))?;
+                Arc::new(Library::open(path, &binary, bytes, identifier, directory.clone())?)
+            }
         };
         Ok(Arc::new(Fmu { path: path.to_path_buf(), description, directory, library }))
     }

@@ -320,6 +320,14 @@ fn identical_binaries_share_one_library_unless_the_fmu_forbids_it() {
     assert!(!first.shares_library_with(&vehicle));
     let again = Fmu::load_sharing(&lag, &[vehicle.clone(), first.clone()]).unwrap();
     assert!(std::sync::Arc::ptr_eq(&first, &again));
+    // a binary of the same size that differs in one byte (of a log message) is its own library
+    let mut other = std::fs::read(dir.path().join("lag.so")).unwrap();
+    let at = other.windows(12).position(|w| w == b"not settable").unwrap();
+    other[at] = b'N';
+    let changed = dir.path().join("changed.fmu");
+    zip_fmu(&changed, &[("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()), ("binaries/linux64/lag.so", &other)]);
+    let second = Fmu::load_sharing(&changed, std::slice::from_ref(&first)).unwrap();
+    assert!(!second.shares_library_with(&first));
     // the same binary as an FMU that allows one instance per process
     let xml = std::fs::read_to_string(Path::new(FIXTURE).join("modelDescription.xml")).unwrap().replace("<CoSimulation ", "<CoSimulation canBeInstantiatedOnlyOncePerProcess=\"true\" ");
     let once = dir.path().join("once.fmu");
