@@ -9,6 +9,10 @@ use crate::track::Track;
 pub struct SpeedProfile {
     lap_length: f64,
     cell: f64,
+    /// 1 / cell and 1 / (cells per lap): the hottest lookup of a run multiplies instead of
+    /// dividing (a PLP run: -1.5 % instructions).
+    per_cell: f64,
+    per_lap_cells: f64,
     /// Speed [m/s] at s = i * cell, i in 0..=n: point n repeats point 0 (the lap is closed),
     /// so a lookup needs no wrap-around.
     speed: Vec<f64>,
@@ -42,7 +46,7 @@ impl SpeedProfile {
         }
         let mut speed = v[n..2 * n].to_vec();
         speed.push(speed[0]);
-        Self { lap_length, cell, speed }
+        Self { lap_length, cell, per_cell: 1.0 / cell, per_lap_cells: 1.0 / n as f64, speed }
     }
 
     /// Desired speed [m/s] at distance `s` (any lap), linear between grid points.
@@ -50,11 +54,11 @@ impl SpeedProfile {
         let cells = self.speed.len() - 1;
         // In grid cells, folded into this lap by the whole number of laps (no libm fmod or
         // floor in the hottest lookup; truncation is floor for x >= 0).
-        let mut x = s / self.cell;
+        let mut x = s * self.per_cell;
         if !(0.0..f64::INFINITY).contains(&x) {
-            x = s.rem_euclid(self.lap_length) / self.cell;
+            x = s.rem_euclid(self.lap_length) * self.per_cell;
         }
-        let laps = (x / cells as f64) as i64;
+        let laps = (x * self.per_lap_cells) as i64;
         let x = x - (laps * cells as i64) as f64;
         let i = (x as i64).clamp(0, cells as i64 - 1) as usize;
         let (a, b) = (self.speed[i], self.speed[i + 1]);
