@@ -35,6 +35,33 @@ fn five_laps(c: &mut Criterion) {
     group.finish();
 }
 
+/// The main job as README.md runs it (`derating simulate`: both strategies, table, CSV and
+/// plots), the whole process: through the FMUs exported on the fly, through FMUs exported
+/// before, and in-process. What a user waits for, beside the bare simulation above.
+fn main_job(c: &mut Criterion) {
+    let derating = env!("CARGO_BIN_EXE_derating");
+    let work = tempfile::tempdir().unwrap();
+    let fmus = work.path().join("fmus");
+    assert!(Command::new(derating).arg("export").arg("--out").arg(&fmus).output().unwrap().status.success());
+    let out = work.path().join("results");
+    let mut group = c.benchmark_group("main_job_process");
+    group.sample_size(10);
+    let variants: [(&str, Vec<&std::ffi::OsStr>); 3] = [
+        ("through_fmus_exported_on_the_fly", vec![]),
+        ("through_fmus_given", vec!["--fmus".as_ref(), fmus.as_os_str()]),
+        ("in_process", vec!["--in-process".as_ref()]),
+    ];
+    for (name, extra) in variants {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let run = Command::new(derating).arg("simulate").arg("--json").arg("--out").arg(&out).args(&extra).output().unwrap();
+                assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+            })
+        });
+    }
+    group.finish();
+}
+
 /// Three hand-written lag FMUs in a chain: the FMUs do almost nothing, so a step's time is
 /// the master's propagation plus the FFI calls.
 fn master_overhead(c: &mut Criterion) {
@@ -57,5 +84,5 @@ fn master_overhead(c: &mut Criterion) {
     c.bench_function("master_step_3_trivial_fmus", |b| b.iter(|| system.step().unwrap()));
 }
 
-criterion_group!(benches, five_laps, master_overhead);
+criterion_group!(benches, five_laps, main_job, master_overhead);
 criterion_main!(benches);
