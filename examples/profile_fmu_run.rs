@@ -12,10 +12,10 @@ fn main() {
     let dir = std::path::PathBuf::from(std::env::args().nth(1).expect("FMU folder"));
     let params = Params::default();
     let options = FmuRunOptions { fmu_dir: &dir, track_file: None, record_every: 0, log: LogTarget::Stderr };
-    let loads: f64 = (0..3).map(|_| load_only(&dir)).sum::<f64>() / 3.0;
-    println!("unpack + dlopen of the three FMUs: {:.1} ms", loads * 1e3);
+    let n: usize = std::env::var("RUNS").ok().and_then(|v| v.parse().ok()).unwrap_or(10);
+    let loads: f64 = (0..n).map(|_| load_only(&dir)).sum::<f64>() / n as f64;
+    println!("unpack + dlopen of the three FMUs (one shared library): {:.1} ms", loads * 1e3);
     for strategy in [Strategy::Basic, Strategy::Plp] {
-        let n: usize = std::env::var("RUNS").ok().and_then(|v| v.parse().ok()).unwrap_or(10);
         let start = Instant::now();
         for _ in 0..n {
             drop(lap_system(&params, strategy, &options).unwrap());
@@ -32,8 +32,11 @@ fn main() {
 
 fn load_only(dir: &std::path::Path) -> f64 {
     let start = Instant::now();
+    // as a system loads them: the three byte-identical binaries share one library
+    let mut loaded = Vec::new();
     for name in ["Vehicle", "DeratingController", "MotorThermal"] {
-        drop(derating::importer::Fmu::load(&dir.join(format!("{name}.fmu"))).unwrap());
+        loaded.push(derating::importer::Fmu::load_sharing(&dir.join(format!("{name}.fmu")), &loaded).unwrap());
     }
+    drop(loaded);
     start.elapsed().as_secs_f64()
 }
