@@ -2,18 +2,19 @@
 //! in-process, and the master's own cost per FMU step on trivial FMUs.
 
 use std::hint::black_box;
-use std::io::Write;
-use std::path::Path;
 use std::process::Command;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
 use derating::importer::LogTarget;
-use derating::master::{System, SystemFile};
+use derating::master::System;
 use fmu_core::derating::Strategy;
 use fmu_core::sim::{simulate, RunOptions};
 use fmu_core::track::Track;
 use fmu_core::Params;
+
+#[path = "../tests/common/lag.rs"]
+mod lag;
 
 fn five_laps(c: &mut Criterion) {
     let fmus = tempfile::tempdir().unwrap();
@@ -66,20 +67,8 @@ fn main_job(c: &mut Criterion) {
 /// the master's propagation plus the FFI calls.
 fn master_overhead(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
-    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/lag");
-    let so = dir.path().join("lag.so");
-    assert!(Command::new("cc").args(["-shared", "-fPIC", "-O2", "-o"]).arg(&so).arg(fixture.join("lag.c")).arg("-lm").status().unwrap().success());
-    let mut zip = zip::ZipWriter::new(std::fs::File::create(dir.path().join("lag.fmu")).unwrap());
-    let options = zip::write::SimpleFileOptions::default();
-    zip.start_file("modelDescription.xml", options).unwrap();
-    zip.write_all(&std::fs::read(fixture.join("modelDescription.xml")).unwrap()).unwrap();
-    zip.start_file("binaries/linux64/lag.so", options).unwrap();
-    zip.write_all(&std::fs::read(&so).unwrap()).unwrap();
-    zip.finish().unwrap();
-    let file = SystemFile::parse(
-        "[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = { u = 1.0 }\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n[[connections]]\nfrom = \"a.z\"\nto = \"b.u\"\n[[connections]]\nfrom = \"b.z\"\nto = \"c.u\"\n",
-    )
-    .unwrap();
+    lag::lag_fmu(dir.path());
+    let file = lag::lag_chain("gauss-seidel", &[("a.z", "b.u"), ("b.z", "c.u")]);
     let mut system = System::new(&file, dir.path(), 1e-3, 0.0, LogTarget::Stderr).unwrap();
     c.bench_function("master_step_3_trivial_fmus", |b| b.iter(|| system.step().unwrap()));
 }

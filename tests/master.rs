@@ -2,8 +2,7 @@
 //! archives, Gauss-Seidel against Jacobi, algebraic loops, and the lap study through the
 //! project's FMUs against the in-process run.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
@@ -16,30 +15,9 @@ use fmu_core::track::Track;
 use fmu_core::Params;
 use zip::write::SimpleFileOptions;
 
-const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/lag");
-
-fn zip_fmu(path: &Path, entries: &[(&str, &[u8])]) {
-    let mut zip = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
-    for (name, bytes) in entries {
-        zip.start_file(*name, SimpleFileOptions::default()).unwrap();
-        zip.write_all(bytes).unwrap();
-    }
-    zip.finish().unwrap();
-}
-
-fn compile(source: &Path, out: &Path, extra: &[&str]) {
-    let status = Command::new("cc").args(["-shared", "-fPIC", "-O2", "-o"]).arg(out).arg(source).args(extra).arg("-lm").status().expect("a C compiler (cc)");
-    assert!(status.success());
-}
-
-/// The lag FMU, built from its C source and hand-written modelDescription.xml.
-fn lag_fmu(dir: &Path) -> PathBuf {
-    let so = dir.join("lag.so");
-    compile(&Path::new(FIXTURE).join("lag.c"), &so, &[]);
-    let path = dir.join("lag.fmu");
-    zip_fmu(&path, &[("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()), ("binaries/linux64/lag.so", &std::fs::read(&so).unwrap())]);
-    path
-}
+#[path = "common/lag.rs"]
+mod lag;
+use lag::{compile, lag_chain, lag_fmu, zip_fmu, FIXTURE};
 
 fn memory_log() -> LogTarget {
     LogTarget::Memory(Default::default())
@@ -65,15 +43,6 @@ fn run_fmu_simulates_a_foreign_fmu() {
     assert_eq!(rows[20][2], 6.0);
     let text = std::fs::read_to_string(out).unwrap();
     assert!(text.starts_with("\"time\",\"y\",\"z\"\n"));
-}
-
-/// Three lag FMUs a, b, c with a.u = 1 (gain 2), connected in the order given.
-fn lag_chain(algorithm: &str, connections: &[(&str, &str)]) -> SystemFile {
-    let connections: String = connections.iter().map(|(from, to)| format!("[[connections]]\nfrom = \"{from}\"\nto = \"{to}\"\n")).collect();
-    SystemFile::parse(&format!(
-        "algorithm = \"{algorithm}\"\n[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = {{ u = 1.0 }}\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\n[[components]]\nname = \"c\"\nfmu = \"lag.fmu\"\n{connections}"
-    ))
-    .unwrap()
 }
 
 fn two_lags(dir: &Path, algorithm: &str, loop_back: bool) -> SystemFile {
