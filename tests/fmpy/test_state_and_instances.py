@@ -111,3 +111,47 @@ def test_errors_reach_the_logger_with_percent_escaped(fmus, tmp_path):
     with pytest.raises(FMICallException):
         fmu.setDebugLogging(True, ["noSuchCategory"])
     fmu.freeInstance()
+
+
+def test_events_reach_the_logger_in_their_category_only_when_asked(fmus, tmp_path):
+    """A completed lap (Vehicle) and derating becoming active (DeratingController) are logged
+    once, under logEvents, and not at all while that category is off."""
+
+    def run(model, logging_on, drive):
+        messages = []
+
+        def logger(env, instance, status, category, message):
+            messages.append((category.decode(), message.decode()))
+
+        md = read_model_description(fmus[model])
+        unzipdir = extract(fmus[model], unzipdir=str(tmp_path / f"{model}-{logging_on}"))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=model, instanceName="events")
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(lambda n, size: None)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(lambda p: None)
+        fmu.instantiate(callbacks=callbacks, loggingOn=logging_on)
+        if logging_on:
+            fmu.setDebugLogging(True, ["logEvents"])
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        drive(fmu, {v.name: v.valueReference for v in md.modelVariables})
+        fmu.terminate()
+        fmu.freeInstance()
+        return messages
+
+    def lap(fmu, vrs):
+        for k in range(1000):  # 100 s: more than one lap of the handling circuit, not two
+            fmu.doStep(currentCommunicationPoint=k * 0.1, communicationStepSize=0.1)
+
+    def heat_up(fmu, vrs):
+        for k, end_winding_c in enumerate(np.linspace(170.0, 179.0, 20)):
+            fmu.setReal([vrs["end_winding_temperature"]], [end_winding_c + 273.15])
+            fmu.doStep(currentCommunicationPoint=k * 1.0, communicationStepSize=1.0)
+
+    laps = [m for c, m in run("Vehicle", True, lap) if c == "logEvents"]
+    assert len(laps) == 1 and laps[0].startswith("lap 1 completed at t = "), laps
+    derating = [m for c, m in run("DeratingController", True, heat_up) if c == "logEvents"]
+    assert len(derating) == 1 and "derating became active at t = " in derating[0], derating
+    assert run("Vehicle", False, lap) == [] and run("DeratingController", False, heat_up) == []

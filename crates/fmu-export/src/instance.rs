@@ -368,11 +368,8 @@ impl Instance {
         self.ensure_model()?;
         let model = self.model.as_mut().expect("ensure_model built it");
         match model.do_step(&self.values, communication_point, h) {
-            Ok(events) => {
-                for event in events {
-                    self.log(Status::Ok, "logEvents", &event);
-                }
-            }
+            Ok(None) => {}
+            Ok(Some(event)) => self.log(Status::Ok, "logEvents", &event),
             Err(e) => return Err(FmiError::model(format!("step from t = {communication_point} s failed: {e}"))),
         }
         self.time = communication_point + h;

@@ -85,7 +85,7 @@ impl FmuModel for DeratingControllerFmu {
         values.set(V::DeratingActive, if limits.derating_active { 1.0 } else { 0.0 });
     }
 
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String> {
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
         let was_active = self.core.state.active_since_s.is_some();
         self.core.record(
             rad_s_to_rpm(values.get(V::MotorSpeed)),
@@ -95,7 +95,7 @@ impl FmuModel for DeratingControllerFmu {
             h,
         );
         let became_active = !was_active && self.core.state.active_since_s.is_some();
-        Ok(if became_active { vec![format!("{} derating became active at t = {time} s", self.core.strategy().name())] } else { Vec::new() })
+        Ok(became_active.then(|| format!("{} derating became active at t = {time} s", self.core.strategy().name())))
     }
 
     fn state(&self) -> ControllerState {

@@ -107,8 +107,9 @@ pub trait FmuModel: Sized + Clone + Send + 'static {
     fn state_outputs(&self, values: &mut Values);
     /// Outputs with direct feedthrough: from the inputs and the state at this instant.
     fn feedthrough_outputs(&self, values: &mut Values);
-    /// Advances from `time` by `h`; returns messages for the logEvents category.
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String>;
+    /// Advances from `time` by `h`; returns a message for the logEvents category if
+    /// something worth telling happened (at most one thing does in one step).
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String>;
     fn state(&self) -> Self::State;
     fn set_state(&mut self, state: Self::State);
 }
@@ -116,7 +117,7 @@ pub trait FmuModel: Sized + Clone + Send + 'static {
 /// The object-safe face of a model inside an instance.
 pub trait DynModel: Send {
     fn outputs(&self, values: &mut Values, group: OutputGroup);
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String>;
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String>;
     fn state_json(&self) -> serde_json::Value;
     fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), String>;
     fn clone_box(&self) -> Box<dyn DynModel>;
@@ -129,7 +130,7 @@ impl<M: FmuModel> DynModel for M {
             OutputGroup::Feedthrough => self.feedthrough_outputs(values),
         }
     }
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String> {
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
         FmuModel::do_step(self, values, time, h)
     }
     fn state_json(&self) -> serde_json::Value {

@@ -87,12 +87,12 @@ impl FmuModel for MotorThermalFmu {
         values.set(V::ElectricalPower, self.core.motor.electrical_power(torque, speed_rpm, &losses));
     }
 
-    fn do_step(&mut self, values: &Values, _time: f64, h: f64) -> Result<Vec<String>, String> {
+    fn do_step(&mut self, values: &Values, _time: f64, h: f64) -> Result<Option<String>, String> {
         let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
         let losses = self.losses(values.get(V::MotorTorque), speed_rpm);
         self.core.network.step(&mut self.core.temps, &losses, speed_rpm, K.to_core(values.get(V::CoolantInlet)), h);
         self.last_losses.set(None);
-        Ok(Vec::new())
+        Ok(None)
     }
 
     fn state(&self) -> NodeTemps {

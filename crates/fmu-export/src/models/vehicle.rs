@@ -114,7 +114,7 @@ impl FmuModel for VehicleFmu {
         values.set(V::LastLapTime, self.laps.last_lap_time(0.0));
     }
 
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Vec<String>, String> {
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
         self.planned_step = h;
         let plan = self.plan(values);
         let start = self.vehicle.state.distance;
@@ -122,11 +122,8 @@ impl FmuModel for VehicleFmu {
         self.last_plan.set(None);
         let laps_before = self.laps.completed();
         self.laps.record(time, h, start, self.vehicle.state.distance);
-        Ok(if self.laps.completed() > laps_before {
-            vec![format!("lap {} completed at t = {:.3} s", self.laps.completed(), self.laps.crossings().last().unwrap())]
-        } else {
-            Vec::new()
-        })
+        let completed = self.laps.completed();
+        Ok((completed > laps_before).then(|| format!("lap {completed} completed at t = {:.3} s", self.laps.crossings().last().copied().unwrap_or(time))))
     }
 
     fn state(&self) -> VehicleFmuState {
