@@ -301,8 +301,9 @@ impl Instance {
         }
     }
 
-    /// Sets numeric variables; every value is checked before any is written.
-    #[inline]
+    /// Sets numeric variables; every value is checked before any is written. Inlined into
+    /// each fmi2Set* so the checks of its one type are all that remain.
+    #[inline(always)]
     pub fn set_numbers(&mut self, vrs: &[u32], values: &[f64], code: TypeCode) -> FmiResult<()> {
         let parameters_open = matches!(self.state, State::Instantiated | State::InitializationMode);
         let mut becomes_stale = 0u8;
