@@ -9,10 +9,12 @@ use crate::track::Track;
 pub struct SpeedProfile {
     lap_length: f64,
     cell: f64,
-    /// 1 / cell and 1 / (cells per lap): the hottest lookup of a run multiplies instead of
-    /// dividing (a PLP run: -1.5 % instructions).
+    /// The hottest lookup of a run, prepared: it multiplies instead of dividing and converts
+    /// no integers it can have ready (cells per lap, as f64 and inverted; the last cell).
     per_cell: f64,
+    cells: f64,
     per_lap_cells: f64,
+    last_cell: i64,
     /// Speed [m/s] at s = i * cell, i in 0..=n: point n repeats point 0 (the lap is closed),
     /// so a lookup needs no wrap-around.
     speed: Vec<f64>,
@@ -46,23 +48,30 @@ impl SpeedProfile {
         }
         let mut speed = v[n..2 * n].to_vec();
         speed.push(speed[0]);
-        Self { lap_length, cell, per_cell: 1.0 / cell, per_lap_cells: 1.0 / n as f64, speed }
+        Self { lap_length, cell, per_cell: 1.0 / cell, cells: n as f64, per_lap_cells: 1.0 / n as f64, last_cell: n as i64 - 1, speed }
     }
 
     /// Desired speed [m/s] at distance `s` (any lap), linear between grid points.
     pub fn speed_at(&self, s: f64) -> f64 {
-        let cells = self.speed.len() - 1;
         // In grid cells, folded into this lap by the whole number of laps (no libm fmod or
         // floor in the hottest lookup; truncation is floor for x >= 0).
+        // (A finite bound, not infinity: LLVM turns `x < inf` into a float classification of
+        // twenty instructions; beyond 1e15 cells the fold below would lose the fraction.)
         let mut x = s * self.per_cell;
-        if !(0.0..f64::INFINITY).contains(&x) {
-            x = s.rem_euclid(self.lap_length) * self.per_cell;
+        if !(x >= 0.0 && x < 1e15) {
+            x = self.cells_in_lap(s);
         }
-        let laps = (x * self.per_lap_cells) as i64;
-        let x = x - (laps * cells as i64) as f64;
-        let i = (x as i64).clamp(0, cells as i64 - 1) as usize;
-        let (a, b) = (self.speed[i], self.speed[i + 1]);
-        a + (b - a) * (x - i as f64)
+        let x = x - ((x * self.per_lap_cells) as i64) as f64 * self.cells;
+        let i = (x as i64).clamp(0, self.last_cell);
+        let pair = &self.speed[i as usize..i as usize + 2];
+        pair[0] + (pair[1] - pair[0]) * (x - i as f64)
+    }
+
+    /// `s` in grid cells from the start of its lap, for distances before the start, huge or
+    /// not numbers (out of line, so the common lookup keeps everything in registers).
+    #[cold]
+    fn cells_in_lap(&self, s: f64) -> f64 {
+        s.rem_euclid(self.lap_length) * self.per_cell
     }
 
     pub fn lap_length(&self) -> f64 {
