@@ -58,7 +58,7 @@ impl SpeedProfile {
         // (A finite bound, not infinity: LLVM turns `x < inf` into a float classification of
         // twenty instructions; beyond 1e15 cells the fold below would lose the fraction.)
         let mut x = s * self.per_cell;
-        if !(x >= 0.0 && x < 1e15) {
+        if !(0.0..1e15).contains(&x) {
             x = self.cells_in_lap(s);
         }
         let x = x - ((x * self.per_lap_cells) as i64) as f64 * self.cells;
