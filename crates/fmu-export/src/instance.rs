@@ -106,6 +106,10 @@ pub struct Instance {
     sink: Box<dyn LogSink>,
 }
 
+/// The longest communication step taken (any longer one is infinite or nonsense: the age of
+/// the universe is 4e17 s).
+const MAX_STEP_S: f64 = 1e300;
+
 /// Set when the model must be rebuilt from the parameters.
 const MODEL_STALE: u8 = 4;
 const EVERYTHING_STALE: u8 = MODEL_STALE | STATE_GROUP | FEEDTHROUGH_GROUP;
@@ -357,25 +361,36 @@ impl Instance {
     }
 
     pub fn do_step(&mut self, communication_point: f64, h: f64) -> FmiResult<()> {
-        // (comparisons, false for NaN: cheaper than is_finite on the hot path)
-        if !(h > 0.0 && h < f64::INFINITY) {
-            return Err(FmiError::usage(format!("communication step size {h} must be positive and finite")));
-        }
-        let tolerance = 1e-9 * self.time.abs().max(1.0);
+        // Plain comparisons, false for NaN. A finite bound, not infinity: LLVM turns
+        // `0 < h < inf` into a float classification of twenty instructions.
         let off = (communication_point - self.time).abs();
-        if off.is_nan() || off > tolerance {
-            return Err(FmiError::usage(format!("communication point {communication_point} does not continue the last one, {}", self.time)));
+        if !(h > 0.0 && h <= MAX_STEP_S && off <= 1e-9 * self.time.abs().max(1.0)) {
+            return Err(self.step_refused(communication_point, h));
         }
         self.ensure_model()?;
         let model = self.model.as_mut().expect("ensure_model built it");
         match model.do_step(&self.values, communication_point, h) {
             Ok(None) => {}
             Ok(Some(event)) => self.log(Status::Ok, "logEvents", &event),
-            Err(e) => return Err(FmiError::model(format!("step from t = {communication_point} s failed: {e}"))),
+            Err(e) => return Err(Self::step_failed(communication_point, &e)),
         }
         self.time = communication_point + h;
         self.stale |= STATE_GROUP | FEEDTHROUGH_GROUP;
         Ok(())
+    }
+
+    #[cold]
+    fn step_refused(&self, communication_point: f64, h: f64) -> FmiError {
+        if !(h > 0.0 && h <= MAX_STEP_S) {
+            FmiError::usage(format!("communication step size {h} must be positive and at most {MAX_STEP_S:e} s"))
+        } else {
+            FmiError::usage(format!("communication point {communication_point} does not continue the last one, {}", self.time))
+        }
+    }
+
+    #[cold]
+    fn step_failed(communication_point: f64, error: &str) -> FmiError {
+        FmiError::model(format!("step from t = {communication_point} s failed: {error}"))
     }
 
     pub fn time(&self) -> f64 {

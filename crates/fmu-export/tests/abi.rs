@@ -114,6 +114,10 @@ fn call_order_is_enforced() {
         assert_eq!(fmi2DoStep(fmu.c, 5.0, 0.01, 1), ERROR, "the communication point must continue");
         assert_eq!(fmi2DoStep(fmu.c, 0.01, -1.0, 1), ERROR);
         assert_eq!(fmi2DoStep(fmu.c, 0.01, f64::NAN, 1), ERROR);
+        assert_eq!(fmi2DoStep(fmu.c, 0.01, f64::INFINITY, 1), ERROR);
+        assert_eq!(fmi2DoStep(fmu.c, 0.01, 0.0, 1), ERROR);
+        assert_eq!(fmi2DoStep(fmu.c, f64::NAN, 0.01, 1), ERROR);
+        assert_eq!(fmi2DoStep(fmu.c, 0.01, 0.01, 1), OK, "refused steps leave the instance as it was");
         assert_eq!(fmi2CancelStep(fmu.c), ERROR);
         assert_eq!(fmi2Terminate(fmu.c), OK);
         assert_eq!(fmi2DoStep(fmu.c, 0.01, 0.01, 1), ERROR, "no step after terminate");
