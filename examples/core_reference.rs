@@ -65,17 +65,17 @@ fn main() -> Result<(), Box<dyn Error>> {
             let mut laps = LapCounter::new(vehicle.lap_length());
             for row in &rows {
                 let plan = vehicle.plan(row[pos], row[neg], h);
-                let start = vehicle.state.distance;
+                let start = vehicle.state().distance;
                 vehicle.apply(&plan);
-                laps.record(row[0], h, start, vehicle.state.distance);
+                laps.record(row[0], h, start, vehicle.state().distance);
                 let next = vehicle.plan(row[pos], row[neg], h);
                 let values = [
                     row[0] + h,
                     next.motor_torque,
                     rpm_to_rad_s(vehicle.motor_speed_rpm()),
-                    vehicle.state.speed,
+                    vehicle.state().speed,
                     vehicle.desired_speed(),
-                    vehicle.state.distance,
+                    vehicle.state().distance,
                     laps.completed() as f64,
                     laps.last_lap_time(0.0),
                 ];

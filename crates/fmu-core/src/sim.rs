@@ -113,8 +113,8 @@ impl LapSystem {
         let electrical_power_w = self.motor.motor.electrical_power(plan.motor_torque, speed_rpm, &losses);
         let sample = Sample {
             time_s,
-            distance_m: self.vehicle.state.distance,
-            speed_kmh: self.vehicle.state.speed * 3.6,
+            distance_m: self.vehicle.state().distance,
+            speed_kmh: self.vehicle.state().speed * 3.6,
             desired_speed_kmh: self.vehicle.desired_speed() * 3.6,
             motor_speed_rpm: speed_rpm,
             motor_torque_nm: plan.motor_torque,
@@ -228,7 +228,7 @@ pub fn simulate(params: &Params, track: &Track, options: &RunOptions, progress: 
     let mut recorder = LapRecorder::new(params, system.vehicle.lap_length(), limit, options.record_every, progress);
     while recorder.running(system.time()) {
         let row = system.step();
-        recorder.record(row, system.vehicle.state.distance);
+        recorder.record(row, system.vehicle.state().distance);
     }
     recorder.finish(options.strategy, &system.motor.temps)
 }

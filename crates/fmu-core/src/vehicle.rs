@@ -40,7 +40,10 @@ pub struct Vehicle {
     pub p: VehicleParams,
     gear_ratio: f64,
     profile: SpeedProfile,
-    pub state: VehicleState,
+    state: VehicleState,
+    /// v_des at the current distance, kept with the state: each step needs it twice (the
+    /// plan's first target and the recorded row).
+    desired_speed: f64,
 }
 
 impl Vehicle {
@@ -48,7 +51,16 @@ impl Vehicle {
     pub fn new(params: &Params, track: &Track) -> Self {
         let profile = SpeedProfile::new(track, &params.profile, &params.vehicle);
         let speed = profile.speed_at(0.0);
-        Self { p: params.vehicle.clone(), gear_ratio: params.gear_ratio(), profile, state: VehicleState { distance: 0.0, speed } }
+        Self { p: params.vehicle.clone(), gear_ratio: params.gear_ratio(), profile, state: VehicleState { distance: 0.0, speed }, desired_speed: speed }
+    }
+
+    pub fn state(&self) -> VehicleState {
+        self.state
+    }
+
+    pub fn set_state(&mut self, state: VehicleState) {
+        self.state = state;
+        self.desired_speed = self.profile.speed_at(state.distance);
     }
 
     pub fn profile(&self) -> &SpeedProfile {
@@ -69,7 +81,7 @@ impl Vehicle {
     }
 
     pub fn desired_speed(&self) -> f64 {
-        self.profile.speed_at(self.state.distance)
+        self.desired_speed
     }
 
     /// Aerodynamic drag plus rolling resistance at speed v [N].
@@ -94,7 +106,7 @@ impl Vehicle {
     pub fn plan(&self, positive: f64, negative: f64, dt: f64) -> StepPlan {
         let VehicleState { distance: s, speed: v } = self.state;
         // Target: the desired speed where the step will end (two fixed-point iterations).
-        let mut target = self.profile.speed_at(s);
+        let mut target = self.desired_speed;
         for _ in 0..2 {
             target = self.profile.speed_at(s + 0.5 * (v + target) * dt);
         }
@@ -114,8 +126,8 @@ impl Vehicle {
 
     /// Carries a plan out: trapezoidal distance update.
     pub fn apply(&mut self, plan: &StepPlan) {
-        self.state.distance += 0.5 * (self.state.speed + plan.end_speed) * plan.dt;
-        self.state.speed = plan.end_speed;
+        let distance = self.state.distance + 0.5 * (self.state.speed + plan.end_speed) * plan.dt;
+        self.set_state(VehicleState { distance, speed: plan.end_speed });
     }
 }
 
@@ -127,7 +139,7 @@ mod tests {
     fn gear_maps_top_speed_to_max_motor_speed() {
         let params = Params::default();
         let mut v = Vehicle::new(&params, &Track::default_circuit());
-        v.state.speed = 200.0 / 3.6;
+        v.set_state(VehicleState { distance: 0.0, speed: 200.0 / 3.6 });
         assert!((v.motor_speed_rpm() - 15_000.0).abs() < 1e-9);
     }
 
@@ -140,6 +152,6 @@ mod tests {
         assert_eq!(free.end_speed, free.desired_end_speed);
         // coasting with no torque at all: slower than the profile on the main straight
         let coast = v.plan(0.0, 0.0, 0.01);
-        assert!(coast.end_speed < v.state.speed);
+        assert!(coast.end_speed < v.state().speed);
     }
 }

@@ -107,9 +107,9 @@ impl FmuModel for VehicleFmu {
 
     fn state_outputs(&self, values: &mut Values) {
         values.set(V::MotorSpeed, rpm_to_rad_s(self.vehicle.motor_speed_rpm()));
-        values.set(V::VehicleSpeed, self.vehicle.state.speed);
+        values.set(V::VehicleSpeed, self.vehicle.state().speed);
         values.set(V::DesiredSpeed, self.vehicle.desired_speed());
-        values.set(V::Distance, self.vehicle.state.distance);
+        values.set(V::Distance, self.vehicle.state().distance);
         values.set(V::CompletedLaps, self.laps.completed() as f64);
         values.set(V::LastLapTime, self.laps.last_lap_time(0.0));
     }
@@ -117,21 +117,21 @@ impl FmuModel for VehicleFmu {
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
         self.planned_step = h;
         let plan = self.plan(values);
-        let start = self.vehicle.state.distance;
+        let start = self.vehicle.state().distance;
         self.vehicle.apply(&plan);
         self.last_plan.set(None);
         let laps_before = self.laps.completed();
-        self.laps.record(time, h, start, self.vehicle.state.distance);
+        self.laps.record(time, h, start, self.vehicle.state().distance);
         let completed = self.laps.completed();
         Ok((completed > laps_before).then(|| format!("lap {completed} completed at t = {:.3} s", self.laps.crossings().last().copied().unwrap_or(time))))
     }
 
     fn state(&self) -> VehicleFmuState {
-        VehicleFmuState { vehicle: self.vehicle.state, laps: self.laps.clone(), planned_step: self.planned_step }
+        VehicleFmuState { vehicle: self.vehicle.state(), laps: self.laps.clone(), planned_step: self.planned_step }
     }
 
     fn set_state(&mut self, state: VehicleFmuState) {
-        self.vehicle.state = state.vehicle;
+        self.vehicle.set_state(state.vehicle);
         self.laps = state.laps;
         self.planned_step = state.planned_step;
         self.last_plan.set(None);
