@@ -10,42 +10,74 @@ use std::collections::VecDeque;
 /// Relative slack so that a window of n equal steps holds exactly n samples despite rounding.
 const COVER_SLACK: f64 = 1e-9;
 
+/// What a floating mean averages: one signal, or several sampled at the same instants
+/// (which then share one window of samples and one eviction).
+pub trait Averaged: Copy + Default {
+    /// self += value * weight.
+    fn add_weighted(&mut self, value: Self, weight: f64);
+    fn divided_by(self, divisor: f64) -> Self;
+}
+
+impl Averaged for f64 {
+    fn add_weighted(&mut self, value: f64, weight: f64) {
+        *self += value * weight;
+    }
+    fn divided_by(self, divisor: f64) -> f64 {
+        self / divisor
+    }
+}
+
+impl<const N: usize> Averaged for [f64; N]
+where
+    [f64; N]: Default,
+{
+    fn add_weighted(&mut self, value: Self, weight: f64) {
+        for (sum, v) in self.iter_mut().zip(value) {
+            *sum += v * weight;
+        }
+    }
+    fn divided_by(self, divisor: f64) -> Self {
+        self.map(|sum| sum / divisor)
+    }
+}
+
 /// Time-weighted floating mean.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct FloatingMean {
+pub struct FloatingMean<V = f64> {
     length: f64,
-    samples: VecDeque<(f64, f64)>,
-    weighted_sum: f64,
+    samples: VecDeque<(V, f64)>,
+    weighted_sum: V,
     duration: f64,
 }
 
-impl FloatingMean {
+impl<V: Averaged> FloatingMean<V> {
     pub fn new(length: f64) -> Self {
-        Self { length, samples: VecDeque::new(), weighted_sum: 0.0, duration: 0.0 }
+        Self { length, samples: VecDeque::new(), weighted_sum: V::default(), duration: 0.0 }
     }
 
-    pub fn push(&mut self, value: f64, dt: f64) {
+    pub fn push(&mut self, value: V, dt: f64) {
         self.samples.push_back((value, dt));
-        self.weighted_sum += value * dt;
+        self.weighted_sum.add_weighted(value, dt);
         self.duration += dt;
         while let Some(&(v, d)) = self.samples.front() {
             if self.duration - d < self.length * (1.0 - COVER_SLACK) {
                 break;
             }
             self.samples.pop_front();
-            self.weighted_sum -= v * d;
+            self.weighted_sum.add_weighted(v, -d);
             self.duration -= d;
         }
         if self.samples.len() == 1 {
             // Drop accumulated rounding whenever the window restarts from one sample.
-            self.weighted_sum = value * dt;
+            self.weighted_sum = V::default();
+            self.weighted_sum.add_weighted(value, dt);
             self.duration = dt;
         }
     }
 
     /// Mean over the window (over what has been seen, before it is full); 0 when empty.
-    pub fn mean(&self) -> f64 {
-        if self.duration > 0.0 { self.weighted_sum / self.duration } else { 0.0 }
+    pub fn mean(&self) -> V {
+        if self.duration > 0.0 { self.weighted_sum.divided_by(self.duration) } else { V::default() }
     }
 
     pub fn len(&self) -> usize {
@@ -108,25 +140,24 @@ impl FloatingMax {
 /// The three statistics of paper 3.3.2 and the load ratio tau of eq. (5).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LossWindows {
-    mean: FloatingMean,
     short_max: FloatingMax,
-    mean_of_max: FloatingMean,
+    /// Over the long window: the loss and its short-window maximum, sampled together.
+    means: FloatingMean<[f64; 2]>,
 }
 
 impl LossWindows {
     pub fn new(long_s: f64, short_s: f64) -> Self {
-        Self { mean: FloatingMean::new(long_s), short_max: FloatingMax::new(short_s), mean_of_max: FloatingMean::new(long_s) }
+        Self { short_max: FloatingMax::new(short_s), means: FloatingMean::new(long_s) }
     }
 
     pub fn push(&mut self, loss: f64, dt: f64) {
-        self.mean.push(loss, dt);
         self.short_max.push(loss, dt);
-        self.mean_of_max.push(self.short_max.max(), dt);
+        self.means.push([loss, self.short_max.max()], dt);
     }
 
     /// P_V,fl: floating mean over the long window [W].
     pub fn mean(&self) -> f64 {
-        self.mean.mean()
+        self.means.mean()[0]
     }
 
     /// Floating maximum over the short window [W].
@@ -136,7 +167,7 @@ impl LossWindows {
 
     /// P^_V,fl: floating mean of the short-window maximum over the long window [W].
     pub fn mean_of_max(&self) -> f64 {
-        self.mean_of_max.mean()
+        self.means.mean()[1]
     }
 
     /// tau = P_V,fl / P^_V,fl in (0, 1]; 1 before any loss was seen.
@@ -173,12 +204,12 @@ mod tests {
             assert!((w.mean_of_max() - mean_max).abs() < 1e-8 * mean_max.max(1.0), "sample {i}");
             assert!(w.load_ratio() <= 1.0 && w.load_ratio() > 0.0);
         }
-        assert_eq!(w.mean.len(), long_n);
+        assert_eq!(w.means.len(), long_n);
     }
 
     #[test]
     fn variable_steps_are_time_weighted() {
-        let mut m = FloatingMean::new(1.0);
+        let mut m = FloatingMean::<f64>::new(1.0);
         m.push(10.0, 0.5);
         m.push(0.0, 0.25);
         m.push(0.0, 0.25);

@@ -85,7 +85,8 @@ struct SerializedSnapshot {
 }
 
 pub const SNAPSHOT_MAGIC: &[u8; 8] = b"DERATFMU";
-pub const SNAPSHOT_FORMAT_VERSION: u32 = 1;
+/// 2: the PLP windows keep their two long means in one window (session 3).
+pub const SNAPSHOT_FORMAT_VERSION: u32 = 2;
 
 pub struct Instance {
     pub kind: ModelKind,
