@@ -10,7 +10,7 @@ use std::collections::VecDeque;
 /// Relative slack so that a window of n equal steps holds exactly n samples despite rounding.
 const COVER_SLACK: f64 = 1e-9;
 
-/// What a floating mean averages: one signal, or several sampled at the same instants
+/// What a floating mean averages: one signal, or a pair sampled at the same instants
 /// (which then share one window of samples and one eviction).
 pub trait Averaged: Copy + Default {
     /// self += value * weight.
@@ -27,10 +27,7 @@ impl Averaged for f64 {
     }
 }
 
-impl<const N: usize> Averaged for [f64; N]
-where
-    [f64; N]: Default,
-{
+impl Averaged for [f64; 2] {
     fn add_weighted(&mut self, value: Self, weight: f64) {
         for (sum, v) in self.iter_mut().zip(value) {
             *sum += v * weight;
