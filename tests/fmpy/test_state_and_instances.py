@@ -84,24 +84,27 @@ def test_two_instances_in_one_process_do_not_interfere(fmus, tmp_path):
         fmu.freeInstance()
 
 
-def test_errors_reach_the_logger_with_percent_escaped(fmus, tmp_path):
+def logged_instance(fmus, model, tmp_path, name, logging_on):
+    """An instantiated slave whose log messages, (status, category, message), are collected."""
+    fmu, vrs = slave(fmus, model, tmp_path, name)
     messages = []
 
     def logger(env, instance, status, category, message):
         messages.append((status, category.decode(), message.decode()))
 
-    md = read_model_description(fmus["Vehicle"])
-    unzipdir = extract(fmus["Vehicle"], unzipdir=str(tmp_path / "log"))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="Vehicle", instanceName="log")
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = fmi2CallbackLoggerTYPE(logger)
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(lambda n, size: None)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(lambda p: None)
-    fmu.instantiate(callbacks=callbacks, loggingOn=True)
+    fmu.instantiate(callbacks=callbacks, loggingOn=logging_on)  # the slave keeps the callbacks alive
+    return fmu, vrs, messages
+
+
+def test_errors_reach_the_logger_with_percent_escaped(fmus, tmp_path):
+    fmu, vrs, messages = logged_instance(fmus, "Vehicle", tmp_path, "log", True)
     with pytest.raises(FMICallException):
         fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.01)
     assert any(s == 3 and "fmi2DoStep is not allowed in state Instantiated" in m for s, _, m in messages), messages
-    vrs = {v.name: v.valueReference for v in md.modelVariables}
     fmu.setString([vrs["track_file"]], ["100%-missing.json"])
     with pytest.raises(FMICallException):
         fmu.enterInitializationMode()
@@ -118,28 +121,16 @@ def test_events_reach_the_logger_in_their_category_only_when_asked(fmus, tmp_pat
     once, under logEvents, and not at all while that category is off."""
 
     def run(model, logging_on, drive):
-        messages = []
-
-        def logger(env, instance, status, category, message):
-            messages.append((category.decode(), message.decode()))
-
-        md = read_model_description(fmus[model])
-        unzipdir = extract(fmus[model], unzipdir=str(tmp_path / f"{model}-{logging_on}"))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=model, instanceName="events")
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(lambda n, size: None)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(lambda p: None)
-        fmu.instantiate(callbacks=callbacks, loggingOn=logging_on)
+        fmu, vrs, messages = logged_instance(fmus, model, tmp_path, f"events-{logging_on}", logging_on)
         if logging_on:
             fmu.setDebugLogging(True, ["logEvents"])
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        drive(fmu, {v.name: v.valueReference for v in md.modelVariables})
+        drive(fmu, vrs)
         fmu.terminate()
         fmu.freeInstance()
-        return messages
+        return [(category, message) for _, category, message in messages]
 
     def lap(fmu, vrs):
         for k in range(1000):  # 100 s: more than one lap of the handling circuit, not two
