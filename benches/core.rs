@@ -5,7 +5,7 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use fmu_core::derating::{EnduranceTable, Strategy};
+use fmu_core::derating::{EnduranceTable, PlpTables, Strategy};
 use fmu_core::motor::{Motor, NodeLosses};
 use fmu_core::sim::{simulate, RunOptions};
 use fmu_core::thermal::{NodeTemps, ThermalNetwork};
@@ -59,19 +59,20 @@ fn five_laps(c: &mut Criterion) {
     let track = Track::default_circuit();
     let motor = Motor::new(params.motor.clone());
     let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
-    let table = Arc::new(EnduranceTable::generate(&motor, &net, &params.plp));
+    let tables = Arc::new(PlpTables::generate(&params));
     let mut group = c.benchmark_group("five_laps_10ms");
     group.sample_size(20);
     for strategy in [Strategy::Basic, Strategy::Plp] {
         let mut options = RunOptions::new(strategy);
         options.record_every = 0;
-        options.table = Some(table.clone());
+        options.tables = Some(tables.clone());
         group.bench_function(strategy.name(), |b| b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s)));
     }
     let mut options = RunOptions::new(Strategy::Plp);
     options.record_every = 0;
     group.bench_function("plp_including_table", |b| b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s)));
     group.finish();
+    c.bench_function("plp_tables_generate", |b| b.iter(|| black_box(PlpTables::generate(&params).rotor.loss_w[0][0])));
     c.bench_function("endurance_table_generate", |b| b.iter(|| black_box(EnduranceTable::generate(&motor, &net, &params.plp).loss_w[0][0])));
 }
 

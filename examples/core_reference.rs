@@ -8,7 +8,7 @@
 
 use std::error::Error;
 
-use fmu_core::derating::{DeratingController, Strategy};
+use fmu_core::derating::{DeratingController, MeasuredLosses, Measurements, Strategy};
 use fmu_core::metrics::LapCounter;
 use fmu_core::params::{rad_s_to_rpm, rpm_to_rad_s};
 use fmu_core::thermal::MotorThermal;
@@ -48,11 +48,18 @@ fn main() -> Result<(), Box<dyn Error>> {
         "DeratingController" => {
             let (n, ew, loss, inlet) = (column("motor_speed")?, column("end_winding_temperature")?, column("end_winding_loss")?, column("coolant_inlet_temperature")?);
             writer.write_record(["time", "allowed_torque_positive", "allowed_torque_negative", "max_torque", "normalised_torque_motor", "normalised_torque_generator", "derating_active", "load_ratio", "learning_factor"])?;
+            // The rotor inputs are optional: without them, the FMU's start values.
+            let (rotor, rotor_loss) = (column("rotor_temperature").ok(), column("rotor_loss").ok());
             let mut controller = DeratingController::new(Strategy::Plp, &params);
             for row in &rows {
-                let (speed_rpm, ew_c, inlet_c) = (rad_s_to_rpm(row[n]), row[ew] - K, row[inlet] - K);
-                controller.record(speed_rpm, ew_c, row[loss], inlet_c, h);
-                let l = controller.limits(speed_rpm, ew_c, inlet_c);
+                let m = Measurements {
+                    speed_rpm: rad_s_to_rpm(row[n]),
+                    end_winding_c: row[ew] - K,
+                    rotor_c: rotor.map_or(params.sim.initial_temp_c, |c| row[c] - K),
+                    inlet_c: row[inlet] - K,
+                };
+                controller.record(&m, &MeasuredLosses { end_winding_w: row[loss], rotor_w: rotor_loss.map_or(0.0, |c| row[c]) }, h);
+                let l = controller.limits(&m);
                 let values =
                     [row[0] + h, l.positive, l.negative, l.envelope, l.normalised_motor(), l.normalised_generator(), l.derating_active as u8 as f64, l.load_ratio, controller.learning_factor()];
                 writer.write_record(values.iter().map(|v| format!("{v:e}")))?;

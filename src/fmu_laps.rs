@@ -73,7 +73,7 @@ pub struct FmuRunOptions<'a> {
 }
 
 /// The outputs a lap study reads at each communication point, in the order of `row`.
-const WATCHED: [&str; 19] = [
+const WATCHED: [&str; 20] = [
     "vehicle.distance",
     "vehicle.vehicle_speed",
     "vehicle.desired_speed",
@@ -93,6 +93,7 @@ const WATCHED: [&str; 19] = [
     "motor.end_winding_copper_loss",
     "motor.total_loss",
     "motor.electrical_power",
+    "controller.safety_limiting",
 ];
 
 /// The row of a communication point from the watched outputs (SI from the FMUs, the
@@ -111,6 +112,7 @@ fn row(time_s: f64, w: &[f64; WATCHED.len()]) -> Sample {
         normalised_motor: w[8],
         normalised_generator: w[9],
         derating_active: w[10] != 0.0,
+        safety_limiting: w[19] != 0.0,
         load_ratio: w[11],
         learning_factor: w[12],
         end_winding_c: w[13] - KELVIN,

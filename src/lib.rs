@@ -7,3 +7,4 @@ pub mod master;
 pub mod run_fmu;
 pub mod optimize;
 pub mod fit;
+pub mod study;

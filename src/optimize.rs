@@ -3,11 +3,9 @@
 
 use std::sync::Arc;
 
-use fmu_core::derating::{EnduranceTable, Strategy};
+use fmu_core::derating::{PlpTables, Strategy};
 use fmu_core::metrics::Summary;
-use fmu_core::motor::Motor;
 use fmu_core::sim::{simulate, RunOptions};
-use fmu_core::thermal::ThermalNetwork;
 use fmu_core::track::Track;
 use fmu_core::Params;
 use nsga2::{Evaluation, Problem};
@@ -22,14 +20,12 @@ pub const ENERGY_LIMIT: f64 = 85.0;
 pub struct PlpProblem<'a> {
     pub params: &'a Params,
     pub track: &'a Track,
-    pub table: Arc<EnduranceTable>,
+    pub tables: Arc<PlpTables>,
 }
 
 impl<'a> PlpProblem<'a> {
     pub fn new(params: &'a Params, track: &'a Track) -> Self {
-        let motor = Motor::new(params.motor.clone());
-        let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
-        Self { params, track, table: Arc::new(EnduranceTable::generate(&motor, &net, &params.plp)) }
+        Self { params, track, tables: Arc::new(PlpTables::generate(params)) }
     }
 
     /// Five laps (or the parameters' number) with PLP at the given settings.
@@ -40,7 +36,7 @@ impl<'a> PlpProblem<'a> {
         params.plp.negative_power_factor = x[2];
         let mut options = RunOptions::new(Strategy::Plp);
         options.record_every = 0;
-        options.table = Some(self.table.clone());
+        options.tables = Some(self.tables.clone());
         simulate(&params, self.track, &options, &mut |_| {}).summary
     }
 }

@@ -208,8 +208,9 @@ fn the_lap_plan_makes_the_fewest_calls_feedthrough_allows() {
     assert_eq!(plan.iter().filter(|l| l.starts_with("set ")).count(), 4, "{plan:?}");
     let position = |line: &str| plan.iter().position(|l| l == line).unwrap_or_else(|| panic!("{line} not in {plan:?}"));
     let motor_inputs = position("set motor motor_speed<-vehicle.motor_speed motor_torque<-vehicle.motor_torque");
-    assert!(position("get vehicle motor_torque") < motor_inputs && motor_inputs < position("get motor end_winding_copper_loss"));
-    assert!(position("set controller motor_speed<-vehicle.motor_speed end_winding_temperature<-motor.end_winding_temperature") < position("get controller allowed_torque_positive allowed_torque_negative"));
+    assert!(position("get vehicle motor_torque") < motor_inputs && motor_inputs < position("get motor end_winding_copper_loss heat_rotor"));
+    let controller_inputs = "set controller motor_speed<-vehicle.motor_speed end_winding_temperature<-motor.end_winding_temperature rotor_temperature<-motor.rotor_temperature";
+    assert!(position(controller_inputs) < position("get controller allowed_torque_positive allowed_torque_negative"));
 }
 
 #[test]

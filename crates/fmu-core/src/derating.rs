@@ -6,10 +6,10 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::motor::Motor;
+use crate::motor::{CopperTemps, Motor, NodeLosses};
 use crate::params::{BasicParams, LearningParams, Params, PlpParams};
 use crate::thermal::{steady_state, NodeTemps, ThermalNetwork};
-use crate::windows::LossWindows;
+use crate::windows::{FloatingMax, LossWindows};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -35,11 +35,51 @@ pub fn linear_curve(curve: &BasicParams, end_winding_c: f64) -> f64 {
     ((curve.end_c - end_winding_c) / (curve.end_c - curve.start_c)).clamp(0.0, 1.0)
 }
 
-/// The endurable end-winding losses P_en(n, T_inlet) (paper 3.3.1, Fig. 6), generated from
-/// the thermal model: at each grid point the constant torque whose steady end-winding
-/// temperature is the critical one, and the end-winding loss it then causes.
+/// A critical component PLP derates for (paper 3.3.1: "end windings, rotor/magnets").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Critical {
+    EndWinding,
+    Rotor,
+}
+
+impl Critical {
+    pub fn temperature(self, temps: &NodeTemps) -> f64 {
+        match self {
+            Critical::EndWinding => temps.end_winding_c,
+            Critical::Rotor => temps.rotor_c,
+        }
+    }
+
+    pub fn loss(self, losses: &NodeLosses) -> f64 {
+        match self {
+            Critical::EndWinding => losses.end_winding,
+            Critical::Rotor => losses.rotor,
+        }
+    }
+
+    /// Its critical temperature [degC].
+    pub fn critical_c(self, plp: &PlpParams) -> f64 {
+        match self {
+            Critical::EndWinding => plp.critical_c,
+            Critical::Rotor => plp.rotor.critical_c,
+        }
+    }
+
+    fn activation_c(self, plp: &PlpParams) -> f64 {
+        match self {
+            Critical::EndWinding => plp.activation_c,
+            Critical::Rotor => plp.rotor.activation_c,
+        }
+    }
+}
+
+/// The endurable losses P_en(n, T_inlet) of one critical component (paper 3.3.1, Fig. 6),
+/// generated from the thermal model: at each grid point the constant torque whose steady
+/// temperature of the component is its critical one, and the component's loss it then causes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EnduranceTable {
+    pub component: Critical,
     pub speeds_rpm: Vec<f64>,
     pub inlets_c: Vec<f64>,
     /// loss_w[speed][inlet] [W].
@@ -50,7 +90,12 @@ pub struct EnduranceTable {
 }
 
 impl EnduranceTable {
+    /// The end windings' table.
     pub fn generate(motor: &Motor, net: &ThermalNetwork, plp: &PlpParams) -> Self {
+        Self::generate_for(Critical::EndWinding, motor, net, plp)
+    }
+
+    pub fn generate_for(component: Critical, motor: &Motor, net: &ThermalNetwork, plp: &PlpParams) -> Self {
         let grid = |first: f64, last: f64, step: f64| -> Vec<f64> {
             let n = ((last - first) / step + 1e-9).floor() as usize;
             let mut g: Vec<f64> = (0..=n).map(|i| first + i as f64 * step).collect();
@@ -59,6 +104,7 @@ impl EnduranceTable {
             }
             g
         };
+        let critical_c = component.critical_c(plp);
         let speeds_rpm = grid(0.0, motor.p.max_speed_rpm, plp.table_speed_step_rpm);
         let inlets_c = grid(plp.table_inlet_min_c, plp.table_inlet_max_c, plp.table_inlet_step_c);
         let mut loss_w = Vec::with_capacity(speeds_rpm.len());
@@ -67,14 +113,18 @@ impl EnduranceTable {
             let (losses, torques): (Vec<f64>, Vec<f64>) = inlets_c
                 .iter()
                 .map(|&inlet| {
-                    let torque = critical_torque(motor, net, n, inlet, plp.critical_c);
-                    (motor.end_winding_loss(torque, n, plp.critical_c), torque)
+                    let torque = critical_torque(component, motor, net, n, inlet, critical_c);
+                    let loss = match component {
+                        Critical::EndWinding => motor.end_winding_loss(torque, n, critical_c),
+                        Critical::Rotor => motor.rotor_loss(torque, n),
+                    };
+                    (loss, torque)
                 })
                 .unzip();
             loss_w.push(losses);
             torque_nm.push(torques);
         }
-        Self { speeds_rpm, inlets_c, loss_w, torque_nm, critical_c: plp.critical_c }
+        Self { component, speeds_rpm, inlets_c, loss_w, torque_nm, critical_c }
     }
 
     /// Bilinear interpolation, clamped to the grid's edges [W].
@@ -85,6 +135,31 @@ impl EnduranceTable {
         let lo = at(i0, j0) + (at(i0, j1) - at(i0, j0)) * w;
         let hi = at(i1, j0) + (at(i1, j1) - at(i1, j0)) * w;
         lo + (hi - lo) * u
+    }
+}
+
+/// Both components' tables, made once per motor and thermal parameters.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlpTables {
+    pub end_winding: EnduranceTable,
+    pub rotor: EnduranceTable,
+}
+
+impl PlpTables {
+    pub fn generate(params: &Params) -> Self {
+        let motor = Motor::new(params.motor.clone());
+        let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
+        Self {
+            end_winding: EnduranceTable::generate_for(Critical::EndWinding, &motor, &net, &params.plp),
+            rotor: EnduranceTable::generate_for(Critical::Rotor, &motor, &net, &params.plp),
+        }
+    }
+
+    fn of(&self, component: Critical) -> &EnduranceTable {
+        match component {
+            Critical::EndWinding => &self.end_winding,
+            Critical::Rotor => &self.rotor,
+        }
     }
 }
 
@@ -99,26 +174,41 @@ fn locate(grid: &[f64], x: f64) -> (usize, usize, f64) {
     (i, i + 1, u)
 }
 
-/// The torque whose steady end-winding temperature equals `critical_c` (Illinois regula falsi).
-fn critical_torque(motor: &Motor, net: &ThermalNetwork, speed_rpm: f64, inlet_c: f64, critical_c: f64) -> f64 {
+/// Doublings of the upper bracket before a torque counts as unbounded (2^64 x T_max).
+const MAX_BRACKET_DOUBLINGS: usize = 64;
+/// Bisection steps before the runaway edge counts as found (the bracket has shrunk 2^-100).
+const MAX_BISECTIONS: usize = 100;
+
+/// The torque whose steady temperature of `component` equals `critical_c` (Illinois regula
+/// falsi); every loop is bounded, so nonsense parameters end with a value, never a hang.
+fn critical_torque(component: Critical, motor: &Motor, net: &ThermalNetwork, speed_rpm: f64, inlet_c: f64, critical_c: f64) -> f64 {
     let excess = |torque: f64| match steady_state(motor, net, torque, speed_rpm, inlet_c) {
-        Ok(ss) => ss.temps.end_winding_c - critical_c,
+        Ok(ss) => component.temperature(&ss.temps) - critical_c,
         Err(_) => f64::INFINITY,
     };
     let (mut lo, mut f_lo) = (0.0, excess(0.0));
-    if f_lo >= 0.0 {
+    if f_lo.is_nan() || f_lo >= 0.0 {
         return 0.0;
     }
     let mut hi = motor.p.max_torque;
     let mut f_hi = excess(hi);
+    let mut doublings = 0;
     while f_hi < 0.0 {
+        if doublings == MAX_BRACKET_DOUBLINGS {
+            // The component never reaches its critical temperature: no torque limit.
+            return hi;
+        }
         lo = hi;
         f_lo = f_hi;
         hi *= 2.0;
         f_hi = excess(hi);
+        doublings += 1;
     }
     // A runaway upper bracket has no finite value to interpolate with: bisect until it has.
-    while !f_hi.is_finite() {
+    for _ in 0..MAX_BISECTIONS {
+        if f_hi.is_finite() {
+            break;
+        }
         let mid = 0.5 * (lo + hi);
         let f_mid = excess(mid);
         if f_mid < 0.0 {
@@ -128,6 +218,9 @@ fn critical_torque(motor: &Motor, net: &ThermalNetwork, speed_rpm: f64, inlet_c:
             hi = mid;
             f_hi = f_mid;
         }
+    }
+    if !f_hi.is_finite() {
+        return lo;
     }
     let mut side = 0i8;
     for _ in 0..200 {
@@ -155,6 +248,20 @@ fn critical_torque(motor: &Motor, net: &ThermalNetwork, speed_rpm: f64, inlet_c:
     0.5 * (lo + hi)
 }
 
+/// What limits the torque at an instant, from the outermost to the innermost limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Limiter {
+    /// Nothing: the full envelope T_max(n).
+    Envelope,
+    /// The strategy's own curve (basic) or table and windows (PLP).
+    Strategy,
+    /// The predictive guard.
+    Guard,
+    /// The closed-loop last resort.
+    LastResort,
+}
+
 /// What the controller allows at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TorqueLimits {
@@ -165,8 +272,10 @@ pub struct TorqueLimits {
     /// T_max(n) the limits are normalised by [N*m].
     pub envelope: f64,
     pub derating_active: bool,
-    /// Load ratio tau (1 for strategies without windows).
+    /// Load ratio tau of the end windings' floating windows (1 for strategies without windows).
     pub load_ratio: f64,
+    /// What limits the motoring torque.
+    pub limiter: Limiter,
 }
 
 impl TorqueLimits {
@@ -176,6 +285,26 @@ impl TorqueLimits {
     pub fn normalised_generator(&self) -> f64 {
         -self.negative / self.envelope
     }
+    /// The guard or the last resort overrules the strategy.
+    pub fn safety_limiting(&self) -> bool {
+        matches!(self.limiter, Limiter::Guard | Limiter::LastResort)
+    }
+}
+
+/// What the controller measures at an instant: its inputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurements {
+    pub speed_rpm: f64,
+    pub end_winding_c: f64,
+    pub rotor_c: f64,
+    pub inlet_c: f64,
+}
+
+/// The losses of the step that starts at the measurement [W].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasuredLosses {
+    pub end_winding_w: f64,
+    pub rotor_w: f64,
 }
 
 /// The nominal thermal model run alongside the motor to predict its end-winding temperature.
@@ -187,15 +316,60 @@ struct Learning {
     factor: f64,
 }
 
+/// One critical component's PLP state: its floating windows, its latch and its settling loop.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct ComponentState {
+    windows: LossWindows,
+    latched: bool,
+    /// Floating maximum of the measured temperature over the settling window.
+    peak: FloatingMax,
+    /// The settling loop's factor on the table (1 = as generated).
+    settle_factor: f64,
+}
+
+impl ComponentState {
+    fn new(plp: &PlpParams) -> Self {
+        Self {
+            windows: LossWindows::new(plp.window_long_s, plp.window_short_s),
+            latched: false,
+            peak: FloatingMax::new(plp.settle.window_s),
+            settle_factor: 1.0,
+        }
+    }
+}
+
+/// The controller's estimate of the motor's nodes: its own model run on the measured losses,
+/// reset to the measured temperatures each step, with the model's error on each measured
+/// node learnt as a heat flow (a disturbance observer) so that predictions stay offset-free
+/// on a motor that differs from the model.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Observer {
+    /// The model's prediction for the coming measurement instant.
+    predicted: NodeTemps,
+    /// Heat the model lacks: into the end windings and the rotor [W].
+    disturbance_w: [f64; 2],
+    has_prediction: bool,
+}
+
 /// The controller's state that evolves in time (what an FMU state must capture).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ControllerState {
-    windows: LossWindows,
-    latched: bool,
+    end_winding: ComponentState,
+    rotor: ComponentState,
     learning: Learning,
+    observer: Observer,
     /// Time at which derating first became active [s], if it has.
     pub active_since_s: Option<f64>,
     time_s: f64,
+}
+
+impl ControllerState {
+    fn component(&self, component: Critical) -> &ComponentState {
+        match component {
+            Critical::EndWinding => &self.end_winding,
+            Critical::Rotor => &self.rotor,
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -205,55 +379,58 @@ pub struct DeratingController {
     net: ThermalNetwork,
     basic: BasicParams,
     plp: PlpParams,
-    table: Option<Arc<EnduranceTable>>,
+    tables: Option<Arc<PlpTables>>,
     pub state: ControllerState,
 }
 
 impl DeratingController {
-    /// Builds the controller; the PLP table is generated here from the thermal parameters.
+    /// Builds the controller; the PLP tables are generated here from the thermal parameters.
     pub fn new(strategy: Strategy, params: &Params) -> Self {
-        Self::with_table(strategy, params, None)
+        Self::with_tables(strategy, params, None)
     }
 
-    /// As `new`, reusing a table made for the same motor and thermal parameters (a PLP
-    /// controller without one generates its own).
-    pub fn with_table(strategy: Strategy, params: &Params, table: Option<Arc<EnduranceTable>>) -> Self {
+    /// As `new`, reusing tables made for the same motor and thermal parameters (a PLP
+    /// controller without them generates its own).
+    pub fn with_tables(strategy: Strategy, params: &Params, tables: Option<Arc<PlpTables>>) -> Self {
         let motor = Motor::new(params.motor.clone());
         let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
+        let initial = NodeTemps::uniform(params.sim.initial_temp_c);
         let state = ControllerState {
-            windows: LossWindows::new(params.plp.window_long_s, params.plp.window_short_s),
-            latched: false,
-            learning: Learning {
-                p: params.plp.learning.clone(),
-                predicted: NodeTemps::uniform(params.sim.initial_temp_c),
-                active_for_s: 0.0,
-                factor: 1.0,
-            },
+            end_winding: ComponentState::new(&params.plp),
+            rotor: ComponentState::new(&params.plp),
+            learning: Learning { p: params.plp.learning.clone(), predicted: initial, active_for_s: 0.0, factor: 1.0 },
+            observer: Observer { predicted: initial, disturbance_w: [0.0; 2], has_prediction: false },
             active_since_s: None,
             time_s: 0.0,
         };
-        let table = match table {
-            None if strategy == Strategy::Plp => Some(Arc::new(EnduranceTable::generate(&motor, &net, &params.plp))),
+        let tables = match tables {
+            None if strategy == Strategy::Plp => Some(Arc::new(PlpTables::generate(params))),
             given => given,
         };
-        Self { strategy, motor, net, basic: params.basic.clone(), plp: params.plp.clone(), table, state }
+        Self { strategy, motor, net, basic: params.basic.clone(), plp: params.plp.clone(), tables, state }
     }
 
     pub fn strategy(&self) -> Strategy {
         self.strategy
     }
 
-    pub fn table(&self) -> Option<&Arc<EnduranceTable>> {
-        self.table.as_ref()
+    pub fn tables(&self) -> Option<&Arc<PlpTables>> {
+        self.tables.as_ref()
     }
 
-    /// Load ratio tau of the floating windows (1 for strategies without windows).
+    /// Load ratio tau of the end windings' floating windows (1 for strategies without windows).
     pub fn load_ratio(&self) -> f64 {
-        if self.strategy == Strategy::Plp { self.state.windows.load_ratio() } else { 1.0 }
+        if self.strategy == Strategy::Plp { self.state.end_winding.windows.load_ratio() } else { 1.0 }
     }
 
+    /// The factor on the end windings' table: learning times settling.
     pub fn learning_factor(&self) -> f64 {
-        self.state.learning.factor
+        self.state.learning.factor * self.state.end_winding.settle_factor
+    }
+
+    /// The settling loop's factor on a component's table.
+    pub fn settle_factor(&self, component: Critical) -> f64 {
+        self.state.component(component).settle_factor
     }
 
     /// The nominal model's end-winding temperature (learning's prediction) [degC].
@@ -261,83 +438,215 @@ impl DeratingController {
         self.state.learning.predicted.end_winding_c
     }
 
-    /// The limits at this instant, from the speed and end-winding temperature now and the
-    /// losses recorded up to the previous step (so the loss input is no direct feedthrough).
-    pub fn limits(&self, speed_rpm: f64, end_winding_c: f64, inlet_c: f64) -> TorqueLimits {
-        let envelope = self.motor.max_torque(speed_rpm);
-        let symmetric = |factor: f64, active: bool, load_ratio: f64| TorqueLimits {
-            positive: factor * envelope,
-            negative: -factor * envelope,
-            envelope,
-            derating_active: active,
-            load_ratio,
-        };
+    /// The limits at this instant, from the measurements now and the losses recorded up to
+    /// the previous step (so the loss inputs are no direct feedthrough).
+    pub fn limits(&self, m: &Measurements) -> TorqueLimits {
+        let envelope = self.motor.max_torque(m.speed_rpm);
+        let mut limits = TorqueLimits { positive: envelope, negative: -envelope, envelope, derating_active: false, load_ratio: 1.0, limiter: Limiter::Envelope };
         match self.strategy {
-            Strategy::None => symmetric(1.0, false, 1.0),
+            Strategy::None => {}
             Strategy::Basic => {
-                let factor = linear_curve(&self.basic, end_winding_c);
-                symmetric(factor, factor < 1.0, 1.0)
+                let factor = linear_curve(&self.basic, m.end_winding_c);
+                limits.derating_active = factor < 1.0;
+                cap(&mut limits, factor * envelope, factor * envelope, Limiter::Strategy);
             }
             Strategy::Plp => {
-                let load_ratio = self.load_ratio();
-                let last_resort = linear_curve(&self.plp.last_resort, end_winding_c) * envelope;
-                if !(self.state.latched || end_winding_c >= self.plp.activation_c) {
-                    return TorqueLimits { positive: last_resort, negative: -last_resort, envelope, derating_active: false, load_ratio };
+                limits.load_ratio = self.load_ratio();
+                for component in [Critical::EndWinding, Critical::Rotor] {
+                    if let Some((positive, negative)) = self.table_limits(component, m, envelope) {
+                        limits.derating_active = true;
+                        cap(&mut limits, positive, negative, Limiter::Strategy);
+                    }
                 }
-                let table = self.table.as_ref().expect("PLP controllers carry their table");
-                let endurable = table.endurable_loss(speed_rpm, inlet_c) * self.state.learning.factor;
-                let amplitude = endurable / load_ratio;
-                // Worst case: the loss the copper would have at the critical temperature.
-                let torque_for = |loss: f64| self.motor.torque_for_end_winding_loss(loss, speed_rpm, self.plp.critical_c).min(envelope);
-                let positive = torque_for(amplitude).min(last_resort);
-                let negative = torque_for(self.plp.negative_power_factor * amplitude).min(last_resort);
-                TorqueLimits { positive, negative: -negative, envelope, derating_active: true, load_ratio }
+                if self.plp.guard.enabled {
+                    let guard = self.guard_torque(m, envelope);
+                    cap(&mut limits, guard, guard, Limiter::Guard);
+                }
+                let last_resort = linear_curve(&self.plp.last_resort, m.end_winding_c) * envelope;
+                cap(&mut limits, last_resort, last_resort, Limiter::LastResort);
             }
         }
+        limits
     }
 
-    /// Takes one step's measurements in after the step was computed: the end-winding loss
-    /// goes into the floating windows, activation latches, the learning factor adapts.
-    pub fn record(&mut self, speed_rpm: f64, end_winding_c: f64, end_winding_loss: f64, inlet_c: f64, dt: f64) {
+    /// PLP's limits for one component, if it is derating for it (paper Fig. 8): the
+    /// endurable mean loss over the load ratio is the endurable amplitude, turned into a
+    /// torque at the worst-case (critical) copper temperature.
+    fn table_limits(&self, component: Critical, m: &Measurements, envelope: f64) -> Option<(f64, f64)> {
+        let state = self.state.component(component);
+        let measured = component.temperature(&NodeTemps { end_winding_c: m.end_winding_c, stator_c: f64::NAN, rotor_c: m.rotor_c });
+        if !(state.latched || measured >= component.activation_c(&self.plp)) {
+            return None;
+        }
+        let table = self.tables.as_ref().expect("PLP controllers carry their tables").of(component);
+        let learning = if component == Critical::EndWinding { self.state.learning.factor } else { 1.0 };
+        let endurable = table.endurable_loss(m.speed_rpm, m.inlet_c) * learning * state.settle_factor;
+        let amplitude = endurable / state.windows.load_ratio();
+        let torque_for = |loss: f64| {
+            let torque = match component {
+                Critical::EndWinding => self.motor.torque_for_end_winding_loss(loss, m.speed_rpm, self.plp.critical_c),
+                Critical::Rotor => self.motor.torque_for_rotor_loss(loss, m.speed_rpm),
+            };
+            torque.min(envelope)
+        };
+        Some((torque_for(amplitude), torque_for(self.plp.negative_power_factor * amplitude)))
+    }
+
+    /// The largest torque, held constant over each component's horizon, whose predicted
+    /// temperature stays `margin_k` below the critical one, from the measured temperatures.
+    fn guard_torque(&self, m: &Measurements, envelope: f64) -> f64 {
+        let start = NodeTemps { end_winding_c: m.end_winding_c, stator_c: self.state.observer.predicted.stator_c, rotor_c: m.rotor_c };
+        let guard = &self.plp.guard;
+        [(Critical::EndWinding, guard.horizon_s), (Critical::Rotor, guard.rotor_horizon_s)]
+            .into_iter()
+            .map(|(component, horizon)| {
+                let limit = component.critical_c(&self.plp) - guard.margin_k;
+                self.largest_torque_below(component, &start, m, envelope, horizon, limit)
+            })
+            .fold(envelope, f64::min)
+    }
+
+    /// Solves prediction(T) = limit on [0, envelope]. The copper is taken at the limit
+    /// temperature over the horizon (worst case), so every loss is a quadratic in |T| and,
+    /// the network being linear, so is the predicted temperature: three predictions give it.
+    fn largest_torque_below(&self, component: Critical, start: &NodeTemps, m: &Measurements, envelope: f64, horizon: f64, limit: f64) -> f64 {
+        let copper = CopperTemps { end_winding_c: self.plp.critical_c.max(m.end_winding_c), stator_c: start.stator_c.max(m.end_winding_c) };
+        let [d_end_winding, d_rotor] = self.state.observer.disturbance_w;
+        let predict = |torque: f64| {
+            let mut losses = self.motor.losses(torque, m.speed_rpm, copper);
+            losses.end_winding += d_end_winding;
+            losses.rotor += d_rotor;
+            let mut temps = *start;
+            self.net.step(&mut temps, &losses, m.speed_rpm, m.inlet_c, horizon);
+            component.temperature(&temps)
+        };
+        let full = predict(envelope);
+        if full <= limit {
+            return envelope;
+        }
+        let none = predict(0.0);
+        if !(none < limit) {
+            return 0.0;
+        }
+        // q(x) = a + b x + c x^2 for x = T / envelope, through q(0), q(1/2), q(1).
+        let half = predict(0.5 * envelope);
+        let a = none;
+        let c = 2.0 * (full - 2.0 * half + none);
+        let b = full - none - c;
+        let room = limit - a;
+        // The root of c x^2 + b x - room in (0, 1), written without cancellation.
+        let x = 2.0 * room / (b + (b * b + 4.0 * c * room).max(0.0).sqrt());
+        if x.is_finite() { envelope * x.clamp(0.0, 1.0) } else { 0.0 }
+    }
+
+    /// Takes one step's measurements in after the step was computed: the losses go into
+    /// the floating windows, activation latches, learning, settling and the observer adapt.
+    pub fn record(&mut self, m: &Measurements, losses: &MeasuredLosses, dt: f64) {
         let active_now = match self.strategy {
             Strategy::None => false,
-            Strategy::Basic => linear_curve(&self.basic, end_winding_c) < 1.0,
-            Strategy::Plp => self.state.latched || end_winding_c >= self.plp.activation_c,
+            Strategy::Basic => linear_curve(&self.basic, m.end_winding_c) < 1.0,
+            Strategy::Plp => {
+                let measured = NodeTemps { end_winding_c: m.end_winding_c, stator_c: f64::NAN, rotor_c: m.rotor_c };
+                let settle = self.plp.settle.clone();
+                let mut any = false;
+                for (component, loss) in [(Critical::EndWinding, losses.end_winding_w), (Critical::Rotor, losses.rotor_w)] {
+                    let temperature = component.temperature(&measured);
+                    let target = component.critical_c(&self.plp) - settle.margin_k;
+                    let activation = component.activation_c(&self.plp);
+                    let state = match component {
+                        Critical::EndWinding => &mut self.state.end_winding,
+                        Critical::Rotor => &mut self.state.rotor,
+                    };
+                    state.latched = state.latched || temperature >= activation;
+                    state.windows.push(loss, dt);
+                    state.peak.push(temperature, dt);
+                    if settle.enabled && state.latched {
+                        // Down while the temperature itself is above the target (no hold, so
+                        // no wind-up); up only while the whole window's peak stays below it.
+                        let change = if temperature > target {
+                            settle.rate_down * (target - temperature)
+                        } else {
+                            settle.rate_up * (target - state.peak.max()).max(0.0)
+                        } * dt;
+                        state.settle_factor = (state.settle_factor + change).clamp(settle.min_factor, 1.0);
+                    }
+                    any |= state.latched;
+                }
+                any
+            }
         };
         if active_now && self.state.active_since_s.is_none() {
             self.state.active_since_s = Some(self.state.time_s);
         }
         if self.strategy == Strategy::Plp {
-            self.state.latched = active_now;
-            self.state.windows.push(end_winding_loss, dt);
             if self.state.learning.p.enabled {
-                self.learn(speed_rpm, end_winding_c, end_winding_loss, inlet_c, dt);
+                self.learn(m, losses.end_winding_w, dt);
+            }
+            if self.plp.guard.enabled {
+                self.observe(m, losses, dt);
             }
         }
         self.state.time_s += dt;
+    }
+
+    /// The losses the controller's model attributes to a step: the measured ones where it
+    /// has them, the rest from the torque the end-winding loss implies.
+    fn model_losses(&self, m: &Measurements, end_winding_loss: f64, copper: CopperTemps) -> NodeLosses {
+        let torque = self.motor.torque_for_end_winding_loss(end_winding_loss, m.speed_rpm, m.end_winding_c);
+        self.motor.losses(torque, m.speed_rpm, copper)
+    }
+
+    /// The disturbance observer: the last prediction against this measurement moves the
+    /// learnt heat flows (integral action, time constant `observer_time_constant_s`), then
+    /// the model steps from the measured temperatures.
+    fn observe(&mut self, m: &Measurements, losses: &MeasuredLosses, dt: f64) {
+        let tau = self.plp.guard.observer_time_constant_s;
+        let o = &mut self.state.observer;
+        if o.has_prediction {
+            o.disturbance_w[0] += self.net.p.c2 * (m.end_winding_c - o.predicted.end_winding_c) / tau;
+            o.disturbance_w[1] += self.net.p.c4 * (m.rotor_c - o.predicted.rotor_c) / tau;
+        }
+        let mut temps = NodeTemps { end_winding_c: m.end_winding_c, stator_c: o.predicted.stator_c, rotor_c: m.rotor_c };
+        let mut node_losses = self.model_losses(m, losses.end_winding_w, temps.copper());
+        node_losses.end_winding = losses.end_winding_w + self.state.observer.disturbance_w[0];
+        node_losses.rotor = losses.rotor_w + self.state.observer.disturbance_w[1];
+        self.net.step(&mut temps, &node_losses, m.speed_rpm, m.inlet_c, dt);
+        let o = &mut self.state.observer;
+        o.predicted = temps;
+        o.has_prediction = true;
     }
 
     /// Runs the nominal thermal model on the losses the measured loss implies and, after a
     /// long enough period of active derating, moves the factor toward the ratio of predicted
     /// to measured temperature rise over the coolant: a hotter motor than the table assumes
     /// endures proportionally less loss.
-    fn learn(&mut self, speed_rpm: f64, end_winding_c: f64, end_winding_loss: f64, inlet_c: f64, dt: f64) {
-        let torque = self.motor.torque_for_end_winding_loss(end_winding_loss, speed_rpm, end_winding_c);
+    fn learn(&mut self, m: &Measurements, end_winding_loss: f64, dt: f64) {
+        let losses = self.model_losses(m, end_winding_loss, self.state.learning.predicted.copper());
         let l = &mut self.state.learning;
-        let losses = self.motor.losses(torque, speed_rpm, l.predicted.copper());
-        self.net.step(&mut l.predicted, &losses, speed_rpm, inlet_c, dt);
-        if !self.state.latched {
+        self.net.step(&mut l.predicted, &losses, m.speed_rpm, m.inlet_c, dt);
+        if !self.state.end_winding.latched {
             return;
         }
         l.active_for_s += dt;
-        let measured_rise = end_winding_c - inlet_c;
+        let measured_rise = m.end_winding_c - m.inlet_c;
         if l.active_for_s < l.p.delay_s || measured_rise <= 1.0 {
             return;
         }
-        let ratio = (l.predicted.end_winding_c - inlet_c) / measured_rise;
+        let ratio = (l.predicted.end_winding_c - m.inlet_c) / measured_rise;
         let target = 1.0 - l.p.gain * (1.0 - ratio);
         let step = 1.0 - (-dt / l.p.time_constant_s).exp();
         l.factor = (l.factor + step * (target - l.factor)).clamp(l.p.min_factor, l.p.max_factor);
+    }
+}
+
+/// Lowers the limits to a cap (positive, and negative as a magnitude), noting who set it.
+fn cap(limits: &mut TorqueLimits, positive: f64, negative_magnitude: f64, by: Limiter) {
+    if positive < limits.positive {
+        limits.positive = positive;
+        limits.limiter = by;
+    }
+    if negative_magnitude < -limits.negative {
+        limits.negative = -negative_magnitude;
     }
 }
 
@@ -387,20 +696,102 @@ mod tests {
         assert!(table.endurable_loss(1125.0, 90.0) < at_grid);
     }
 
+    fn measured(speed_rpm: f64, end_winding_c: f64) -> Measurements {
+        Measurements { speed_rpm, end_winding_c, rotor_c: 100.0, inlet_c: 65.0 }
+    }
+
     #[test]
     fn plp_is_inactive_until_its_threshold_then_latched() {
         let params = Params::default();
         let mut c = DeratingController::new(Strategy::Plp, &params);
-        let cold = c.limits(5000.0, 150.0, 65.0);
+        let cold = c.limits(&measured(5000.0, 150.0));
         assert!(!cold.derating_active);
         assert_eq!(cold.positive, 250.0);
-        c.record(5000.0, 176.5, 3000.0, 65.0, 0.01);
-        let hot = c.limits(5000.0, 170.0, 65.0);
+        assert_eq!(cold.limiter, Limiter::Envelope);
+        c.record(&measured(5000.0, 176.5), &MeasuredLosses { end_winding_w: 3000.0, rotor_w: 300.0 }, 0.01);
+        let hot = c.limits(&measured(5000.0, 170.0));
         assert!(hot.derating_active, "latched after reaching 176 degC");
         assert!(hot.positive < 250.0 && hot.negative > -hot.positive);
-        // the last resort overrules: zero torque at 183 degC
-        let limit = c.limits(5000.0, 183.0, 65.0);
+        // the last resort overrules: zero torque at the critical temperature
+        let limit = c.limits(&measured(5000.0, 180.0));
         assert_eq!(limit.positive, 0.0);
         assert_eq!(limit.negative, 0.0);
+        assert!(limit.safety_limiting());
+    }
+
+    #[test]
+    fn the_guards_torque_puts_the_prediction_on_the_limit() {
+        let params = Params::default();
+        let c = DeratingController::new(Strategy::Plp, &params);
+        let m = measured(4000.0, 178.0);
+        let envelope = c.motor.max_torque(m.speed_rpm);
+        let start = NodeTemps { end_winding_c: 178.0, stator_c: 130.0, rotor_c: 100.0 };
+        let limit = 179.5;
+        let torque = c.largest_torque_below(Critical::EndWinding, &start, &m, envelope, 2.0, limit);
+        assert!(torque > 0.0 && torque < envelope, "{torque}");
+        // the same prediction by hand at that torque lands on the limit
+        let copper = CopperTemps { end_winding_c: 180.0, stator_c: 178.0 };
+        let mut temps = start;
+        c.net.step(&mut temps, &c.motor.losses(torque, m.speed_rpm, copper), m.speed_rpm, m.inlet_c, 2.0);
+        assert!((temps.end_winding_c - limit).abs() < 1e-9, "{}", temps.end_winding_c);
+        // cold: the whole envelope; past the limit already even without torque: none
+        assert_eq!(c.largest_torque_below(Critical::EndWinding, &NodeTemps::uniform(100.0), &m, envelope, 2.0, limit), envelope);
+        let hot = NodeTemps { end_winding_c: 183.0, stator_c: 183.0, rotor_c: 150.0 };
+        assert_eq!(c.largest_torque_below(Critical::EndWinding, &hot, &m, envelope, 2.0, limit), 0.0);
+    }
+
+    #[test]
+    fn rotor_table_points_reach_the_rotor_critical_temperature() {
+        let mut params = Params::default();
+        params.plp.rotor.critical_c = 130.0;
+        let tables = PlpTables::generate(&params);
+        let motor = Motor::new(params.motor.clone());
+        let net = ThermalNetwork::new(params.thermal.clone(), 15_000.0);
+        let t = &tables.rotor;
+        assert_eq!(t.component, Critical::Rotor);
+        for i in [8, 30, 60] {
+            let ss = steady_state(&motor, &net, t.torque_nm[i][0], t.speeds_rpm[i], t.inlets_c[0]).unwrap();
+            assert!((ss.temps.rotor_c - 130.0).abs() < 1e-6, "n={}: {}", t.speeds_rpm[i], ss.temps.rotor_c);
+            assert!((ss.losses.rotor - t.loss_w[i][0]).abs() < 1e-6);
+        }
+        // the rotor loss inverts to its torque
+        let torque = motor.torque_for_rotor_loss(motor.rotor_loss(120.0, 9000.0), 9000.0);
+        assert!((torque - 120.0).abs() < 1e-9, "{torque}");
+    }
+
+    #[test]
+    fn settling_lowers_the_factor_only_above_its_target_and_recovers_slowly() {
+        let params = Params::default();
+        let mut c = DeratingController::new(Strategy::Plp, &params);
+        let losses = MeasuredLosses { end_winding_w: 2000.0, rotor_w: 300.0 };
+        for _ in 0..1000 {
+            c.record(&measured(5000.0, 177.0), &losses, 0.01);
+        }
+        assert_eq!(c.settle_factor(Critical::EndWinding), 1.0, "below the target (178 degC) nothing moves");
+        for _ in 0..1000 {
+            c.record(&measured(5000.0, 179.0), &losses, 0.01);
+        }
+        let lowered = c.settle_factor(Critical::EndWinding);
+        let expected = 1.0 - params.plp.settle.rate_down * 1.0 * 10.0;
+        assert!((lowered - expected).abs() < 1e-9, "{lowered} vs {expected}");
+        // back below the target, the window still holds the peak: no recovery yet
+        for _ in 0..100 {
+            c.record(&measured(5000.0, 170.0), &losses, 0.01);
+        }
+        assert_eq!(c.settle_factor(Critical::EndWinding), lowered);
+        assert_eq!(c.settle_factor(Critical::Rotor), 1.0, "the rotor never came near its limit");
+    }
+
+    #[test]
+    fn nonsense_critical_temperatures_give_a_table_not_a_hang() {
+        let mut params = Params::default();
+        for critical in [f64::NAN, 6000.0, -300.0] {
+            params.plp.critical_c = critical;
+            params.plp.last_resort = BasicParams { start_c: critical - 1.0, end_c: critical };
+            let motor = Motor::new(params.motor.clone());
+            let net = ThermalNetwork::new(params.thermal.clone(), 15_000.0);
+            let table = EnduranceTable::generate(&motor, &net, &params.plp);
+            assert_eq!(table.speeds_rpm.len(), 61, "critical {critical}");
+        }
     }
 }

@@ -60,6 +60,10 @@ pub struct Summary {
     pub energy_kwh_per_100km: f64,
     pub max_temp_c: MaxTemps,
     pub derating_active_since_s: Option<f64>,
+    /// Time the end windings spent above the warning temperature (critical - 1 K) [s].
+    pub time_above_warning_s: f64,
+    /// Time the predictive guard or the last resort limited the torque [s].
+    pub time_safety_limiting_s: f64,
     /// False if the run stopped at its time limit before finishing its laps.
     pub completed: bool,
 }
@@ -126,6 +130,7 @@ pub struct StepRecord {
     pub normalised_motor: f64,
     pub normalised_generator: f64,
     pub derating_active: bool,
+    pub safety_limiting: bool,
     pub electrical_power_w: f64,
     pub temps: NodeTemps,
     pub distance_start_m: f64,
@@ -141,11 +146,14 @@ pub struct MetricsRecorder {
     max_temps: NodeTemps,
     active_since_s: Option<f64>,
     distance_m: f64,
-    start_time_s: f64,
+    warning_c: f64,
+    above_warning_s: f64,
+    safety_limiting_s: f64,
 }
 
 impl MetricsRecorder {
-    pub fn new(lap_length: f64, fluctuation_bin_rpm: f64, initial: NodeTemps) -> Self {
+    /// `warning_c`: the end-winding temperature whose exceedance is timed [degC].
+    pub fn new(lap_length: f64, fluctuation_bin_rpm: f64, initial: NodeTemps, warning_c: f64) -> Self {
         Self {
             fluct_motor: FluctuationNumber::new(fluctuation_bin_rpm),
             fluct_generator: FluctuationNumber::new(fluctuation_bin_rpm),
@@ -154,7 +162,9 @@ impl MetricsRecorder {
             max_temps: initial,
             active_since_s: None,
             distance_m: 0.0,
-            start_time_s: 0.0,
+            warning_c,
+            above_warning_s: 0.0,
+            safety_limiting_s: 0.0,
         }
     }
 
@@ -163,6 +173,12 @@ impl MetricsRecorder {
         self.fluct_generator.record(r.motor_speed_rpm, r.normalised_generator);
         self.energy_j += r.electrical_power_w * r.dt;
         self.max_temps = self.max_temps.max_with(&r.temps);
+        if r.temps.end_winding_c > self.warning_c {
+            self.above_warning_s += r.dt;
+        }
+        if r.safety_limiting {
+            self.safety_limiting_s += r.dt;
+        }
         if r.derating_active && self.active_since_s.is_none() {
             self.active_since_s = Some(r.time_s);
         }
@@ -188,7 +204,7 @@ impl MetricsRecorder {
     }
 
     pub fn summary(&self, strategy: &str, completed: bool) -> Summary {
-        let lap_times_s = self.laps.lap_times(self.start_time_s);
+        let lap_times_s = self.laps.lap_times(0.0);
         let km = self.distance_m / 1000.0;
         Summary {
             strategy: strategy.to_string(),
@@ -199,6 +215,8 @@ impl MetricsRecorder {
             energy_kwh_per_100km: if km > 0.0 { self.energy_j / 3.6e6 / km * 100.0 } else { 0.0 },
             max_temp_c: MaxTemps { end_winding: self.max_temps.end_winding_c, stator: self.max_temps.stator_c, rotor: self.max_temps.rotor_c },
             derating_active_since_s: self.active_since_s,
+            time_above_warning_s: self.above_warning_s,
+            time_safety_limiting_s: self.safety_limiting_s,
             completed,
         }
     }
@@ -222,7 +240,7 @@ mod tests {
 
     #[test]
     fn lap_crossings_are_interpolated() {
-        let mut m = MetricsRecorder::new(100.0, 50.0, NodeTemps::uniform(65.0));
+        let mut m = MetricsRecorder::new(100.0, 50.0, NodeTemps::uniform(65.0), 179.0);
         let rec = |t: f64, s0: f64, s1: f64| StepRecord {
             time_s: t,
             dt: 1.0,
@@ -230,6 +248,7 @@ mod tests {
             normalised_motor: 1.0,
             normalised_generator: 1.0,
             derating_active: false,
+            safety_limiting: false,
             electrical_power_w: 3.6e6,
             temps: NodeTemps::uniform(65.0),
             distance_start_m: s0,

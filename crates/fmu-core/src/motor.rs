@@ -96,6 +96,26 @@ impl Motor {
         NodeLosses { end_winding, stator: slot + f_fe * iron, rotor: (1.0 - f_fe) * iron + magnet }
     }
 
+    /// Heat into the rotor [W]: its share of the iron loss and the magnet loss.
+    pub fn rotor_loss(&self, torque: f64, speed_rpm: f64) -> f64 {
+        self.losses(torque, speed_rpm, CopperTemps::uniform(20.0)).rotor
+    }
+
+    /// The torque magnitude [N*m] whose rotor loss equals `loss` (not limited to T_max(n)):
+    /// the rotor loss is affine in |T|; 0 below its zero-torque value, infinite where the
+    /// torque does not change it (standstill).
+    pub fn torque_for_rotor_loss(&self, loss: f64, speed_rpm: f64) -> f64 {
+        let at_zero = self.rotor_loss(0.0, speed_rpm);
+        let slope = (self.rotor_loss(self.p.max_torque, speed_rpm) - at_zero) / self.p.max_torque;
+        if loss <= at_zero {
+            return 0.0;
+        }
+        if slope <= 0.0 {
+            return f64::INFINITY;
+        }
+        (loss - at_zero) / slope
+    }
+
     /// Magnet loss [W] (it heats the rotor).
     pub fn magnet_loss(&self, torque: f64, speed_rpm: f64) -> f64 {
         let x = speed_rpm.abs() / self.p.max_speed_rpm;

@@ -183,7 +183,6 @@ impl Default for BasicParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LearningParams {
-    /// Off by default, as the issue asks.
     pub enabled: bool,
     /// Time the prediction and the measurement are compared over (first-order filter) [s].
     pub time_constant_s: f64,
@@ -200,7 +199,7 @@ pub struct LearningParams {
 
 impl Default for LearningParams {
     fn default() -> Self {
-        Self { enabled: false, time_constant_s: 30.0, delay_s: 10.0, gain: 1.25, min_factor: 0.6, max_factor: 1.1 }
+        Self { enabled: true, time_constant_s: 30.0, delay_s: 10.0, gain: 1.25, min_factor: 0.6, max_factor: 1.1 }
     }
 }
 
@@ -227,6 +226,80 @@ pub struct PlpParams {
     pub table_inlet_max_c: f64,
     pub table_inlet_step_c: f64,
     pub learning: LearningParams,
+    /// The settling loop on the peak temperatures (beyond the paper).
+    pub settle: SettleParams,
+    /// The predictive guard (beyond the paper).
+    pub guard: GuardParams,
+    /// The rotor (magnets) as the second critical component (paper 3.3.1).
+    pub rotor: RotorLimitParams,
+}
+
+/// The settling loop: a slow factor on each endurable-loss table that moves the peak
+/// temperature of the long window toward a target below the critical one, so that the
+/// torque curve settles at a level the circuit and the stint can sustain.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SettleParams {
+    pub enabled: bool,
+    /// The target peak lies this far below the critical temperature [K].
+    pub margin_k: f64,
+    /// Window of the peak temperature [s]: a lap or more, so the peak does not dip between
+    /// a lap's hot sections.
+    pub window_s: f64,
+    /// Factor decrease per kelvin above the target and second [1/(K*s)].
+    pub rate_down: f64,
+    /// Factor increase per kelvin below the target and second [1/(K*s)]: slower than the
+    /// decrease, so the factor settles at a level the stint sustains instead of cycling.
+    pub rate_up: f64,
+    /// Lower bound of the factor [-] (the upper bound is 1: the table as generated).
+    pub min_factor: f64,
+}
+
+impl Default for SettleParams {
+    fn default() -> Self {
+        Self { enabled: true, margin_k: 2.0, window_s: 200.0, rate_down: 1e-3, rate_up: 1e-4, min_factor: 0.5 }
+    }
+}
+
+/// The predictive guard: the controller's own thermal model, started from the measured
+/// temperatures and corrected by a disturbance observer, is run forward over a short horizon
+/// at constant torque; the torque is capped so that the prediction stays below the critical
+/// temperature by a margin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GuardParams {
+    pub enabled: bool,
+    /// Prediction horizon for the end windings [s].
+    pub horizon_s: f64,
+    /// Prediction horizon for the rotor, a slower node [s].
+    pub rotor_horizon_s: f64,
+    /// The prediction stays this far below the critical temperature [K].
+    pub margin_k: f64,
+    /// Time constant of the disturbance observer that learns the model's error as a heat
+    /// flow into the measured nodes [s].
+    pub observer_time_constant_s: f64,
+}
+
+impl Default for GuardParams {
+    fn default() -> Self {
+        Self { enabled: true, horizon_s: 2.0, rotor_horizon_s: 60.0, margin_k: 0.5, observer_time_constant_s: 5.0 }
+    }
+}
+
+/// The rotor's critical temperature and when PLP starts to derate for it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RotorLimitParams {
+    /// Critical rotor (magnet) temperature [degC].
+    pub critical_c: f64,
+    /// PLP derates for the rotor (latched) from this rotor temperature [degC].
+    pub activation_c: f64,
+}
+
+impl Default for RotorLimitParams {
+    fn default() -> Self {
+        Self { critical_c: 160.0, activation_c: 156.0 }
+    }
 }
 
 impl Default for PlpParams {
@@ -237,12 +310,15 @@ impl Default for PlpParams {
             window_long_s: 60.0,
             window_short_s: 10.0,
             negative_power_factor: 0.3,
-            last_resort: BasicParams { start_c: 179.0, end_c: 183.0 },
+            last_resort: BasicParams { start_c: 179.0, end_c: 180.0 },
             table_speed_step_rpm: 250.0,
             table_inlet_min_c: 40.0,
             table_inlet_max_c: 90.0,
             table_inlet_step_c: 5.0,
             learning: LearningParams::default(),
+            settle: SettleParams::default(),
+            guard: GuardParams::default(),
+            rotor: RotorLimitParams::default(),
         }
     }
 }
@@ -329,6 +405,13 @@ impl Params {
             ("plp.table_speed_step_rpm", self.plp.table_speed_step_rpm),
             ("plp.table_inlet_step_c", self.plp.table_inlet_step_c),
             ("plp.learning.time_constant_s", self.plp.learning.time_constant_s),
+            ("plp.settle.window_s", self.plp.settle.window_s),
+            ("plp.settle.rate_down", self.plp.settle.rate_down),
+            ("plp.settle.rate_up", self.plp.settle.rate_up),
+            ("plp.settle.min_factor", self.plp.settle.min_factor),
+            ("plp.guard.horizon_s", self.plp.guard.horizon_s),
+            ("plp.guard.rotor_horizon_s", self.plp.guard.rotor_horizon_s),
+            ("plp.guard.observer_time_constant_s", self.plp.guard.observer_time_constant_s),
             ("sim.dt", self.sim.dt),
             ("sim.fluctuation_bin_rpm", self.sim.fluctuation_bin_rpm),
         ];
@@ -352,6 +435,23 @@ impl Params {
             if !(curve.start_c.is_finite() && curve.end_c > curve.start_c) {
                 return Err(crate::Error::InvalidParameter { name: format!("{name}.end_c"), reason: "must be above start_c".into() });
             }
+        }
+        if self.plp.last_resort.end_c > self.plp.critical_c {
+            return Err(crate::Error::InvalidParameter {
+                name: "plp.last_resort.end_c".into(),
+                reason: format!("must not lie above plp.critical_c ({} degC): the last resort ends at or below the critical temperature", self.plp.critical_c),
+            });
+        }
+        for (name, value) in [("plp.settle.margin_k", self.plp.settle.margin_k), ("plp.guard.margin_k", self.plp.guard.margin_k)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(crate::Error::InvalidParameter { name: name.into(), reason: format!("must be a non-negative number, got {value}") });
+            }
+        }
+        if self.plp.settle.min_factor > 1.0 {
+            return Err(crate::Error::InvalidParameter { name: "plp.settle.min_factor".into(), reason: "must not be above 1".into() });
+        }
+        if !(self.plp.rotor.activation_c.is_finite() && self.plp.rotor.activation_c <= self.plp.rotor.critical_c) {
+            return Err(crate::Error::InvalidParameter { name: "plp.rotor.activation_c".into(), reason: "must be a number not above plp.rotor.critical_c".into() });
         }
         if self.plp.table_inlet_max_c < self.plp.table_inlet_min_c {
             return Err(crate::Error::InvalidParameter { name: "plp.table_inlet_max_c".into(), reason: "must not be below table_inlet_min_c".into() });
@@ -445,6 +545,19 @@ pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
     "plp.learning.gain", "1", "Learning: gain on the relative temperature-rise error";
     "plp.learning.min_factor", "1", "Learning: lower bound of the factor";
     "plp.learning.max_factor", "1", "Learning: upper bound of the factor";
+    "plp.settle.enabled", "1", "Settling loop on the peak temperatures on";
+    "plp.settle.margin_k", "K", "Settling: the target peak lies this far below the critical temperature";
+    "plp.settle.window_s", "s", "Settling: window of the peak temperature";
+    "plp.settle.rate_down", "1/(K.s)", "Settling: factor decrease per kelvin above the target and second";
+    "plp.settle.rate_up", "1/(K.s)", "Settling: factor increase per kelvin below the target and second";
+    "plp.settle.min_factor", "1", "Settling: lower bound of the factor";
+    "plp.guard.enabled", "1", "Predictive guard on";
+    "plp.guard.horizon_s", "s", "Guard: prediction horizon for the end windings";
+    "plp.guard.rotor_horizon_s", "s", "Guard: prediction horizon for the rotor";
+    "plp.guard.margin_k", "K", "Guard: the prediction stays this far below the critical temperature";
+    "plp.guard.observer_time_constant_s", "s", "Guard: time constant of the disturbance observer";
+    "plp.rotor.critical_c", "degC", "Critical rotor (magnet) temperature";
+    "plp.rotor.activation_c", "degC", "PLP derates for the rotor from this rotor temperature";
     "sim.dt", "s", "Time step";
     "sim.laps", "1", "Laps to drive";
     "sim.coolant_inlet_c", "degC", "Coolant inlet temperature";

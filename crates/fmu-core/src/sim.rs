@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
-use crate::derating::{DeratingController, EnduranceTable, Strategy};
+use crate::derating::{DeratingController, MeasuredLosses, Measurements, PlpTables, Strategy};
 use crate::metrics::{MetricsRecorder, StepRecord, Summary};
 use crate::thermal::MotorThermal;
 use crate::track::Track;
@@ -33,6 +33,8 @@ pub struct Sample {
     pub normalised_motor: f64,
     pub normalised_generator: f64,
     pub derating_active: bool,
+    /// The predictive guard or the last resort limits the motoring torque.
+    pub safety_limiting: bool,
     pub load_ratio: f64,
     pub learning_factor: f64,
     pub end_winding_c: f64,
@@ -57,8 +59,8 @@ pub struct RunOptions {
     pub strategy: Strategy,
     /// Keep every `record_every`-th step in the time series (0 keeps none).
     pub record_every: usize,
-    /// A table made beforehand for the same motor and thermal parameters.
-    pub table: Option<Arc<EnduranceTable>>,
+    /// Tables made beforehand for the same motor and thermal parameters.
+    pub tables: Option<Arc<PlpTables>>,
     /// Motor parameters of the plant, if it differs from what the controller assumes
     /// (e.g. an aged motor); the controller's table always comes from `params`.
     pub plant_thermal: Option<crate::params::ThermalParams>,
@@ -66,7 +68,7 @@ pub struct RunOptions {
 
 impl RunOptions {
     pub fn new(strategy: Strategy) -> Self {
-        Self { strategy, record_every: 1, table: None, plant_thermal: None }
+        Self { strategy, record_every: 1, tables: None, plant_thermal: None }
     }
 }
 
@@ -82,7 +84,7 @@ pub struct LapSystem {
 
 impl LapSystem {
     pub fn new(params: &Params, track: &Track, options: &RunOptions) -> Self {
-        let controller = DeratingController::with_table(options.strategy, params, options.table.clone());
+        let controller = DeratingController::with_tables(options.strategy, params, options.tables.clone());
         let mut plant = params.clone();
         if let Some(thermal) = &options.plant_thermal {
             plant.thermal = thermal.clone();
@@ -107,7 +109,8 @@ impl LapSystem {
         let time_s = self.time();
         let speed_rpm = self.vehicle.motor_speed_rpm();
         let temps = self.motor.temps;
-        let limits = self.controller.limits(speed_rpm, temps.end_winding_c, self.inlet_c);
+        let measured = Measurements { speed_rpm, end_winding_c: temps.end_winding_c, rotor_c: temps.rotor_c, inlet_c: self.inlet_c };
+        let limits = self.controller.limits(&measured);
         let plan = self.vehicle.plan(limits.positive, limits.negative, dt);
         let losses = self.motor.losses(plan.motor_torque, speed_rpm);
         let electrical_power_w = self.motor.motor.electrical_power(plan.motor_torque, speed_rpm, &losses);
@@ -124,6 +127,7 @@ impl LapSystem {
             normalised_motor: limits.normalised_motor(),
             normalised_generator: limits.normalised_generator(),
             derating_active: limits.derating_active,
+            safety_limiting: limits.safety_limiting(),
             load_ratio: limits.load_ratio,
             learning_factor: self.controller.learning_factor(),
             end_winding_c: temps.end_winding_c,
@@ -135,7 +139,7 @@ impl LapSystem {
             fluctuation_motor: 0.0,
             fluctuation_generator: 0.0,
         };
-        self.controller.record(speed_rpm, temps.end_winding_c, losses.end_winding, self.inlet_c, dt);
+        self.controller.record(&measured, &MeasuredLosses { end_winding_w: losses.end_winding, rotor_w: losses.rotor }, dt);
         self.motor.network.step(&mut self.motor.temps, &losses, speed_rpm, self.inlet_c, dt);
         self.vehicle.apply(&plan);
         self.ticks += 1;
@@ -152,6 +156,7 @@ pub fn step_record(row: &Sample, dt: f64, distance_end_m: f64) -> StepRecord {
         normalised_motor: row.normalised_motor,
         normalised_generator: row.normalised_generator,
         derating_active: row.derating_active,
+        safety_limiting: row.safety_limiting,
         electrical_power_w: row.electrical_power_w,
         temps: crate::thermal::NodeTemps { end_winding_c: row.end_winding_c, stator_c: row.stator_c, rotor_c: row.rotor_c },
         distance_start_m: row.distance_m,
@@ -182,7 +187,7 @@ impl<'a> LapRecorder<'a> {
     pub fn new(params: &Params, lap_length: f64, limit_s: f64, record_every: usize, progress: &'a mut dyn FnMut(f64)) -> Self {
         let initial = crate::thermal::NodeTemps::uniform(params.sim.initial_temp_c);
         Self {
-            metrics: MetricsRecorder::new(lap_length, params.sim.fluctuation_bin_rpm, initial),
+            metrics: MetricsRecorder::new(lap_length, params.sim.fluctuation_bin_rpm, initial, params.plp.critical_c - 1.0),
             series: Vec::new(),
             record_every,
             dt: params.sim.dt,

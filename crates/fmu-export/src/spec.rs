@@ -70,6 +70,8 @@ pub struct Variable {
     pub start: Option<f64>,
     pub start_string: Option<String>,
     pub min: Option<f64>,
+    /// A difference (FMI relativeQuantity): no display-unit offset applies.
+    pub relative_quantity: bool,
     /// For outputs: the names of the inputs they depend on at the same instant.
     pub depends_on: &'static [&'static str],
     /// For parameters taken from the core's tree: its dotted path and the unit conversion.
@@ -88,6 +90,7 @@ impl Variable {
             start: None,
             start_string: None,
             min: None,
+            relative_quantity: false,
             depends_on: &[],
             core_path: None,
         }
@@ -149,6 +152,8 @@ pub fn core_parameters(prefixes: &[&str]) -> Vec<Variable> {
             let mut v = Variable::parameter(&fmu_parameter_name(info.path), kind.clone(), start, info.description);
             if kind == Kind::Real {
                 v.unit = Some(unit);
+                // Core temperatures in K (not degC) are differences: margins, steps.
+                v.relative_quantity = info.unit == "K";
             }
             v.core_path = Some((info.path, conversion));
             v
@@ -219,6 +224,10 @@ fn unit_definition(name: &str) -> md::Unit {
         }), vec![]),
         "A" => (base(&|b| b.a = Some(1)), vec![]),
         "1/K" => (base(&|b| b.k = Some(-1)), vec![]),
+        "1/(K.s)" => (base(&|b| {
+            b.k = Some(-1);
+            b.s = Some(-1)
+        }), vec![]),
         "J/K" => (base(&|b| {
             b.kg = Some(1);
             b.m = Some(2);
@@ -350,7 +359,9 @@ impl ModelSpec {
             Kind::Real => md::VariableKind::Real(md::RealVariable {
                 declared_type: None,
                 unit: v.unit.map(String::from),
-                display_unit: v.unit.and_then(display_unit_of),
+                // A difference in K is shown in K: degC's offset would turn 1.5 K into -271.65 degC.
+                display_unit: if v.relative_quantity { None } else { v.unit.and_then(display_unit_of) },
+                relative_quantity: v.relative_quantity.then_some(true),
                 min: v.min,
                 max: None,
                 start: v.start,
@@ -379,7 +390,10 @@ impl ModelSpec {
     pub fn guid(&self) -> String {
         let mut interface = format!("{} {}\n", self.identifier, env!("CARGO_PKG_VERSION"));
         for (vr, v) in self.variables.iter().enumerate() {
-            interface += &format!("{vr} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}\n", v.name, v.kind, v.causality, v.variability, v.unit, v.start, v.start_string, v.min, v.depends_on);
+            interface += &format!(
+                "{vr} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {} {:?}\n",
+                v.name, v.kind, v.causality, v.variability, v.unit, v.start, v.start_string, v.min, v.relative_quantity, v.depends_on
+            );
         }
         format!("{{{}}}", uuid::Uuid::new_v5(&uuid::Uuid::NAMESPACE_OID, interface.as_bytes()))
     }

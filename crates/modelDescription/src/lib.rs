@@ -313,6 +313,9 @@ pub struct RealVariable {
     pub unit: Option<String>,
     #[serde(rename = "@displayUnit", default, skip_serializing_if = "Option::is_none")]
     pub display_unit: Option<String>,
+    /// True for a difference (a temperature difference in K takes no offset to degC).
+    #[serde(rename = "@relativeQuantity", default, skip_serializing_if = "Option::is_none")]
+    pub relative_quantity: Option<bool>,
     #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
     pub min: Option<f64>,
     #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]

@@ -3,14 +3,14 @@
 
 use std::path::Path;
 
-use fmu_core::derating::{ControllerState, DeratingController, Strategy};
+use fmu_core::derating::{ControllerState, DeratingController, MeasuredLosses, Measurements, Strategy};
 use fmu_core::params::rad_s_to_rpm;
 
 use super::{declare_variables, FmuModel, Values};
 use crate::spec::{core_parameters, Conversion, Kind, ModelSpec, Variable};
 
 const K: Conversion = Conversion::CelsiusToKelvin;
-const LIMIT_INPUTS: &[&str] = &["motor_speed", "end_winding_temperature", "coolant_inlet_temperature"];
+const LIMIT_INPUTS: &[&str] = &["motor_speed", "end_winding_temperature", "rotor_temperature", "coolant_inlet_temperature"];
 pub const STRATEGY_ITEMS: &[(&str, &str)] = &[
     ("basic", "Linear temperature derating (paper 3.1)"),
     ("plp", "Power-Loss-Prediction with the basic curve as last resort (paper 3.3)"),
@@ -23,14 +23,17 @@ declare_variables!(V {
     EndWinding => Variable::input("end_winding_temperature", "K", K.to_fmu(65.0), "End-winding temperature (sensor or model)").with_min(0.0),
     EndWindingLoss => Variable::input("end_winding_loss", "W", 0.0, "End-winding copper loss, recorded into the floating windows at each step"),
     CoolantInlet => Variable::input("coolant_inlet_temperature", "K", K.to_fmu(65.0), "Coolant inlet temperature").with_min(0.0),
+    Rotor => Variable::input("rotor_temperature", "K", K.to_fmu(65.0), "Rotor (magnet) temperature (sensor or model)").with_min(0.0),
+    RotorLoss => Variable::input("rotor_loss", "W", 0.0, "Heat into the rotor (iron share and magnet loss), recorded into the rotor's floating windows at each step"),
     AllowedPositive => Variable::output("allowed_torque_positive", "N.m", LIMIT_INPUTS, "Allowed motoring torque (>= 0)"),
     AllowedNegative => Variable::output("allowed_torque_negative", "N.m", LIMIT_INPUTS, "Allowed regenerating torque (<= 0)"),
     MaxTorque => Variable::output("max_torque", "N.m", &["motor_speed"], "Torque envelope T_max(n)"),
     NormalisedMotor => Variable::output("normalised_torque_motor", "1", LIMIT_INPUTS, "Allowed motoring torque / T_max(n)"),
     NormalisedGenerator => Variable::output("normalised_torque_generator", "1", LIMIT_INPUTS, "Allowed regenerating torque magnitude / T_max(n)"),
     DeratingActive => Variable::discrete_output("derating_active", Kind::Boolean, LIMIT_INPUTS, "Derating is active"),
+    SafetyLimiting => Variable::discrete_output("safety_limiting", Kind::Boolean, LIMIT_INPUTS, "The predictive guard or the closed-loop last resort limits the motoring torque"),
     LoadRatio => Variable::output("load_ratio", "1", &[], "Load ratio tau of the floating windows (eq. 5)"),
-    LearningFactor => Variable::output("learning_factor", "1", &[], "Learning factor on the table's output (1 when learning is off)"),
+    LearningFactor => Variable::output("learning_factor", "1", &[], "Factor on the end windings' table: learning times settling (1 when both are off)"),
     PredictedEndWinding => Variable::output("predicted_end_winding_temperature", "K", &[], "The nominal model's end-winding temperature (learning's prediction)"),
     StrategyParameter => Variable::parameter("strategy", STRATEGY, 2.0, "Derating strategy"),
 });
@@ -46,6 +49,16 @@ fn strategy_from(value: f64) -> Result<Strategy, String> {
         2 => Ok(Strategy::Plp),
         3 => Ok(Strategy::None),
         other => Err(format!("strategy {other} is not one of 1 (basic), 2 (plp), 3 (none)")),
+    }
+}
+
+/// The inputs in the core's units.
+fn measurements(values: &Values) -> Measurements {
+    Measurements {
+        speed_rpm: rad_s_to_rpm(values.get(V::MotorSpeed)),
+        end_winding_c: K.to_core(values.get(V::EndWinding)),
+        rotor_c: K.to_core(values.get(V::Rotor)),
+        inlet_c: K.to_core(values.get(V::CoolantInlet)),
     }
 }
 
@@ -76,24 +89,20 @@ impl FmuModel for DeratingControllerFmu {
     }
 
     fn feedthrough_outputs(&self, values: &mut Values) {
-        let limits = self.core.limits(rad_s_to_rpm(values.get(V::MotorSpeed)), K.to_core(values.get(V::EndWinding)), K.to_core(values.get(V::CoolantInlet)));
+        let limits = self.core.limits(&measurements(values));
         values.set(V::AllowedPositive, limits.positive);
         values.set(V::AllowedNegative, limits.negative);
         values.set(V::MaxTorque, limits.envelope);
         values.set(V::NormalisedMotor, limits.normalised_motor());
         values.set(V::NormalisedGenerator, limits.normalised_generator());
         values.set(V::DeratingActive, if limits.derating_active { 1.0 } else { 0.0 });
+        values.set(V::SafetyLimiting, if limits.safety_limiting() { 1.0 } else { 0.0 });
     }
 
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
         let was_active = self.core.state.active_since_s.is_some();
-        self.core.record(
-            rad_s_to_rpm(values.get(V::MotorSpeed)),
-            K.to_core(values.get(V::EndWinding)),
-            values.get(V::EndWindingLoss),
-            K.to_core(values.get(V::CoolantInlet)),
-            h,
-        );
+        let losses = MeasuredLosses { end_winding_w: values.get(V::EndWindingLoss), rotor_w: values.get(V::RotorLoss) };
+        self.core.record(&measurements(values), &losses, h);
         let became_active = !was_active && self.core.state.active_since_s.is_some();
         Ok(became_active.then(|| format!("{} derating became active at t = {time} s", self.core.strategy().name())))
     }

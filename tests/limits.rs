@@ -1,0 +1,65 @@
+//! The controller's promise, as issue 10 states it: whatever the circuit, stint, coolant
+//! inlet temperature (40-90 degC) or ageing of the motor (R12 up to x2, C2 down to x0.7,
+//! which the controller does not know), neither strategy lets the end windings pass their
+//! critical temperature by more than 0.05 K, and with a low rotor limit PLP keeps the
+//! rotor below it too. The circuits are the embedded ones and a synthetic oval of long
+//! full-load straights, not the example circuits strategies were looked at on.
+
+use std::sync::Arc;
+
+use derating::study::{cases, run_study, StudyRow};
+use fmu_core::derating::Strategy;
+use fmu_core::track::{Segment, Track};
+use fmu_core::Params;
+
+/// Two 1.2 km straights joined by hairpins of 60 m radius: long full-load sections.
+fn full_load_oval() -> Track {
+    let hairpin = Segment { length: std::f64::consts::PI * 60.0, k0: 1.0 / 60.0, k1: 1.0 / 60.0 };
+    let straight = Segment { length: 1200.0, k0: 0.0, k1: 0.0 };
+    Track::from_segments("full-load oval", vec![straight, hairpin, straight, hairpin]).unwrap()
+}
+
+fn tracks() -> Vec<Arc<Track>> {
+    vec![Arc::new(Track::default_circuit()), Arc::new(Track::test_track()), Arc::new(full_load_oval())]
+}
+
+fn describe(r: &StudyRow) -> String {
+    format!("{} {} laps, coolant {} degC, R12 x{}, C2 x{}, {}", r.circuit, r.laps, r.coolant_c, r.r12_factor, r.c2_factor, r.strategy)
+}
+
+const TOLERANCE_K: f64 = 0.05;
+
+#[test]
+fn end_windings_stay_below_critical_on_any_circuit_coolant_and_aged_motor() {
+    let params = Params::default();
+    let grid = cases(&tracks(), 8, &[40.0, 65.0, 90.0], &[1.0, 1.5, 2.0], &[1.0, 0.7], &[Strategy::Basic, Strategy::Plp]);
+    let rows = run_study(&params, &grid, &|_| {});
+    assert_eq!(rows.len(), 3 * 3 * 3 * 2 * 2);
+    for r in &rows {
+        assert!(r.completed, "{}: did not finish", describe(r));
+        assert!(r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K, "{}: end windings at {:.3} degC", describe(r), r.max_end_winding_c);
+    }
+}
+
+#[test]
+fn a_long_stint_on_an_aged_motor_stays_below_critical() {
+    let params = Params::default();
+    let grid = cases(&[Arc::new(Track::default_circuit())], 30, &[65.0], &[1.0, 2.0], &[1.0, 0.7], &[Strategy::Basic, Strategy::Plp]);
+    for r in run_study(&params, &grid, &|_| {}) {
+        assert!(r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K, "{}: end windings at {:.3} degC", describe(&r), r.max_end_winding_c);
+    }
+}
+
+#[test]
+fn a_low_rotor_limit_binds_and_holds() {
+    let mut params = Params::default();
+    params.plp.rotor.critical_c = 110.0;
+    params.plp.rotor.activation_c = 106.0;
+    let grid = cases(&tracks(), 8, &[80.0, 90.0], &[1.0], &[1.0], &[Strategy::Plp]);
+    let unlimited = run_study(&Params::default(), &grid, &|_| {});
+    for (r, free) in run_study(&params, &grid, &|_| {}).iter().zip(&unlimited) {
+        assert!(free.max_rotor_c > 115.0, "{}: the rotor limit would not bind ({:.1} degC)", describe(free), free.max_rotor_c);
+        assert!(r.max_rotor_c <= 110.0 + TOLERANCE_K, "{}: rotor at {:.3} degC", describe(r), r.max_rotor_c);
+        assert!(r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K, "{}", describe(r));
+    }
+}
