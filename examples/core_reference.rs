@@ -55,7 +55,8 @@ fn main() -> Result<(), Box<dyn Error>> {
                 let m = Measurements {
                     speed_rpm: rad_s_to_rpm(row[n]),
                     end_winding_c: row[ew] - K,
-                    rotor_c: rotor.map_or(params.sim.initial_temp_c, |c| row[c] - K),
+                    // the FMU's start value goes through K and back, as an importer's would
+                    rotor_c: rotor.map_or(params.sim.initial_temp_c + K, |c| row[c]) - K,
                     inlet_c: row[inlet] - K,
                 };
                 controller.record(&m, &MeasuredLosses { end_winding_w: row[loss], rotor_w: rotor_loss.map_or(0.0, |c| row[c]) }, h);

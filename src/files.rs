@@ -59,6 +59,27 @@ pub fn load_track(path: Option<&Path>) -> Result<Track, InputError> {
     track.map_err(|e| input_error(path, e.to_string()))
 }
 
+/// The track files a `--tracks` entry names: `handling` (the embedded circuit, as None), a
+/// file, or every .csv and .json file of a folder in name order.
+pub fn track_files(path: &Path) -> Result<Vec<Option<PathBuf>>, InputError> {
+    if path == Path::new("handling") {
+        return Ok(vec![None]);
+    }
+    if !path.is_dir() {
+        return Ok(vec![Some(path.to_path_buf())]);
+    }
+    let entries = std::fs::read_dir(path).map_err(|e| input_error(path, e.to_string()))?;
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv") || e.eq_ignore_ascii_case("json")))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(input_error(path, "holds no track file (.csv or .json)"));
+    }
+    Ok(files.into_iter().map(Some).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -132,6 +132,37 @@ enum Command {
         #[arg(long, default_value_t = 1.2)]
         r12_factor: f64,
     },
+    /// Stints over circuits, coolant temperatures and aged motors, every case with each
+    /// strategy, in parallel: one row per case, a CSV and a plot.
+    Study {
+        /// Track files or folders of them (TUMFTM CSV or JSON segments); `handling` is the
+        /// embedded handling circuit.
+        #[arg(long, value_delimiter = ',', num_args = 1.., default_value = "handling")]
+        tracks: Vec<PathBuf>,
+        /// Laps of each stint.
+        #[arg(long, default_value_t = 10)]
+        laps: u32,
+        /// Coolant inlet temperatures [degC].
+        #[arg(long, value_delimiter = ',', default_value = "65")]
+        coolant: Vec<f64>,
+        /// Factors on the plant's R12 (an aged motor; the controller keeps its parameters).
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        r12_factor: Vec<f64>,
+        /// Factors on the plant's C2.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        c2_factor: Vec<f64>,
+        #[arg(long, value_enum, default_value = "both")]
+        strategy: StrategyChoice,
+        /// Parameter file (TOML or JSON) of the controller and the nominal motor.
+        #[arg(long, value_name = "FILE")]
+        params: Option<PathBuf>,
+        /// Results folder (study.csv, study.png).
+        #[arg(long, default_value = "results/study")]
+        out: PathBuf,
+        /// Print the rows as JSON instead of a table (and show no progress bar).
+        #[arg(long)]
+        json: bool,
+    },
     /// Print the default parameters as TOML: a starting point for `--params`.
     Params,
     /// Write a virtual test-bench log (synthetic: a finer thermal network with sensor lag and noise).
@@ -303,6 +334,10 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Fit { measurements, validation, population, generations, seed, out, json } => fit_command(&measurements, validation.as_deref(), population, generations, seed, &out, json),
+        Command::Study { tracks, laps, coolant, r12_factor, c2_factor, strategy, params, out, json } => {
+            let grid = StudyGrid { tracks: &tracks, laps, coolants_c: &coolant, r12_factors: &r12_factor, c2_factors: &c2_factor, strategy };
+            study_command(&grid, params.as_deref(), &out, json)
+        }
         Command::Params => {
             print!("{}", toml::to_string_pretty(&Params::default())?);
             Ok(())
@@ -632,6 +667,50 @@ fn fit_command(measurements: &Path, validation: Option<&Path>, population: usize
     }
     println!("results in {}/ (fitted.toml works as --params)", out.display());
     Ok(())
+}
+
+/// What `derating study` varies.
+struct StudyGrid<'a> {
+    tracks: &'a [PathBuf],
+    laps: u32,
+    coolants_c: &'a [f64],
+    r12_factors: &'a [f64],
+    c2_factors: &'a [f64],
+    strategy: StrategyChoice,
+}
+
+fn study_command(grid: &StudyGrid, params: Option<&Path>, out: &Path, json: bool) -> Result<()> {
+    let params = files::load_params(params)?;
+    let mut tracks = Vec::new();
+    for path in grid.tracks {
+        for file in files::track_files(path)? {
+            tracks.push(Arc::new(files::load_track(file.as_deref())?));
+        }
+    }
+    let positive = |name: &str, values: &[f64]| match values.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+        Some(v) => Err(files::InputError { path: "command line".into(), message: format!("--{name}: {v} is not a positive factor") }),
+        None => Ok(()),
+    };
+    positive("r12-factor", grid.r12_factors)?;
+    positive("c2-factor", grid.c2_factors)?;
+    if grid.laps == 0 {
+        return Err(files::InputError { path: "command line".into(), message: "--laps must be at least 1".into() }.into());
+    }
+    let cases = derating::study::cases(&tracks, grid.laps, grid.coolants_c, grid.r12_factors, grid.c2_factors, &grid.strategy.strategies());
+    let bar = progress_bar(json, "cases".into());
+    bar.set_length(cases.len() as u64);
+    let rows = derating::study::run_study(&params, &cases, &|done| bar.set_position(done as u64));
+    bar.finish_and_clear();
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    report::write_rows_csv(&out.join("study.csv"), &rows)?;
+    plots::register_font();
+    plots::study(&out.join("study.png"), &rows, params.plp.critical_c)?;
+    if json {
+        emit(&serde_json::to_string_pretty(&rows)?)?;
+        return Ok(());
+    }
+    emit(&report::study_table(&rows, params.plp.critical_c - 1.0))?;
+    emit(&format!("\nresults in {}/\n", out.display()))
 }
 
 /// Writes to stdout; a reader that went away (`| head`) is no error.

@@ -228,3 +228,125 @@ pub fn validation(path: &Path, data: &derating::fit::Measurements, ew: &[f64], r
     )?;
     root.present().map_err(draw_err)
 }
+
+/// The study's cases side by side: motor and generator fluctuation numbers (log scale) and
+/// the maximum end-winding temperature against the critical one, a bar per strategy.
+pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -> Result<()> {
+    let mut cases: Vec<String> = Vec::new();
+    for r in rows {
+        let mut label = r.circuit.clone();
+        for (factor, name) in [(r.r12_factor, "R12"), (r.c2_factor, "C2")] {
+            if factor != 1.0 {
+                label += &format!(" {name}x{factor}");
+            }
+        }
+        label += &format!(" {:.0}°C", r.coolant_c);
+        if !cases.contains(&label) {
+            cases.push(label);
+        }
+    }
+    let strategies: Vec<&str> = {
+        let mut seen: Vec<&str> = Vec::new();
+        for r in rows {
+            if !seen.contains(&r.strategy.as_str()) {
+                seen.push(&r.strategy);
+            }
+        }
+        seen
+    };
+    let colours = [RGBColor(200, 80, 40), RGBColor(40, 90, 200), RGBColor(90, 160, 60)];
+    let width = (160 * cases.len()).clamp(800, 4000) as u32;
+    let root = BitMapBackend::new(path, (width, 900)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let panels = root.split_evenly((2, 1));
+    let slot = |case: usize, strategy: usize| {
+        let w = 0.8 / strategies.len() as f64;
+        let x0 = case as f64 - 0.4 + strategy as f64 * w;
+        (x0, x0 + w)
+    };
+    let index = |r: &derating::study::StudyRow| {
+        let case = rows.iter().position(|q| std::ptr::eq(q, r)).unwrap_or(0);
+        let strategy = strategies.iter().position(|s| *s == r.strategy).unwrap_or(0);
+        (case / strategies.len().max(1), strategy)
+    };
+    let x_range = -0.6..(cases.len() as f64 - 0.4);
+    let label_case = |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 { cases.get(i as usize).cloned().unwrap_or_default() } else { String::new() }
+    };
+    // Fluctuation numbers span decades: a log axis.
+    let fl_max = rows.iter().map(|r| r.fluctuation_motor.max(r.fluctuation_generator)).fold(10.0, f64::max) * 2.0;
+    let mut chart = ChartBuilder::on(&panels[0])
+        .caption("Fluctuation number per case (motor: solid, generator: light)", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x_range.clone(), (1.0..fl_max).log_scale())
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_labels(cases.len().max(2))
+        .x_label_formatter(&label_case)
+        .y_desc("fluctuation number")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    for (k, name) in strategies.iter().enumerate() {
+        let colour = colours[k % colours.len()];
+        let mine: Vec<&derating::study::StudyRow> = rows.iter().filter(|r| r.strategy == *name).collect();
+        chart
+            .draw_series(mine.iter().map(|r| {
+                let (case, s) = index(r);
+                let (x0, x1) = slot(case, s);
+                let mid = 0.5 * (x0 + x1);
+                Rectangle::new([(x0, 1.0), (mid, r.fluctuation_motor.max(1.0))], colour.filled())
+            }))
+            .map_err(draw_err)?
+            .label(format!("{name}"))
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], colour.filled()));
+        chart
+            .draw_series(mine.iter().map(|r| {
+                let (case, s) = index(r);
+                let (x0, x1) = slot(case, s);
+                let mid = 0.5 * (x0 + x1);
+                Rectangle::new([(mid, 1.0), (x1, r.fluctuation_generator.max(1.0))], colour.mix(0.4).filled())
+            }))
+            .map_err(draw_err)?;
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw().map_err(draw_err)?;
+
+    let t_min = rows.iter().map(|r| r.max_end_winding_c).fold(critical_c - 10.0, f64::min) - 1.0;
+    let mut chart = ChartBuilder::on(&panels[1])
+        .caption("Maximum end-winding temperature per case", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x_range.clone(), t_min..critical_c + 2.0)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_labels(cases.len().max(2))
+        .x_label_formatter(&label_case)
+        .y_desc("max T_ew / °C")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    for (k, name) in strategies.iter().enumerate() {
+        let colour = colours[k % colours.len()];
+        chart
+            .draw_series(rows.iter().filter(|r| r.strategy == *name).map(|r| {
+                let (case, s) = index(r);
+                let (x0, x1) = slot(case, s);
+                Rectangle::new([(x0, t_min), (x1, r.max_end_winding_c)], colour.filled())
+            }))
+            .map_err(draw_err)?;
+    }
+    chart
+        .draw_series(std::iter::once(PathElement::new(vec![(x_range.start, critical_c), (x_range.end, critical_c)], BLACK.stroke_width(2))))
+        .map_err(draw_err)?
+        .label(format!("critical {critical_c:.0} °C"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).position(SeriesLabelPosition::LowerRight).draw().map_err(draw_err)?;
+    root.present().map_err(draw_err)?;
+    Ok(())
+}

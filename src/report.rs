@@ -6,6 +6,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use fmu_core::metrics::Summary;
 use fmu_core::sim::Sample;
+use derating::study::StudyRow;
 
 /// The paper's Table 2 for our car, plus per-lap times, maxima and the derating start.
 pub fn summary_table(summaries: &[Summary]) -> String {
@@ -44,10 +45,49 @@ pub fn summary_table(summaries: &[Summary]) -> String {
 
 /// One row per step, one column per field of `Sample`.
 pub fn write_series_csv(path: &Path, series: &[Sample]) -> Result<()> {
+    write_rows_csv(path, series)
+}
+
+/// Any rows as CSV, one column per field.
+pub fn write_rows_csv<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<()> {
     let mut writer = csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
-    for row in series {
+    for row in rows {
         writer.serialize(row).with_context(|| format!("cannot write {}", path.display()))?;
     }
     writer.flush().with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
+}
+
+/// One line per study case.
+pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
+    let mut out = String::new();
+    let above = format!("s > {warning_c:.0} °C");
+    let _ = writeln!(
+        out,
+        "{:<18} {:>8} {:>4} {:>7} {:>5} {:>5} {:<6} {:>10} {:>8} {:>8} {:>9} {:>10} {:>10} {:>10} {:>10}",
+        "circuit", "length/m", "laps", "cool/°C", "R12x", "C2x", "strat.", "mean lap/s", "fl.motor", "fl.gen", "kWh/100km", "max T_ew/°C", "max T_rt/°C", above, "s guarded"
+    );
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "{:<18} {:>8.0} {:>4} {:>7.0} {:>5.2} {:>5.2} {:<6} {:>10.2} {:>8.1} {:>8.1} {:>9.1} {:>11.2} {:>11.2} {:>10.1} {:>10.1}{}",
+            r.circuit,
+            r.length_m,
+            r.laps,
+            r.coolant_c,
+            r.r12_factor,
+            r.c2_factor,
+            r.strategy,
+            r.mean_lap_s,
+            r.fluctuation_motor,
+            r.fluctuation_generator,
+            r.energy_kwh_per_100km,
+            r.max_end_winding_c,
+            r.max_rotor_c,
+            r.time_above_warning_s,
+            r.time_safety_limiting_s,
+            if r.completed { "" } else { "  (not completed)" }
+        );
+    }
+    out
 }

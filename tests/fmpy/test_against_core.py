@@ -50,7 +50,7 @@ def test_derating_controller_temperature_ramp(fmus, core_reference, tmp_path):
     outputs = ["allowed_torque_positive", "allowed_torque_negative", "max_torque", "normalised_torque_motor", "normalised_torque_generator", "derating_active", "load_ratio", "learning_factor"]
     result = simulate_and_compare(fmus, core_reference, tmp_path, "DeratingController", signals, ["motor_speed", "end_winding_temperature", "end_winding_loss", "coolant_inlet_temperature"], outputs, 120.0)
     assert result["derating_active"][-1], "PLP latched active on the way to 185 degC"
-    assert result["allowed_torque_positive"][-1] == 0.0, "the last resort stops the motor at 183 degC and above"
+    assert result["allowed_torque_positive"][-1] == 0.0, "the last resort stops the motor at the critical 180 degC and above"
 
 
 def test_vehicle_with_torque_limits(fmus, core_reference, tmp_path):

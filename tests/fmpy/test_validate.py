@@ -36,7 +36,7 @@ def test_direct_feedthrough_is_declared(fmus):
     )
     assert deps("Vehicle", "motor_torque") == ["allowed_torque_negative", "allowed_torque_positive"]
     assert deps("Vehicle", "motor_speed") == []
-    assert deps("DeratingController", "allowed_torque_positive") == ["coolant_inlet_temperature", "end_winding_temperature", "motor_speed"]
+    assert deps("DeratingController", "allowed_torque_positive") == ["coolant_inlet_temperature", "end_winding_temperature", "motor_speed", "rotor_temperature"]
     assert deps("MotorThermal", "end_winding_copper_loss") == ["motor_speed", "motor_torque"]
     assert deps("MotorThermal", "end_winding_temperature") == []
 

@@ -629,7 +629,9 @@ impl DeratingController {
         }
         l.active_for_s += dt;
         let measured_rise = m.end_winding_c - m.inlet_c;
-        if l.active_for_s < l.p.delay_s || measured_rise <= 1.0 {
+        // A relative slack, so that n steps of delay_s / n count as the delay whatever the
+        // rounding of their sum (an importer's steps may differ from h in the last bits).
+        if l.active_for_s < l.p.delay_s * (1.0 - 1e-9) || measured_rise <= 1.0 {
             return;
         }
         let ratio = (l.predicted.end_winding_c - m.inlet_c) / measured_rise;

@@ -257,7 +257,7 @@ pub struct SettleParams {
 
 impl Default for SettleParams {
     fn default() -> Self {
-        Self { enabled: true, margin_k: 2.0, window_s: 200.0, rate_down: 1e-3, rate_up: 1e-4, min_factor: 0.5 }
+        Self { enabled: true, margin_k: 2.0, window_s: 200.0, rate_down: 3e-3, rate_up: 1e-4, min_factor: 0.5 }
     }
 }
 
