@@ -443,8 +443,10 @@ fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots
         let name = strategy.name();
         report::write_series_csv(&out.join(format!("{name}.csv")), &result.series)?;
         if !no_plots {
-            plots::velocity(&out.join(format!("{name}_velocity.png")), name, &result.series)?;
-            plots::overview(&out.join(format!("{name}_overview.png")), name, &result.series)?;
+            // Lap ends: the cumulative lap times.
+            let laps_s: Vec<f64> = result.summary.lap_times_s.iter().scan(0.0, |end, lap| Some(std::mem::replace(end, *end + lap) + lap)).collect();
+            plots::velocity(&out.join(format!("{name}_velocity.png")), name, &result.series, &laps_s)?;
+            plots::overview(&out.join(format!("{name}_overview.png")), name, &result.series, &laps_s, params.plp.critical_c)?;
             plots::operating_points(&out.join(format!("{name}_operating_points.png")), name, &result.series, &motor)?;
         }
         Ok(result.summary)

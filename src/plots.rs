@@ -15,11 +15,27 @@ pub fn register_font() {
     let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
 }
 
-/// One curve: legend label, colour, y values (x comes from the panel).
+/// One curve: legend label, colour, line width, y values (x comes from the panel).
 struct Curve<'a> {
     label: &'a str,
     color: RGBColor,
+    width: u32,
     y: Vec<f64>,
+}
+
+impl<'a> Curve<'a> {
+    fn new(label: &'a str, color: RGBColor, y: Vec<f64>) -> Self {
+        Self { label, color, width: 2, y }
+    }
+}
+
+/// Generator under motor: drawn wide and light beneath a narrow motor line, so that both
+/// stay visible where they coincide.
+fn motor_and_generator<'a>(series: &[Sample], motor: impl Fn(&Sample) -> f64, generator: impl Fn(&Sample) -> f64) -> [Curve<'a>; 2] {
+    [
+        Curve { label: "generator", color: RGBColor(120, 200, 120), width: 5, y: column(series, generator) },
+        Curve { label: "motor", color: BLACK, width: 1, y: column(series, motor) },
+    ]
 }
 
 fn draw_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
@@ -35,9 +51,18 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-fn line_panel(area: &DrawingArea<BitMapBackend, Shift>, title: &str, x_label: &str, y_label: &str, x: &[f64], curves: &[Curve]) -> Result<()> {
+/// What a time panel shows besides its curves: a fixed y range, lap boundaries as vertical
+/// lines, a limit as a labelled horizontal line.
+#[derive(Default)]
+struct Marks<'a> {
+    y_range: Option<(f64, f64)>,
+    laps_s: &'a [f64],
+    limit: Option<(f64, &'a str)>,
+}
+
+fn line_panel(area: &DrawingArea<BitMapBackend, Shift>, title: &str, x_label: &str, y_label: &str, x: &[f64], curves: &[Curve], marks: &Marks) -> Result<()> {
     let (x0, x1) = bounds(x.iter().copied());
-    let (y0, y1) = bounds(curves.iter().flat_map(|c| c.y.iter().copied()));
+    let (y0, y1) = marks.y_range.unwrap_or_else(|| bounds(curves.iter().flat_map(|c| c.y.iter().copied()).chain(marks.limit.map(|(v, _)| v))));
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 20))
         .margin(10)
@@ -46,13 +71,27 @@ fn line_panel(area: &DrawingArea<BitMapBackend, Shift>, title: &str, x_label: &s
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(draw_err)?;
     chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
-    for curve in curves {
-        let color = curve.color;
+    let lap_colour = RGBColor(60, 60, 160);
+    for (i, &t) in marks.laps_s.iter().enumerate() {
+        let line = chart.draw_series(std::iter::once(PathElement::new(vec![(t, y0), (t, y1)], lap_colour.mix(0.7).stroke_width(2)))).map_err(draw_err)?;
+        if i == 0 {
+            line.label("lap ends").legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], lap_colour.stroke_width(1)));
+        }
+    }
+    if let Some((value, label)) = marks.limit {
         chart
-            .draw_series(LineSeries::new(x.iter().copied().zip(curve.y.iter().copied()), color.stroke_width(2)))
+            .draw_series(std::iter::once(PathElement::new(vec![(x0, value), (x1, value)], MAGENTA.stroke_width(2))))
+            .map_err(draw_err)?
+            .label(label)
+            .legend(|(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], MAGENTA.stroke_width(2)));
+    }
+    for curve in curves {
+        let style = curve.color.stroke_width(curve.width);
+        chart
+            .draw_series(LineSeries::new(x.iter().copied().zip(curve.y.iter().copied()), style))
             .map_err(draw_err)?
             .label(curve.label)
-            .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], color.stroke_width(2)));
+            .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], style));
     }
     chart
         .configure_series_labels()
@@ -70,7 +109,7 @@ fn column(series: &[Sample], f: impl Fn(&Sample) -> f64) -> Vec<f64> {
 }
 
 /// Fig. 2: desired and actual velocity over time.
-pub fn velocity(path: &Path, strategy: &str, series: &[Sample]) -> Result<()> {
+pub fn velocity(path: &Path, strategy: &str, series: &[Sample], laps_s: &[f64]) -> Result<()> {
     let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
     let t = column(series, |s| s.time_s);
@@ -80,28 +119,33 @@ pub fn velocity(path: &Path, strategy: &str, series: &[Sample]) -> Result<()> {
         "time / s",
         "velocity / km/h",
         &t,
-        &[Curve { label: "desired", color: RGBColor(150, 150, 150), y: column(series, |s| s.desired_speed_kmh) }, Curve { label: "actual", color: BLUE, y: column(series, |s| s.speed_kmh) }],
+        &[Curve::new("desired", RGBColor(150, 150, 150), column(series, |s| s.desired_speed_kmh)), Curve::new("actual", BLUE, column(series, |s| s.speed_kmh))],
+        &Marks { laps_s, ..Marks::default() },
     )?;
     root.present().map_err(draw_err)
 }
 
-/// Figs. 9/10: temperatures, normalised torque and fluctuation number over time.
-pub fn overview(path: &Path, strategy: &str, series: &[Sample]) -> Result<()> {
+/// Figs. 9/10: temperatures, normalised torque and fluctuation number over time, with the
+/// lap ends and the critical end-winding temperature marked; one 0-1 torque axis for every
+/// strategy.
+pub fn overview(path: &Path, strategy: &str, series: &[Sample], laps_s: &[f64], critical_c: f64) -> Result<()> {
     let root = BitMapBackend::new(path, (1200, 1100)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
     let panels = root.split_evenly((3, 1));
     let t = column(series, |s| s.time_s);
+    let critical = format!("critical {critical_c:.0} °C");
     line_panel(
         &panels[0],
         &format!("Temperatures ({strategy})"),
         "time / s",
-        "temperature / degC",
+        "temperature / °C",
         &t,
         &[
-            Curve { label: "end windings", color: RED, y: column(series, |s| s.end_winding_c) },
-            Curve { label: "stator", color: RGBColor(230, 140, 0), y: column(series, |s| s.stator_c) },
-            Curve { label: "rotor", color: BLUE, y: column(series, |s| s.rotor_c) },
+            Curve::new("end windings", RED, column(series, |s| s.end_winding_c)),
+            Curve::new("stator", RGBColor(230, 140, 0), column(series, |s| s.stator_c)),
+            Curve::new("rotor", BLUE, column(series, |s| s.rotor_c)),
         ],
+        &Marks { laps_s, limit: Some((critical_c, &critical)), ..Marks::default() },
     )?;
     line_panel(
         &panels[1],
@@ -109,7 +153,8 @@ pub fn overview(path: &Path, strategy: &str, series: &[Sample]) -> Result<()> {
         "time / s",
         "allowed torque / T_max(n)",
         &t,
-        &[Curve { label: "motor", color: BLACK, y: column(series, |s| s.normalised_motor) }, Curve { label: "generator", color: RGBColor(0, 150, 0), y: column(series, |s| s.normalised_generator) }],
+        &motor_and_generator(series, |s| s.normalised_motor, |s| s.normalised_generator),
+        &Marks { laps_s, y_range: Some((0.0, 1.05)), ..Marks::default() },
     )?;
     line_panel(
         &panels[2],
@@ -117,7 +162,8 @@ pub fn overview(path: &Path, strategy: &str, series: &[Sample]) -> Result<()> {
         "time / s",
         "f_s / -",
         &t,
-        &[Curve { label: "motor", color: BLACK, y: column(series, |s| s.fluctuation_motor) }, Curve { label: "generator", color: RGBColor(0, 150, 0), y: column(series, |s| s.fluctuation_generator) }],
+        &motor_and_generator(series, |s| s.fluctuation_motor, |s| s.fluctuation_generator),
+        &Marks { laps_s, ..Marks::default() },
     )?;
     root.present().map_err(draw_err)
 }
@@ -136,18 +182,22 @@ pub fn operating_points(path: &Path, strategy: &str, series: &[Sample], motor: &
         .build_cartesian_2d(0.0..n_max, -t_max..t_max)
         .map_err(draw_err)?;
     chart.configure_mesh().x_desc("motor speed / rpm").y_desc("motor torque / N*m").label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
-    chart
-        .draw_series(series.iter().map(|s| Circle::new((s.motor_speed_rpm, s.motor_torque_nm), 1, BLUE.mix(0.3).filled())))
-        .map_err(draw_err)?
-        .label("operating points")
-        .legend(|(x, y)| Circle::new((x + 10, y), 3, BLUE.filled()));
+    // The envelope first and thin: the points at full torque stay visible on it.
     let envelope: Vec<(f64, f64)> = (0..=300).map(|i| i as f64 * n_max / 300.0).map(|n| (n, motor.max_torque(n))).collect();
     for sign in [1.0, -1.0] {
-        let series = LineSeries::new(envelope.iter().map(|&(n, t)| (n, sign * t)), RED.stroke_width(2));
+        let series = LineSeries::new(envelope.iter().map(|&(n, t)| (n, sign * t)), RED.stroke_width(1));
         let drawn = chart.draw_series(series).map_err(draw_err)?;
         if sign > 0.0 {
-            drawn.label("T_max(n)").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+            drawn.label("T_max(n)").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(1)));
         }
+    }
+    let during = RGBColor(230, 110, 0);
+    for (active, colour, label) in [(false, BLUE, "before derating"), (true, during, "during derating")] {
+        chart
+            .draw_series(series.iter().filter(|s| s.derating_active == active).map(|s| Circle::new((s.motor_speed_rpm, s.motor_torque_nm), 1, colour.mix(0.3).filled())))
+            .map_err(draw_err)?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw().map_err(draw_err)?;
     root.present().map_err(draw_err)
@@ -217,14 +267,15 @@ pub fn validation(path: &Path, data: &derating::fit::Measurements, ew: &[f64], r
         &root,
         "Validation load cycle: measured (bench) and simulated (4-node fit)",
         "time / s",
-        "temperature / degC",
+        "temperature / °C",
         &data.time_s,
         &[
-            Curve { label: "end windings measured", color: RGBColor(255, 150, 150), y: data.end_winding_c.clone() },
-            Curve { label: "end windings simulated", color: RED, y: ew.to_vec() },
-            Curve { label: "rotor measured", color: RGBColor(150, 150, 255), y: data.rotor_c.clone() },
-            Curve { label: "rotor simulated", color: BLUE, y: rt.to_vec() },
+            Curve::new("end windings measured", RGBColor(255, 150, 150), data.end_winding_c.clone()),
+            Curve::new("end windings simulated", RED, ew.to_vec()),
+            Curve::new("rotor measured", RGBColor(150, 150, 255), data.rotor_c.clone()),
+            Curve::new("rotor simulated", BLUE, rt.to_vec()),
         ],
+        &Marks::default(),
     )?;
     root.present().map_err(draw_err)
 }
@@ -234,7 +285,7 @@ pub fn validation(path: &Path, data: &derating::fit::Measurements, ew: &[f64], r
 pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -> Result<()> {
     let mut cases: Vec<String> = Vec::new();
     for r in rows {
-        let mut label = r.circuit.clone();
+        let mut label: String = r.circuit.chars().take(12).collect();
         for (factor, name) in [(r.r12_factor, "R12"), (r.c2_factor, "C2")] {
             if factor != 1.0 {
                 label += &format!(" {name}x{factor}");
@@ -302,7 +353,7 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
                 Rectangle::new([(x0, 1.0), (mid, r.fluctuation_motor.max(1.0))], colour.filled())
             }))
             .map_err(draw_err)?
-            .label(format!("{name}"))
+            .label(name.to_string())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], colour.filled()));
         chart
             .draw_series(mine.iter().map(|r| {

@@ -525,7 +525,8 @@ impl DeratingController {
             return envelope;
         }
         let none = predict(0.0);
-        if !(none < limit) {
+        // Already past the limit without torque (or a NaN prediction): no torque.
+        if none >= limit || none.is_nan() {
             return 0.0;
         }
         // q(x) = a + b x + c x^2 for x = T / envelope, through q(0), q(1/2), q(1).
