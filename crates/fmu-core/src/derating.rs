@@ -138,27 +138,34 @@ impl EnduranceTable {
     }
 }
 
-/// Both components' tables, made once per motor and thermal parameters.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// Both components' tables, made once per motor and thermal parameters. The rotor's is
+/// made when first needed: most stints never bring the rotor near its limit, and making it
+/// costs as much as the end windings' table.
+#[derive(Debug)]
 pub struct PlpTables {
     pub end_winding: EnduranceTable,
-    pub rotor: EnduranceTable,
+    rotor: std::sync::OnceLock<EnduranceTable>,
+    motor: Motor,
+    net: ThermalNetwork,
+    plp: PlpParams,
 }
 
 impl PlpTables {
     pub fn generate(params: &Params) -> Self {
         let motor = Motor::new(params.motor.clone());
         let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
-        Self {
-            end_winding: EnduranceTable::generate_for(Critical::EndWinding, &motor, &net, &params.plp),
-            rotor: EnduranceTable::generate_for(Critical::Rotor, &motor, &net, &params.plp),
-        }
+        let end_winding = EnduranceTable::generate_for(Critical::EndWinding, &motor, &net, &params.plp);
+        Self { end_winding, rotor: std::sync::OnceLock::new(), motor, net, plp: params.plp.clone() }
+    }
+
+    pub fn rotor(&self) -> &EnduranceTable {
+        self.rotor.get_or_init(|| EnduranceTable::generate_for(Critical::Rotor, &self.motor, &self.net, &self.plp))
     }
 
     fn of(&self, component: Critical) -> &EnduranceTable {
         match component {
             Critical::EndWinding => &self.end_winding,
-            Critical::Rotor => &self.rotor,
+            Critical::Rotor => self.rotor(),
         }
     }
 }
@@ -497,8 +504,12 @@ impl DeratingController {
     fn guard_torque(&self, m: &Measurements, envelope: f64) -> f64 {
         let start = NodeTemps { end_winding_c: m.end_winding_c, stator_c: self.state.observer.predicted.stator_c, rotor_c: m.rotor_c };
         let guard = &self.plp.guard;
+        let measured = NodeTemps { end_winding_c: m.end_winding_c, stator_c: f64::NAN, rotor_c: m.rotor_c };
         [(Critical::EndWinding, guard.horizon_s), (Critical::Rotor, guard.rotor_horizon_s)]
             .into_iter()
+            // Predictions cost a step each (the rotor's a scaled and squared one): a
+            // component's guard runs only within `band_k` of its critical temperature.
+            .filter(|&(component, _)| component.temperature(&measured) >= component.critical_c(&self.plp) - guard.band_k)
             .map(|(component, horizon)| {
                 let limit = component.critical_c(&self.plp) - guard.margin_k;
                 self.largest_torque_below(component, &start, m, envelope, horizon, limit)
@@ -750,7 +761,7 @@ mod tests {
         let tables = PlpTables::generate(&params);
         let motor = Motor::new(params.motor.clone());
         let net = ThermalNetwork::new(params.thermal.clone(), 15_000.0);
-        let t = &tables.rotor;
+        let t = tables.rotor();
         assert_eq!(t.component, Critical::Rotor);
         for i in [8, 30, 60] {
             let ss = steady_state(&motor, &net, t.torque_nm[i][0], t.speeds_rpm[i], t.inlets_c[0]).unwrap();

@@ -273,6 +273,9 @@ pub struct GuardParams {
     pub horizon_s: f64,
     /// Prediction horizon for the rotor, a slower node [s].
     pub rotor_horizon_s: f64,
+    /// A component's guard runs once it is this close to its critical temperature [K]
+    /// (farther away its predictions are not worth their cost).
+    pub band_k: f64,
     /// The prediction stays this far below the critical temperature [K].
     pub margin_k: f64,
     /// Time constant of the disturbance observer that learns the model's error as a heat
@@ -282,7 +285,7 @@ pub struct GuardParams {
 
 impl Default for GuardParams {
     fn default() -> Self {
-        Self { enabled: true, horizon_s: 2.0, rotor_horizon_s: 60.0, margin_k: 0.5, observer_time_constant_s: 5.0 }
+        Self { enabled: true, horizon_s: 2.0, rotor_horizon_s: 60.0, band_k: 15.0, margin_k: 0.5, observer_time_constant_s: 5.0 }
     }
 }
 
@@ -442,7 +445,7 @@ impl Params {
                 reason: format!("must not lie above plp.critical_c ({} degC): the last resort ends at or below the critical temperature", self.plp.critical_c),
             });
         }
-        for (name, value) in [("plp.settle.margin_k", self.plp.settle.margin_k), ("plp.guard.margin_k", self.plp.guard.margin_k)] {
+        for (name, value) in [("plp.settle.margin_k", self.plp.settle.margin_k), ("plp.guard.margin_k", self.plp.guard.margin_k), ("plp.guard.band_k", self.plp.guard.band_k)] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(crate::Error::InvalidParameter { name: name.into(), reason: format!("must be a non-negative number, got {value}") });
             }
@@ -554,6 +557,7 @@ pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
     "plp.guard.enabled", "1", "Predictive guard on";
     "plp.guard.horizon_s", "s", "Guard: prediction horizon for the end windings";
     "plp.guard.rotor_horizon_s", "s", "Guard: prediction horizon for the rotor";
+    "plp.guard.band_k", "K", "Guard: a component's guard runs this close to its critical temperature";
     "plp.guard.margin_k", "K", "Guard: the prediction stays this far below the critical temperature";
     "plp.guard.observer_time_constant_s", "s", "Guard: time constant of the disturbance observer";
     "plp.rotor.critical_c", "degC", "Critical rotor (magnet) temperature";
