@@ -754,7 +754,8 @@ fn aging_command(args: &LapArgs, r12_factor: f64) -> Result<()> {
         return Ok(());
     }
     println!("PLP with the plant's R12 x {r12_factor} (the table assumes x 1.0)");
-    println!("{:<11} {:>13} {:>13} {:>13} {:>12} {:>22} {:>15}", "case", "total time/s", "fluct. motor", "fluct. gen.", "max T_ew/°C", "time above 179 °C / s", "learning factor");
+    let above = format!("time above {:.0} °C / s", params.plp.last_resort.start_c);
+    println!("{:<11} {:>13} {:>13} {:>13} {:>12} {:>22} {:>15}", "case", "total time/s", "fluct. motor", "fluct. gen.", "max T_ew/°C", above, "table factor");
     for (s, t, f) in &rows {
         println!(
             "{:<11} {:>13.2} {:>13.1} {:>13.1} {:>12.2} {:>22.2} {:>15.3}",

@@ -86,7 +86,8 @@ struct SerializedSnapshot {
 
 pub const SNAPSHOT_MAGIC: &[u8; 8] = b"DERATFMU";
 /// 2: the PLP windows keep their two long means in one window (session 3).
-pub const SNAPSHOT_FORMAT_VERSION: u32 = 2;
+/// 3: the controller keeps a state per critical component, an observer and settling.
+pub const SNAPSHOT_FORMAT_VERSION: u32 = 3;
 
 pub struct Instance {
     pub kind: ModelKind,
