@@ -202,6 +202,11 @@ enum Command {
         generations: usize,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Optimise against several circuits at once (files or folders, `handling` for the
+        /// embedded circuit) instead of `--track`: the mean lap time and the worst circuit's
+        /// fluctuation number.
+        #[arg(long, value_delimiter = ',', num_args = 1..)]
+        tracks: Vec<PathBuf>,
         /// Results folder (pareto.csv, pareto.png).
         #[arg(long, default_value = "results/optimize")]
         out: PathBuf,
@@ -318,7 +323,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Optimize { laps, population, generations, seed, out } => optimize_command(&laps, population, generations, seed, &out),
+        Command::Optimize { laps, population, generations, seed, tracks, out } => optimize_command(&laps, &tracks, population, generations, seed, &out),
         Command::BenchData { circuit, seed, out } => {
             let track = match circuit {
                 Circuit::Handling => Track::default_circuit(),
@@ -537,11 +542,12 @@ fn lut_command(params: Option<&Path>, json: bool) -> Result<()> {
     emit(&text)
 }
 
-fn optimize_command(args: &LapArgs, population: usize, generations: usize, seed: u64, out: &Path) -> Result<()> {
+fn optimize_command(args: &LapArgs, track_paths: &[PathBuf], population: usize, generations: usize, seed: u64, out: &Path) -> Result<()> {
     use derating::optimize::{knee, FrontPoint, PlpProblem, BOUNDS, ENERGY_LIMIT};
     let (params, track) = load(args)?;
+    let tracks = if track_paths.is_empty() { vec![track] } else { load_tracks(track_paths)? };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let problem = PlpProblem::new(&params, &track);
+    let problem = PlpProblem::new(&params, &tracks);
     let settings = nsga2::Settings { population, generations, seed, ..nsga2::Settings::default() };
     let bar = progress_bar(args.json, "generation".into());
     bar.set_length(generations as u64);
@@ -556,22 +562,23 @@ fn optimize_command(args: &LapArgs, population: usize, generations: usize, seed:
             window_long_s: i.x[0],
             window_short_s: i.x[1],
             negative_power_factor: i.x[2],
-            total_time_s: i.evaluation.objectives[0],
+            mean_lap_s: i.evaluation.objectives[0],
+            total_time_s: i.evaluation.data[1],
             fluctuation_motor: i.evaluation.objectives[1],
             energy_kwh_per_100km: i.evaluation.data[0],
+            max_end_winding_c: i.evaluation.data[2],
         })
         .collect();
-    let defaults = problem.run(&[params.plp.window_long_s, params.plp.window_short_s, params.plp.negative_power_factor]);
-    let mut basic_options = RunOptions::new(Strategy::Basic);
-    basic_options.record_every = 0;
-    let basic = simulate(&params, &track, &basic_options, &mut |_| {}).summary;
-    let mut writer = csv::Writer::from_path(out.join("pareto.csv"))?;
-    for p in &front {
-        writer.serialize(p)?;
-    }
-    writer.flush()?;
+    let given = [params.plp.window_long_s, params.plp.window_short_s, params.plp.negative_power_factor];
+    let defaults = problem.run(&given);
+    let basic_options = RunOptions { record_every: 0, ..RunOptions::new(Strategy::Basic) };
+    let basic: Vec<Summary> = tracks.iter().map(|t| simulate(&params, t, &basic_options, &mut |_| {}).summary).collect();
+    let basic_mean_lap = basic.iter().map(|s| s.total_time_s / s.lap_times_s.len().max(1) as f64).sum::<f64>() / basic.len() as f64;
+    let basic_worst = basic.iter().map(|s| s.fluctuation_motor).fold(0.0, f64::max);
+    report::write_rows_csv(&out.join("pareto.csv"), &front)?;
     plots::register_font();
-    plots::pareto(&out.join("pareto.png"), &front, (basic.total_time_s, basic.fluctuation_motor), (defaults.total_time_s, defaults.fluctuation_motor))?;
+    plots::pareto(&out.join("pareto.png"), &front, (basic_mean_lap, basic_worst), (defaults.mean_lap_s, defaults.worst_fluctuation_motor), &given)?;
+    let k = knee(&front);
     if args.json {
         #[derive(Serialize)]
         struct Report<'a> {
@@ -580,22 +587,41 @@ fn optimize_command(args: &LapArgs, population: usize, generations: usize, seed:
             evaluations: usize,
             seconds: f64,
         }
-        let report = Report { front: &front, knee: knee(&front).map(|i| &front[i]), evaluations: population * (generations + 1), seconds };
+        let report = Report { front: &front, knee: k.map(|i| &front[i]), evaluations: population * (generations + 1), seconds };
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
+    let names: Vec<&str> = tracks.iter().map(|t| t.name.as_str()).collect();
     println!(
-        "NSGA-II: population {population} x {generations} generations ({} evaluations) in {seconds:.1} s; bounds {}; energy <= {ENERGY_LIMIT} kWh/100 km",
+        "NSGA-II: population {population} x {generations} generations ({} evaluations) in {seconds:.1} s over {} ({} laps each); bounds {}; energy <= {ENERGY_LIMIT} kWh/100 km and end windings <= {} °C on every circuit",
         population * (generations + 1),
-        BOUNDS.iter().map(|(n, lo, hi)| format!("{n} [{lo}, {hi}]")).collect::<Vec<_>>().join(", ")
+        names.join(", "),
+        params.sim.laps,
+        BOUNDS.iter().map(|(n, lo, hi)| format!("{n} [{lo}, {hi}]")).collect::<Vec<_>>().join(", "),
+        params.plp.critical_c
     );
-    println!("{:>14} {:>15} {:>22} {:>13} {:>13} {:>18}", "dt_fl/s", "dt_fl,s/s", "f_pv,gen", "total time/s", "fluct. motor", "energy/kWh/100km");
-    let k = knee(&front);
+    println!("{:>9} {:>10} {:>9} {:>11} {:>13} {:>17} {:>18}", "dt_fl/s", "dt_fl,s/s", "f_pv,gen", "mean lap/s", "total time/s", "worst fl. motor", "max kWh/100km");
     for (i, p) in front.iter().enumerate() {
         let mark = if Some(i) == k { "  <- knee" } else { "" };
-        println!("{:>14.2} {:>15.2} {:>22.3} {:>13.2} {:>13.1} {:>18.1}{mark}", p.window_long_s, p.window_short_s, p.negative_power_factor, p.total_time_s, p.fluctuation_motor, p.energy_kwh_per_100km);
+        println!(
+            "{:>9.2} {:>10.2} {:>9.3} {:>11.3} {:>13.2} {:>17.1} {:>18.1}{mark}",
+            p.window_long_s, p.window_short_s, p.negative_power_factor, p.mean_lap_s, p.total_time_s, p.fluctuation_motor, p.energy_kwh_per_100km
+        );
     }
-    println!("defaults (60 s, 10 s, 0.3): {:.2} s, fluct. {:.1}; basic: {:.2} s, fluct. {:.1}", defaults.total_time_s, defaults.fluctuation_motor, basic.total_time_s, basic.fluctuation_motor);
+    println!(
+        "given ({} s, {} s, {}): mean lap {:.3} s, worst fluct. {:.1}; basic: mean lap {basic_mean_lap:.3} s, worst fluct. {basic_worst:.1}",
+        given[0], given[1], given[2], defaults.mean_lap_s, defaults.worst_fluctuation_motor
+    );
+    if let (Some(i), true) = (k, tracks.len() > 1) {
+        // How the chosen setting does on each circuit, beside the given one and basic.
+        let knee_point = &front[i];
+        let chosen = problem.run(&[knee_point.window_long_s, knee_point.window_short_s, knee_point.negative_power_factor]);
+        println!("\nper circuit: {:<18} {:>22} {:>22} {:>22}", "", "basic (lap s / fl.)", "given (lap s / fl.)", "knee (lap s / fl.)");
+        for (j, name) in names.iter().enumerate() {
+            let cell = |s: &Summary| format!("{:.2} / {:.1}", s.total_time_s / s.lap_times_s.len().max(1) as f64, s.fluctuation_motor);
+            println!("             {name:<18} {:>22} {:>22} {:>22}", cell(&basic[j]), cell(&defaults.summaries[j]), cell(&chosen.summaries[j]));
+        }
+    }
     println!("results in {}/", out.display());
     Ok(())
 }
@@ -671,6 +697,17 @@ fn fit_command(measurements: &Path, validation: Option<&Path>, population: usize
     Ok(())
 }
 
+/// The tracks `--tracks` names, in order (a folder's files in name order).
+fn load_tracks(paths: &[PathBuf]) -> Result<Vec<Track>> {
+    let mut tracks = Vec::new();
+    for path in paths {
+        for file in files::track_files(path)? {
+            tracks.push(files::load_track(file.as_deref())?);
+        }
+    }
+    Ok(tracks)
+}
+
 /// What `derating study` varies.
 struct StudyGrid<'a> {
     tracks: &'a [PathBuf],
@@ -683,12 +720,7 @@ struct StudyGrid<'a> {
 
 fn study_command(grid: &StudyGrid, params: Option<&Path>, out: &Path, json: bool) -> Result<()> {
     let params = files::load_params(params)?;
-    let mut tracks = Vec::new();
-    for path in grid.tracks {
-        for file in files::track_files(path)? {
-            tracks.push(Arc::new(files::load_track(file.as_deref())?));
-        }
-    }
+    let tracks: Vec<Arc<Track>> = load_tracks(grid.tracks)?.into_iter().map(Arc::new).collect();
     let positive = |name: &str, values: &[f64]| match values.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
         Some(v) => Err(files::InputError { path: "command line".into(), message: format!("--{name}: {v} is not a positive factor") }),
         None => Ok(()),

@@ -205,10 +205,10 @@ pub fn operating_points(path: &Path, strategy: &str, series: &[Sample], motor: &
 
 /// The PLP Pareto front (total time against motor-mode fluctuation) with the basic strategy
 /// and the default PLP settings marked.
-pub fn pareto(path: &Path, front: &[derating::optimize::FrontPoint], basic: (f64, f64), defaults: (f64, f64)) -> Result<()> {
+pub fn pareto(path: &Path, front: &[derating::optimize::FrontPoint], basic: (f64, f64), defaults: (f64, f64), given: &[f64; 3]) -> Result<()> {
     let root = BitMapBackend::new(path, (900, 650)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
-    let xs = front.iter().map(|p| p.total_time_s).chain([basic.0, defaults.0]);
+    let xs = front.iter().map(|p| p.mean_lap_s).chain([basic.0, defaults.0]);
     let ys = front.iter().map(|p| p.fluctuation_motor).chain([basic.1, defaults.1]);
     let (x0, x1) = bounds(xs);
     let (y0, y1) = bounds(ys);
@@ -219,16 +219,16 @@ pub fn pareto(path: &Path, front: &[derating::optimize::FrontPoint], basic: (f64
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(draw_err)?;
-    chart.configure_mesh().x_desc("five-lap time / s").y_desc("fluctuation number, motor mode / -").label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
+    chart.configure_mesh().x_desc("mean lap time / s").y_desc("fluctuation number, motor mode (worst circuit) / -").label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
     chart
-        .draw_series(front.iter().map(|p| Circle::new((p.total_time_s, p.fluctuation_motor), 4, BLUE.filled())))
+        .draw_series(front.iter().map(|p| Circle::new((p.mean_lap_s, p.fluctuation_motor), 4, BLUE.filled())))
         .map_err(draw_err)?
         .label("Pareto front (NSGA-II)")
         .legend(|(x, y)| Circle::new((x + 10, y), 4, BLUE.filled()));
     chart
         .draw_series([TriangleMarker::new(defaults, 8, RGBColor(0, 150, 0).filled())])
         .map_err(draw_err)?
-        .label("PLP defaults (60 s, 10 s, 0.3)")
+        .label(format!("PLP as given ({} s, {} s, {})", given[0], given[1], given[2]))
         .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, RGBColor(0, 150, 0).filled()));
     chart
         .draw_series([Cross::new(basic, 8, RED.stroke_width(3))])

@@ -79,3 +79,25 @@ fn optimize_gives_a_feasible_non_dominated_front_deterministically() {
     assert!(out.join("pareto.csv").exists() && out.join("pareto.png").exists());
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+#[test]
+fn optimize_across_circuits_keeps_every_circuit_feasible() {
+    let out = std::env::temp_dir().join(format!("derating-opt-tracks-{}", std::process::id()));
+    let tracks = format!("handling,{}", concat!(env!("CARGO_MANIFEST_DIR"), "/assets/test-track.json"));
+    let output = derating()
+        .args(["optimize", "--json", "--population", "6", "--generations", "1", "--laps", "2", "--seed", "3", "--tracks", &tracks, "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let points = v["front"].as_array().unwrap();
+    assert!(!points.is_empty());
+    for p in points {
+        assert!(p["energy_kwh_per_100km"].as_f64().unwrap() <= 85.0, "{p}");
+        assert!(p["max_end_winding_c"].as_f64().unwrap() <= 180.0, "{p}");
+        // two circuits of two laps: the total is the sum of both circuits' times
+        assert!(p["total_time_s"].as_f64().unwrap() > 2.0 * 2.0 * p["mean_lap_s"].as_f64().unwrap() * 0.9, "{p}");
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+}

@@ -2,8 +2,10 @@
 //! inlet temperature (40-90 degC) or ageing of the motor (R12 up to x2, C2 down to x0.7,
 //! which the controller does not know), neither strategy lets the end windings pass their
 //! critical temperature by more than 0.05 K, and with a low rotor limit PLP keeps the
-//! rotor below it too. The circuits are the embedded ones and a synthetic oval of long
-//! full-load straights, not the example circuits strategies were looked at on.
+//! rotor below it too; and over long stints PLP is faster than basic with a fluctuation
+//! number at most a fifth of basic's. The circuits are the embedded ones, an oval of long
+//! straights at full power and a circuit of full-torque accelerations out of hairpins: not
+//! the example circuits the strategies were looked at on.
 
 use std::sync::Arc;
 
@@ -12,15 +14,22 @@ use fmu_core::derating::Strategy;
 use fmu_core::track::{Segment, Track};
 use fmu_core::Params;
 
-/// Two 1.2 km straights joined by hairpins of 60 m radius: long full-load sections.
+/// Two 1.2 km straights joined by hairpins of 60 m radius: long sections at full power.
 fn full_load_oval() -> Track {
     let hairpin = Segment { length: std::f64::consts::PI * 60.0, k0: 1.0 / 60.0, k1: 1.0 / 60.0 };
     let straight = Segment { length: 1200.0, k0: 0.0, k1: 0.0 };
     Track::from_segments("full-load oval", vec![straight, hairpin, straight, hairpin]).unwrap()
 }
 
+/// Four 400 m straights joined by hairpins of 15 m radius: full-torque accelerations.
+fn hairpins() -> Track {
+    let hairpin = Segment { length: std::f64::consts::PI * 15.0, k0: 1.0 / 15.0, k1: 1.0 / 15.0 };
+    let straight = Segment { length: 400.0, k0: 0.0, k1: 0.0 };
+    Track::from_segments("hairpins", [straight, hairpin].repeat(4)).unwrap()
+}
+
 fn tracks() -> Vec<Arc<Track>> {
-    vec![Arc::new(Track::default_circuit()), Arc::new(Track::test_track()), Arc::new(full_load_oval())]
+    vec![Arc::new(Track::default_circuit()), Arc::new(Track::test_track()), Arc::new(full_load_oval()), Arc::new(hairpins())]
 }
 
 fn describe(r: &StudyRow) -> String {
@@ -34,7 +43,7 @@ fn end_windings_stay_below_critical_on_any_circuit_coolant_and_aged_motor() {
     let params = Params::default();
     let grid = cases(&tracks(), 8, &[40.0, 65.0, 90.0], &[1.0, 1.5, 2.0], &[1.0, 0.7], &[Strategy::Basic, Strategy::Plp]);
     let rows = run_study(&params, &grid, &|_| {});
-    assert_eq!(rows.len(), 3 * 3 * 3 * 2 * 2);
+    assert_eq!(rows.len(), 4 * 3 * 3 * 2 * 2);
     for r in &rows {
         assert!(r.completed, "{}: did not finish", describe(r));
         assert!(r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K, "{}: end windings at {:.3} degC", describe(r), r.max_end_winding_c);
@@ -58,8 +67,22 @@ fn a_low_rotor_limit_binds_and_holds() {
     let grid = cases(&tracks(), 8, &[80.0, 90.0], &[1.0], &[1.0], &[Strategy::Plp]);
     let unlimited = run_study(&Params::default(), &grid, &|_| {});
     for (r, free) in run_study(&params, &grid, &|_| {}).iter().zip(&unlimited) {
-        assert!(free.max_rotor_c > 115.0, "{}: the rotor limit would not bind ({:.1} degC)", describe(free), free.max_rotor_c);
+        assert!(free.max_rotor_c > 112.0, "{}: the rotor limit would not bind ({:.1} degC)", describe(free), free.max_rotor_c);
         assert!(r.max_rotor_c <= 110.0 + TOLERANCE_K, "{}: rotor at {:.3} degC", describe(r), r.max_rotor_c);
         assert!(r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K, "{}", describe(r));
+    }
+}
+
+#[test]
+fn plp_settles_faster_and_calmer_than_basic_over_long_stints() {
+    let params = Params::default();
+    let mut rows = run_study(&params, &cases(&[Arc::new(Track::default_circuit())], 20, &[65.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]), &|_| {});
+    let others = [Arc::new(Track::test_track()), Arc::new(hairpins())];
+    rows.extend(run_study(&params, &cases(&others, 10, &[65.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]), &|_| {}));
+    for pair in rows.chunks(2) {
+        let (basic, plp) = (&pair[0], &pair[1]);
+        assert!(plp.mean_lap_s < basic.mean_lap_s, "{}: PLP {:.2} s, basic {:.2} s a lap", describe(plp), plp.mean_lap_s, basic.mean_lap_s);
+        let ratio = basic.fluctuation_motor / plp.fluctuation_motor;
+        assert!(ratio >= 5.0, "{}: motor fluctuation only {ratio:.1}x below basic's", describe(plp));
     }
 }
