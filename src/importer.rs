@@ -250,8 +250,10 @@ impl Library {
                 return Err(e);
             }
         };
-        // SAFETY: fmi2GetVersion takes nothing and returns a static string.
-        let version = unsafe { CStr::from_ptr((functions.get_version)()) }.to_string_lossy().into_owned();
+        // SAFETY: fmi2GetVersion takes nothing and returns a static string (or, from a
+        // broken binary, null, which is checked before it is read).
+        let version_ptr = unsafe { (functions.get_version)() };
+        let version = if version_ptr.is_null() { "none (NULL)".to_string() } else { unsafe { CStr::from_ptr(version_ptr) }.to_string_lossy().into_owned() };
         if version != "2.0" {
             unsafe { libc::dlclose(handle) };
             return fail(path, format!("the binary reports FMI version {version}"));
@@ -388,6 +390,27 @@ struct LogContext {
 }
 
 const STATUS_NAMES: [&str; 6] = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"];
+const FMI2_DISCARD: Status = 2;
+const FMI2_FATAL: Status = 4;
+/// fmi2StatusKind values.
+const FMI2_LAST_SUCCESSFUL_TIME: c_int = 2;
+const FMI2_TERMINATED: c_int = 3;
+
+/// `fmi2OK`, `fmi2Discard`, ...: a status as the standard names it.
+pub fn status_name(status: c_int) -> String {
+    match STATUS_NAMES.get(status as usize) {
+        Some(name) => format!("fmi2{name}"),
+        None => format!("an unknown status ({status})"),
+    }
+}
+
+/// How a communication step ended, short of an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepStatus {
+    Completed,
+    /// fmi2Discard: the step was not completed.
+    Discarded,
+}
 
 /// Where the C logger (src/fmi2_logger.c) delivers a formatted message. Nothing may unwind
 /// into C, so a panic here (a poisoned lock, say) loses the message, not the process.
@@ -420,6 +443,9 @@ pub struct Instance {
     fmu: Arc<Fmu>,
     component: Component,
     pub name: String,
+    /// The FMU returned fmi2Fatal: no function of it may be called again, not even
+    /// fmi2FreeInstance (FMI 2.0, 2.1.3).
+    fatal: std::cell::Cell<bool>,
     _callbacks: Box<CallbackFunctions>,
     _log: Box<LogContext>,
 }
@@ -433,10 +459,12 @@ pub struct SavedState(FmuStatePtr);
 impl Instance {
     pub fn new(fmu: &Arc<Fmu>, name: &str, logging_on: bool, target: LogTarget) -> Result<Instance> {
         let log = Box::new(LogContext { fmu: fmu.description.model_name.clone(), target });
+        // calloc and free, as fmpy and the FMI Library pass them: FMUs from the FMI 2.0 sample
+        // template refuse to instantiate without them, and some allocate through them unchecked.
         let callbacks = Box::new(CallbackFunctions {
             logger: Some(derating_fmi2_logger),
-            allocate_memory: None,
-            free_memory: None,
+            allocate_memory: Some(libc::calloc),
+            free_memory: Some(libc::free),
             step_finished: None,
             component_environment: &*log as *const LogContext as *mut c_void,
         });
@@ -448,7 +476,7 @@ impl Instance {
         if component.is_null() {
             return fail(&fmu.path, format!("fmi2Instantiate failed for instance `{name}`"));
         }
-        Ok(Instance { fmu: fmu.clone(), component, name: name.into(), _callbacks: callbacks, _log: log })
+        Ok(Instance { fmu: fmu.clone(), component, name: name.into(), fatal: std::cell::Cell::new(false), _callbacks: callbacks, _log: log })
     }
 
     pub fn fmu(&self) -> &Arc<Fmu> {
@@ -465,8 +493,26 @@ impl Instance {
 
     #[cold]
     fn failed(&self, function: &str, status: Status) -> Result<()> {
-        let name = STATUS_NAMES.get(status as usize).copied().unwrap_or("unknown status");
-        fail(&self.fmu.path, format!("{function} on `{}` returned fmi2{name}", self.name))
+        if status == FMI2_FATAL {
+            self.fatal.set(true);
+        }
+        fail(&self.fmu.path, format!("{function} on `{}` returned {}", self.name, status_name(status)))
+    }
+
+    /// fmi2GetBooleanStatus(fmi2Terminated): the FMU asks the master to end the simulation.
+    pub fn terminated(&mut self) -> Result<bool> {
+        let mut value: c_int = 0;
+        let status = unsafe { (self.fmu.functions().get_boolean_status)(self.component, FMI2_TERMINATED, &mut value) };
+        self.check("fmi2GetBooleanStatus(fmi2Terminated)", status)?;
+        Ok(value != 0)
+    }
+
+    /// fmi2GetRealStatus(fmi2LastSuccessfulTime).
+    pub fn last_successful_time(&mut self) -> Result<f64> {
+        let mut value = f64::NAN;
+        let status = unsafe { (self.fmu.functions().get_real_status)(self.component, FMI2_LAST_SUCCESSFUL_TIME, &mut value) };
+        self.check("fmi2GetRealStatus(fmi2LastSuccessfulTime)", status)?;
+        Ok(value)
     }
 
     pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Result<()> {
@@ -582,13 +628,36 @@ impl Instance {
         }
     }
 
+    /// One communication step. fmi2Discard is no error: the FMU could not complete the
+    /// step (and may ask to terminate); what to do is the master's choice.
     #[inline]
-    pub fn do_step(&mut self, time: f64, h: f64) -> Result<()> {
+    pub fn do_step(&mut self, time: f64, h: f64) -> Result<StepStatus> {
         let status = unsafe { (self.fmu.functions().do_step)(self.component, time, h, 1) };
-        if status > 1 {
-            return fail(&self.fmu.path, format!("fmi2DoStep on `{}` at t = {time} s returned status {status}", self.name));
+        match status {
+            0 | 1 => Ok(StepStatus::Completed),
+            FMI2_DISCARD => Ok(StepStatus::Discarded),
+            _ => self.step_failed(time, status),
         }
-        Ok(())
+    }
+
+    #[cold]
+    fn step_failed(&self, time: f64, status: Status) -> Result<StepStatus> {
+        if status == FMI2_FATAL {
+            self.fatal.set(true);
+        }
+        fail(&self.fmu.path, format!("fmi2DoStep on `{}` at t = {time} s returned {}", self.name, status_name(status)))
+    }
+
+    /// Why a discarded step ended the run, in words: the FMU asked to terminate, or the
+    /// last time it reached.
+    pub fn discard_reason(&mut self, time: f64) -> String {
+        match self.terminated() {
+            Ok(true) => format!("`{}` asked to terminate at t = {time} s (fmi2Discard, fmi2Terminated)", self.name),
+            _ => match self.last_successful_time() {
+                Ok(last) => format!("`{}` discarded the step from t = {time} s (fmi2Discard; last successful time {last} s)", self.name),
+                Err(_) => format!("`{}` discarded the step from t = {time} s (fmi2Discard)", self.name),
+            },
+        }
     }
 
     pub fn get_state(&mut self) -> Result<SavedState> {
@@ -611,6 +680,10 @@ impl Instance {
 
 impl Drop for Instance {
     fn drop(&mut self) {
+        if self.fatal.get() {
+            // After fmi2Fatal the standard allows no call at all: the instance is left as it is.
+            return;
+        }
         // SAFETY: the component is live and freed exactly once, here.
         unsafe { (self.fmu.functions().free_instance)(self.component) };
     }

@@ -296,21 +296,27 @@ fn run(cli: Cli) -> Result<()> {
                 return emit(&(master.describe_plan().join("\n") + "\n"));
             }
             let stop_time = stop_time.context("--stop-time is required unless --print-plan is given")?;
-            let rows = master.run(stop_time, &ports, interval)?;
+            let run = master.run(stop_time, &ports, interval)?;
             master.terminate()?;
             let header: Vec<String> = std::iter::once("time".to_string()).chain(ports).collect();
-            let text = csv_text(&header, &rows);
+            let text = csv_text(&header, &run.rows);
             match out {
                 Some(path) => std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?,
                 None => emit(&text)?,
+            }
+            if let Some(reason) = run.stopped {
+                eprintln!("stopped early: {reason}");
             }
             Ok(())
         }
         Command::RunFmu { fmu, stop_time, step, input, out, log } => {
             let options = RunFmuOptions { fmu, stop_time, step, input, output: out.clone(), log: log_target(log.as_deref())? };
-            let (header, rows) = run_fmu(&options)?;
+            let run = run_fmu(&options)?;
             if out.is_none() {
-                emit(&csv_text(&header, &rows))?;
+                emit(&csv_text(&run.header, &run.rows))?;
+            }
+            if let Some(reason) = run.stopped {
+                eprintln!("stopped early: {reason}");
             }
             Ok(())
         }

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use model_description::{Causality, ScalarVariable, VariableKind};
 use serde::Deserialize;
 
-use crate::importer::{Fmu, ImportError, Instance, LogTarget};
+use crate::importer::{Fmu, ImportError, Instance, LogTarget, StepStatus};
 
 /// The three-FMU lap system the main job runs.
 pub const LAP_SYSTEM_TOML: &str = include_str!("../assets/lap-system.toml");
@@ -22,6 +22,9 @@ pub enum MasterError {
     System(String),
     #[error("algebraic loop through {0}")]
     AlgebraicLoop(String),
+    /// A component returned fmi2Discard from fmi2DoStep: the run ends there.
+    #[error("{0}")]
+    Discarded(String),
 }
 
 pub type Result<T> = std::result::Result<T, MasterError>;
@@ -129,6 +132,8 @@ pub struct System {
     step: f64,
     start_time: f64,
     ticks: u64,
+    /// The time after a last step shorter than `step`, which lands on the stop time.
+    end_time: Option<f64>,
 }
 
 /// (component index, variable name) of `component.variable`.
@@ -162,7 +167,7 @@ impl System {
             }
             components.push(Component { name: def.name.clone(), instance });
         }
-        let mut system = System { components, algorithm: file.algorithm, nodes: Vec::new(), connections: Vec::new(), plan: Vec::new(), slots: Vec::new(), position: Vec::new(), step, start_time, ticks: 0 };
+        let mut system = System { components, algorithm: file.algorithm, nodes: Vec::new(), connections: Vec::new(), plan: Vec::new(), slots: Vec::new(), position: Vec::new(), step, start_time, ticks: 0, end_time: None };
         system.connect(&file.connections)?;
         for c in &mut system.components {
             c.instance.enter_initialization_mode()?;
@@ -352,6 +357,9 @@ impl System {
     }
 
     pub fn time(&self) -> f64 {
+        if let Some(end) = self.end_time {
+            return end;
+        }
         self.start_time + self.ticks as f64 * self.step
     }
 
@@ -395,11 +403,22 @@ impl System {
 
     /// Every component steps from t to t + h; time is kept as an integer tick count.
     pub fn advance(&mut self) -> Result<()> {
+        self.advance_by(self.step)
+    }
+
+    /// As `advance` with a step of `h`; a step other than the system's is the last one.
+    fn advance_by(&mut self, h: f64) -> Result<()> {
         let t = self.time();
         for c in &mut self.components {
-            c.instance.do_step(t, self.step)?;
+            if c.instance.do_step(t, h)? == StepStatus::Discarded {
+                return Err(MasterError::Discarded(c.instance.discard_reason(t)));
+            }
         }
-        self.ticks += 1;
+        if h == self.step {
+            self.ticks += 1;
+        } else {
+            self.end_time = Some(t + h);
+        }
         Ok(())
     }
 
@@ -457,10 +476,16 @@ impl System {
     }
 
     /// Runs to `stop_time`, recording `ports` every `interval` steps (and at the end): the
-    /// rows are time first, then the ports in order.
-    pub fn run(&mut self, stop_time: f64, ports: &[String], interval: u64) -> Result<Vec<Vec<f64>>> {
+    /// rows are time first, then the ports in order. A stop time that is no multiple of the
+    /// step gets a shorter last step that lands on it. A component that discards a step
+    /// ends the run there: the rows so far come back with the reason.
+    pub fn run(&mut self, stop_time: f64, ports: &[String], interval: u64) -> Result<Run> {
+        if !(stop_time.is_finite() && stop_time >= self.start_time) {
+            return Err(MasterError::System(format!("stop time {stop_time} must be a number not before the start time {}", self.start_time)));
+        }
         let handles = self.watch(ports)?;
-        let steps = ((stop_time - self.start_time) / self.step).round().max(0.0) as u64;
+        let (full, last) = step_plan(stop_time - self.start_time, self.step);
+        let steps = full + last.is_some() as u64;
         let interval = interval.max(1);
         let mut rows = Vec::new();
         for k in 0..=steps {
@@ -469,10 +494,21 @@ impl System {
                 rows.push(std::iter::once(self.time()).chain(handles.iter().map(|&h| self.value(h))).collect());
             }
             if k < steps {
-                self.advance()?;
+                let h = if k < full { self.step } else { last.unwrap_or(self.step) };
+                match self.advance_by(h) {
+                    Ok(()) => {}
+                    Err(MasterError::Discarded(reason)) => {
+                        // The state at the last completed point, so the rows end with it.
+                        if rows.last().is_some_and(|r: &Vec<f64>| r[0] != self.time()) {
+                            rows.push(std::iter::once(self.time()).chain(handles.iter().map(|&h| self.value(h))).collect());
+                        }
+                        return Ok(Run { rows, stopped: Some(reason) });
+                    }
+                    Err(e) => return Err(e),
+                }
             }
         }
-        Ok(rows)
+        Ok(Run { rows, stopped: None })
     }
 
     pub fn terminate(&mut self) -> Result<()> {
@@ -481,6 +517,22 @@ impl System {
         }
         Ok(())
     }
+}
+
+/// What a run gives: rows, and why it ended early, if it did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Run {
+    pub rows: Vec<Vec<f64>>,
+    pub stopped: Option<String>,
+}
+
+/// Full steps of `step` in `span`, and the shorter last step that lands on its end, if one
+/// is needed (a remainder below 1e-9 steps is rounding, not a step).
+pub fn step_plan(span: f64, step: f64) -> (u64, Option<f64>) {
+    let ratio = span / step;
+    let full = (ratio + 1e-9).floor().max(0.0) as u64;
+    let rest = span - full as f64 * step;
+    (full, (rest > 1e-9 * step).then_some(rest))
 }
 
 /// (key, value references, nodes) per key, in order of first appearance.

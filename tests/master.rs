@@ -31,7 +31,8 @@ fn run_fmu_simulates_a_foreign_fmu() {
     std::fs::write(&input, "time,u\n0,1\n1,1\n1,3\n3,3\n").unwrap();
     let out = dir.path().join("out.csv");
     let options = RunFmuOptions { fmu, stop_time: 3.0, step: 0.1, input: Some(input), output: Some(out.clone()), log: memory_log() };
-    let (header, rows) = run_fmu(&options).unwrap();
+    let run = run_fmu(&options).unwrap();
+    let (header, rows) = (run.header, run.rows);
     assert_eq!(header, ["time", "y", "z"]);
     assert_eq!(rows.len(), 31);
     // up to t = 1 the lag follows 1 - exp(-t/T) exactly at the communication points
@@ -354,7 +355,7 @@ fn jacobi_reads_watched_feedthrough_after_the_sets() {
     lag_fmu(dir.path());
     let file = lag_chain("jacobi", &[("a.z", "b.u"), ("b.z", "c.u")]);
     let mut system = System::new(&file, dir.path(), 0.1, 0.0, memory_log()).unwrap();
-    let rows = system.run(1.0, &["c.z".to_string(), "c.u".to_string()], 1).unwrap();
+    let rows = system.run(1.0, &["c.z".to_string(), "c.u".to_string()], 1).unwrap().rows;
     assert_eq!(rows.len(), 11);
     for row in &rows {
         assert_eq!(row[1], 2.0 * row[2], "{row:?}");
