@@ -381,6 +381,7 @@ impl ModelSpec {
             variability: Some(v.variability),
             initial: is_output.then_some(md::Initial::Calculated),
             kind,
+            annotations: None,
         }
     }
 

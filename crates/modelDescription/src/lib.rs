@@ -284,6 +284,22 @@ pub struct ScalarVariable {
     pub initial: Option<Initial>,
     #[serde(rename = "$value")]
     pub kind: VariableKind,
+    /// Tool-specific data (FMI 2.0 fmi2VariableVendorAnnotations), kept as tool names.
+    #[serde(rename = "Annotations", default, skip_serializing_if = "Option::is_none")]
+    pub annotations: Option<Annotations>,
+}
+
+/// `<Annotations>`: one `<Tool name="...">` per tool; what a tool writes inside is its own.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Annotations {
+    #[serde(rename = "Tool", default)]
+    pub tools: Vec<ToolAnnotation>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ToolAnnotation {
+    #[serde(rename = "@name")]
+    pub name: String,
 }
 
 impl ScalarVariable {
@@ -432,12 +448,46 @@ impl ModelDescription {
                 return Err(Error::Invalid(format!("variable name `{}` appears twice", v.name)));
             }
         }
+        self.check_units()?;
         let n = vars.len() as u32;
         let lists = [&self.model_structure.outputs, &self.model_structure.derivatives, &self.model_structure.initial_unknowns];
         for unknown in lists.into_iter().flatten().flat_map(|u| &u.unknowns) {
             let in_range = |i: &u32| (1..=n).contains(i);
             if !in_range(&unknown.index) || !unknown.dependencies.iter().flatten().all(in_range) {
                 return Err(Error::Invalid(format!("ModelStructure index out of range in Unknown {}", unknown.index)));
+            }
+        }
+        Ok(())
+    }
+
+    /// Every unit a variable or type uses is defined in UnitDefinitions, and so is every
+    /// display unit it names (FMI 2.0, 2.2.2).
+    fn check_units(&self) -> Result<(), Error> {
+        let units = self.unit_definitions.as_ref().map_or(&[][..], |u| u.units.as_slice());
+        let defined = |unit: &str| units.iter().find(|u| u.name == unit);
+        let check = |place: &str, unit: &Option<String>, display: &Option<String>| -> Result<(), Error> {
+            let Some(unit) = unit else {
+                return match display {
+                    Some(d) => Err(Error::Invalid(format!("{place}: displayUnit `{d}` without a unit"))),
+                    None => Ok(()),
+                };
+            };
+            let Some(definition) = defined(unit) else {
+                return Err(Error::Invalid(format!("{place}: unit `{unit}` is not defined in <UnitDefinitions>")));
+            };
+            match display {
+                Some(d) if !definition.display_units.iter().any(|du| &du.name == d) => Err(Error::Invalid(format!("{place}: displayUnit `{d}` is not defined for unit `{unit}`"))),
+                _ => Ok(()),
+            }
+        };
+        for t in self.type_definitions.iter().flat_map(|t| &t.simple_types) {
+            if let SimpleTypeKind::Real(r) = &t.kind {
+                check(&format!("<SimpleType name=\"{}\">", t.name), &r.unit, &r.display_unit)?;
+            }
+        }
+        for v in &self.model_variables.variables {
+            if let VariableKind::Real(r) = &v.kind {
+                check(&format!("<ScalarVariable name=\"{}\">", v.name), &r.unit, &r.display_unit)?;
             }
         }
         Ok(())
@@ -500,6 +550,27 @@ mod tests {
         assert_eq!(md.feedthrough("y").unwrap()[0].name, "u");
         let display = &md.unit_definitions.as_ref().unwrap().units[0].display_units[0];
         assert_eq!(display.offset, Some(-273.15));
+    }
+
+    #[test]
+    fn annotations_inside_a_variable_are_read_and_kept() {
+        let xml = SAMPLE.replace(
+            r#"<Boolean start="true"/></ScalarVariable>"#,
+            r#"<Boolean start="true"/><Annotations><Tool name="Dymola"><Data a="1"/></Tool></Annotations></ScalarVariable>"#,
+        );
+        let md = ModelDescription::from_xml(&xml).unwrap();
+        assert_eq!(md.variable("on").unwrap().annotations.as_ref().unwrap().tools[0].name, "Dymola");
+        assert_eq!(ModelDescription::from_xml(&md.to_xml().unwrap()).unwrap(), md);
+    }
+
+    #[test]
+    fn units_used_must_be_defined() {
+        let undefined = SAMPLE.replace(r#"<Real start="1" unit="K"/>"#, r#"<Real start="1" unit="rad/s"/>"#);
+        let err = ModelDescription::from_xml(&undefined).unwrap_err().to_string();
+        assert!(err.contains(r#"<ScalarVariable name="u">"#) && err.contains("`rad/s` is not defined"), "{err}");
+        let display = SAMPLE.replace(r#"<Real start="1" unit="K"/>"#, r#"<Real start="1" unit="K" displayUnit="degF"/>"#);
+        let err = ModelDescription::from_xml(&display).unwrap_err().to_string();
+        assert!(err.contains("displayUnit `degF`"), "{err}");
     }
 
     #[test]

@@ -1,0 +1,103 @@
+//! The importer against a hand-written FMU that holds it to the rules of FMI 2.0
+//! (tests/fixtures/rules): allocateMemory/freeMemory required, Integer/Boolean/String
+//! inputs, a stop time no multiple of the step, an FMU that asks to terminate at 9 s, and an
+//! `<Annotations>` element inside a ScalarVariable.
+
+#[path = "common/lag.rs"]
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use derating::importer::LogTarget;
+use derating::master::{System, SystemFile};
+use derating::run_fmu::{run_fmu, FmuRun, RunFmuOptions};
+
+const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/rules");
+
+fn rules_fmu(dir: &Path) -> PathBuf {
+    let so = dir.join("rules.so");
+    common::compile(&Path::new(FIXTURE).join("rules.c"), &so, &[]);
+    let path = dir.join("rules.fmu");
+    common::zip_fmu(&path, &[("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()), ("binaries/linux64/rules.so", &std::fs::read(&so).unwrap())]);
+    path
+}
+
+fn run(fmu: &Path, stop_time: f64, step: f64, input: Option<&Path>) -> FmuRun {
+    run_fmu(&RunFmuOptions { fmu: fmu.to_path_buf(), stop_time, step, input: input.map(Path::to_path_buf), output: None, log: LogTarget::Memory(Default::default()) }).unwrap()
+}
+
+fn column(run: &FmuRun, name: &str) -> Vec<f64> {
+    let i = run.header.iter().position(|h| h == name).unwrap();
+    run.rows.iter().map(|r| r[i]).collect()
+}
+
+#[test]
+fn the_last_step_lands_on_a_stop_time_that_is_no_multiple_of_the_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = rules_fmu(dir.path());
+    for (step, times) in [(0.3, vec![0.0, 0.3, 0.6, 0.9, 1.0]), (0.4, vec![0.0, 0.4, 0.8, 1.0]), (0.25, vec![0.0, 0.25, 0.5, 0.75, 1.0])] {
+        let run = run(&fmu, 1.0, step, None);
+        assert!(run.stopped.is_none(), "{:?}", run.stopped);
+        let got = column(&run, "time");
+        assert_eq!(got.len(), times.len(), "step {step}: {got:?}");
+        for (g, t) in got.iter().zip(&times) {
+            assert!((g - t).abs() < 1e-12, "step {step}: {got:?}");
+        }
+        assert_eq!(*got.last().unwrap(), 1.0, "the last point is the stop time itself");
+    }
+}
+
+#[test]
+fn discrete_inputs_are_held_reals_interpolated_strings_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = rules_fmu(dir.path());
+    let input = dir.path().join("input.csv");
+    std::fs::write(&input, "time,u,n,b,s\n0,1,1,0,ab\n1,3,5,1,abcd\n2,3,5,1,abcd\n").unwrap();
+    let run = run(&fmu, 1.5, 0.1, Some(&input));
+    let (t, n, b, len, x) = (column(&run, "time"), column(&run, "n_out"), column(&run, "b_out"), column(&run, "length"), column(&run, "x"));
+    for k in 0..t.len() {
+        let after = t[k] >= 1.0 - 1e-12;
+        assert_eq!(n[k], if after { 5.0 } else { 1.0 }, "n at t = {}", t[k]);
+        assert_eq!(b[k], if after { 1.0 } else { 0.0 }, "b at t = {}", t[k]);
+        assert_eq!(len[k], if after { 4.0 } else { 2.0 }, "the string at t = {}", t[k]);
+    }
+    // x integrates u = 1 + 2 t (linear between the rows), held over each step: sum of 0.1 u(t_k)
+    let at_one = t.iter().position(|&v| (v - 1.0).abs() < 1e-12).unwrap();
+    assert!((x[at_one] - 1.9).abs() < 1e-12, "{}", x[at_one]);
+}
+
+#[test]
+fn an_fmu_that_asks_to_terminate_ends_the_run_with_its_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = rules_fmu(dir.path());
+    let out = dir.path().join("out.csv");
+    let result = run_fmu(&RunFmuOptions { fmu: fmu.clone(), stop_time: 20.0, step: 1.0, input: None, output: Some(out.clone()), log: LogTarget::Memory(Default::default()) }).unwrap();
+    let reason = result.stopped.clone().expect("stopped at 9 s");
+    assert!(reason.contains("asked to terminate at t = 9 s") && reason.contains("fmi2Terminated"), "{reason}");
+    assert_eq!(*column(&result, "time").last().unwrap(), 9.0);
+    assert_eq!(std::fs::read_to_string(&out).unwrap().lines().count(), 1 + 10, "header and t = 0..9");
+
+    // the master too: run-system keeps its rows and says why it stopped
+    std::fs::copy(&fmu, dir.path().join("r.fmu")).unwrap();
+    let file = SystemFile::parse("[[components]]\nname = \"r\"\nfmu = \"r.fmu\"\nstart = { u = 2.0 }\n").unwrap();
+    let mut system = System::new(&file, dir.path(), 0.5, 0.0, LogTarget::Memory(Default::default())).unwrap();
+    let run = system.run(20.0, &["r.x".to_string()], 1).unwrap();
+    assert!(run.stopped.as_deref().is_some_and(|r| r.contains("asked to terminate at t = 9 s")), "{:?}", run.stopped);
+    let last = run.rows.last().unwrap();
+    assert_eq!(last[0], 9.0);
+    assert!((last[1] - 18.0).abs() < 1e-12, "x = 2 t up to 9 s: {last:?}");
+    system.terminate().unwrap();
+}
+
+#[test]
+fn the_master_lands_on_the_stop_time_too() {
+    let dir = tempfile::tempdir().unwrap();
+    rules_fmu(dir.path());
+    let file = SystemFile::parse("[[components]]\nname = \"r\"\nfmu = \"rules.fmu\"\nstart = { u = 1.0 }\n").unwrap();
+    let mut system = System::new(&file, dir.path(), 0.4, 0.0, LogTarget::Memory(Default::default())).unwrap();
+    let run = system.run(1.0, &["r.x".to_string()], 1).unwrap();
+    let times: Vec<f64> = run.rows.iter().map(|r| r[0]).collect();
+    assert_eq!(times.len(), 4, "{times:?}");
+    assert_eq!(times[3], 1.0);
+    assert!((run.rows[3][1] - 1.0).abs() < 1e-12);
+}
