@@ -20,9 +20,10 @@ use crate::master::{MasterError, Result, System, SystemFile, LAP_SYSTEM_TOML};
 const KELVIN: f64 = 273.15;
 
 /// The core value of an FMU parameter, converted to the unit the FMU declares.
-fn fmu_value(unit: Option<&str>, core_path: &str, core: f64) -> f64 {
+fn fmu_value(unit: Option<&str>, relative: bool, core_path: &str, core: f64) -> f64 {
     match (unit, core_path) {
-        (Some("K"), p) if p.ends_with("_c") => core + KELVIN,
+        // A difference (relativeQuantity) in K is the same number in degC.
+        (Some("K"), p) if p.ends_with("_c") && !relative => core + KELVIN,
         (Some("rad/s"), p) if p.ends_with("_rpm") => fmu_core::params::rpm_to_rad_s(core),
         (Some("m/s"), p) if p.ends_with("_kmh") => core / 3.6,
         _ => core,
@@ -46,7 +47,7 @@ fn parameter_starts(description: &ModelDescription, params: &Params) -> Vec<(Str
             continue;
         };
         let start = match (&v.kind, value) {
-            (VariableKind::Real(r), serde_json::Value::Number(n)) => toml::Value::Float(fmu_value(r.unit.as_deref(), path, n.as_f64().unwrap_or(f64::NAN))),
+            (VariableKind::Real(r), serde_json::Value::Number(n)) => toml::Value::Float(fmu_value(r.unit.as_deref(), r.relative_quantity == Some(true), path, n.as_f64().unwrap_or(f64::NAN))),
             (VariableKind::Integer(_), serde_json::Value::Number(n)) => toml::Value::Integer(n.as_i64().unwrap_or(0)),
             (VariableKind::Boolean(_), serde_json::Value::Bool(b)) => toml::Value::Boolean(*b),
             _ => continue,

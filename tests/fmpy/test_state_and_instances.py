@@ -146,3 +146,33 @@ def test_events_reach_the_logger_in_their_category_only_when_asked(fmus, tmp_pat
     derating = [m for c, m in run("DeratingController", True, heat_up) if c == "logEvents"]
     assert len(derating) == 1 and "derating became active at t = " in derating[0], derating
     assert run("Vehicle", False, lap) == [] and run("DeratingController", False, heat_up) == []
+
+
+def test_debug_logging_logs_exactly_the_categories_asked_for(fmus, tmp_path):
+    """fmi2SetDebugLogging(true, [logEvents]) logs events only: no logCalls line after it."""
+    fmu, vrs, messages = logged_instance(fmus, "Vehicle", tmp_path, "categories", True)
+    fmu.setDebugLogging(True, ["logEvents"])
+    messages.clear()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    for k in range(1000):  # more than one lap: one event
+        fmu.doStep(currentCommunicationPoint=k * 0.1, communicationStepSize=0.1)
+    categories = {category for _, category, _ in messages}
+    assert categories == {"logEvents"}, messages[:5]
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_a_step_past_the_stop_time_is_an_error(fmus, tmp_path):
+    fmu, vrs, messages = logged_instance(fmus, "MotorThermal", tmp_path, "stop", False)
+    fmu.setupExperiment(startTime=0.0, stopTime=1.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.75)
+    with pytest.raises(FMICallException):
+        fmu.doStep(currentCommunicationPoint=0.75, communicationStepSize=0.5)
+    assert any(s == 3 and "passes the stop time 1 s" in m for s, _, m in messages), messages
+    fmu.doStep(currentCommunicationPoint=0.75, communicationStepSize=0.25)  # landing on it is fine
+    fmu.terminate()
+    fmu.freeInstance()

@@ -1,5 +1,8 @@
 """fmpy's validator and a plain fmpy simulation accept every FMU."""
 
+import zipfile
+from xml.etree import ElementTree
+
 import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
@@ -45,3 +48,17 @@ def test_direct_feedthrough_is_declared(fmus):
 def test_fmpy_simulates_with_defaults(fmus, model):
     result = simulate_fmu(fmus[model], stop_time=2.0)
     assert len(result) > 10 and result["time"][-1] == pytest.approx(2.0)
+
+
+def test_differences_are_relative_and_times_have_seconds(fmus):
+    """A temperature difference takes no degC offset (relativeQuantity), so 5 K can be set as
+    5; every parameter that is a time carries the unit s."""
+    with zipfile.ZipFile(fmus["DeratingController"]) as z:
+        root = ElementTree.fromstring(z.read("modelDescription.xml"))
+    step = next(v for v in root.iter("ScalarVariable") if v.get("name") == "plp.table_inlet_step").find("Real")
+    assert step.get("unit") == "K" and step.get("relativeQuantity") == "true" and step.get("displayUnit") is None
+    assert float(step.get("start")) == 5.0
+    result = simulate_fmu(fmus["DeratingController"], stop_time=0.1, start_values={"plp.table_inlet_step": 10.0})
+    assert len(result) > 0
+    nominal = next(v for v in read_model_description(fmus["Vehicle"]).modelVariables if v.name == "nominal_step")
+    assert nominal.unit == "s"

@@ -482,7 +482,8 @@ pub fn rad_s_to_rpm(omega: f64) -> f64 {
 #[derive(Debug, Clone, Copy)]
 pub struct ParamInfo {
     pub path: &'static str,
-    /// "1" for dimensionless; "degC", "rpm" and "km/h" where the field name says so.
+    /// "1" for dimensionless; "degC", "rpm" and "km/h" where the field name says so ("K"
+    /// for a temperature difference, also one named `_c`: it takes no offset).
     pub unit: &'static str,
     pub description: &'static str,
 }
@@ -541,7 +542,7 @@ pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
     "plp.table_speed_step_rpm", "rpm", "Speed grid of the endurable-loss table";
     "plp.table_inlet_min_c", "degC", "Lowest inlet temperature of the table";
     "plp.table_inlet_max_c", "degC", "Highest inlet temperature of the table";
-    "plp.table_inlet_step_c", "degC", "Inlet-temperature grid of the table";
+    "plp.table_inlet_step_c", "K", "Inlet-temperature grid spacing of the table (a difference)";
     "plp.learning.enabled", "1", "Learning factor on (paper 3.3.5)";
     "plp.learning.time_constant_s", "s", "Learning: filter time constant of the comparison";
     "plp.learning.delay_s", "s", "Learning: active derating must last this long first";
@@ -602,7 +603,8 @@ mod tests {
         for info in PARAMETER_INFO {
             let suffix_unit = [("_c", "degC"), ("_rpm", "rpm"), ("_kmh", "km/h")].iter().find(|(s, _)| info.path.ends_with(s));
             if let Some((_, unit)) = suffix_unit {
-                assert_eq!(info.unit, *unit, "{}", info.path);
+                let difference = *unit == "degC" && info.unit == "K";
+                assert!(info.unit == *unit || difference, "{}: {}", info.path, info.unit);
             }
         }
     }

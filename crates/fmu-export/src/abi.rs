@@ -278,8 +278,9 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, logging_on: FmiBoolea
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetupExperiment(c: Component, _tolerance_defined: FmiBoolean, _tolerance: f64, start_time: f64, _stop_time_defined: FmiBoolean, _stop_time: f64) -> c_int {
-    unsafe { dispatch(c, Function::SetupExperiment, |h| ok(h.instance.setup_experiment(start_time))) }
+pub unsafe extern "C" fn fmi2SetupExperiment(c: Component, _tolerance_defined: FmiBoolean, _tolerance: f64, start_time: f64, stop_time_defined: FmiBoolean, stop_time: f64) -> c_int {
+    let stop_time = (stop_time_defined != 0).then_some(stop_time);
+    unsafe { dispatch(c, Function::SetupExperiment, |h| ok(h.instance.setup_experiment(start_time, stop_time))) }
 }
 
 #[no_mangle]

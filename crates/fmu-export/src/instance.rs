@@ -102,6 +102,8 @@ pub struct Instance {
     /// common get finds in one test that nothing is to be done.
     stale: u8,
     time: f64,
+    /// The stop time fmi2SetupExperiment defined, if it did: no step may pass it.
+    stop_time: Option<f64>,
     resources: Option<PathBuf>,
     logging_on: bool,
     categories: [bool; LOG_CATEGORIES.len()],
@@ -133,6 +135,7 @@ impl Instance {
             model: None,
             stale: EVERYTHING_STALE,
             time: 0.0,
+            stop_time: None,
             resources,
             logging_on,
             categories: [true; LOG_CATEGORIES.len()],
@@ -162,24 +165,37 @@ impl Instance {
         }
     }
 
+    /// FMI 2.0, 2.1.5: no categories switch every category; with categories, on logs
+    /// exactly those, off silences those. An unknown category changes nothing.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> FmiResult<()> {
-        self.logging_on = on;
         if categories.is_empty() {
+            self.logging_on = on;
             self.categories = [on; LOG_CATEGORIES.len()];
             return Ok(());
         }
-        for name in categories {
-            let i = category_index(name).ok_or_else(|| FmiError::usage(format!("unknown log category `{name}`; known: {}", LOG_CATEGORIES.iter().map(|c| c.0).collect::<Vec<_>>().join(", "))))?;
+        let indices = categories
+            .iter()
+            .map(|name| category_index(name).ok_or_else(|| FmiError::usage(format!("unknown log category `{name}`; known: {}", LOG_CATEGORIES.iter().map(|c| c.0).collect::<Vec<_>>().join(", ")))))
+            .collect::<FmiResult<Vec<usize>>>()?;
+        if on {
+            self.categories = [false; LOG_CATEGORIES.len()];
+        }
+        for i in indices {
             self.categories[i] = on;
         }
+        self.logging_on = self.categories.iter().any(|&c| c);
         Ok(())
     }
 
-    pub fn setup_experiment(&mut self, start_time: f64) -> FmiResult<()> {
+    pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> FmiResult<()> {
         if !start_time.is_finite() {
             return Err(FmiError::usage(format!("start time {start_time} is not finite")));
         }
+        if let Some(stop) = stop_time.filter(|stop| !(stop.is_finite() && *stop >= start_time)) {
+            return Err(FmiError::usage(format!("stop time {stop} is not a finite time at or after the start time {start_time}")));
+        }
         self.time = start_time;
+        self.stop_time = stop_time;
         Ok(())
     }
 
@@ -252,6 +268,7 @@ impl Instance {
         self.model = None;
         self.stale = EVERYTHING_STALE;
         self.time = 0.0;
+        self.stop_time = None;
         self.state = State::Instantiated;
         Ok(())
     }
@@ -369,6 +386,12 @@ impl Instance {
         if !(h > 0.0 && h <= MAX_STEP_S && off <= 1e-9 * self.time.abs().max(1.0)) {
             return Err(self.step_refused(communication_point, h));
         }
+        // FMI 2.0, 2.1.6: a defined stop time is not to be stepped past (rounding aside).
+        if let Some(stop) = self.stop_time {
+            if communication_point + h > stop + 1e-9 * stop.abs().max(1.0) {
+                return Err(self.past_stop_time(communication_point + h, stop));
+            }
+        }
         self.ensure_model()?;
         let model = self.model.as_mut().expect("ensure_model built it");
         match model.do_step(&self.values, communication_point, h) {
@@ -379,6 +402,11 @@ impl Instance {
         self.time = communication_point + h;
         self.stale |= STATE_GROUP | FEEDTHROUGH_GROUP;
         Ok(())
+    }
+
+    #[cold]
+    fn past_stop_time(&self, end: f64, stop: f64) -> FmiError {
+        FmiError::usage(format!("a step to t = {end} s passes the stop time {stop} s set by fmi2SetupExperiment"))
     }
 
     #[cold]

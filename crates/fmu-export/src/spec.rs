@@ -116,6 +116,11 @@ impl Variable {
         Self { start_string: Some(start.into()), ..Self::new(name, description, Kind::String, Causality::Parameter, Variability::Fixed) }
     }
 
+    pub fn with_unit(mut self, unit: &'static str) -> Self {
+        self.unit = Some(unit);
+        self
+    }
+
     pub fn with_min(mut self, min: f64) -> Self {
         self.min = Some(min);
         self

@@ -25,7 +25,7 @@ declare_variables!(V {
     CompletedLaps => Variable::discrete_output("completed_laps", Kind::Integer, &[], "Start-line crossings so far"),
     LastLapTime => Variable::output("last_lap_time", "s", &[], "Time of the last completed lap (0 before the first)"),
     TrackFile => Variable::string_parameter("track_file", "", "Track file (JSON segments or TUMFTM CSV); empty: the embedded handling circuit; relative paths are taken from the FMU's resources/"),
-    NominalStep => Variable::parameter("nominal_step", Kind::Real, 0.01, "Step the motor-torque output is planned for until the first doStep; then the last step's size").with_min(1e-6),
+    NominalStep => Variable::parameter("nominal_step", Kind::Real, 0.01, "Step the motor-torque output is planned for until the first doStep; then the last step's size").with_unit("s").with_min(1e-6),
 });
 
 #[derive(Clone, Serialize, Deserialize)]
