@@ -68,7 +68,7 @@ fn main_job(c: &mut Criterion) {
 fn master_overhead(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     lag::lag_fmu(dir.path());
-    let file = lag::lag_chain("gauss-seidel", &[("a.z", "b.u"), ("b.z", "c.u")]);
+    let file = lag::lag_chain("jacobi-feedthrough", &[("a.z", "b.u"), ("b.z", "c.u")]);
     let mut system = System::new(&file, dir.path(), 1e-3, 0.0, LogTarget::Stderr).unwrap();
     c.bench_function("master_step_3_trivial_fmus", |b| b.iter(|| system.step().unwrap()));
 }

@@ -1,6 +1,6 @@
 //! A co-simulation master for FMI 2.0 CS FMUs: a system of components and connections,
-//! fixed communication steps in integer ticks, Gauss-Seidel ordered by the FMUs' declared
-//! direct feedthrough (or Jacobi), algebraic loops reported with their variables.
+//! fixed communication steps in integer ticks (a shorter last one lands on the stop time),
+//! three algorithms (see `Algorithm`), algebraic loops reported with their variables.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -32,12 +32,18 @@ pub type Result<T> = std::result::Result<T, MasterError>;
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algorithm {
-    /// Outputs are read in dependency order and passed on at once: direct feedthrough is
-    /// resolved at the same communication point.
+    /// Every FMU steps from t to t + h on inputs held from t (a Jacobi step); at each
+    /// communication point the outputs are read in the order of the declared direct
+    /// feedthrough and passed on at once, so feedthrough is resolved at the same point. This
+    /// is OMSimulator's fixed-step master (bit for bit at a power-of-two step).
     #[default]
-    GaussSeidel,
+    JacobiFeedthrough,
     /// All outputs are read, then all inputs set: feedthrough sees the previous point's values.
     Jacobi,
+    /// The FMUs step one after another in dependency order (a component after those it has
+    /// inputs from; the system file's order breaks cycles), each on its predecessors'
+    /// outputs at t + h. Communication points are resolved as by `JacobiFeedthrough`.
+    GaussSeidel,
 }
 
 /// A system file (TOML): components, their start values, connections.
@@ -134,6 +140,8 @@ pub struct System {
     ticks: u64,
     /// The time after a last step shorter than `step`, which lands on the stop time.
     end_time: Option<f64>,
+    /// The order components step in under Gauss-Seidel.
+    step_order: Vec<usize>,
 }
 
 /// (component index, variable name) of `component.variable`.
@@ -167,7 +175,7 @@ impl System {
             }
             components.push(Component { name: def.name.clone(), instance });
         }
-        let mut system = System { components, algorithm: file.algorithm, nodes: Vec::new(), connections: Vec::new(), plan: Vec::new(), slots: Vec::new(), position: Vec::new(), step, start_time, ticks: 0, end_time: None };
+        let mut system = System { components, algorithm: file.algorithm, nodes: Vec::new(), connections: Vec::new(), plan: Vec::new(), slots: Vec::new(), position: Vec::new(), step, start_time, ticks: 0, end_time: None, step_order: Vec::new() };
         system.connect(&file.connections)?;
         for c in &mut system.components {
             c.instance.enter_initialization_mode()?;
@@ -219,12 +227,35 @@ impl System {
             self.connections.push(Connection { from, to_component: to_c, to_vr: to_var.value_reference });
         }
         // Jacobi waits on nothing among connected outputs: every one is read before any input is set.
-        if self.algorithm == Algorithm::GaussSeidel {
+        if self.algorithm != Algorithm::Jacobi {
             for i in 0..self.nodes.len() {
                 self.nodes[i].waits_for = self.feedthrough_connections(i);
             }
         }
+        self.step_order = self.dependency_order();
         self.replan()
+    }
+
+    /// Components in dependency order: each after the components it has inputs from, the
+    /// system file's order deciding among the ready ones and breaking cycles.
+    fn dependency_order(&self) -> Vec<usize> {
+        let n = self.components.len();
+        let sources = |c: usize| self.connections.iter().filter(move |k| k.to_component == c).map(|k| self.nodes[k.from].component).filter(move |&s| s != c);
+        let mut done = vec![false; n];
+        let mut order = Vec::with_capacity(n);
+        while order.len() < n {
+            let ready = (0..n).find(|&c| !done[c] && sources(c).all(|s| done[s]));
+            // In a cycle nothing is ready: the first one listed goes first.
+            let next = ready.unwrap_or_else(|| (0..n).find(|&c| !done[c]).expect("a component is left"));
+            done[next] = true;
+            order.push(next);
+        }
+        order
+    }
+
+    /// The order components step in under Gauss-Seidel, by name.
+    pub fn step_order(&self) -> Vec<&str> {
+        self.step_order.iter().map(|&c| self.components[c].name.as_str()).collect()
     }
 
     /// The connections into the inputs that node `i` has direct feedthrough from.
@@ -409,15 +440,38 @@ impl System {
     /// As `advance` with a step of `h`; a step other than the system's is the last one.
     fn advance_by(&mut self, h: f64) -> Result<()> {
         let t = self.time();
-        for c in &mut self.components {
-            if c.instance.do_step(t, h)? == StepStatus::Discarded {
-                return Err(MasterError::Discarded(c.instance.discard_reason(t)));
+        let sequential = self.algorithm == Algorithm::GaussSeidel;
+        for position in 0..self.components.len() {
+            let c = if sequential { self.step_order[position] } else { position };
+            if sequential {
+                self.pass_inputs(c)?;
+            }
+            let component = &mut self.components[c];
+            if component.instance.do_step(t, h)? == StepStatus::Discarded {
+                return Err(MasterError::Discarded(component.instance.discard_reason(t)));
             }
         }
         if h == self.step {
             self.ticks += 1;
         } else {
             self.end_time = Some(t + h);
+        }
+        Ok(())
+    }
+
+    /// Sets component `c`'s connected inputs from its sources' outputs as they are now (under
+    /// Gauss-Seidel: at t + h for the sources that stepped already).
+    fn pass_inputs(&mut self, c: usize) -> Result<()> {
+        for k in 0..self.connections.len() {
+            if self.connections[k].to_component != c {
+                continue;
+            }
+            let node = &self.nodes[self.connections[k].from];
+            let (source, vr) = (node.component, node.vr);
+            let mut value = [0.0];
+            self.components[source].instance.get_real(&[vr], &mut value)?;
+            let to_vr = self.connections[k].to_vr;
+            self.components[c].instance.set_real(&[to_vr], &value)?;
         }
         Ok(())
     }
@@ -612,6 +666,6 @@ mod tests {
     fn the_embedded_lap_system_parses() {
         let system = SystemFile::parse(LAP_SYSTEM_TOML).unwrap();
         assert_eq!(system.components.len(), 3);
-        assert_eq!(system.algorithm, Algorithm::GaussSeidel);
+        assert_eq!(system.algorithm, Algorithm::JacobiFeedthrough);
     }
 }

@@ -1,5 +1,5 @@
 //! The importer and master seen from outside: a hand-written C FMU compiled here, hostile
-//! archives, Gauss-Seidel against Jacobi, algebraic loops, and the lap study through the
+//! archives, the three algorithms, algebraic loops, and the lap study through the
 //! project's FMUs against the in-process run.
 
 use std::path::Path;
@@ -56,7 +56,7 @@ fn two_lags(dir: &Path, algorithm: &str, loop_back: bool) -> SystemFile {
 }
 
 #[test]
-fn gauss_seidel_resolves_feedthrough_at_the_same_point_and_jacobi_does_not() {
+fn feedthrough_order_resolves_feedthrough_at_the_same_point_and_jacobi_does_not() {
     let dir = tempfile::tempdir().unwrap();
     lag_fmu(dir.path());
     // a.z -> b.u -> (feedthrough) b.z -> c.u, with a.u = 1 and gain 2
@@ -68,18 +68,45 @@ fn gauss_seidel_resolves_feedthrough_at_the_same_point_and_jacobi_does_not() {
         let u = c.fmu().variable("u").unwrap().clone();
         (c.get_number(&u).unwrap(), order)
     };
-    let (gauss_seidel, order) = input_of_c("gauss-seidel");
+    let (feedthrough, order) = input_of_c("jacobi-feedthrough");
     assert_eq!(order, ["a.z", "b.z"], "ordered by feedthrough, not by declaration");
-    assert_eq!(gauss_seidel, 4.0, "the whole chain is resolved at the same point");
+    assert_eq!(feedthrough, 4.0, "the whole chain is resolved at the same point");
     let (jacobi, _) = input_of_c("jacobi");
     assert_eq!(jacobi, 0.0, "Jacobi passes on the values read before any input was set");
+}
+
+/// Gauss-Seidel steps the FMUs one after another: b steps on a's output at t + h. With the
+/// states chained (a.y -> b.u -> b.y, no feedthrough), one step of h from rest gives
+/// b.y(h) = (1 - e^(-h/T)) a.y(h) under Gauss-Seidel and 0 under a Jacobi step.
+#[test]
+fn gauss_seidel_steps_each_fmu_on_its_predecessors_new_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    lag_fmu(dir.path());
+    let (h, t): (f64, f64) = (0.1, 0.5);
+    let decay = 1.0 - (-h / t).exp();
+    for (algorithm, expected) in [("gauss-seidel", decay * decay), ("jacobi-feedthrough", 0.0), ("jacobi", 0.0)] {
+        // listed against their dependency order: c is fed by b, b by a
+        let file = lag_chain(algorithm, &[("b.y", "c.u"), ("a.y", "b.u")]);
+        let mut system = System::new(&file, dir.path(), h, 0.0, memory_log()).unwrap();
+        if algorithm == "gauss-seidel" {
+            assert_eq!(system.step_order(), ["a", "b", "c"]);
+        }
+        let handles = system.watch(&["a.y", "b.y", "c.y"]).unwrap();
+        system.step().unwrap();
+        system.propagate().unwrap();
+        let (a, b, c) = (system.value(handles[0]), system.value(handles[1]), system.value(handles[2]));
+        assert!((a - decay).abs() < 1e-15, "{algorithm}: a.y = {a}");
+        assert!((b - expected).abs() < 1e-15, "{algorithm}: b.y = {b}, expected {expected}");
+        let c_expected = if algorithm == "gauss-seidel" { decay * decay * decay } else { 0.0 };
+        assert!((c - c_expected).abs() < 1e-15, "{algorithm}: c.y = {c}");
+    }
 }
 
 #[test]
 fn watched_outputs_are_read_once_their_inputs_are_set() {
     let dir = tempfile::tempdir().unwrap();
     lag_fmu(dir.path());
-    let file = lag_chain("gauss-seidel", &[("a.z", "b.u"), ("b.z", "c.u")]);
+    let file = lag_chain("jacobi-feedthrough", &[("a.z", "b.u"), ("b.z", "c.u")]);
     let mut system = System::new(&file, dir.path(), 0.1, 0.0, memory_log()).unwrap();
     // c.z = 2 c.u feeds through from c.u, which is set from b.z: it must be read after that set
     let handles = system.watch(&["c.z", "a.y", "b.z"]).unwrap();
@@ -104,7 +131,7 @@ fn watched_outputs_are_read_once_their_inputs_are_set() {
 #[test]
 fn an_algebraic_loop_is_reported_with_its_variables() {
     let dir = tempfile::tempdir().unwrap();
-    let file = two_lags(dir.path(), "gauss-seidel", true);
+    let file = two_lags(dir.path(), "jacobi-feedthrough", true);
     match System::new(&file, dir.path(), 0.1, 0.0, memory_log()) {
         Err(MasterError::AlgebraicLoop(cycle)) => assert!(cycle.contains("a.z") && cycle.contains("b.z"), "{cycle}"),
         Err(other) => panic!("wrong error: {other}"),

@@ -1,4 +1,4 @@
-"""The three FMUs coupled by fmpy's FMU2Slave, in the Rust master's Gauss-Seidel order."""
+"""The three FMUs coupled by fmpy's FMU2Slave, in the Rust master's jacobi-feedthrough order."""
 
 import math
 from pathlib import Path
