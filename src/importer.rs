@@ -7,6 +7,8 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
+use fmi2::{CallbackFunctions, Component, FmuState as FmuStatePtr, Status};
+use fmi2::{DISCARD as FMI2_DISCARD, FATAL as FMI2_FATAL, LAST_SUCCESSFUL_TIME as FMI2_LAST_SUCCESSFUL_TIME, STATUS_NAMES, TERMINATED as FMI2_TERMINATED};
 use model_description::{Causality, ModelDescription, ScalarVariable, VariableKind};
 
 /// Everything that can go wrong, naming the FMU file and the cause.
@@ -128,25 +130,12 @@ impl<'a> Archive<'a> {
     }
 }
 
-// The FMI 2.0 C types, as an importer declares them.
-type Component = *mut c_void;
-type FmuStatePtr = *mut c_void;
-type Status = c_int;
-type LoggerFn = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
 
 extern "C" {
     /// src/fmi2_logger.c: formats the printf-style message and calls `derating_log_text`.
     fn derating_fmi2_logger(env: *mut c_void, instance: *const c_char, status: c_int, category: *const c_char, message: *const c_char, ...);
 }
 
-#[repr(C)]
-struct CallbackFunctions {
-    logger: Option<LoggerFn>,
-    allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
-    free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
-    step_finished: Option<unsafe extern "C" fn(*mut c_void, c_int)>,
-    component_environment: *mut c_void,
-}
 
 macro_rules! fmi_functions {
     ($($field:ident = $name:literal : $ty:ty,)*) => {
@@ -389,12 +378,6 @@ struct LogContext {
     target: LogTarget,
 }
 
-const STATUS_NAMES: [&str; 6] = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"];
-const FMI2_DISCARD: Status = 2;
-const FMI2_FATAL: Status = 4;
-/// fmi2StatusKind values.
-const FMI2_LAST_SUCCESSFUL_TIME: c_int = 2;
-const FMI2_TERMINATED: c_int = 3;
 
 /// `fmi2OK`, `fmi2Discard`, ...: a status as the standard names it.
 pub fn status_name(status: c_int) -> String {
@@ -472,7 +455,7 @@ impl Instance {
         let guid = CString::new(fmu.description.guid.as_str()).or_else(|_| fail(&fmu.path, "GUID contains NUL"))?;
         let resources = CString::new(fmu.resources_uri()).or_else(|_| fail(&fmu.path, "resource path contains NUL"))?;
         // SAFETY: all pointers are valid NUL-terminated strings or our boxed callbacks, which outlive the instance.
-        let component = unsafe { (fmu.functions().instantiate)(c_name.as_ptr(), 1, guid.as_ptr(), resources.as_ptr(), &*callbacks, 0, logging_on as c_int) };
+        let component = unsafe { (fmu.functions().instantiate)(c_name.as_ptr(), fmi2::CO_SIMULATION, guid.as_ptr(), resources.as_ptr(), &*callbacks, 0, logging_on as c_int) };
         if component.is_null() {
             return fail(&fmu.path, format!("fmi2Instantiate failed for instance `{name}`"));
         }

@@ -5,7 +5,7 @@
 
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
-use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
@@ -13,21 +13,8 @@ use crate::fsm::{Function, State};
 use crate::instance::{FmiError, FmiResult, Instance, LogSink, Snapshot, Status};
 use crate::models::{ModelKind, TypeCode};
 
-pub type Component = *mut c_void;
-pub type FmuState = *mut c_void;
-pub type FmiBoolean = c_int;
-pub type ValueReference = c_uint;
-
-type LoggerFn = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
-
-#[repr(C)]
-pub struct CallbackFunctions {
-    pub logger: Option<LoggerFn>,
-    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
-    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
-    pub step_finished: Option<unsafe extern "C" fn(*mut c_void, c_int)>,
-    pub component_environment: *mut c_void,
-}
+pub use fmi2::{Boolean as FmiBoolean, CallbackFunctions, Component, FmuState, ValueReference};
+use fmi2::LoggerFn;
 
 /// The importer's logger. The importer owns the environment pointer and calls an instance
 /// from one thread at a time, so handing the sink to that thread is sound.
