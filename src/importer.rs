@@ -251,6 +251,21 @@ impl Library {
     }
 }
 
+/// The modelDescription.xml of an .fmu, read from the archive (checked as for loading)
+/// without unpacking or loading anything.
+pub fn read_model_description(path: &Path) -> Result<ModelDescription> {
+    let mut archive = Archive::open(path)?;
+    let xml = archive.find(Path::new("modelDescription.xml")).map(|i| archive.read(i)).unwrap_or_else(|| fail(path, "no modelDescription.xml"))?;
+    let xml = String::from_utf8(xml).or_else(|_| fail(path, "modelDescription.xml is not UTF-8"))?;
+    ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))
+}
+
+/// Unpacks an archive (an .ssp) into `into`, with the checks FMUs get: nothing outside the
+/// folder, no links, size limits.
+pub fn unpack_archive(path: &Path, into: &Path) -> Result<()> {
+    Archive::open(path)?.unpack(into, None)
+}
+
 /// An FMU unpacked and loaded; instances keep it alive.
 pub struct Fmu {
     pub path: PathBuf,
@@ -287,10 +302,8 @@ impl Fmu {
             }
             return Ok(same.clone());
         }
+        let description = read_model_description(path)?;
         let mut archive = Archive::open(path)?;
-        let xml = archive.find(Path::new("modelDescription.xml")).map(|i| archive.read(i)).unwrap_or_else(|| fail(path, "no modelDescription.xml"))?;
-        let xml = String::from_utf8(xml).or_else(|_| fail(path, "modelDescription.xml is not UTF-8"))?;
-        let description = ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))?;
         if description.fmi_version != "2.0" {
             return fail(path, format!("fmiVersion {} is not 2.0", description.fmi_version));
         }

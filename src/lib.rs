@@ -8,3 +8,4 @@ pub mod run_fmu;
 pub mod optimize;
 pub mod fit;
 pub mod study;
+pub mod ssp;

@@ -286,10 +286,9 @@ fn run(cli: Cli) -> Result<()> {
             simulate_command(&laps, strategy, &out, no_plots, &engine)
         }
         Command::RunSystem { system, stop_time, step, print_plan, record, interval, fmus, out, log } => {
-            let text = std::fs::read_to_string(&system).map_err(|e| files::InputError { path: system.clone(), message: e.to_string() })?;
-            let file = SystemFile::parse(&text).map_err(|e| files::InputError { path: system.clone(), message: e.to_string() })?;
-            let base = fmus.unwrap_or_else(|| system.parent().map(Path::to_path_buf).unwrap_or_default());
-            let mut master = System::new(&file, &base, step.unwrap_or(1.0), 0.0, log_target(log.as_deref())?)?;
+            let opened = derating::ssp::open_system(&system).map_err(|e| files::InputError { path: system.clone(), message: e.to_string() })?;
+            let base = fmus.unwrap_or_else(|| opened.base.clone());
+            let mut master = System::new(&opened.file, &base, step.unwrap_or(1.0), 0.0, log_target(log.as_deref())?)?;
             let ports: Vec<String> = if record.is_empty() { master.evaluation_order() } else { record };
             if print_plan {
                 master.watch(&ports)?;
@@ -327,6 +326,10 @@ fn run(cli: Cli) -> Result<()> {
             for path in export_fmus(&out, binary.as_deref())? {
                 println!("{}", path.display());
             }
+            // The lap system as one SSP file, the FMUs just written inside it.
+            let ssp = out.join("LapSystem.ssp");
+            derating::ssp::write_ssp("LapSystem", &SystemFile::parse(derating::master::LAP_SYSTEM_TOML)?, &out, &ssp, LAP_SYSTEM_STOP_TIME_S)?;
+            println!("{}", ssp.display());
             Ok(())
         }
         Command::Optimize { laps, population, generations, seed, tracks, out } => optimize_command(&laps, &tracks, population, generations, seed, &out),
@@ -713,6 +716,9 @@ fn load_tracks(paths: &[PathBuf]) -> Result<Vec<Track>> {
     }
     Ok(tracks)
 }
+
+/// The default experiment of the exported lap system: about five laps of the handling circuit.
+const LAP_SYSTEM_STOP_TIME_S: f64 = 430.0;
 
 /// What `derating study` varies.
 struct StudyGrid<'a> {

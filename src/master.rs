@@ -46,6 +46,19 @@ pub enum Algorithm {
     GaussSeidel,
 }
 
+impl Algorithm {
+    const NAMES: [(Algorithm, &'static str); 3] = [(Algorithm::JacobiFeedthrough, "jacobi-feedthrough"), (Algorithm::Jacobi, "jacobi"), (Algorithm::GaussSeidel, "gauss-seidel")];
+
+    /// The name a system file uses.
+    pub fn name(self) -> &'static str {
+        Self::NAMES.iter().find(|(a, _)| *a == self).map_or("jacobi-feedthrough", |(_, n)| n)
+    }
+
+    pub fn from_name(name: &str) -> Option<Algorithm> {
+        Self::NAMES.iter().find(|(_, n)| *n == name).map(|(a, _)| *a)
+    }
+}
+
 /// A system file (TOML): components, their start values, connections.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -609,6 +622,11 @@ fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::
     let bad = || MasterError::System(format!("{}: start value of `{name}` has the wrong type", fmu.path.display()));
     match (&variable.kind, value) {
         (VariableKind::String(_), toml::Value::String(s)) => instance.set_string(&[variable.value_reference], &[s])?,
+        // An enumeration by its item's name (as SSP parameter sets give it).
+        (VariableKind::Enumeration(e), toml::Value::String(item)) => {
+            let value = fmu.description.enumeration_value(&e.declared_type, item).ok_or_else(|| MasterError::System(format!("{}: `{item}` is no item of {} (`{name}`)", fmu.path.display(), e.declared_type)))?;
+            instance.set_number(&variable, value as f64)?
+        }
         (_, toml::Value::Float(f)) => instance.set_number(&variable, *f)?,
         (_, toml::Value::Integer(i)) => instance.set_number(&variable, *i as f64)?,
         (_, toml::Value::Boolean(b)) => instance.set_number(&variable, *b as u8 as f64)?,

@@ -389,3 +389,40 @@ fn jacobi_reads_watched_feedthrough_after_the_sets() {
     }
     assert!(rows.last().unwrap()[2] > 0.0);
 }
+
+/// The lap system as SSP: run-system on the .ssp (and on its unpacked .ssd) gives what it
+/// gives on the TOML system file, to 1e-12; the parameter set carries the strategy by name.
+#[test]
+fn the_lap_system_as_ssp_runs_as_the_toml_does() {
+    let fmus = exported_fmus();
+    let file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
+    let ssp = fmus.path().join("LapSystem.ssp");
+    derating::ssp::write_ssp("LapSystem", &file, fmus.path(), &ssp, 430.0).unwrap();
+    let ports: Vec<String> = ["vehicle.distance", "motor.end_winding_temperature", "controller.allowed_torque_positive", "motor.rotor_temperature"].map(String::from).to_vec();
+    let run = |file: &SystemFile, base: &Path| System::new(file, base, 0.01, 0.0, memory_log()).unwrap().run(300.0, &ports, 100).unwrap().rows;
+    let reference = run(&file, fmus.path());
+    let opened = derating::ssp::open_system(&ssp).unwrap();
+    assert_eq!(opened.file.components.len(), 3);
+    assert_eq!(opened.file.connections.len(), file.connections.len());
+    assert_eq!(opened.file.algorithm, file.algorithm);
+    assert_eq!(opened.file.components[1].start.get("strategy"), Some(&toml::Value::String("plp".into())));
+    let from_ssp = run(&opened.file, &opened.base);
+    let unpacked = tempfile::tempdir().unwrap();
+    derating::importer::unpack_archive(&ssp, unpacked.path()).unwrap();
+    let ssd = derating::ssp::open_system(&unpacked.path().join("SystemStructure.ssd")).unwrap();
+    let from_ssd = run(&ssd.file, &ssd.base);
+    assert_eq!(reference.len(), from_ssp.len());
+    for (rows, what) in [(&from_ssp, "ssp"), (&from_ssd, "ssd")] {
+        for (a, b) in reference.iter().zip(rows) {
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() <= 1e-12 * x.abs().max(1.0), "{what}: {a:?} against {b:?}");
+            }
+        }
+    }
+    // the strategy travels by name: basic in the parameter set is basic in the run
+    let mut basic = file.clone();
+    basic.components[1].start.insert("strategy".into(), toml::Value::String("basic".into()));
+    derating::ssp::write_ssp("LapSystem", &basic, fmus.path(), &ssp, 430.0).unwrap();
+    let opened = derating::ssp::open_system(&ssp).unwrap();
+    assert_ne!(run(&opened.file, &opened.base).last(), reference.last(), "basic derates otherwise than PLP");
+}

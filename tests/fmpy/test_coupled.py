@@ -60,3 +60,21 @@ def test_one_lap_matches_the_stored_reference(fmu_dir, tmp_path):
         actual = np.array([float(r[column]) for r in rows])
         # tolerance for other compilers and libm's; a model change moves far more
         np.testing.assert_allclose(actual, expected, rtol=1e-6, atol=1e-6, err_msg=column)
+
+
+def test_fmpy_validates_and_simulates_the_lap_system_ssp(fmu_dir):
+    """LapSystem.ssp follows the SSP 1.0 schema (fmpy validates it against the SSP XSDs it
+    ships) and fmpy's SSP simulator runs it."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import read_ssd, read_ssv
+
+    path = str(fmu_dir / "LapSystem.ssp")
+    ssd = read_ssd(path, validate=True)
+    assert [c.name for c in ssd.system.elements] == ["vehicle", "controller", "motor"]
+    assert len(ssd.system.connections) == 9
+    parameters = read_ssv(path, resource="resources/controller.ssv").parameters
+    assert [(p.name, p.type, p.value) for p in parameters] == [("strategy", "Enumeration", "plp")]
+    result = simulate_ssp(path, stop_time=20.0, step_size=0.01)
+    # fmpy's own master (a Jacobi step, all connectors 0 before the first): the car drives off
+    assert result["vehicle.distance"][-1] > 100.0
+    assert 330.0 < result["motor.end_winding_temperature"][-1] < 420.0

@@ -493,6 +493,14 @@ impl ModelDescription {
         Ok(())
     }
 
+    /// The value of item `item` of the enumeration type `type_name`.
+    pub fn enumeration_value(&self, type_name: &str, item: &str) -> Option<i32> {
+        self.type_definitions.as_ref()?.simple_types.iter().find(|t| t.name == type_name).and_then(|t| match &t.kind {
+            SimpleTypeKind::Enumeration(e) => e.items.iter().find(|i| i.name == item).map(|i| i.value),
+            _ => None,
+        })
+    }
+
     pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
         self.model_variables.variables.iter().find(|v| v.name == name)
     }
