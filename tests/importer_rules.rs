@@ -101,3 +101,26 @@ fn the_master_lands_on_the_stop_time_too() {
     assert_eq!(times[3], 1.0);
     assert!((run.rows[3][1] - 1.0).abs() < 1e-12);
 }
+
+#[test]
+fn after_fmi2_fatal_nothing_is_called_not_even_free_instance() {
+    let dir = tempfile::tempdir().unwrap();
+    rules_fmu(dir.path());
+    let run = |u: &str| {
+        let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let file = SystemFile::parse(&format!("[[components]]\nname = \"r\"\nfmu = \"rules.fmu\"\nstart = {{ u = {u} }}\n")).unwrap();
+        let mut system = System::new(&file, dir.path(), 0.5, 0.0, LogTarget::Memory(lines.clone())).unwrap();
+        let result = system.run(2.0, &["r.x".to_string()], 1);
+        drop(system);
+        let lines = lines.lock().unwrap().clone();
+        (result, lines)
+    };
+    let (fine, lines) = run("1.0");
+    assert!(fine.is_ok());
+    assert!(lines.iter().any(|l| l.contains("fmi2FreeInstance of r")), "{lines:?}");
+    let (fatal, lines) = run("nan");
+    let error = fatal.err().expect("fmi2Fatal is an error").to_string();
+    assert!(error.contains("fmi2Fatal"), "{error}");
+    assert!(lines.iter().any(|l| l.contains("u is NaN")), "{lines:?}");
+    assert!(!lines.iter().any(|l| l.contains("fmi2FreeInstance")), "freed after fmi2Fatal: {lines:?}");
+}
