@@ -66,14 +66,20 @@ fn five_laps(c: &mut Criterion) {
         let mut options = RunOptions::new(strategy);
         options.record_every = 0;
         options.tables = Some(tables.clone());
-        group.bench_function(strategy.name(), |b| b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s)));
+        group.bench_function(strategy.name(), |b| {
+            b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s))
+        });
     }
     let mut options = RunOptions::new(Strategy::Plp);
     options.record_every = 0;
-    group.bench_function("plp_including_table", |b| b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s)));
+    group.bench_function("plp_including_table", |b| {
+        b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s))
+    });
     group.finish();
     c.bench_function("plp_tables_generate", |b| b.iter(|| black_box(PlpTables::generate(&params).rotor().loss_w[0][0])));
-    c.bench_function("endurance_table_generate", |b| b.iter(|| black_box(EnduranceTable::generate(&motor, &net, &params.plp).loss_w[0][0])));
+    c.bench_function("endurance_table_generate", |b| {
+        b.iter(|| black_box(EnduranceTable::generate(&motor, &net, &params.plp).loss_w[0][0]))
+    });
 }
 
 criterion_group!(benches, windows, thermal_step, five_laps);

@@ -26,14 +26,26 @@ fn main() -> Result<(), Box<dyn Error>> {
     let h: f64 = step.parse()?;
     let mut reader = csv::Reader::from_path(input)?;
     let header = reader.headers()?.clone();
-    let rows: Vec<Vec<f64>> = reader.records().map(|r| r.map(|r| r.iter().map(|f| f.parse::<f64>().unwrap()).collect())).collect::<Result<_, _>>()?;
+    let rows: Vec<Vec<f64>> =
+        reader.records().map(|r| r.map(|r| r.iter().map(|f| f.parse::<f64>().unwrap()).collect())).collect::<Result<_, _>>()?;
     let column = |name: &str| header.iter().position(|h| h == name).ok_or_else(|| format!("input has no column {name}"));
     let params = Params::default();
     let mut writer = csv::Writer::from_path(output)?;
     match model.as_str() {
         "MotorThermal" => {
             let (t, n, inlet) = (column("motor_torque")?, column("motor_speed")?, column("coolant_inlet_temperature")?);
-            writer.write_record(["time", "end_winding_temperature", "stator_temperature", "rotor_temperature", "heat_end_winding", "heat_stator", "heat_rotor", "total_loss", "end_winding_copper_loss", "electrical_power"])?;
+            writer.write_record([
+                "time",
+                "end_winding_temperature",
+                "stator_temperature",
+                "rotor_temperature",
+                "heat_end_winding",
+                "heat_stator",
+                "heat_rotor",
+                "total_loss",
+                "end_winding_copper_loss",
+                "electrical_power",
+            ])?;
             let mut motor = MotorThermal::new(&params);
             for row in &rows {
                 let speed_rpm = rad_s_to_rpm(row[n]);
@@ -41,13 +53,39 @@ fn main() -> Result<(), Box<dyn Error>> {
                 let l = motor.losses(row[t], speed_rpm);
                 let temps = motor.temps;
                 let power = motor.motor.electrical_power(row[t], speed_rpm, &l);
-                let values = [row[0] + h, temps.end_winding_c + K, temps.stator_c + K, temps.rotor_c + K, l.end_winding, l.stator, l.rotor, l.total(), l.end_winding, power];
+                let values = [
+                    row[0] + h,
+                    temps.end_winding_c + K,
+                    temps.stator_c + K,
+                    temps.rotor_c + K,
+                    l.end_winding,
+                    l.stator,
+                    l.rotor,
+                    l.total(),
+                    l.end_winding,
+                    power,
+                ];
                 writer.write_record(values.iter().map(|v| format!("{v:e}")))?;
             }
         }
         "DeratingController" => {
-            let (n, ew, loss, inlet) = (column("motor_speed")?, column("end_winding_temperature")?, column("end_winding_loss")?, column("coolant_inlet_temperature")?);
-            writer.write_record(["time", "allowed_torque_positive", "allowed_torque_negative", "max_torque", "normalised_torque_motor", "normalised_torque_generator", "derating_active", "load_ratio", "learning_factor"])?;
+            let (n, ew, loss, inlet) = (
+                column("motor_speed")?,
+                column("end_winding_temperature")?,
+                column("end_winding_loss")?,
+                column("coolant_inlet_temperature")?,
+            );
+            writer.write_record([
+                "time",
+                "allowed_torque_positive",
+                "allowed_torque_negative",
+                "max_torque",
+                "normalised_torque_motor",
+                "normalised_torque_generator",
+                "derating_active",
+                "load_ratio",
+                "learning_factor",
+            ])?;
             // The rotor inputs are optional: without them, the FMU's start values.
             let (rotor, rotor_loss) = (column("rotor_temperature").ok(), column("rotor_loss").ok());
             let mut controller = DeratingController::new(Strategy::Plp, &params);
@@ -61,14 +99,32 @@ fn main() -> Result<(), Box<dyn Error>> {
                 };
                 controller.record(&m, &MeasuredLosses { end_winding_w: row[loss], rotor_w: rotor_loss.map_or(0.0, |c| row[c]) }, h);
                 let l = controller.limits(&m);
-                let values =
-                    [row[0] + h, l.positive, l.negative, l.envelope, l.normalised_motor(), l.normalised_generator(), l.derating_active as u8 as f64, l.load_ratio, controller.learning_factor()];
+                let values = [
+                    row[0] + h,
+                    l.positive,
+                    l.negative,
+                    l.envelope,
+                    l.normalised_motor(),
+                    l.normalised_generator(),
+                    l.derating_active as u8 as f64,
+                    l.load_ratio,
+                    controller.learning_factor(),
+                ];
                 writer.write_record(values.iter().map(|v| format!("{v:e}")))?;
             }
         }
         "Vehicle" => {
             let (pos, neg) = (column("allowed_torque_positive")?, column("allowed_torque_negative")?);
-            writer.write_record(["time", "motor_torque", "motor_speed", "vehicle_speed", "desired_speed", "distance", "completed_laps", "last_lap_time"])?;
+            writer.write_record([
+                "time",
+                "motor_torque",
+                "motor_speed",
+                "vehicle_speed",
+                "desired_speed",
+                "distance",
+                "completed_laps",
+                "last_lap_time",
+            ])?;
             let mut vehicle = Vehicle::new(&params, &Track::default_circuit());
             let mut laps = LapCounter::new(vehicle.lap_length());
             for row in &rows {

@@ -26,7 +26,13 @@ fn main() {
             simulate_through_fmus(&params, &Track::default_circuit(), strategy, &options, &mut |_| {}).unwrap();
         }
         let whole = start.elapsed().as_secs_f64() / n as f64;
-        println!("{}: setup {:.1} ms, whole run {:.1} ms, stepping {:.1} ms", strategy.name(), setup * 1e3, whole * 1e3, (whole - setup) * 1e3);
+        println!(
+            "{}: setup {:.1} ms, whole run {:.1} ms, stepping {:.1} ms",
+            strategy.name(),
+            setup * 1e3,
+            whole * 1e3,
+            (whole - setup) * 1e3
+        );
     }
 }
 

@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
-# Every test of the project: the Rust workspace (unit, integration, CLI, C ABI), then the
-# fmpy harness against freshly exported FMUs, in a local virtual environment.
+# Every test of the project: formatting and lints, the Rust workspace (unit, integration,
+# CLI, C ABI), then the fmpy harness against freshly exported FMUs, in a local virtual
+# environment.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+# What a reviewer checks first: formatting (rustfmt.toml) and clippy with warnings as errors.
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --release --locked -- -D warnings
 
 cargo test --workspace --release --locked
 

@@ -4,11 +4,11 @@
 
 use std::path::Path;
 
+use fmu_core::bench::BenchRow;
 use fmu_core::motor::Motor;
 use fmu_core::params::{MotorParams, ThermalParams};
 use fmu_core::thermal::{NodeTemps, ThermalNetwork};
 use nsga2::{Evaluation, Problem};
-use fmu_core::bench::BenchRow;
 use serde::Serialize;
 
 /// Documented bounds of the nine parameters: (name, lower, upper).
@@ -65,7 +65,10 @@ impl Measurements {
 
 /// The nine fit parameters applied to thermal and motor parameters.
 pub fn apply(p: &[f64], motor: &MotorParams) -> (ThermalParams, MotorParams) {
-    (ThermalParams { r12: p[0], r13: p[1], r23: p[2], r34_low: p[3], r34_high: p[4], c2: p[5], c3: p[6], c4: p[7] }, MotorParams { iron_stator_share: p[8], ..motor.clone() })
+    (
+        ThermalParams { r12: p[0], r13: p[1], r23: p[2], r34_low: p[3], r34_high: p[4], c2: p[5], c3: p[6], c4: p[7] },
+        MotorParams { iron_stator_share: p[8], ..motor.clone() },
+    )
 }
 
 /// The 4-node model's end-winding and rotor temperatures at each row, driven by the logged
@@ -153,5 +156,13 @@ pub fn bench_log(params: &fmu_core::Params, track: &fmu_core::track::Track, seed
     let cycle: Vec<(f64, f64)> = result.series.iter().map(|s| (s.motor_speed_rpm, s.motor_torque_nm)).collect();
     let motor = Motor::new(params.motor.clone());
     let every = (0.1 / params.sim.dt).round().max(1.0) as usize;
-    fmu_core::bench::run_bench(&fmu_core::bench::BenchParams::default(), &motor, &cycle, params.sim.dt, params.sim.coolant_inlet_c, every, seed)
+    fmu_core::bench::run_bench(
+        &fmu_core::bench::BenchParams::default(),
+        &motor,
+        &cycle,
+        params.sim.dt,
+        params.sim.coolant_inlet_c,
+        every,
+        seed,
+    )
 }

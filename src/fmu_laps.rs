@@ -7,7 +7,7 @@ use std::path::Path;
 
 use fmu_core::derating::Strategy;
 use fmu_core::params::{leaves, rad_s_to_rpm};
-use fmu_core::sim::{time_limit_s, LapRecorder, SimResult, Sample};
+use fmu_core::sim::{time_limit_s, LapRecorder, Sample, SimResult};
 use fmu_core::thermal::NodeTemps;
 use fmu_core::track::Track;
 use fmu_core::vehicle::Vehicle;
@@ -47,7 +47,9 @@ fn parameter_starts(description: &ModelDescription, params: &Params) -> Vec<(Str
             continue;
         };
         let start = match (&v.kind, value) {
-            (VariableKind::Real(r), serde_json::Value::Number(n)) => toml::Value::Float(fmu_value(r.unit.as_deref(), r.relative_quantity == Some(true), path, n.as_f64().unwrap_or(f64::NAN))),
+            (VariableKind::Real(r), serde_json::Value::Number(n)) => {
+                toml::Value::Float(fmu_value(r.unit.as_deref(), r.relative_quantity == Some(true), path, n.as_f64().unwrap_or(f64::NAN)))
+            }
             (VariableKind::Integer(_), serde_json::Value::Number(n)) => toml::Value::Integer(n.as_i64().unwrap_or(0)),
             (VariableKind::Boolean(_), serde_json::Value::Bool(b)) => toml::Value::Boolean(*b),
             _ => continue,
@@ -130,14 +132,18 @@ fn row(time_s: f64, w: &[f64; WATCHED.len()]) -> Sample {
 /// Loads the lap system with the parameters applied, ready at t = 0.
 pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) -> Result<System> {
     let file = SystemFile::parse(LAP_SYSTEM_TOML)?;
-    let track_file = options.track_file.map(|t| std::fs::canonicalize(t).map_err(|e| MasterError::System(format!("{}: {e}", t.display())))).transpose()?;
+    let track_file = options
+        .track_file
+        .map(|t| std::fs::canonicalize(t).map_err(|e| MasterError::System(format!("{}: {e}", t.display()))))
+        .transpose()?;
     let starts = |component: &str, fmu: &Fmu| -> Result<Vec<(String, toml::Value)>> {
         let description = &fmu.description;
         let mut starts = parameter_starts(description, params);
         let inlet = toml::Value::Float(params.sim.coolant_inlet_c + KELVIN);
         match component {
             "controller" => {
-                let value = enumeration_value(description, "Strategy", strategy.name()).ok_or_else(|| MasterError::System(format!("{}: no strategy `{}`", fmu.path.display(), strategy.name())))?;
+                let value = enumeration_value(description, "Strategy", strategy.name())
+                    .ok_or_else(|| MasterError::System(format!("{}: no strategy `{}`", fmu.path.display(), strategy.name())))?;
                 starts.push(("strategy".into(), toml::Value::Integer(value)));
                 starts.push(("coolant_inlet_temperature".into(), inlet));
             }
@@ -158,7 +164,13 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
 /// Drives `params.sim.laps` laps through the FMUs. Each communication point's row also
 /// completes the step before it (its distance is where that step ended), so the master
 /// reads every output once per point, within the propagation's own calls.
-pub fn simulate_through_fmus(params: &Params, track: &Track, strategy: Strategy, options: &FmuRunOptions, progress: &mut dyn FnMut(f64)) -> Result<SimResult> {
+pub fn simulate_through_fmus(
+    params: &Params,
+    track: &Track,
+    strategy: Strategy,
+    options: &FmuRunOptions,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SimResult> {
     let mut system = lap_system(params, strategy, options)?;
     let limit = time_limit_s(&Vehicle::new(params, track), params.sim.laps);
     let handles = system.watch(&WATCHED)?;

@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use fmi2::{CallbackFunctions, Component, FmuState as FmuStatePtr, Status};
-use fmi2::{DISCARD as FMI2_DISCARD, FATAL as FMI2_FATAL, LAST_SUCCESSFUL_TIME as FMI2_LAST_SUCCESSFUL_TIME, STATUS_NAMES, TERMINATED as FMI2_TERMINATED};
+use fmi2::{
+    DISCARD as FMI2_DISCARD, FATAL as FMI2_FATAL, LAST_SUCCESSFUL_TIME as FMI2_LAST_SUCCESSFUL_TIME, STATUS_NAMES,
+    TERMINATED as FMI2_TERMINATED,
+};
 use model_description::{Causality, ModelDescription, ScalarVariable, VariableKind};
 
 /// Everything that can go wrong, naming the FMU file and the cause.
@@ -130,12 +133,10 @@ impl<'a> Archive<'a> {
     }
 }
 
-
 extern "C" {
     /// src/fmi2_logger.c: formats the printf-style message and calls `derating_log_text`.
     fn derating_fmi2_logger(env: *mut c_void, instance: *const c_char, status: c_int, category: *const c_char, message: *const c_char, ...);
 }
-
 
 macro_rules! fmi_functions {
     ($($field:ident = $name:literal : $ty:ty,)*) => {
@@ -242,7 +243,11 @@ impl Library {
         // SAFETY: fmi2GetVersion takes nothing and returns a static string (or, from a
         // broken binary, null, which is checked before it is read).
         let version_ptr = unsafe { (functions.get_version)() };
-        let version = if version_ptr.is_null() { "none (NULL)".to_string() } else { unsafe { CStr::from_ptr(version_ptr) }.to_string_lossy().into_owned() };
+        let version = if version_ptr.is_null() {
+            "none (NULL)".to_string()
+        } else {
+            unsafe { CStr::from_ptr(version_ptr) }.to_string_lossy().into_owned()
+        };
         if version != "2.0" {
             unsafe { libc::dlclose(handle) };
             return fail(path, format!("the binary reports FMI version {version}"));
@@ -255,7 +260,10 @@ impl Library {
 /// without unpacking or loading anything.
 pub fn read_model_description(path: &Path) -> Result<ModelDescription> {
     let mut archive = Archive::open(path)?;
-    let xml = archive.find(Path::new("modelDescription.xml")).map(|i| archive.read(i)).unwrap_or_else(|| fail(path, "no modelDescription.xml"))?;
+    let xml = archive
+        .find(Path::new("modelDescription.xml"))
+        .map(|i| archive.read(i))
+        .unwrap_or_else(|| fail(path, "no modelDescription.xml"))?;
     let xml = String::from_utf8(xml).or_else(|_| fail(path, "modelDescription.xml is not UTF-8"))?;
     ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))
 }
@@ -298,7 +306,10 @@ impl Fmu {
         let canonical = std::fs::canonicalize(path).or_else(|e| fail(path, format!("cannot open: {e}")))?;
         if let Some(same) = loaded.iter().find(|f| std::fs::canonicalize(&f.path).is_ok_and(|p| p == canonical)) {
             if same.once_per_process() {
-                return fail(path, "the FMU can be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess) and is in the system twice");
+                return fail(
+                    path,
+                    "the FMU can be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess) and is in the system twice",
+                );
             }
             return Ok(same.clone());
         }
@@ -322,7 +333,10 @@ impl Fmu {
                 break;
             }
         }
-        let directory = tempfile::Builder::new().prefix("derating-fmu-").tempdir().or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
+        let directory = tempfile::Builder::new()
+            .prefix("derating-fmu-")
+            .tempdir()
+            .or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
         // A shared binary is not written again: the FMU runs on the library already loaded.
         archive.unpack(directory.path(), Some(binary_entry))?;
         let directory = Arc::new(directory);
@@ -391,7 +405,6 @@ struct LogContext {
     target: LogTarget,
 }
 
-
 /// `fmi2OK`, `fmi2Discard`, ...: a status as the standard names it.
 pub fn status_name(status: c_int) -> String {
     match STATUS_NAMES.get(status as usize) {
@@ -411,7 +424,13 @@ pub enum StepStatus {
 /// Where the C logger (src/fmi2_logger.c) delivers a formatted message. Nothing may unwind
 /// into C, so a panic here (a poisoned lock, say) loses the message, not the process.
 #[no_mangle]
-unsafe extern "C" fn derating_log_text(env: *mut c_void, instance: *const c_char, status: c_int, category: *const c_char, text: *const c_char) {
+unsafe extern "C" fn derating_log_text(
+    env: *mut c_void,
+    instance: *const c_char,
+    status: c_int,
+    category: *const c_char,
+    text: *const c_char,
+) {
     let _ = std::panic::catch_unwind(|| {
         let read = |p: *const c_char| if p.is_null() { String::new() } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() };
         // SAFETY: env is the LogContext this importer registered with the instance.
@@ -468,11 +487,28 @@ impl Instance {
         let guid = CString::new(fmu.description.guid.as_str()).or_else(|_| fail(&fmu.path, "GUID contains NUL"))?;
         let resources = CString::new(fmu.resources_uri()).or_else(|_| fail(&fmu.path, "resource path contains NUL"))?;
         // SAFETY: all pointers are valid NUL-terminated strings or our boxed callbacks, which outlive the instance.
-        let component = unsafe { (fmu.functions().instantiate)(c_name.as_ptr(), fmi2::CO_SIMULATION, guid.as_ptr(), resources.as_ptr(), &*callbacks, 0, logging_on as c_int) };
+        let component = unsafe {
+            (fmu.functions().instantiate)(
+                c_name.as_ptr(),
+                fmi2::CO_SIMULATION,
+                guid.as_ptr(),
+                resources.as_ptr(),
+                &*callbacks,
+                0,
+                logging_on as c_int,
+            )
+        };
         if component.is_null() {
             return fail(&fmu.path, format!("fmi2Instantiate failed for instance `{name}`"));
         }
-        Ok(Instance { fmu: fmu.clone(), component, name: name.into(), fatal: std::cell::Cell::new(false), _callbacks: callbacks, _log: log })
+        Ok(Instance {
+            fmu: fmu.clone(),
+            component,
+            name: name.into(),
+            fatal: std::cell::Cell::new(false),
+            _callbacks: callbacks,
+            _log: log,
+        })
     }
 
     pub fn fmu(&self) -> &Arc<Fmu> {
@@ -584,7 +620,11 @@ impl Instance {
     }
 
     pub fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> Result<()> {
-        let owned: Vec<CString> = values.iter().map(|v| CString::new(*v)).collect::<std::result::Result<_, _>>().or_else(|_| fail(&self.fmu.path, "string value contains NUL"))?;
+        let owned: Vec<CString> = values
+            .iter()
+            .map(|v| CString::new(*v))
+            .collect::<std::result::Result<_, _>>()
+            .or_else(|_| fail(&self.fmu.path, "string value contains NUL"))?;
         let pointers: Vec<*const c_char> = owned.iter().map(|s| s.as_ptr()).collect();
         let status = unsafe { (self.fmu.functions().set_string)(self.component, vrs.as_ptr(), vrs.len(), pointers.as_ptr()) };
         self.check("fmi2SetString", status)

@@ -1,11 +1,11 @@
 //! The `derating` package: the FMU importer and co-simulation master, and the lap study
 //! run through the FMUs. The command line (src/main.rs) sits on top.
 
+pub mod fit;
 pub mod fmu_laps;
 pub mod importer;
 pub mod master;
-pub mod run_fmu;
 pub mod optimize;
-pub mod fit;
-pub mod study;
+pub mod run_fmu;
 pub mod ssp;
+pub mod study;

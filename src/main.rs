@@ -10,11 +10,11 @@ use std::process::ExitCode;
 use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
 use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
 use derating::importer::LogTarget;
 use derating::master::{System, SystemFile};
 use derating::run_fmu::{csv_text, run_fmu, RunFmuOptions};
-use clap::{Parser, Subcommand, ValueEnum};
 use fmu_core::derating::{EnduranceTable, Strategy};
 use fmu_core::metrics::Summary;
 use fmu_core::motor::Motor;
@@ -26,7 +26,11 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 #[derive(Parser)]
-#[command(name = "derating", version, about = "Derating strategies for electric sports cars: five-lap studies, steady states, the PLP table")]
+#[command(
+    name = "derating",
+    version,
+    about = "Derating strategies for electric sports cars: five-lap studies, steady states, the PLP table"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -286,7 +290,8 @@ fn run(cli: Cli) -> Result<()> {
             simulate_command(&laps, strategy, &out, no_plots, &engine)
         }
         Command::RunSystem { system, stop_time, step, print_plan, record, interval, fmus, out, log } => {
-            let opened = derating::ssp::open_system(&system).map_err(|e| files::InputError { path: system.clone(), message: e.to_string() })?;
+            let opened =
+                derating::ssp::open_system(&system).map_err(|e| files::InputError { path: system.clone(), message: e.to_string() })?;
             let base = fmus.unwrap_or_else(|| opened.base.clone());
             let mut master = System::new(&opened.file, &base, step.unwrap_or(1.0), 0.0, log_target(log.as_deref())?)?;
             let ports: Vec<String> = if record.is_empty() { master.evaluation_order() } else { record };
@@ -319,7 +324,9 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::SteadyState { speed, torque, coolant, params, json } => steady_state_command(speed, torque, coolant, params.as_deref(), json),
+        Command::SteadyState { speed, torque, coolant, params, json } => {
+            steady_state_command(speed, torque, coolant, params.as_deref(), json)
+        }
         Command::Lut { params, json } => lut_command(params.as_deref(), json),
         Command::Aging { laps, r12_factor } => aging_command(&laps, r12_factor),
         Command::Export { out, binary } => {
@@ -328,11 +335,19 @@ fn run(cli: Cli) -> Result<()> {
             }
             // The lap system as one SSP file, the FMUs just written inside it.
             let ssp = out.join("LapSystem.ssp");
-            derating::ssp::write_ssp("LapSystem", &SystemFile::parse(derating::master::LAP_SYSTEM_TOML)?, &out, &ssp, LAP_SYSTEM_STOP_TIME_S)?;
+            derating::ssp::write_ssp(
+                "LapSystem",
+                &SystemFile::parse(derating::master::LAP_SYSTEM_TOML)?,
+                &out,
+                &ssp,
+                LAP_SYSTEM_STOP_TIME_S,
+            )?;
             println!("{}", ssp.display());
             Ok(())
         }
-        Command::Optimize { laps, population, generations, seed, tracks, out } => optimize_command(&laps, &tracks, population, generations, seed, &out),
+        Command::Optimize { laps, population, generations, seed, tracks, out } => {
+            optimize_command(&laps, &tracks, population, generations, seed, &out)
+        }
         Command::BenchData { circuit, seed, out } => {
             let track = match circuit {
                 Circuit::Handling => Track::default_circuit(),
@@ -344,12 +359,21 @@ fn run(cli: Cli) -> Result<()> {
                 writer.serialize(row)?;
             }
             writer.flush()?;
-            eprintln!("{} rows ({:.0} s) of synthetic bench data on {} written to {}", rows.len(), rows.last().map_or(0.0, |r| r.time_s), track.name, out.display());
+            eprintln!(
+                "{} rows ({:.0} s) of synthetic bench data on {} written to {}",
+                rows.len(),
+                rows.last().map_or(0.0, |r| r.time_s),
+                track.name,
+                out.display()
+            );
             Ok(())
         }
-        Command::Fit { measurements, validation, population, generations, seed, out, json } => fit_command(&measurements, validation.as_deref(), population, generations, seed, &out, json),
+        Command::Fit { measurements, validation, population, generations, seed, out, json } => {
+            fit_command(&measurements, validation.as_deref(), population, generations, seed, &out, json)
+        }
         Command::Study { tracks, laps, coolant, r12_factor, c2_factor, strategy, params, out, json } => {
-            let grid = StudyGrid { tracks: &tracks, laps, coolants_c: &coolant, r12_factors: &r12_factor, c2_factors: &c2_factor, strategy };
+            let grid =
+                StudyGrid { tracks: &tracks, laps, coolants_c: &coolant, r12_factors: &r12_factor, c2_factors: &c2_factor, strategy };
             study_command(&grid, params.as_deref(), &out, json)
         }
         Command::Params => {
@@ -395,7 +419,9 @@ fn progress_bar_in(group: Option<&MultiProgress>, hidden: bool, label: String) -
         Some(group) => group.add(bar),
         None => bar,
     };
-    bar.set_style(ProgressStyle::with_template("{msg:>12} [{bar:40}] {percent:>3}% {elapsed}").expect("valid template").progress_chars("=> "));
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>12} [{bar:40}] {percent:>3}% {elapsed}").expect("valid template").progress_chars("=> "),
+    );
     bar.set_message(label);
     bar
 }
@@ -404,22 +430,44 @@ fn progress_bar_in(group: Option<&MultiProgress>, hidden: bool, label: String) -
 enum Engine {
     InProcess,
     /// Through the three FMUs: from a folder, or exported on the fly.
-    Fmus { dir: Option<PathBuf>, log: LogTarget },
+    Fmus {
+        dir: Option<PathBuf>,
+        log: LogTarget,
+    },
 }
 
 fn log_target(path: Option<&Path>) -> Result<LogTarget> {
     Ok(match path {
-        Some(p) => LogTarget::File(Arc::new(Mutex::new(std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?))),
+        Some(p) => {
+            LogTarget::File(Arc::new(Mutex::new(std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?)))
+        }
         None => LogTarget::Stderr,
     })
 }
 
-fn run_laps(params: &Params, track: &Track, track_file: Option<&Path>, options: &RunOptions, json: bool, engine: &Engine, fmu_dir: Option<&Path>) -> Result<SimResult> {
+fn run_laps(
+    params: &Params,
+    track: &Track,
+    track_file: Option<&Path>,
+    options: &RunOptions,
+    json: bool,
+    engine: &Engine,
+    fmu_dir: Option<&Path>,
+) -> Result<SimResult> {
     run_laps_in(None, params, track, track_file, options, json, engine, fmu_dir)
 }
 
 #[allow(clippy::too_many_arguments)]
-fn run_laps_in(group: Option<&MultiProgress>, params: &Params, track: &Track, track_file: Option<&Path>, options: &RunOptions, json: bool, engine: &Engine, fmu_dir: Option<&Path>) -> Result<SimResult> {
+fn run_laps_in(
+    group: Option<&MultiProgress>,
+    params: &Params,
+    track: &Track,
+    track_file: Option<&Path>,
+    options: &RunOptions,
+    json: bool,
+    engine: &Engine,
+    fmu_dir: Option<&Path>,
+) -> Result<SimResult> {
     let bar = progress_bar_in(group, json, options.strategy.name().to_string());
     let mut progress = |fraction: f64| bar.set_position((fraction * 1000.0) as u64);
     let result = match (engine, fmu_dir) {
@@ -453,12 +501,22 @@ fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots
     // instances (the FMUs keep no global state), its CSV and its plots.
     let bars = MultiProgress::new();
     let one = |strategy: Strategy| -> Result<fmu_core::metrics::Summary> {
-        let result = run_laps_in(Some(&bars), &params, &track, args.track.as_deref(), &RunOptions::new(strategy), args.json, engine, fmu_dir.as_deref())?;
+        let result = run_laps_in(
+            Some(&bars),
+            &params,
+            &track,
+            args.track.as_deref(),
+            &RunOptions::new(strategy),
+            args.json,
+            engine,
+            fmu_dir.as_deref(),
+        )?;
         let name = strategy.name();
         report::write_series_csv(&out.join(format!("{name}.csv")), &result.series)?;
         if !no_plots {
             // Lap ends: the cumulative lap times.
-            let laps_s: Vec<f64> = result.summary.lap_times_s.iter().scan(0.0, |end, lap| Some(std::mem::replace(end, *end + lap) + lap)).collect();
+            let laps_s: Vec<f64> =
+                result.summary.lap_times_s.iter().scan(0.0, |end, lap| Some(std::mem::replace(end, *end + lap) + lap)).collect();
             plots::velocity(&out.join(format!("{name}_velocity.png")), name, &result.series, &laps_s)?;
             plots::overview(&out.join(format!("{name}_overview.png")), name, &result.series, &laps_s, params.plp.critical_c)?;
             plots::operating_points(&out.join(format!("{name}_operating_points.png")), name, &result.series, &motor)?;
@@ -586,7 +644,13 @@ fn optimize_command(args: &LapArgs, track_paths: &[PathBuf], population: usize, 
     let basic_worst = basic.iter().map(|s| s.fluctuation_motor).fold(0.0, f64::max);
     report::write_rows_csv(&out.join("pareto.csv"), &front)?;
     plots::register_font();
-    plots::pareto(&out.join("pareto.png"), &front, (basic_mean_lap, basic_worst), (defaults.mean_lap_s, defaults.worst_fluctuation_motor), &given)?;
+    plots::pareto(
+        &out.join("pareto.png"),
+        &front,
+        (basic_mean_lap, basic_worst),
+        (defaults.mean_lap_s, defaults.worst_fluctuation_motor),
+        &given,
+    )?;
     let k = knee(&front);
     if args.json {
         #[derive(Serialize)]
@@ -609,12 +673,21 @@ fn optimize_command(args: &LapArgs, track_paths: &[PathBuf], population: usize, 
         BOUNDS.iter().map(|(n, lo, hi)| format!("{n} [{lo}, {hi}]")).collect::<Vec<_>>().join(", "),
         params.plp.critical_c
     );
-    println!("{:>9} {:>10} {:>9} {:>11} {:>13} {:>17} {:>18}", "dt_fl/s", "dt_fl,s/s", "f_pv,gen", "mean lap/s", "total time/s", "worst fl. motor", "max kWh/100km");
+    println!(
+        "{:>9} {:>10} {:>9} {:>11} {:>13} {:>17} {:>18}",
+        "dt_fl/s", "dt_fl,s/s", "f_pv,gen", "mean lap/s", "total time/s", "worst fl. motor", "max kWh/100km"
+    );
     for (i, p) in front.iter().enumerate() {
         let mark = if Some(i) == k { "  <- knee" } else { "" };
         println!(
             "{:>9.2} {:>10.2} {:>9.3} {:>11.3} {:>13.2} {:>17.1} {:>18.1}{mark}",
-            p.window_long_s, p.window_short_s, p.negative_power_factor, p.mean_lap_s, p.total_time_s, p.fluctuation_motor, p.energy_kwh_per_100km
+            p.window_long_s,
+            p.window_short_s,
+            p.negative_power_factor,
+            p.mean_lap_s,
+            p.total_time_s,
+            p.fluctuation_motor,
+            p.energy_kwh_per_100km
         );
     }
     println!(
@@ -628,18 +701,32 @@ fn optimize_command(args: &LapArgs, track_paths: &[PathBuf], population: usize, 
         println!("\nper circuit: {:<18} {:>22} {:>22} {:>22}", "", "basic (lap s / fl.)", "given (lap s / fl.)", "knee (lap s / fl.)");
         for (j, name) in names.iter().enumerate() {
             let cell = |s: &Summary| format!("{:.2} / {:.1}", s.total_time_s / s.lap_times_s.len().max(1) as f64, s.fluctuation_motor);
-            println!("             {name:<18} {:>22} {:>22} {:>22}", cell(&basic[j]), cell(&defaults.summaries[j]), cell(&chosen.summaries[j]));
+            println!(
+                "             {name:<18} {:>22} {:>22} {:>22}",
+                cell(&basic[j]),
+                cell(&defaults.summaries[j]),
+                cell(&chosen.summaries[j])
+            );
         }
     }
     println!("results in {}/", out.display());
     Ok(())
 }
 
-fn fit_command(measurements: &Path, validation: Option<&Path>, population: usize, generations: usize, seed: u64, out: &Path, json: bool) -> Result<()> {
+fn fit_command(
+    measurements: &Path,
+    validation: Option<&Path>,
+    population: usize,
+    generations: usize,
+    seed: u64,
+    out: &Path,
+    json: bool,
+) -> Result<()> {
     use derating::fit::{apply, compromise, validate, FitProblem, Measurements, BOUNDS};
     let input_error = |message: String| files::InputError { path: measurements.to_path_buf(), message };
     let fit_data = Measurements::read(measurements).map_err(input_error)?;
-    let check_data = validation.map(|p| Measurements::read(p).map_err(|message| files::InputError { path: p.to_path_buf(), message })).transpose()?;
+    let check_data =
+        validation.map(|p| Measurements::read(p).map_err(|message| files::InputError { path: p.to_path_buf(), message })).transpose()?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let defaults = Params::default();
     let problem = FitProblem { measurements: &fit_data, motor: defaults.motor.clone() };
@@ -650,7 +737,8 @@ fn fit_command(measurements: &Path, validation: Option<&Path>, population: usize
     let outcome = nsga2::optimize(&problem, &settings, &mut |g| bar.set_position(g as u64));
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
-    let front: Vec<(Vec<f64>, [f64; 2])> = outcome.archive.iter().map(|i| (i.x.clone(), [i.evaluation.objectives[0], i.evaluation.objectives[1]])).collect();
+    let front: Vec<(Vec<f64>, [f64; 2])> =
+        outcome.archive.iter().map(|i| (i.x.clone(), [i.evaluation.objectives[0], i.evaluation.objectives[1]])).collect();
     let chosen = compromise(&front).context("the fit found no solution")?;
     let (thermal, motor) = apply(&front[chosen].0, &defaults.motor);
     let mut writer = csv::Writer::from_path(out.join("fit_front.csv"))?;
@@ -664,7 +752,10 @@ fn fit_command(measurements: &Path, validation: Option<&Path>, population: usize
     }
     writer.flush()?;
     let fitted = Params { thermal: thermal.clone(), motor: motor.clone(), ..Params::default() };
-    std::fs::write(out.join("fitted.toml"), format!("# thermal fit of {} (use with --params)\n{}", measurements.display(), toml::to_string_pretty(&fitted)?))?;
+    std::fs::write(
+        out.join("fitted.toml"),
+        format!("# thermal fit of {} (use with --params)\n{}", measurements.display(), toml::to_string_pretty(&fitted)?),
+    )?;
     plots::register_font();
     plots::fit_front(&out.join("fit_front.png"), &front, chosen)?;
     let table = match &check_data {
@@ -687,19 +778,37 @@ fn fit_command(measurements: &Path, validation: Option<&Path>, population: usize
             seconds: f64,
         }
         let f = front[chosen].1;
-        let report = Report { thermal: &thermal, iron_stator_share: motor.iron_stator_share, rms_end_winding_k: f[0].sqrt(), rms_rotor_k: f[1].sqrt(), validation: table, front_size: front.len(), seconds };
+        let report = Report {
+            thermal: &thermal,
+            iron_stator_share: motor.iron_stator_share,
+            rms_end_winding_k: f[0].sqrt(),
+            rms_rotor_k: f[1].sqrt(),
+            validation: table,
+            front_size: front.len(),
+            seconds,
+        };
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
     println!("NSGA-II: population {population} x {generations} generations in {seconds:.1} s; {} points on the front", front.len());
-    println!("compromise (smallest RMS sum): RMS end windings {:.2} K, rotor {:.2} K on the fit data", front[chosen].1[0].sqrt(), front[chosen].1[1].sqrt());
+    println!(
+        "compromise (smallest RMS sum): RMS end windings {:.2} K, rotor {:.2} K on the fit data",
+        front[chosen].1[0].sqrt(),
+        front[chosen].1[1].sqrt()
+    );
     for (name, value) in BOUNDS.iter().map(|b| b.0).zip(&front[chosen].0) {
         println!("  {name:<18} {value:.5}");
     }
     if let Some(v) = table {
         println!("\nvalidation on {} (the paper's Table 1):", validation.unwrap().display());
-        println!("{:>34} {:>27} {:>28} {:>20}", "deviation max. temp. end windings", "deviation max. temp. rotor", "mean deviation end windings", "mean deviation rotor");
-        println!("{:>32.2} K {:>25.2} K {:>26.2} K {:>18.2} K", v.max_temp_deviation_end_winding_k, v.max_temp_deviation_rotor_k, v.mean_deviation_end_winding_k, v.mean_deviation_rotor_k);
+        println!(
+            "{:>34} {:>27} {:>28} {:>20}",
+            "deviation max. temp. end windings", "deviation max. temp. rotor", "mean deviation end windings", "mean deviation rotor"
+        );
+        println!(
+            "{:>32.2} K {:>25.2} K {:>26.2} K {:>18.2} K",
+            v.max_temp_deviation_end_winding_k, v.max_temp_deviation_rotor_k, v.mean_deviation_end_winding_k, v.mean_deviation_rotor_k
+        );
         println!("(paper: 1.6 K, 3.8 K, 2.6 K, 2.0 K; tolerance 5 K)");
     }
     println!("results in {}/ (fitted.toml works as --params)", out.display());
@@ -793,13 +902,17 @@ fn aging_command(args: &LapArgs, r12_factor: f64) -> Result<()> {
             time_above_last_resort_start_s: f64,
             final_learning_factor: f64,
         }
-        let out: Vec<Row> = rows.iter().map(|(s, t, f)| Row { summary: s, time_above_last_resort_start_s: *t, final_learning_factor: *f }).collect();
+        let out: Vec<Row> =
+            rows.iter().map(|(s, t, f)| Row { summary: s, time_above_last_resort_start_s: *t, final_learning_factor: *f }).collect();
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
     println!("PLP with the plant's R12 x {r12_factor} (the table assumes x 1.0)");
     let above = format!("time above {:.0} °C / s", params.plp.last_resort.start_c);
-    println!("{:<11} {:>13} {:>13} {:>13} {:>12} {:>22} {:>15}", "case", "total time/s", "fluct. motor", "fluct. gen.", "max T_ew/°C", above, "table factor");
+    println!(
+        "{:<11} {:>13} {:>13} {:>13} {:>12} {:>22} {:>15}",
+        "case", "total time/s", "fluct. motor", "fluct. gen.", "max T_ew/°C", above, "table factor"
+    );
     for (s, t, f) in &rows {
         println!(
             "{:<11} {:>13.2} {:>13.1} {:>13.1} {:>12.2} {:>22.2} {:>15.3}",

@@ -47,7 +47,8 @@ pub enum Algorithm {
 }
 
 impl Algorithm {
-    const NAMES: [(Algorithm, &'static str); 3] = [(Algorithm::JacobiFeedthrough, "jacobi-feedthrough"), (Algorithm::Jacobi, "jacobi"), (Algorithm::GaussSeidel, "gauss-seidel")];
+    const NAMES: [(Algorithm, &'static str); 3] =
+        [(Algorithm::JacobiFeedthrough, "jacobi-feedthrough"), (Algorithm::Jacobi, "jacobi"), (Algorithm::GaussSeidel, "gauss-seidel")];
 
     /// The name a system file uses.
     pub fn name(self) -> &'static str {
@@ -160,7 +161,8 @@ pub struct System {
 /// (component index, variable name) of `component.variable`.
 fn split_port<'a>(port: &'a str, names: &[String]) -> Result<(usize, &'a str)> {
     let (component, variable) = port.split_once('.').ok_or_else(|| MasterError::System(format!("`{port}` is not `component.variable`")))?;
-    let index = names.iter().position(|n| n == component).ok_or_else(|| MasterError::System(format!("`{port}`: no component `{component}`")))?;
+    let index =
+        names.iter().position(|n| n == component).ok_or_else(|| MasterError::System(format!("`{port}`: no component `{component}`")))?;
     Ok((index, variable))
 }
 
@@ -172,7 +174,14 @@ impl System {
 
     /// As `new`, with start values a caller derives from each component's description
     /// (applied after the system file's own).
-    pub fn with_starts(file: &SystemFile, base: &Path, step: f64, start_time: f64, log: LogTarget, starts: &StartValues<'_>) -> Result<System> {
+    pub fn with_starts(
+        file: &SystemFile,
+        base: &Path,
+        step: f64,
+        start_time: f64,
+        log: LogTarget,
+        starts: &StartValues<'_>,
+    ) -> Result<System> {
         if !(step.is_finite() && step > 0.0) {
             return Err(MasterError::System(format!("step {step} must be positive")));
         }
@@ -188,7 +197,20 @@ impl System {
             }
             components.push(Component { name: def.name.clone(), instance });
         }
-        let mut system = System { components, algorithm: file.algorithm, nodes: Vec::new(), connections: Vec::new(), plan: Vec::new(), slots: Vec::new(), position: Vec::new(), step, start_time, ticks: 0, end_time: None, step_order: Vec::new() };
+        let mut system = System {
+            components,
+            algorithm: file.algorithm,
+            nodes: Vec::new(),
+            connections: Vec::new(),
+            plan: Vec::new(),
+            slots: Vec::new(),
+            position: Vec::new(),
+            step,
+            start_time,
+            ticks: 0,
+            end_time: None,
+            step_order: Vec::new(),
+        };
         system.connect(&file.connections)?;
         for c in &mut system.components {
             c.instance.enter_initialization_mode()?;
@@ -206,16 +228,30 @@ impl System {
 
     /// The node reading `component.variable`, added if it is new.
     fn node(&mut self, component: usize, variable: &ScalarVariable) -> Result<usize> {
-        if let Some(i) = self.nodes.iter().position(|n| n.component == component && n.vr == variable.value_reference && n.name == variable.name) {
+        if let Some(i) =
+            self.nodes.iter().position(|n| n.component == component && n.vr == variable.value_reference && n.name == variable.name)
+        {
             return Ok(i);
         }
         let read = match &variable.kind {
             VariableKind::Real(_) => ReadType::Real,
             VariableKind::Integer(_) | VariableKind::Enumeration(_) => ReadType::Integer,
             VariableKind::Boolean(_) => ReadType::Boolean,
-            VariableKind::String(_) => return Err(MasterError::System(format!("{}.{} is a String: only numbers can be read", self.components[component].name, variable.name))),
+            VariableKind::String(_) => {
+                return Err(MasterError::System(format!(
+                    "{}.{} is a String: only numbers can be read",
+                    self.components[component].name, variable.name
+                )))
+            }
         };
-        self.nodes.push(Node { component, name: variable.name.clone(), vr: variable.value_reference, read, waits_for: Vec::new(), connected: false });
+        self.nodes.push(Node {
+            component,
+            name: variable.name.clone(),
+            vr: variable.value_reference,
+            read,
+            waits_for: Vec::new(),
+            connected: false,
+        });
         Ok(self.nodes.len() - 1)
     }
 
@@ -253,7 +289,9 @@ impl System {
     /// system file's order deciding among the ready ones and breaking cycles.
     fn dependency_order(&self) -> Vec<usize> {
         let n = self.components.len();
-        let sources = |c: usize| self.connections.iter().filter(move |k| k.to_component == c).map(|k| self.nodes[k.from].component).filter(move |&s| s != c);
+        let sources = |c: usize| {
+            self.connections.iter().filter(move |k| k.to_component == c).map(|k| self.nodes[k.from].component).filter(move |&s| s != c)
+        };
         let mut done = vec![false; n];
         let mut order = Vec::with_capacity(n);
         while order.len() < n {
@@ -276,8 +314,14 @@ impl System {
         let node = &self.nodes[i];
         let fmu = self.components[node.component].instance.fmu();
         // An output ModelStructure does not list may depend on anything: assume every input.
-        let inputs = fmu.description.feedthrough(&node.name).unwrap_or_else(|| fmu.description.model_variables.variables.iter().filter(|v| v.causality() == Causality::Input).collect());
-        inputs.iter().filter_map(|input| self.connections.iter().position(|k| k.to_component == node.component && k.to_vr == input.value_reference)).collect()
+        let inputs = fmu
+            .description
+            .feedthrough(&node.name)
+            .unwrap_or_else(|| fmu.description.model_variables.variables.iter().filter(|v| v.causality() == Causality::Input).collect());
+        inputs
+            .iter()
+            .filter_map(|input| self.connections.iter().position(|k| k.to_component == node.component && k.to_vr == input.value_reference))
+            .collect()
     }
 
     /// Reads `ports` (`component.variable`, any numeric variable) at every communication point
@@ -297,7 +341,9 @@ impl System {
                 self.nodes[i].waits_for = match variable.causality() {
                     Causality::Output => self.feedthrough_connections(i),
                     // an input is read once the master has set it
-                    Causality::Input => connections.filter(|(_, k)| into_component(k) && k.to_vr == variable.value_reference).map(|(k, _)| k).collect(),
+                    Causality::Input => {
+                        connections.filter(|(_, k)| into_component(k) && k.to_vr == variable.value_reference).map(|(k, _)| k).collect()
+                    }
                     // ModelStructure says nothing of the rest: read after every input is set
                     _ => connections.filter(|(_, k)| into_component(k)).map(|(k, _)| k).collect(),
                 };
@@ -325,7 +371,8 @@ impl System {
     fn replan(&mut self) -> Result<()> {
         let depends: Vec<Vec<usize>> = self.nodes.iter().map(|n| n.waits_for.iter().map(|&k| self.connections[k].from).collect()).collect();
         let label = |i: usize| format!("{}.{}", self.components[self.nodes[i].component].name, self.nodes[i].name);
-        let order = topological_order(&depends).map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| label(i)).collect::<Vec<_>>().join(" -> ")))?;
+        let order = topological_order(&depends)
+            .map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| label(i)).collect::<Vec<_>>().join(" -> ")))?;
         let mut level = vec![0usize; self.nodes.len()];
         // (Under Jacobi connected outputs wait for nothing, so they are all on level 0 and a
         // watched output that waits for a connection is read on level 1, after the inputs are set.)
@@ -336,7 +383,11 @@ impl System {
         // read of its component (and type) at or after its level: no call of its own.
         for i in (0..self.nodes.len()).filter(|&i| !self.nodes[i].connected) {
             let (component, read) = (self.nodes[i].component, self.nodes[i].read);
-            let joinable = (0..self.nodes.len()).filter(|&k| self.nodes[k].connected && self.nodes[k].component == component && self.nodes[k].read == read).map(|k| level[k]).filter(|&l| l >= level[i]).min();
+            let joinable = (0..self.nodes.len())
+                .filter(|&k| self.nodes[k].connected && self.nodes[k].component == component && self.nodes[k].read == read)
+                .map(|k| level[k])
+                .filter(|&l| l >= level[i])
+                .min();
             if let Some(l) = joinable {
                 level[i] = l;
             }
@@ -357,7 +408,9 @@ impl System {
                 next_slot = slots.end;
                 plan.push(Action::Get { component, read, ints: vec![0; vrs.len()], vrs, nodes, slots });
             }
-            let sinks = (0..self.connections.len()).filter(|&k| set_level[k] == l).map(|k| (self.connections[k].to_component, self.connections[k].to_vr, self.connections[k].from));
+            let sinks = (0..self.connections.len())
+                .filter(|&k| set_level[k] == l)
+                .map(|k| (self.connections[k].to_component, self.connections[k].to_vr, self.connections[k].from));
             for (component, vrs, nodes) in grouped(sinks) {
                 let sources = nodes.iter().map(|&n| position[n]).collect();
                 plan.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, nodes, sources });
@@ -392,7 +445,11 @@ impl System {
             }
             let at = deadline[k];
             for &j in &by_deadline {
-                if placed[j] == usize::MAX && self.connections[j].to_component == self.connections[k].to_component && start[j] <= at && at <= deadline[j] {
+                if placed[j] == usize::MAX
+                    && self.connections[j].to_component == self.connections[k].to_component
+                    && start[j] <= at
+                    && at <= deadline[j]
+                {
                     placed[j] = at;
                 }
             }
@@ -504,7 +561,11 @@ impl System {
         self.plan
             .iter()
             .flat_map(|a| match a {
-                Action::Get { component, nodes, .. } => nodes.iter().filter(|&&n| self.nodes[n].connected).map(|&n| format!("{}.{}", self.components[*component].name, self.nodes[n].name)).collect(),
+                Action::Get { component, nodes, .. } => nodes
+                    .iter()
+                    .filter(|&&n| self.nodes[n].connected)
+                    .map(|&n| format!("{}.{}", self.components[*component].name, self.nodes[n].name))
+                    .collect(),
                 Action::Set { .. } => Vec::new(),
             })
             .collect()
@@ -532,7 +593,13 @@ impl System {
                         .iter()
                         .zip(nodes)
                         .map(|(&vr, &s)| {
-                            let input = fmu.description.model_variables.variables.iter().find(|v| v.value_reference == vr && v.causality() == Causality::Input).map_or("?", |v| v.name.as_str());
+                            let input = fmu
+                                .description
+                                .model_variables
+                                .variables
+                                .iter()
+                                .find(|v| v.value_reference == vr && v.causality() == Causality::Input)
+                                .map_or("?", |v| v.name.as_str());
                             format!("{input}<-{}", port(s))
                         })
                         .collect();
@@ -548,7 +615,10 @@ impl System {
     /// ends the run there: the rows so far come back with the reason.
     pub fn run(&mut self, stop_time: f64, ports: &[String], interval: u64) -> Result<Run> {
         if !(stop_time.is_finite() && stop_time >= self.start_time) {
-            return Err(MasterError::System(format!("stop time {stop_time} must be a number not before the start time {}", self.start_time)));
+            return Err(MasterError::System(format!(
+                "stop time {stop_time} must be a number not before the start time {}",
+                self.start_time
+            )));
         }
         let handles = self.watch(ports)?;
         let (full, last) = step_plan(stop_time - self.start_time, self.step);
@@ -624,7 +694,9 @@ fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::
         (VariableKind::String(_), toml::Value::String(s)) => instance.set_string(&[variable.value_reference], &[s])?,
         // An enumeration by its item's name (as SSP parameter sets give it).
         (VariableKind::Enumeration(e), toml::Value::String(item)) => {
-            let value = fmu.description.enumeration_value(&e.declared_type, item).ok_or_else(|| MasterError::System(format!("{}: `{item}` is no item of {} (`{name}`)", fmu.path.display(), e.declared_type)))?;
+            let value = fmu.description.enumeration_value(&e.declared_type, item).ok_or_else(|| {
+                MasterError::System(format!("{}: `{item}` is no item of {} (`{name}`)", fmu.path.display(), e.declared_type))
+            })?;
             instance.set_number(&variable, value as f64)?
         }
         (_, toml::Value::Float(f)) => instance.set_number(&variable, *f)?,

@@ -15,7 +15,8 @@ use nsga2::{Evaluation, Problem};
 use serde::Serialize;
 
 /// Documented search bounds: (name, lower, upper).
-pub const BOUNDS: [(&str, f64, f64); 3] = [("window_long_s", 10.0, 300.0), ("window_short_s", 1.0, 60.0), ("negative_power_factor", 0.05, 1.0)];
+pub const BOUNDS: [(&str, f64, f64); 3] =
+    [("window_long_s", 10.0, 300.0), ("window_short_s", 1.0, 60.0), ("negative_power_factor", 0.05, 1.0)];
 
 /// The energy limit of paper 4 [kWh/100 km].
 pub const ENERGY_LIMIT: f64 = 85.0;
@@ -68,7 +69,8 @@ impl<'a> PlpProblem<'a> {
         let summaries: Vec<Summary> = self.tracks.iter().map(|track| simulate(&params, track, &options, &mut |_| {}).summary).collect();
         let fold = |f: fn(&Summary) -> f64| summaries.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
         Outcome {
-            mean_lap_s: summaries.iter().map(|s| s.total_time_s / s.lap_times_s.len().max(1) as f64).sum::<f64>() / summaries.len().max(1) as f64,
+            mean_lap_s: summaries.iter().map(|s| s.total_time_s / s.lap_times_s.len().max(1) as f64).sum::<f64>()
+                / summaries.len().max(1) as f64,
             total_time_s: summaries.iter().map(|s| s.total_time_s).sum(),
             worst_fluctuation_motor: fold(|s| s.fluctuation_motor),
             max_energy_kwh_per_100km: fold(|s| s.energy_kwh_per_100km),
@@ -91,7 +93,11 @@ impl Problem for PlpProblem<'_> {
         let energy: f64 = o.summaries.iter().map(|s| (s.energy_kwh_per_100km - ENERGY_LIMIT).max(0.0)).sum();
         let overheat = (o.max_end_winding_c - self.params.plp.critical_c).max(0.0);
         let violation = energy + overheat + (x[1] - x[0]).max(0.0) + if o.completed { 0.0 } else { 1e3 };
-        Evaluation { objectives: vec![o.mean_lap_s, o.worst_fluctuation_motor], violation, data: vec![o.max_energy_kwh_per_100km, o.total_time_s, o.max_end_winding_c] }
+        Evaluation {
+            objectives: vec![o.mean_lap_s, o.worst_fluctuation_motor],
+            violation,
+            data: vec![o.max_energy_kwh_per_100km, o.total_time_s, o.max_end_winding_c],
+        }
     }
 }
 
@@ -118,9 +124,11 @@ pub fn knee(front: &[FrontPoint]) -> Option<usize> {
         return (!front.is_empty()).then_some(0);
     }
     let (t0, t1) = (front.first()?.mean_lap_s, front.last()?.mean_lap_s);
-    let (f_lo, f_hi) = front.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.fluctuation_motor), hi.max(p.fluctuation_motor)));
+    let (f_lo, f_hi) =
+        front.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.fluctuation_motor), hi.max(p.fluctuation_motor)));
     let norm = |p: &FrontPoint| ((p.mean_lap_s - t0) / (t1 - t0).max(1e-12), (p.fluctuation_motor - f_lo) / (f_hi - f_lo).max(1e-12));
     let (a, b) = (norm(&front[0]), norm(&front[front.len() - 1]));
-    let distance = |p: (f64, f64)| ((b.1 - a.1) * p.0 - (b.0 - a.0) * p.1 + b.0 * a.1 - b.1 * a.0).abs() / (b.0 - a.0).hypot(b.1 - a.1).max(1e-12);
+    let distance =
+        |p: (f64, f64)| ((b.1 - a.1) * p.0 - (b.0 - a.0) * p.1 + b.0 * a.1 - b.1 * a.0).abs() / (b.0 - a.0).hypot(b.1 - a.1).max(1e-12);
     (0..front.len()).max_by(|&i, &j| distance(norm(&front[i])).total_cmp(&distance(norm(&front[j]))))
 }

@@ -60,9 +60,18 @@ struct Marks<'a> {
     limit: Option<(f64, &'a str)>,
 }
 
-fn line_panel(area: &DrawingArea<BitMapBackend, Shift>, title: &str, x_label: &str, y_label: &str, x: &[f64], curves: &[Curve], marks: &Marks) -> Result<()> {
+fn line_panel(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x: &[f64],
+    curves: &[Curve],
+    marks: &Marks,
+) -> Result<()> {
     let (x0, x1) = bounds(x.iter().copied());
-    let (y0, y1) = marks.y_range.unwrap_or_else(|| bounds(curves.iter().flat_map(|c| c.y.iter().copied()).chain(marks.limit.map(|(v, _)| v))));
+    let (y0, y1) =
+        marks.y_range.unwrap_or_else(|| bounds(curves.iter().flat_map(|c| c.y.iter().copied()).chain(marks.limit.map(|(v, _)| v))));
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 20))
         .margin(10)
@@ -73,7 +82,9 @@ fn line_panel(area: &DrawingArea<BitMapBackend, Shift>, title: &str, x_label: &s
     chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
     let lap_colour = RGBColor(60, 60, 160);
     for (i, &t) in marks.laps_s.iter().enumerate() {
-        let line = chart.draw_series(std::iter::once(PathElement::new(vec![(t, y0), (t, y1)], lap_colour.mix(0.7).stroke_width(2)))).map_err(draw_err)?;
+        let line = chart
+            .draw_series(std::iter::once(PathElement::new(vec![(t, y0), (t, y1)], lap_colour.mix(0.7).stroke_width(2))))
+            .map_err(draw_err)?;
         if i == 0 {
             line.label("lap ends").legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], lap_colour.stroke_width(1)));
         }
@@ -119,7 +130,10 @@ pub fn velocity(path: &Path, strategy: &str, series: &[Sample], laps_s: &[f64]) 
         "time / s",
         "velocity / km/h",
         &t,
-        &[Curve::new("desired", RGBColor(150, 150, 150), column(series, |s| s.desired_speed_kmh)), Curve::new("actual", BLUE, column(series, |s| s.speed_kmh))],
+        &[
+            Curve::new("desired", RGBColor(150, 150, 150), column(series, |s| s.desired_speed_kmh)),
+            Curve::new("actual", BLUE, column(series, |s| s.speed_kmh)),
+        ],
         &Marks { laps_s, ..Marks::default() },
     )?;
     root.present().map_err(draw_err)
@@ -181,7 +195,13 @@ pub fn operating_points(path: &Path, strategy: &str, series: &[Sample], motor: &
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..n_max, -t_max..t_max)
         .map_err(draw_err)?;
-    chart.configure_mesh().x_desc("motor speed / rpm").y_desc("motor torque / N*m").label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("motor speed / rpm")
+        .y_desc("motor torque / N*m")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
     // The envelope first and thin: the points at full torque stay visible on it.
     let envelope: Vec<(f64, f64)> = (0..=300).map(|i| i as f64 * n_max / 300.0).map(|n| (n, motor.max_torque(n))).collect();
     for sign in [1.0, -1.0] {
@@ -194,18 +214,35 @@ pub fn operating_points(path: &Path, strategy: &str, series: &[Sample], motor: &
     let during = RGBColor(230, 110, 0);
     for (active, colour, label) in [(false, BLUE, "before derating"), (true, during, "during derating")] {
         chart
-            .draw_series(series.iter().filter(|s| s.derating_active == active).map(|s| Circle::new((s.motor_speed_rpm, s.motor_torque_nm), 1, colour.mix(0.3).filled())))
+            .draw_series(
+                series
+                    .iter()
+                    .filter(|s| s.derating_active == active)
+                    .map(|s| Circle::new((s.motor_speed_rpm, s.motor_torque_nm), 1, colour.mix(0.3).filled())),
+            )
             .map_err(draw_err)?
             .label(label)
             .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw().map_err(draw_err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
     root.present().map_err(draw_err)
 }
 
 /// The PLP Pareto front (total time against motor-mode fluctuation) with the basic strategy
 /// and the default PLP settings marked.
-pub fn pareto(path: &Path, front: &[derating::optimize::FrontPoint], basic: (f64, f64), defaults: (f64, f64), given: &[f64; 3]) -> Result<()> {
+pub fn pareto(
+    path: &Path,
+    front: &[derating::optimize::FrontPoint],
+    basic: (f64, f64),
+    defaults: (f64, f64),
+    given: &[f64; 3],
+) -> Result<()> {
     let root = BitMapBackend::new(path, (900, 650)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
     let xs = front.iter().map(|p| p.mean_lap_s).chain([basic.0, defaults.0]);
@@ -219,7 +256,13 @@ pub fn pareto(path: &Path, front: &[derating::optimize::FrontPoint], basic: (f64
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(draw_err)?;
-    chart.configure_mesh().x_desc("mean lap time / s").y_desc("fluctuation number, motor mode (worst circuit) / -").label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("mean lap time / s")
+        .y_desc("fluctuation number, motor mode (worst circuit) / -")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
     chart
         .draw_series(front.iter().map(|p| Circle::new((p.mean_lap_s, p.fluctuation_motor), 4, BLUE.filled())))
         .map_err(draw_err)?
@@ -235,7 +278,14 @@ pub fn pareto(path: &Path, front: &[derating::optimize::FrontPoint], basic: (f64
         .map_err(draw_err)?
         .label("basic derating")
         .legend(|(x, y)| Cross::new((x + 10, y), 6, RED.stroke_width(3)));
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).position(SeriesLabelPosition::MiddleRight).draw().map_err(draw_err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::MiddleRight)
+        .draw()
+        .map_err(draw_err)?;
     root.present().map_err(draw_err)
 }
 
@@ -253,7 +303,13 @@ pub fn fit_front(path: &Path, front: &[(Vec<f64>, [f64; 2])], chosen: usize) -> 
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(draw_err)?;
-    chart.configure_mesh().x_desc("RMS deviation end windings / K").y_desc("RMS deviation rotor / K").label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("RMS deviation end windings / K")
+        .y_desc("RMS deviation rotor / K")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
     chart.draw_series(rms.iter().map(|&p| Circle::new(p, 3, BLUE.filled()))).map_err(draw_err)?;
     chart.draw_series([Cross::new(rms[chosen], 8, RED.stroke_width(3))]).map_err(draw_err)?;
     root.present().map_err(draw_err)
@@ -323,7 +379,11 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
     let x_range = -0.6..(cases.len() as f64 - 0.4);
     let label_case = |x: &f64| {
         let i = x.round();
-        if (x - i).abs() < 1e-6 && i >= 0.0 { cases.get(i as usize).cloned().unwrap_or_default() } else { String::new() }
+        if (x - i).abs() < 1e-6 && i >= 0.0 {
+            cases.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
     };
     // Fluctuation numbers span decades: a log axis.
     let fl_max = rows.iter().map(|r| r.fluctuation_motor.max(r.fluctuation_generator)).fold(10.0, f64::max) * 2.0;
@@ -364,7 +424,13 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
             }))
             .map_err(draw_err)?;
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw().map_err(draw_err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
 
     let t_min = rows.iter().map(|r| r.max_end_winding_c).fold(critical_c - 10.0, f64::min) - 1.0;
     let mut chart = ChartBuilder::on(&panels[1])
@@ -397,7 +463,14 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         .map_err(draw_err)?
         .label(format!("critical {critical_c:.0} °C"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).position(SeriesLabelPosition::LowerRight).draw().map_err(draw_err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(draw_err)?;
     root.present().map_err(draw_err)?;
     Ok(())
 }

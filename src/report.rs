@@ -4,9 +4,9 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use derating::study::StudyRow;
 use fmu_core::metrics::Summary;
 use fmu_core::sim::Sample;
-use derating::study::StudyRow;
 
 /// The paper's Table 2 for our car, plus per-lap times, maxima and the derating start.
 pub fn summary_table(summaries: &[Summary]) -> String {
@@ -14,7 +14,16 @@ pub fn summary_table(summaries: &[Summary]) -> String {
     let _ = writeln!(
         out,
         "{:<10} {:>13} {:>12} {:>13} {:>13} {:>19} {:>12} {:>11} {:>11} {:>15}",
-        "strategy", "total time/s", "mean lap/s", "fluct. motor", "fluct. gen.", "energy/kWh/100km", "max T_ew/°C", "max T_st/°C", "max T_rt/°C", "derating from/s"
+        "strategy",
+        "total time/s",
+        "mean lap/s",
+        "fluct. motor",
+        "fluct. gen.",
+        "energy/kWh/100km",
+        "max T_ew/°C",
+        "max T_st/°C",
+        "max T_rt/°C",
+        "derating from/s"
     );
     for s in summaries {
         let laps = s.lap_times_s.len().max(1) as f64;
@@ -65,7 +74,21 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
     let _ = writeln!(
         out,
         "{:<18} {:>8} {:>4} {:>7} {:>5} {:>5} {:<6} {:>10} {:>8} {:>8} {:>9} {:>10} {:>10} {:>10} {:>10}",
-        "circuit", "length/m", "laps", "cool/°C", "R12x", "C2x", "strat.", "mean lap/s", "fl.motor", "fl.gen", "kWh/100km", "max T_ew/°C", "max T_rt/°C", above, "s guarded"
+        "circuit",
+        "length/m",
+        "laps",
+        "cool/°C",
+        "R12x",
+        "C2x",
+        "strat.",
+        "mean lap/s",
+        "fl.motor",
+        "fl.gen",
+        "kWh/100km",
+        "max T_ew/°C",
+        "max T_rt/°C",
+        above,
+        "s guarded"
     );
     for r in rows {
         let _ = writeln!(

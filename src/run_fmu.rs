@@ -41,7 +41,10 @@ impl InputTable {
             variables.push(v.clone());
         }
         let mut times = Vec::new();
-        let mut columns: Vec<Signal> = variables.iter().map(|v| if matches!(v.kind, VariableKind::String(_)) { Signal::Text(Vec::new()) } else { Signal::Numbers(Vec::new()) }).collect();
+        let mut columns: Vec<Signal> = variables
+            .iter()
+            .map(|v| if matches!(v.kind, VariableKind::String(_)) { Signal::Text(Vec::new()) } else { Signal::Numbers(Vec::new()) })
+            .collect();
         for (line, record) in reader.records().enumerate() {
             let record = record.map_err(|e| bad(e.to_string()))?;
             let number = |i: usize| record.get(i).and_then(|f| f.trim().parse::<f64>().ok()).filter(|v| v.is_finite());
@@ -52,7 +55,8 @@ impl InputTable {
             times.push(t);
             for (i, column) in columns.iter_mut().enumerate() {
                 match column {
-                    Signal::Numbers(values) => values.push(number(i + 1).ok_or_else(|| bad(format!("line {}: `{}` is not a number", line + 2, variables[i].name)))?),
+                    Signal::Numbers(values) => values
+                        .push(number(i + 1).ok_or_else(|| bad(format!("line {}: `{}` is not a number", line + 2, variables[i].name)))?),
                     Signal::Text(values) => values.push(record.get(i + 1).unwrap_or_default().to_string()),
                 }
             }
@@ -128,7 +132,13 @@ pub fn run_fmu(options: &RunFmuOptions) -> Result<FmuRun> {
     result.map(|()| run)
 }
 
-fn simulate(fmu: &std::sync::Arc<Fmu>, inputs: Option<&InputTable>, outputs: &[ScalarVariable], options: &RunFmuOptions, run: &mut FmuRun) -> Result<()> {
+fn simulate(
+    fmu: &std::sync::Arc<Fmu>,
+    inputs: Option<&InputTable>,
+    outputs: &[ScalarVariable],
+    options: &RunFmuOptions,
+    run: &mut FmuRun,
+) -> Result<()> {
     let mut instance = Instance::new(fmu, "run-fmu", false, options.log.clone())?;
     instance.setup_experiment(0.0, Some(options.stop_time))?;
     instance.enter_initialization_mode()?;

@@ -31,7 +31,10 @@ fn bad(message: impl Into<String>) -> MasterError {
 
 /// A component's start values as an SSP parameter set (.ssv); enumerations by item name.
 fn parameter_set(name: &str, description: &ModelDescription, starts: &BTreeMap<String, toml::Value>) -> Result<String> {
-    let mut xml = format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssv:ParameterSet {NAMESPACES} version=\"1.0\" name=\"{}\">\n  <ssv:Parameters>\n", escape(name));
+    let mut xml = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssv:ParameterSet {NAMESPACES} version=\"1.0\" name=\"{}\">\n  <ssv:Parameters>\n",
+        escape(name)
+    );
     for (variable, value) in starts {
         let v = description.variable(variable).ok_or_else(|| bad(format!("{name}: no variable `{variable}`")))?;
         let element = match (&v.kind, value) {
@@ -42,7 +45,8 @@ fn parameter_set(name: &str, description: &ModelDescription, starts: &BTreeMap<S
             (VariableKind::String(_), toml::Value::String(s)) => format!("<ssv:String value=\"{}\"/>", escape(s.as_str())),
             (VariableKind::Enumeration(_), toml::Value::String(item)) => format!("<ssv:Enumeration value=\"{}\"/>", escape(item.as_str())),
             (VariableKind::Enumeration(e), toml::Value::Integer(i)) => {
-                let item = enumeration_item(description, &e.declared_type, *i).ok_or_else(|| bad(format!("{name}.{variable}: {i} is no item of {}", e.declared_type)))?;
+                let item = enumeration_item(description, &e.declared_type, *i)
+                    .ok_or_else(|| bad(format!("{name}.{variable}: {i} is no item of {}", e.declared_type)))?;
                 format!("<ssv:Enumeration value=\"{}\"/>", escape(item.as_str()))
             }
             _ => return Err(bad(format!("{name}.{variable}: a start value of the wrong type"))),
@@ -83,16 +87,23 @@ fn unit_xml(unit: &Unit) -> String {
 /// connectors and connections, units, enumerations, the default experiment and a parameter
 /// set per component that has start values.
 pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, stop_time: f64) -> Result<()> {
-    let descriptions: Vec<ModelDescription> = system.components.iter().map(|c| read_model_description(&fmu_dir.join(&c.fmu))).collect::<std::result::Result<_, _>>()?;
+    let descriptions: Vec<ModelDescription> =
+        system.components.iter().map(|c| read_model_description(&fmu_dir.join(&c.fmu))).collect::<std::result::Result<_, _>>()?;
     let connected = |component: &str, variable: &str| system.connections.iter().any(|k| k.to == format!("{component}.{variable}"));
     let mut elements = String::new();
     let mut units: BTreeMap<String, String> = BTreeMap::new();
     let mut enumerations: BTreeMap<String, String> = BTreeMap::new();
     let mut resources: Vec<(String, Vec<u8>)> = Vec::new();
     for (component, description) in system.components.iter().zip(&descriptions) {
-        let file_name = component.fmu.file_name().and_then(|f| f.to_str()).ok_or_else(|| bad(format!("{}: no FMU file name", component.name)))?;
+        let file_name =
+            component.fmu.file_name().and_then(|f| f.to_str()).ok_or_else(|| bad(format!("{}: no FMU file name", component.name)))?;
         let source = format!("resources/{file_name}");
-        let _ = writeln!(elements, "      <ssd:Component name=\"{}\" type=\"application/x-fmu-sharedlibrary\" source=\"{}\">\n        <ssd:Connectors>", escape(component.name.as_str()), escape(source.as_str()));
+        let _ = writeln!(
+            elements,
+            "      <ssd:Component name=\"{}\" type=\"application/x-fmu-sharedlibrary\" source=\"{}\">\n        <ssd:Connectors>",
+            escape(component.name.as_str()),
+            escape(source.as_str())
+        );
         for v in &description.model_variables.variables {
             let kind = match v.causality() {
                 Causality::Output => "output",
@@ -111,22 +122,42 @@ pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, st
                 VariableKind::String(_) => continue,
             };
             if let VariableKind::Real(r) = &v.kind {
-                if let Some(unit) = r.unit.as_ref().and_then(|u| description.unit_definitions.as_ref()?.units.iter().find(|d| &d.name == u)) {
+                if let Some(unit) = r.unit.as_ref().and_then(|u| description.unit_definitions.as_ref()?.units.iter().find(|d| &d.name == u))
+                {
                     units.entry(unit.name.clone()).or_insert_with(|| unit_xml(unit));
                 }
             }
             if let VariableKind::Enumeration(e) = &v.kind {
-                if let Some(SimpleTypeKind::Enumeration(items)) = description.type_definitions.as_ref().and_then(|t| t.simple_types.iter().find(|s| s.name == e.declared_type)).map(|s| &s.kind) {
-                    let listed: String = items.items.iter().map(|i| format!("<ssc:Item name=\"{}\" value=\"{}\"/>", escape(i.name.as_str()), i.value)).collect();
-                    enumerations.entry(e.declared_type.clone()).or_insert_with(|| format!("    <ssc:Enumeration name=\"{}\">{listed}</ssc:Enumeration>\n", escape(e.declared_type.as_str())));
+                if let Some(SimpleTypeKind::Enumeration(items)) = description
+                    .type_definitions
+                    .as_ref()
+                    .and_then(|t| t.simple_types.iter().find(|s| s.name == e.declared_type))
+                    .map(|s| &s.kind)
+                {
+                    let listed: String = items
+                        .items
+                        .iter()
+                        .map(|i| format!("<ssc:Item name=\"{}\" value=\"{}\"/>", escape(i.name.as_str()), i.value))
+                        .collect();
+                    enumerations.entry(e.declared_type.clone()).or_insert_with(|| {
+                        format!("    <ssc:Enumeration name=\"{}\">{listed}</ssc:Enumeration>\n", escape(e.declared_type.as_str()))
+                    });
                 }
             }
-            let _ = writeln!(elements, "          <ssd:Connector name=\"{}\" kind=\"{kind}\">{type_xml}</ssd:Connector>", escape(v.name.as_str()));
+            let _ = writeln!(
+                elements,
+                "          <ssd:Connector name=\"{}\" kind=\"{kind}\">{type_xml}</ssd:Connector>",
+                escape(v.name.as_str())
+            );
         }
         elements += "        </ssd:Connectors>\n";
         if !component.start.is_empty() {
             let ssv = format!("resources/{}.ssv", component.name);
-            let _ = writeln!(elements, "        <ssd:ParameterBindings>\n          <ssd:ParameterBinding source=\"{}\"/>\n        </ssd:ParameterBindings>", escape(ssv.as_str()));
+            let _ = writeln!(
+                elements,
+                "        <ssd:ParameterBindings>\n          <ssd:ParameterBinding source=\"{}\"/>\n        </ssd:ParameterBindings>",
+                escape(ssv.as_str())
+            );
             resources.push((ssv, parameter_set(&component.name, description, &component.start)?.into_bytes()));
         }
         elements += "      </ssd:Component>\n";
@@ -137,7 +168,14 @@ pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, st
     for k in &system.connections {
         let (from_c, from_v) = k.from.split_once('.').ok_or_else(|| bad(format!("`{}` is not `component.variable`", k.from)))?;
         let (to_c, to_v) = k.to.split_once('.').ok_or_else(|| bad(format!("`{}` is not `component.variable`", k.to)))?;
-        let _ = writeln!(connections, "      <ssd:Connection startElement=\"{}\" startConnector=\"{}\" endElement=\"{}\" endConnector=\"{}\"/>", escape(from_c), escape(from_v), escape(to_c), escape(to_v));
+        let _ = writeln!(
+            connections,
+            "      <ssd:Connection startElement=\"{}\" startConnector=\"{}\" endElement=\"{}\" endConnector=\"{}\"/>",
+            escape(from_c),
+            escape(from_v),
+            escape(to_c),
+            escape(to_v)
+        );
     }
     let mut ssd = format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssd:SystemStructureDescription {NAMESPACES} version=\"1.0\" name=\"{}\" generationTool=\"derating {}\">\n", escape(name), env!("CARGO_PKG_VERSION"));
     // The master's algorithm travels as a tool annotation: SSP itself names none.
@@ -224,8 +262,12 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
             }
             b"ParameterBinding" => {
                 let a = attributes(e)?;
-                let Some(component) = components.last_mut() else { return Err(bad("SystemStructure.ssd: a system-level <ssd:ParameterBinding> is not supported")) };
-                let source = a.get("source").ok_or_else(|| bad("SystemStructure.ssd: <ssd:ParameterBinding> without a source (inline values are not supported)"))?;
+                let Some(component) = components.last_mut() else {
+                    return Err(bad("SystemStructure.ssd: a system-level <ssd:ParameterBinding> is not supported"));
+                };
+                let source = a
+                    .get("source")
+                    .ok_or_else(|| bad("SystemStructure.ssd: <ssd:ParameterBinding> without a source (inline values are not supported)"))?;
                 let ssv = std::fs::read_to_string(base.join(source)).map_err(|e| bad(format!("{source}: {e}")))?;
                 component.start.extend(read_ssv(&ssv, source)?);
             }
@@ -241,7 +283,8 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
             }
             b"Master" => {
                 if let Some(name) = attributes(e)?.get("algorithm") {
-                    algorithm = crate::master::Algorithm::from_name(name).ok_or_else(|| bad(format!("SystemStructure.ssd: unknown algorithm `{name}`")))?;
+                    algorithm = crate::master::Algorithm::from_name(name)
+                        .ok_or_else(|| bad(format!("SystemStructure.ssd: unknown algorithm `{name}`")))?;
                 }
             }
             b"SignalDictionary" | b"SignalDictionaryReference" | b"ParameterMapping" => {
@@ -275,8 +318,12 @@ fn read_ssv(text: &str, source: &str) -> Result<Vec<(String, toml::Value)>> {
                 current = a.get("name").cloned();
                 continue;
             }
-            b"Real" => toml::Value::Float(value()?.parse().map_err(|_| bad(format!("{source}: `{}` is not a number", value().unwrap_or_default())))?),
-            b"Integer" => toml::Value::Integer(value()?.parse().map_err(|_| bad(format!("{source}: `{}` is not an integer", value().unwrap_or_default())))?),
+            b"Real" => toml::Value::Float(
+                value()?.parse().map_err(|_| bad(format!("{source}: `{}` is not a number", value().unwrap_or_default())))?,
+            ),
+            b"Integer" => toml::Value::Integer(
+                value()?.parse().map_err(|_| bad(format!("{source}: `{}` is not an integer", value().unwrap_or_default())))?,
+            ),
             b"Boolean" => toml::Value::Boolean(matches!(value()?.as_str(), "true" | "1")),
             b"String" | b"Enumeration" => toml::Value::String(value()?),
             _ => continue,
@@ -303,12 +350,24 @@ pub fn open_system(path: &Path) -> Result<OpenedSystem> {
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
     match extension.as_deref() {
         Some("ssp") => {
-            let unpacked = tempfile::Builder::new().prefix("derating-ssp-").tempdir().map_err(|e| bad(format!("cannot create a temporary folder: {e}")))?;
+            let unpacked = tempfile::Builder::new()
+                .prefix("derating-ssp-")
+                .tempdir()
+                .map_err(|e| bad(format!("cannot create a temporary folder: {e}")))?;
             crate::importer::unpack_archive(path, unpacked.path())?;
-            let file = read_ssd(&read(&unpacked.path().join("SystemStructure.ssd"))?, unpacked.path()).map_err(|e| bad(format!("{}: {e}", path.display())))?;
+            let file = read_ssd(&read(&unpacked.path().join("SystemStructure.ssd"))?, unpacked.path())
+                .map_err(|e| bad(format!("{}: {e}", path.display())))?;
             Ok(OpenedSystem { file, base: unpacked.path().to_path_buf(), _unpacked: Some(unpacked) })
         }
-        Some("ssd") => Ok(OpenedSystem { file: read_ssd(&read(path)?, &folder).map_err(|e| bad(format!("{}: {e}", path.display())))?, base: folder, _unpacked: None }),
-        _ => Ok(OpenedSystem { file: SystemFile::parse(&read(path)?).map_err(|e| bad(format!("{}: {e}", path.display())))?, base: folder, _unpacked: None }),
+        Some("ssd") => Ok(OpenedSystem {
+            file: read_ssd(&read(path)?, &folder).map_err(|e| bad(format!("{}: {e}", path.display())))?,
+            base: folder,
+            _unpacked: None,
+        }),
+        _ => Ok(OpenedSystem {
+            file: SystemFile::parse(&read(path)?).map_err(|e| bad(format!("{}: {e}", path.display())))?,
+            base: folder,
+            _unpacked: None,
+        }),
     }
 }

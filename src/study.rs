@@ -51,7 +51,14 @@ pub struct StudyRow {
 }
 
 /// Every combination, in the order circuit, coolant, R12, C2, strategy.
-pub fn cases(tracks: &[Arc<Track>], laps: u32, coolants_c: &[f64], r12_factors: &[f64], c2_factors: &[f64], strategies: &[Strategy]) -> Vec<StudyCase> {
+pub fn cases(
+    tracks: &[Arc<Track>],
+    laps: u32,
+    coolants_c: &[f64],
+    r12_factors: &[f64],
+    c2_factors: &[f64],
+    strategies: &[Strategy],
+) -> Vec<StudyCase> {
     let mut out = Vec::new();
     for track in tracks {
         for &coolant_c in coolants_c {

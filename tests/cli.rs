@@ -13,7 +13,15 @@ fn simulate_json_has_the_documented_fields() {
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let summaries: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     for s in summaries.as_array().unwrap() {
-        for key in ["lap_times_s", "total_time_s", "fluctuation_motor", "fluctuation_generator", "energy_kwh_per_100km", "max_temp_c", "derating_active_since_s"] {
+        for key in [
+            "lap_times_s",
+            "total_time_s",
+            "fluctuation_motor",
+            "fluctuation_generator",
+            "energy_kwh_per_100km",
+            "max_temp_c",
+            "derating_active_since_s",
+        ] {
             assert!(s.get(key).is_some(), "missing {key}");
         }
         for node in ["end_winding", "stator", "rotor"] {
@@ -57,7 +65,11 @@ fn steady_state_json_balances_heat() {
 fn optimize_gives_a_feasible_non_dominated_front_deterministically() {
     let out = std::env::temp_dir().join(format!("derating-opt-{}", std::process::id()));
     let run = || {
-        let output = derating().args(["optimize", "--json", "--population", "8", "--generations", "2", "--laps", "3", "--seed", "5", "--out"]).arg(&out).output().unwrap();
+        let output = derating()
+            .args(["optimize", "--json", "--population", "8", "--generations", "2", "--laps", "3", "--seed", "5", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
         assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
         let v: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
         v["front"].clone()
@@ -71,7 +83,12 @@ fn optimize_gives_a_feasible_non_dominated_front_deterministically() {
     }
     for a in points {
         for b in points {
-            let (ta, fa, tb, fb) = (a["total_time_s"].as_f64().unwrap(), a["fluctuation_motor"].as_f64().unwrap(), b["total_time_s"].as_f64().unwrap(), b["fluctuation_motor"].as_f64().unwrap());
+            let (ta, fa, tb, fb) = (
+                a["total_time_s"].as_f64().unwrap(),
+                a["fluctuation_motor"].as_f64().unwrap(),
+                b["total_time_s"].as_f64().unwrap(),
+                b["fluctuation_motor"].as_f64().unwrap(),
+            );
             assert!(!(ta <= tb && fa <= fb && (ta < tb || fa < fb)), "a front point dominates another");
         }
     }

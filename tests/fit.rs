@@ -20,17 +20,24 @@ fn fit_on_one_circuit_validates_on_another_within_5_k() {
     let motor = Params::default().motor;
     let problem = FitProblem { measurements: &fit_data, motor: motor.clone() };
     // the budget of `derating fit`'s defaults
-    let outcome = nsga2::optimize(&problem, &nsga2::Settings { population: 60, generations: 80, seed: 1, ..Default::default() }, &mut |_| {});
-    let front: Vec<(Vec<f64>, [f64; 2])> = outcome.archive.iter().map(|i| (i.x.clone(), [i.evaluation.objectives[0], i.evaluation.objectives[1]])).collect();
+    let outcome =
+        nsga2::optimize(&problem, &nsga2::Settings { population: 60, generations: 80, seed: 1, ..Default::default() }, &mut |_| {});
+    let front: Vec<(Vec<f64>, [f64; 2])> =
+        outcome.archive.iter().map(|i| (i.x.clone(), [i.evaluation.objectives[0], i.evaluation.objectives[1]])).collect();
     let (thermal, motor) = apply(&front[compromise(&front).unwrap()].0, &motor);
     let (v, _, _) = validate(&check_data, &thermal, &motor);
     println!("{v:?}");
-    for value in [v.max_temp_deviation_end_winding_k, v.max_temp_deviation_rotor_k, v.mean_deviation_end_winding_k, v.mean_deviation_rotor_k] {
+    for value in
+        [v.max_temp_deviation_end_winding_k, v.max_temp_deviation_rotor_k, v.mean_deviation_end_winding_k, v.mean_deviation_rotor_k]
+    {
         assert!(value < 5.0, "{v:?}");
     }
     // the unfitted defaults are the model the bench differs from: the fit must do better
     let (unfitted, _, _) = validate(&check_data, &Params::default().thermal, &Params::default().motor);
-    assert!(v.mean_deviation_end_winding_k + v.mean_deviation_rotor_k < unfitted.mean_deviation_end_winding_k + unfitted.mean_deviation_rotor_k, "{unfitted:?}");
+    assert!(
+        v.mean_deviation_end_winding_k + v.mean_deviation_rotor_k < unfitted.mean_deviation_end_winding_k + unfitted.mean_deviation_rotor_k,
+        "{unfitted:?}"
+    );
 }
 
 #[test]

@@ -22,7 +22,11 @@ fn five_laps_reproduce_the_papers_findings() {
         // derating first active early in lap 3: within its first half
         let lap3_start: f64 = s.lap_times_s[..2].iter().sum();
         let since = s.derating_active_since_s.expect("derating becomes active");
-        assert!(since > lap3_start && since < lap3_start + 0.5 * s.lap_times_s[2], "{}: derating from {since} s, lap 3 from {lap3_start} s", s.strategy);
+        assert!(
+            since > lap3_start && since < lap3_start + 0.5 * s.lap_times_s[2],
+            "{}: derating from {since} s, lap 3 from {lap3_start} s",
+            s.strategy
+        );
         assert!(s.max_temp_c.end_winding <= 181.0, "{}: {}", s.strategy, s.max_temp_c.end_winding);
     }
     assert!(plp.total_time_s < basic.total_time_s, "PLP {} s vs basic {} s", plp.total_time_s, basic.total_time_s);

@@ -18,12 +18,26 @@ fn rules_fmu(dir: &Path) -> PathBuf {
     let so = dir.join("rules.so");
     common::compile(&Path::new(FIXTURE).join("rules.c"), &so, &[]);
     let path = dir.join("rules.fmu");
-    common::zip_fmu(&path, &[("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()), ("binaries/linux64/rules.so", &std::fs::read(&so).unwrap())]);
+    common::zip_fmu(
+        &path,
+        &[
+            ("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()),
+            ("binaries/linux64/rules.so", &std::fs::read(&so).unwrap()),
+        ],
+    );
     path
 }
 
 fn run(fmu: &Path, stop_time: f64, step: f64, input: Option<&Path>) -> FmuRun {
-    run_fmu(&RunFmuOptions { fmu: fmu.to_path_buf(), stop_time, step, input: input.map(Path::to_path_buf), output: None, log: LogTarget::Memory(Default::default()) }).unwrap()
+    run_fmu(&RunFmuOptions {
+        fmu: fmu.to_path_buf(),
+        stop_time,
+        step,
+        input: input.map(Path::to_path_buf),
+        output: None,
+        log: LogTarget::Memory(Default::default()),
+    })
+    .unwrap()
 }
 
 fn column(run: &FmuRun, name: &str) -> Vec<f64> {
@@ -71,7 +85,15 @@ fn an_fmu_that_asks_to_terminate_ends_the_run_with_its_rows() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = rules_fmu(dir.path());
     let out = dir.path().join("out.csv");
-    let result = run_fmu(&RunFmuOptions { fmu: fmu.clone(), stop_time: 20.0, step: 1.0, input: None, output: Some(out.clone()), log: LogTarget::Memory(Default::default()) }).unwrap();
+    let result = run_fmu(&RunFmuOptions {
+        fmu: fmu.clone(),
+        stop_time: 20.0,
+        step: 1.0,
+        input: None,
+        output: Some(out.clone()),
+        log: LogTarget::Memory(Default::default()),
+    })
+    .unwrap();
     let reason = result.stopped.clone().expect("stopped at 9 s");
     assert!(reason.contains("asked to terminate at t = 9 s") && reason.contains("fmi2Terminated"), "{reason}");
     assert_eq!(*column(&result, "time").last().unwrap(), 9.0);
@@ -119,7 +141,7 @@ fn after_fmi2_fatal_nothing_is_called_not_even_free_instance() {
     assert!(fine.is_ok());
     assert!(lines.iter().any(|l| l.contains("fmi2FreeInstance of r")), "{lines:?}");
     let (fatal, lines) = run("nan");
-    let error = fatal.err().expect("fmi2Fatal is an error").to_string();
+    let error = fatal.expect_err("fmi2Fatal is an error").to_string();
     assert!(error.contains("fmi2Fatal"), "{error}");
     assert!(lines.iter().any(|l| l.contains("u is NaN")), "{lines:?}");
     assert!(!lines.iter().any(|l| l.contains("fmi2FreeInstance")), "freed after fmi2Fatal: {lines:?}");

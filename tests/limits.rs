@@ -46,7 +46,12 @@ fn end_windings_stay_below_critical_on_any_circuit_coolant_and_aged_motor() {
     assert_eq!(rows.len(), 4 * 3 * 3 * 2 * 2);
     for r in &rows {
         assert!(r.completed, "{}: did not finish", describe(r));
-        assert!(r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K, "{}: end windings at {:.3} degC", describe(r), r.max_end_winding_c);
+        assert!(
+            r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K,
+            "{}: end windings at {:.3} degC",
+            describe(r),
+            r.max_end_winding_c
+        );
     }
 }
 
@@ -55,7 +60,12 @@ fn a_long_stint_on_an_aged_motor_stays_below_critical() {
     let params = Params::default();
     let grid = cases(&[Arc::new(Track::default_circuit())], 30, &[65.0], &[1.0, 2.0], &[1.0, 0.7], &[Strategy::Basic, Strategy::Plp]);
     for r in run_study(&params, &grid, &|_| {}) {
-        assert!(r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K, "{}: end windings at {:.3} degC", describe(&r), r.max_end_winding_c);
+        assert!(
+            r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K,
+            "{}: end windings at {:.3} degC",
+            describe(&r),
+            r.max_end_winding_c
+        );
     }
 }
 
@@ -76,7 +86,11 @@ fn a_low_rotor_limit_binds_and_holds() {
 #[test]
 fn plp_settles_faster_and_calmer_than_basic_over_long_stints() {
     let params = Params::default();
-    let mut rows = run_study(&params, &cases(&[Arc::new(Track::default_circuit())], 20, &[65.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]), &|_| {});
+    let mut rows = run_study(
+        &params,
+        &cases(&[Arc::new(Track::default_circuit())], 20, &[65.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]),
+        &|_| {},
+    );
     let others = [Arc::new(Track::test_track()), Arc::new(hairpins())];
     rows.extend(run_study(&params, &cases(&others, 10, &[65.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]), &|_| {}));
     for pair in rows.chunks(2) {

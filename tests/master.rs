@@ -122,7 +122,11 @@ fn watched_outputs_are_read_once_their_inputs_are_set() {
     let later = system.watch(&["c.u", "c.gain"]).unwrap();
     assert_eq!([system.value(later[0]), system.value(later[1])], [4.0, 2.0]);
     let plan = system.describe_plan();
-    assert!(plan.iter().position(|l| l.starts_with("get c") && l.contains(" u")).unwrap() > plan.iter().position(|l| l == "set c u<-b.z").unwrap(), "{plan:?}");
+    assert!(
+        plan.iter().position(|l| l.starts_with("get c") && l.contains(" u")).unwrap()
+            > plan.iter().position(|l| l == "set c u<-b.z").unwrap(),
+        "{plan:?}"
+    );
     let error = system.watch(&["c.nothing"]).unwrap_err().to_string();
     assert!(error.contains("nothing"), "{error}");
     assert!(system.watch(&["nobody.z"]).is_err());
@@ -159,11 +163,39 @@ fn hostile_and_malformed_archives_are_refused_and_write_nothing_outside() {
         ("absolute", vec![("/tmp/derating-absolute-escape.txt", b"x".to_vec()), ("modelDescription.xml", md.clone())], "outside"),
         ("no-description", vec![("binaries/linux64/lag.so", binary.clone())], "modelDescription.xml"),
         ("bad-xml", vec![("modelDescription.xml", b"<fmiModelDescription fmiVersion=".to_vec())], "modelDescription"),
-        ("fmi1", vec![("modelDescription.xml", String::from_utf8(md.clone()).unwrap().replace("fmiVersion=\"2.0\"", "fmiVersion=\"1.0\"").into_bytes())], "1.0"),
-        ("model-exchange-only", vec![("modelDescription.xml", String::from_utf8(md.clone()).unwrap().replace("<CoSimulation modelIdentifier=\"lag\" canHandleVariableCommunicationStepSize=\"true\"/>", "").into_bytes())], "Co-Simulation"),
+        (
+            "fmi1",
+            vec![(
+                "modelDescription.xml",
+                String::from_utf8(md.clone()).unwrap().replace("fmiVersion=\"2.0\"", "fmiVersion=\"1.0\"").into_bytes(),
+            )],
+            "1.0",
+        ),
+        (
+            "model-exchange-only",
+            vec![(
+                "modelDescription.xml",
+                String::from_utf8(md.clone())
+                    .unwrap()
+                    .replace("<CoSimulation modelIdentifier=\"lag\" canHandleVariableCommunicationStepSize=\"true\"/>", "")
+                    .into_bytes(),
+            )],
+            "Co-Simulation",
+        ),
         ("no-binary", vec![("modelDescription.xml", md.clone())], "lag.so"),
-        ("not-a-library", vec![("modelDescription.xml", md.clone()), ("binaries/linux64/lag.so", b"\x7fELF garbage".to_vec())], "cannot load"),
-        ("traversing-identifier", vec![("modelDescription.xml", String::from_utf8(md.clone()).unwrap().replace("modelIdentifier=\"lag\"", "modelIdentifier=\"../../lag\"").into_bytes())], "plain file name"),
+        (
+            "not-a-library",
+            vec![("modelDescription.xml", md.clone()), ("binaries/linux64/lag.so", b"\x7fELF garbage".to_vec())],
+            "cannot load",
+        ),
+        (
+            "traversing-identifier",
+            vec![(
+                "modelDescription.xml",
+                String::from_utf8(md.clone()).unwrap().replace("modelIdentifier=\"lag\"", "modelIdentifier=\"../../lag\"").into_bytes(),
+            )],
+            "plain file name",
+        ),
     ];
     for (name, entries, expected) in cases {
         let path = dir.path().join(format!("{name}.fmu"));
@@ -323,13 +355,24 @@ fn identical_binaries_share_one_library_unless_the_fmu_forbids_it() {
     let at = other.windows(12).position(|w| w == b"not settable").unwrap();
     other[at] = b'N';
     let changed = dir.path().join("changed.fmu");
-    zip_fmu(&changed, &[("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()), ("binaries/linux64/lag.so", &other)]);
+    zip_fmu(
+        &changed,
+        &[
+            ("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()),
+            ("binaries/linux64/lag.so", &other),
+        ],
+    );
     let second = Fmu::load_sharing(&changed, std::slice::from_ref(&first)).unwrap();
     assert!(!second.shares_library_with(&first));
     // the same binary as an FMU that allows one instance per process
-    let xml = std::fs::read_to_string(Path::new(FIXTURE).join("modelDescription.xml")).unwrap().replace("<CoSimulation ", "<CoSimulation canBeInstantiatedOnlyOncePerProcess=\"true\" ");
+    let xml = std::fs::read_to_string(Path::new(FIXTURE).join("modelDescription.xml"))
+        .unwrap()
+        .replace("<CoSimulation ", "<CoSimulation canBeInstantiatedOnlyOncePerProcess=\"true\" ");
     let once = dir.path().join("once.fmu");
-    zip_fmu(&once, &[("modelDescription.xml", xml.as_bytes()), ("binaries/linux64/lag.so", &std::fs::read(dir.path().join("lag.so")).unwrap())]);
+    zip_fmu(
+        &once,
+        &[("modelDescription.xml", xml.as_bytes()), ("binaries/linux64/lag.so", &std::fs::read(dir.path().join("lag.so")).unwrap())],
+    );
     let single = Fmu::load_sharing(&once, std::slice::from_ref(&first)).unwrap();
     assert!(!single.shares_library_with(&first));
     let error = Fmu::load_sharing(&once, &[single]).err().unwrap().to_string();
@@ -346,7 +389,10 @@ fn an_fmus_formatted_log_message_arrives_formatted() {
     let error = instance.set_real(&[1], &[2.0]).unwrap_err().to_string();
     assert!(error.contains("fmi2SetReal") && error.contains("fmi2Error"), "{error}");
     let logged = lines.lock().unwrap().join("\n");
-    assert!(logged.contains("[Lag:lag1] Error logStatusError: fmi2SetReal: value reference 1 is not settable (100% of the request refused)"), "{logged}");
+    assert!(
+        logged.contains("[Lag:lag1] Error logStatusError: fmi2SetReal: value reference 1 is not settable (100% of the request refused)"),
+        "{logged}"
+    );
 }
 
 /// Two lap systems on the same FMU files in two threads (as `derating simulate` runs the
@@ -363,7 +409,8 @@ fn lap_systems_in_parallel_threads_match_sequential_runs() {
     };
     let alone: Vec<_> = [Strategy::Basic, Strategy::Plp].into_iter().map(run).collect();
     let together: Vec<_> = std::thread::scope(|scope| {
-        let threads: Vec<_> = [Strategy::Basic, Strategy::Plp, Strategy::Basic, Strategy::Plp].into_iter().map(|s| scope.spawn(move || run(s))).collect();
+        let threads: Vec<_> =
+            [Strategy::Basic, Strategy::Plp, Strategy::Basic, Strategy::Plp].into_iter().map(|s| scope.spawn(move || run(s))).collect();
         threads.into_iter().map(|t| t.join().unwrap()).collect()
     });
     for (i, summary) in together.iter().enumerate() {
@@ -398,8 +445,12 @@ fn the_lap_system_as_ssp_runs_as_the_toml_does() {
     let file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
     let ssp = fmus.path().join("LapSystem.ssp");
     derating::ssp::write_ssp("LapSystem", &file, fmus.path(), &ssp, 430.0).unwrap();
-    let ports: Vec<String> = ["vehicle.distance", "motor.end_winding_temperature", "controller.allowed_torque_positive", "motor.rotor_temperature"].map(String::from).to_vec();
-    let run = |file: &SystemFile, base: &Path| System::new(file, base, 0.01, 0.0, memory_log()).unwrap().run(300.0, &ports, 100).unwrap().rows;
+    let ports: Vec<String> =
+        ["vehicle.distance", "motor.end_winding_temperature", "controller.allowed_torque_positive", "motor.rotor_temperature"]
+            .map(String::from)
+            .to_vec();
+    let run =
+        |file: &SystemFile, base: &Path| System::new(file, base, 0.01, 0.0, memory_log()).unwrap().run(300.0, &ports, 100).unwrap().rows;
     let reference = run(&file, fmus.path());
     let opened = derating::ssp::open_system(&ssp).unwrap();
     assert_eq!(opened.file.components.len(), 3);

@@ -21,7 +21,14 @@ fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
 fn main() {
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
     let root = manifest.join("../..");
-    let dirs = [manifest.join("src"), manifest.join("Cargo.toml"), root.join("crates/fmu-core/src"), root.join("crates/fmu-core/Cargo.toml"), root.join("crates/modelDescription/src"), root.join("assets")];
+    let dirs = [
+        manifest.join("src"),
+        manifest.join("Cargo.toml"),
+        root.join("crates/fmu-core/src"),
+        root.join("crates/fmu-core/Cargo.toml"),
+        root.join("crates/modelDescription/src"),
+        root.join("assets"),
+    ];
     let mut files = Vec::new();
     for dir in &dirs {
         println!("cargo:rerun-if-changed={}", dir.display());

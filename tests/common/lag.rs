@@ -21,7 +21,14 @@ pub fn zip_fmu(path: &Path, entries: &[(&str, &[u8])]) {
 }
 
 pub fn compile(source: &Path, out: &Path, extra: &[&str]) {
-    let status = Command::new("cc").args(["-shared", "-fPIC", "-O2", "-o"]).arg(out).arg(source).args(extra).arg("-lm").status().expect("a C compiler (cc)");
+    let status = Command::new("cc")
+        .args(["-shared", "-fPIC", "-O2", "-o"])
+        .arg(out)
+        .arg(source)
+        .args(extra)
+        .arg("-lm")
+        .status()
+        .expect("a C compiler (cc)");
     assert!(status.success());
 }
 
@@ -30,7 +37,13 @@ pub fn lag_fmu(dir: &Path) -> PathBuf {
     let so = dir.join("lag.so");
     compile(&Path::new(FIXTURE).join("lag.c"), &so, &[]);
     let path = dir.join("lag.fmu");
-    zip_fmu(&path, &[("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()), ("binaries/linux64/lag.so", &std::fs::read(&so).unwrap())]);
+    zip_fmu(
+        &path,
+        &[
+            ("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()),
+            ("binaries/linux64/lag.so", &std::fs::read(&so).unwrap()),
+        ],
+    );
     path
 }
 

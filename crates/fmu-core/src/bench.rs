@@ -80,7 +80,15 @@ pub struct BenchRow {
 
 /// Runs the bench over a load cycle of (speed rpm, torque N*m) samples `dt` apart, logging
 /// every `sample_every`-th step. Deterministic for a seed.
-pub fn run_bench(bench: &BenchParams, motor: &Motor, cycle: &[(f64, f64)], dt: f64, coolant_c: f64, sample_every: usize, seed: u64) -> Vec<BenchRow> {
+pub fn run_bench(
+    bench: &BenchParams,
+    motor: &Motor,
+    cycle: &[(f64, f64)],
+    dt: f64,
+    coolant_c: f64,
+    sample_every: usize,
+    seed: u64,
+) -> Vec<BenchRow> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let noise_ew = Normal::new(0.0, bench.sensor_noise_k.0).expect("finite sigma");
     let noise_rt = Normal::new(0.0, bench.sensor_noise_k.1).expect("finite sigma");

@@ -427,7 +427,11 @@ impl DeratingController {
 
     /// Load ratio tau of the end windings' floating windows (1 for strategies without windows).
     pub fn load_ratio(&self) -> f64 {
-        if self.strategy == Strategy::Plp { self.state.end_winding.windows.load_ratio() } else { 1.0 }
+        if self.strategy == Strategy::Plp {
+            self.state.end_winding.windows.load_ratio()
+        } else {
+            1.0
+        }
     }
 
     /// The factor on the end windings' table: learning times settling.
@@ -449,7 +453,14 @@ impl DeratingController {
     /// the previous step (so the loss inputs are no direct feedthrough).
     pub fn limits(&self, m: &Measurements) -> TorqueLimits {
         let envelope = self.motor.max_torque(m.speed_rpm);
-        let mut limits = TorqueLimits { positive: envelope, negative: -envelope, envelope, derating_active: false, load_ratio: 1.0, limiter: Limiter::Envelope };
+        let mut limits = TorqueLimits {
+            positive: envelope,
+            negative: -envelope,
+            envelope,
+            derating_active: false,
+            load_ratio: 1.0,
+            limiter: Limiter::Envelope,
+        };
         match self.strategy {
             Strategy::None => {}
             Strategy::Basic => {
@@ -520,7 +531,15 @@ impl DeratingController {
     /// Solves prediction(T) = limit on [0, envelope]. The copper is taken at the limit
     /// temperature over the horizon (worst case), so every loss is a quadratic in |T| and,
     /// the network being linear, so is the predicted temperature: three predictions give it.
-    fn largest_torque_below(&self, component: Critical, start: &NodeTemps, m: &Measurements, envelope: f64, horizon: f64, limit: f64) -> f64 {
+    fn largest_torque_below(
+        &self,
+        component: Critical,
+        start: &NodeTemps,
+        m: &Measurements,
+        envelope: f64,
+        horizon: f64,
+        limit: f64,
+    ) -> f64 {
         let copper = CopperTemps { end_winding_c: self.plp.critical_c.max(m.end_winding_c), stator_c: start.stator_c.max(m.end_winding_c) };
         let [d_end_winding, d_rotor] = self.state.observer.disturbance_w;
         let predict = |torque: f64| {
@@ -548,7 +567,11 @@ impl DeratingController {
         let room = limit - a;
         // The root of c x^2 + b x - room in (0, 1), written without cancellation.
         let x = 2.0 * room / (b + (b * b + 4.0 * c * room).max(0.0).sqrt());
-        if x.is_finite() { envelope * x.clamp(0.0, 1.0) } else { 0.0 }
+        if x.is_finite() {
+            envelope * x.clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
     }
 
     /// Takes one step's measurements in after the step was computed: the losses go into

@@ -213,7 +213,11 @@ impl MetricsRecorder {
             fluctuation_motor: self.fluct_motor.value(),
             fluctuation_generator: self.fluct_generator.value(),
             energy_kwh_per_100km: if km > 0.0 { self.energy_j / 3.6e6 / km * 100.0 } else { 0.0 },
-            max_temp_c: MaxTemps { end_winding: self.max_temps.end_winding_c, stator: self.max_temps.stator_c, rotor: self.max_temps.rotor_c },
+            max_temp_c: MaxTemps {
+                end_winding: self.max_temps.end_winding_c,
+                stator: self.max_temps.stator_c,
+                rotor: self.max_temps.rotor_c,
+            },
             derating_active_since_s: self.active_since_s,
             time_above_warning_s: self.above_warning_s,
             time_safety_limiting_s: self.safety_limiting_s,

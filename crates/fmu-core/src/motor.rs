@@ -52,7 +52,11 @@ impl Motor {
     /// T_max(n) = min(T_max, P_max / omega) [N*m].
     pub fn max_torque(&self, speed_rpm: f64) -> f64 {
         let omega = rpm_to_rad_s(speed_rpm.abs());
-        if omega * self.p.max_torque <= self.p.max_power { self.p.max_torque } else { self.p.max_power / omega }
+        if omega * self.p.max_torque <= self.p.max_power {
+            self.p.max_torque
+        } else {
+            self.p.max_power / omega
+        }
     }
 
     /// Field-weakening current above base speed [A rms].

@@ -66,14 +66,7 @@ pub struct ProfileParams {
 
 impl Default for ProfileParams {
     fn default() -> Self {
-        Self {
-            grid_m: 0.5,
-            friction: 1.3,
-            max_speed_kmh: 200.0,
-            max_acceleration: 8.0,
-            power: 600e3,
-            max_deceleration: 12.0,
-        }
+        Self { grid_m: 0.5, friction: 1.3, max_speed_kmh: 200.0, max_acceleration: 8.0, power: 600e3, max_deceleration: 12.0 }
     }
 }
 
@@ -150,16 +143,7 @@ pub struct ThermalParams {
 
 impl Default for ThermalParams {
     fn default() -> Self {
-        Self {
-            c2: 1633.0,
-            c3: 11978.0,
-            c4: 7623.0,
-            r12: 0.08,
-            r13: 0.012,
-            r23: 0.05,
-            r34_low: 0.08,
-            r34_high: 0.03,
-        }
+        Self { c2: 1633.0, c3: 11978.0, c4: 7623.0, r12: 0.08, r13: 0.012, r23: 0.05, r34_low: 0.08, r34_high: 0.03 }
     }
 }
 
@@ -420,7 +404,10 @@ impl Params {
         ];
         for (name, value) in positive {
             if !(value.is_finite() && value > 0.0) {
-                return Err(crate::Error::InvalidParameter { name: name.into(), reason: format!("must be a positive number, got {value}") });
+                return Err(crate::Error::InvalidParameter {
+                    name: name.into(),
+                    reason: format!("must be a positive number, got {value}"),
+                });
             }
         }
         let unit_interval = [
@@ -442,25 +429,44 @@ impl Params {
         if self.plp.last_resort.end_c > self.plp.critical_c {
             return Err(crate::Error::InvalidParameter {
                 name: "plp.last_resort.end_c".into(),
-                reason: format!("must not lie above plp.critical_c ({} degC): the last resort ends at or below the critical temperature", self.plp.critical_c),
+                reason: format!(
+                    "must not lie above plp.critical_c ({} degC): the last resort ends at or below the critical temperature",
+                    self.plp.critical_c
+                ),
             });
         }
-        for (name, value) in [("plp.settle.margin_k", self.plp.settle.margin_k), ("plp.guard.margin_k", self.plp.guard.margin_k), ("plp.guard.band_k", self.plp.guard.band_k)] {
+        for (name, value) in [
+            ("plp.settle.margin_k", self.plp.settle.margin_k),
+            ("plp.guard.margin_k", self.plp.guard.margin_k),
+            ("plp.guard.band_k", self.plp.guard.band_k),
+        ] {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(crate::Error::InvalidParameter { name: name.into(), reason: format!("must be a non-negative number, got {value}") });
+                return Err(crate::Error::InvalidParameter {
+                    name: name.into(),
+                    reason: format!("must be a non-negative number, got {value}"),
+                });
             }
         }
         if self.plp.settle.min_factor > 1.0 {
             return Err(crate::Error::InvalidParameter { name: "plp.settle.min_factor".into(), reason: "must not be above 1".into() });
         }
         if !(self.plp.rotor.activation_c.is_finite() && self.plp.rotor.activation_c <= self.plp.rotor.critical_c) {
-            return Err(crate::Error::InvalidParameter { name: "plp.rotor.activation_c".into(), reason: "must be a number not above plp.rotor.critical_c".into() });
+            return Err(crate::Error::InvalidParameter {
+                name: "plp.rotor.activation_c".into(),
+                reason: "must be a number not above plp.rotor.critical_c".into(),
+            });
         }
         if self.plp.table_inlet_max_c < self.plp.table_inlet_min_c {
-            return Err(crate::Error::InvalidParameter { name: "plp.table_inlet_max_c".into(), reason: "must not be below table_inlet_min_c".into() });
+            return Err(crate::Error::InvalidParameter {
+                name: "plp.table_inlet_max_c".into(),
+                reason: "must not be below table_inlet_min_c".into(),
+            });
         }
         if self.plp.learning.min_factor > self.plp.learning.max_factor || self.plp.learning.min_factor <= 0.0 {
-            return Err(crate::Error::InvalidParameter { name: "plp.learning.min_factor".into(), reason: "must be positive and not above max_factor".into() });
+            return Err(crate::Error::InvalidParameter {
+                name: "plp.learning.min_factor".into(),
+                reason: "must be positive and not above max_factor".into(),
+            });
         }
         if self.sim.laps == 0 {
             return Err(crate::Error::InvalidParameter { name: "sim.laps".into(), reason: "must be at least 1".into() });

@@ -30,7 +30,11 @@ impl SpeedProfile {
         let limit: Vec<f64> = (0..n)
             .map(|i| {
                 let k = track.curvature(i as f64 * cell).abs();
-                if k > 0.0 { v_cap.min((profile.friction * vehicle.gravity / k).sqrt()) } else { v_cap }
+                if k > 0.0 {
+                    v_cap.min((profile.friction * vehicle.gravity / k).sqrt())
+                } else {
+                    v_cap
+                }
             })
             .collect();
         // Three laps back to back so the middle one starts and ends on converged speeds.
@@ -122,7 +126,10 @@ mod tests {
             let mid = prof.speed_at(s + 0.5 * prof.cell);
             assert!((mid - 0.5 * (prof.speed[i] + prof.speed[i + 1])).abs() < 1e-9, "between {i} and {}", i + 1);
             for lap in [1.0, 4.0, 1000.0] {
-                assert!((prof.speed_at(s + 0.3 * prof.cell + lap * prof.lap_length()) - prof.speed_at(s + 0.3 * prof.cell)).abs() < 1e-6, "lap {lap}");
+                assert!(
+                    (prof.speed_at(s + 0.3 * prof.cell + lap * prof.lap_length()) - prof.speed_at(s + 0.3 * prof.cell)).abs() < 1e-6,
+                    "lap {lap}"
+                );
             }
         }
         // before the start, and nonsense, still give a speed of the profile or NaN, never a panic

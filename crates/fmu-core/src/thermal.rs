@@ -280,7 +280,9 @@ mod tests {
             net.step(&mut exact, &losses, 9000.0, 65.0, h);
             // RK4 with 2 ms substeps: local error far below 1e-6 K over these horizons
             let reference = rk4(&net, start, &losses, 9000.0, 65.0, h, ((h / 2e-3).ceil() as usize).max(10));
-            for (a, b) in [(exact.end_winding_c, reference.end_winding_c), (exact.stator_c, reference.stator_c), (exact.rotor_c, reference.rotor_c)] {
+            for (a, b) in
+                [(exact.end_winding_c, reference.end_winding_c), (exact.stator_c, reference.stator_c), (exact.rotor_c, reference.rotor_c)]
+            {
                 assert!((a - b).abs() < 1e-6, "h={h}: {a} vs {b}");
             }
         }

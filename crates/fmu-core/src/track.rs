@@ -187,7 +187,8 @@ mod tests {
 
     #[test]
     fn curvature_is_linear_inside_a_segment_and_wraps() {
-        let track = Track::from_segments("t", vec![Segment { length: 10.0, k0: 0.0, k1: 0.1 }, Segment { length: 10.0, k0: 0.1, k1: 0.1 }]).unwrap();
+        let track = Track::from_segments("t", vec![Segment { length: 10.0, k0: 0.0, k1: 0.1 }, Segment { length: 10.0, k0: 0.1, k1: 0.1 }])
+            .unwrap();
         assert!((track.curvature(5.0) - 0.05).abs() < 1e-12);
         assert!((track.curvature(15.0) - 0.1).abs() < 1e-12);
         assert!((track.curvature(25.0) - 0.05).abs() < 1e-12);

@@ -51,7 +51,13 @@ impl Vehicle {
     pub fn new(params: &Params, track: &Track) -> Self {
         let profile = SpeedProfile::new(track, &params.profile, &params.vehicle);
         let speed = profile.speed_at(0.0);
-        Self { p: params.vehicle.clone(), gear_ratio: params.gear_ratio(), profile, state: VehicleState { distance: 0.0, speed }, desired_speed: speed }
+        Self {
+            p: params.vehicle.clone(),
+            gear_ratio: params.gear_ratio(),
+            profile,
+            state: VehicleState { distance: 0.0, speed },
+            desired_speed: speed,
+        }
     }
 
     pub fn state(&self) -> VehicleState {
@@ -93,7 +99,11 @@ impl Vehicle {
     fn motor_torque_for_force(&self, force: f64) -> f64 {
         let wheel_torque = force * self.p.wheel_radius;
         let eta = self.p.gearbox_efficiency;
-        if wheel_torque >= 0.0 { wheel_torque / self.gear_ratio / eta } else { wheel_torque * eta / self.gear_ratio }
+        if wheel_torque >= 0.0 {
+            wheel_torque / self.gear_ratio / eta
+        } else {
+            wheel_torque * eta / self.gear_ratio
+        }
     }
 
     fn force_for_motor_torque(&self, torque: f64) -> f64 {

@@ -74,7 +74,11 @@ impl<V: Averaged> FloatingMean<V> {
 
     /// Mean over the window (over what has been seen, before it is full); 0 when empty.
     pub fn mean(&self) -> V {
-        if self.duration > 0.0 { self.weighted_sum.divided_by(self.duration) } else { V::default() }
+        if self.duration > 0.0 {
+            self.weighted_sum.divided_by(self.duration)
+        } else {
+            V::default()
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -170,7 +174,11 @@ impl LossWindows {
     /// tau = P_V,fl / P^_V,fl in (0, 1]; 1 before any loss was seen.
     pub fn load_ratio(&self) -> f64 {
         let amplitude = self.mean_of_max();
-        if amplitude > 0.0 { (self.mean() / amplitude).clamp(f64::MIN_POSITIVE, 1.0) } else { 1.0 }
+        if amplitude > 0.0 {
+            (self.mean() / amplitude).clamp(f64::MIN_POSITIVE, 1.0)
+        } else {
+            1.0
+        }
     }
 }
 

@@ -9,7 +9,13 @@ use fmu_export::abi::*;
 use fmu_export::models::ModelKind;
 
 fn calls(c: &mut Criterion) {
-    let callbacks = CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: std::ptr::null_mut() };
+    let callbacks = CallbackFunctions {
+        logger: None,
+        allocate_memory: None,
+        free_memory: None,
+        step_finished: None,
+        component_environment: std::ptr::null_mut(),
+    };
     let kind = ModelKind::DeratingController;
     let name = CString::new("bench").unwrap();
     let guid = CString::new(kind.registered().guid.clone()).unwrap();

@@ -13,8 +13,8 @@ use crate::fsm::{Function, State};
 use crate::instance::{FmiError, FmiResult, Instance, LogSink, Snapshot, Status};
 use crate::models::{ModelKind, TypeCode};
 
-pub use fmi2::{Boolean as FmiBoolean, CallbackFunctions, Component, FmuState, ValueReference};
 use fmi2::LoggerFn;
+pub use fmi2::{Boolean as FmiBoolean, CallbackFunctions, Component, FmuState, ValueReference};
 
 /// The importer's logger. The importer owns the environment pointer and calls an instance
 /// from one thread at a time, so handing the sink to that thread is sound.
@@ -65,7 +65,11 @@ fn category_of(status: Status) -> &'static str {
 }
 
 fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
-    payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "unknown panic".into())
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
 }
 
 /// Runs one FMI call: call-order check, panic barrier, error logging.
@@ -92,7 +96,11 @@ unsafe fn dispatch(c: Component, function: Function, body: impl FnOnce(&mut Hand
         }
         Err(payload) => {
             handle.instance.state = State::Fatal;
-            handle.instance.log(Status::Fatal, "logStatusFatal", &format!("{}: internal error: {}", function.name(), panic_text(payload.as_ref())));
+            handle.instance.log(
+                Status::Fatal,
+                "logStatusFatal",
+                &format!("{}: internal error: {}", function.name(), panic_text(payload.as_ref())),
+            );
             Status::Fatal as c_int
         }
     }
@@ -216,7 +224,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Err(e) => return fail(e.message.clone()),
         };
         let Some(kind) = ModelKind::from_guid(&guid) else {
-            let known: Vec<String> = ModelKind::ALL.iter().map(|k| format!("{} {}", k.registered().spec.identifier, k.registered().guid)).collect();
+            let known: Vec<String> =
+                ModelKind::ALL.iter().map(|k| format!("{} {}", k.registered().spec.identifier, k.registered().guid)).collect();
             return fail(format!("GUID {guid} matches none of this binary's models ({})", known.join(", ")));
         };
         // SAFETY: null or a NUL-terminated string.
@@ -224,7 +233,11 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Ok(uri) => {
                 let dir = resource_directory(&uri);
                 if dir.is_none() {
-                    sink.log(Status::Warning, "logStatusWarning", &format!("fmi2Instantiate: fmuResourceLocation `{uri}` is no local file URI; resources/ will not be found"));
+                    sink.log(
+                        Status::Warning,
+                        "logStatusWarning",
+                        &format!("fmi2Instantiate: fmuResourceLocation `{uri}` is no local file URI; resources/ will not be found"),
+                    );
                 }
                 dir
             }
@@ -253,7 +266,12 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, logging_on: FmiBoolean, n_categories: usize, categories: *const *const c_char) -> c_int {
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: Component,
+    logging_on: FmiBoolean,
+    n_categories: usize,
+    categories: *const *const c_char,
+) -> c_int {
     unsafe {
         dispatch(c, Function::SetDebugLogging, |h| {
             let pointers = slice(categories, n_categories, "categories")?;
@@ -265,7 +283,14 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, logging_on: FmiBoolea
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetupExperiment(c: Component, _tolerance_defined: FmiBoolean, _tolerance: f64, start_time: f64, stop_time_defined: FmiBoolean, stop_time: f64) -> c_int {
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: Component,
+    _tolerance_defined: FmiBoolean,
+    _tolerance: f64,
+    start_time: f64,
+    stop_time_defined: FmiBoolean,
+    stop_time: f64,
+) -> c_int {
     let stop_time = (stop_time_defined != 0).then_some(stop_time);
     unsafe { dispatch(c, Function::SetupExperiment, |h| ok(h.instance.setup_experiment(start_time, stop_time))) }
 }
@@ -289,7 +314,6 @@ pub unsafe extern "C" fn fmi2Terminate(c: Component) -> c_int {
 pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
     unsafe { dispatch(c, Function::Reset, |h| ok(h.instance.reset())) }
 }
-
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *mut f64) -> c_int {
@@ -327,7 +351,8 @@ pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const ValueReference, 
         dispatch(c, Function::GetString, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
             // The strings stay valid until the next call on this instance, as the standard asks.
-            h.strings = h.instance.get_strings(vrs)?.iter().map(|s| CString::new(s.replace('\0', " ")).expect("NULs were replaced")).collect();
+            h.strings =
+                h.instance.get_strings(vrs)?.iter().map(|s| CString::new(s.replace('\0', " ")).expect("NULs were replaced")).collect();
             for (slot, s) in values.iter_mut().zip(&h.strings) {
                 *slot = s.as_ptr();
             }
@@ -478,21 +503,50 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     _dv_known: *const f64,
     _dv_unknown: *mut f64,
 ) -> c_int {
-    unsafe { dispatch(c, Function::GetDirectionalDerivative, |_| Err(FmiError::usage("directional derivatives are not provided (providesDirectionalDerivative=false)"))) }
+    unsafe {
+        dispatch(c, Function::GetDirectionalDerivative, |_| {
+            Err(FmiError::usage("directional derivatives are not provided (providesDirectionalDerivative=false)"))
+        })
+    }
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(c: Component, _vr: *const ValueReference, _nvr: usize, _order: *const c_int, _value: *const f64) -> c_int {
-    unsafe { dispatch(c, Function::SetRealInputDerivatives, |_| Err(FmiError::usage("input derivatives are not supported (canInterpolateInputs=false)"))) }
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: Component,
+    _vr: *const ValueReference,
+    _nvr: usize,
+    _order: *const c_int,
+    _value: *const f64,
+) -> c_int {
+    unsafe {
+        dispatch(c, Function::SetRealInputDerivatives, |_| {
+            Err(FmiError::usage("input derivatives are not supported (canInterpolateInputs=false)"))
+        })
+    }
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(c: Component, _vr: *const ValueReference, _nvr: usize, _order: *const c_int, _value: *mut f64) -> c_int {
-    unsafe { dispatch(c, Function::GetRealOutputDerivatives, |_| Err(FmiError::usage("output derivatives are not provided (maxOutputDerivativeOrder=0)"))) }
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: Component,
+    _vr: *const ValueReference,
+    _nvr: usize,
+    _order: *const c_int,
+    _value: *mut f64,
+) -> c_int {
+    unsafe {
+        dispatch(c, Function::GetRealOutputDerivatives, |_| {
+            Err(FmiError::usage("output derivatives are not provided (maxOutputDerivativeOrder=0)"))
+        })
+    }
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2DoStep(c: Component, current_communication_point: f64, step_size: f64, _no_set_fmu_state_prior: FmiBoolean) -> c_int {
+pub unsafe extern "C" fn fmi2DoStep(
+    c: Component,
+    current_communication_point: f64,
+    step_size: f64,
+    _no_set_fmu_state_prior: FmiBoolean,
+) -> c_int {
     unsafe { dispatch(c, Function::DoStep, |h| ok(h.instance.do_step(current_communication_point, step_size))) }
 }
 

@@ -175,7 +175,14 @@ impl Instance {
         }
         let indices = categories
             .iter()
-            .map(|name| category_index(name).ok_or_else(|| FmiError::usage(format!("unknown log category `{name}`; known: {}", LOG_CATEGORIES.iter().map(|c| c.0).collect::<Vec<_>>().join(", ")))))
+            .map(|name| {
+                category_index(name).ok_or_else(|| {
+                    FmiError::usage(format!(
+                        "unknown log category `{name}`; known: {}",
+                        LOG_CATEGORIES.iter().map(|c| c.0).collect::<Vec<_>>().join(", ")
+                    ))
+                })
+            })
             .collect::<FmiResult<Vec<usize>>>()?;
         if on {
             self.categories = [false; LOG_CATEGORIES.len()];
@@ -210,7 +217,10 @@ impl Instance {
 
     #[cold]
     fn build_model(&mut self) -> FmiResult<()> {
-        let model = self.kind.build(&self.values, self.resources.as_deref()).map_err(|e| FmiError::model(format!("cannot initialise {}: {e}", self.registered.spec.identifier)))?;
+        let model = self
+            .kind
+            .build(&self.values, self.resources.as_deref())
+            .map_err(|e| FmiError::model(format!("cannot initialise {}: {e}", self.registered.spec.identifier)))?;
         self.model = Some(model);
         self.stale = STATE_GROUP | FEEDTHROUGH_GROUP;
         Ok(())
@@ -310,7 +320,9 @@ impl Instance {
     fn not_settable(&self, vr: u32) -> FmiError {
         let v = &self.variables()[vr as usize];
         match v.causality {
-            Causality::Parameter => FmiError::usage(format!("`{}` is a fixed parameter: it can be set only before fmi2ExitInitializationMode", v.name)),
+            Causality::Parameter => {
+                FmiError::usage(format!("`{}` is a fixed parameter: it can be set only before fmi2ExitInitializationMode", v.name))
+            }
             _ => FmiError::usage(format!("`{}` is an output and cannot be set", v.name)),
         }
     }
@@ -445,7 +457,10 @@ impl Instance {
         let model = match (&snapshot.model, &snapshot.model_state) {
             (Some(model), _) => Some(model.clone_box()),
             (None, Some(state)) => {
-                let mut model = self.kind.build(&snapshot.values, self.resources.as_deref()).map_err(|e| FmiError::usage(format!("cannot rebuild the model for the FMU state: {e}")))?;
+                let mut model = self
+                    .kind
+                    .build(&snapshot.values, self.resources.as_deref())
+                    .map_err(|e| FmiError::usage(format!("cannot rebuild the model for the FMU state: {e}")))?;
                 model.set_state_json(state.clone()).map_err(FmiError::usage)?;
                 Some(model)
             }
@@ -482,7 +497,8 @@ impl Instance {
     /// Reads bytes written by `serialize`, refusing another model's, another format
     /// version's, or anything that does not parse into this model's state.
     pub fn deserialize(&self, bytes: &[u8]) -> FmiResult<Snapshot> {
-        let corrupt = |why: &str| FmiError::usage(format!("not a serialized FMU state of {}: {why}", self.kind.registered().spec.identifier));
+        let corrupt =
+            |why: &str| FmiError::usage(format!("not a serialized FMU state of {}: {why}", self.kind.registered().spec.identifier));
         if bytes.len() < 12 || &bytes[..8] != SNAPSHOT_MAGIC {
             return Err(corrupt("wrong magic bytes"));
         }
@@ -505,6 +521,13 @@ impl Instance {
         if let Some(state) = &body.model_state {
             self.kind.check_state(state).map_err(|e| corrupt(&e))?;
         }
-        Ok(Snapshot { kind: self.kind, state: body.state, time: body.time, values: body.values, model: None, model_state: body.model_state })
+        Ok(Snapshot {
+            kind: self.kind,
+            state: body.state,
+            time: body.time,
+            values: body.values,
+            model: None,
+            model_state: body.model_state,
+        })
     }
 }

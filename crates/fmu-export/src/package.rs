@@ -75,7 +75,9 @@ pub fn documentation_html(kind: ModelKind) -> String {
             Kind::Integer => "Integer".into(),
             Kind::Boolean => "Boolean".into(),
             Kind::String => "String".into(),
-            Kind::Enumeration(name, items) => format!("{name} ({})", items.iter().enumerate().map(|(i, (n, _))| format!("{}={n}", i + 1)).collect::<Vec<_>>().join(", ")),
+            Kind::Enumeration(name, items) => {
+                format!("{name} ({})", items.iter().enumerate().map(|(i, (n, _))| format!("{}={n}", i + 1)).collect::<Vec<_>>().join(", "))
+            }
         };
         let start = v.start_string.clone().or(v.start.map(|s| format!("{s}"))).unwrap_or_default();
         rows.push_str(&format!(
@@ -132,7 +134,11 @@ pub fn write_fmu(kind: ModelKind, binary: &[u8], out_dir: &Path) -> Result<PathB
     for (name, bytes) in &entries {
         // The binary is stored, not deflated: importers unpack it on every load, and inflating
         // it cost more than the rest of loading together.
-        let options = if name.ends_with(".so") { options.compression_method(zip::CompressionMethod::Stored).unix_permissions(0o755) } else { options };
+        let options = if name.ends_with(".so") {
+            options.compression_method(zip::CompressionMethod::Stored).unix_permissions(0o755)
+        } else {
+            options
+        };
         zip.start_file(name.as_str(), options).map_err(zip_err)?;
         zip.write_all(bytes).map_err(io(&partial))?;
     }

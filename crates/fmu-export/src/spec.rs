@@ -185,66 +185,99 @@ fn unit_definition(name: &str) -> md::Unit {
     };
     let (base_unit, display_units) = match name {
         "K" => (base(&|b| b.k = Some(1)), vec![md::DisplayUnit { name: "degC".into(), factor: None, offset: Some(-273.15) }]),
-        "rad/s" => (base(&|b| {
-            b.s = Some(-1);
-            b.rad = Some(1)
-        }), vec![md::DisplayUnit { name: "rpm".into(), factor: Some(30.0 / std::f64::consts::PI), offset: None }]),
-        "m/s" => (base(&|b| {
-            b.m = Some(1);
-            b.s = Some(-1)
-        }), vec![md::DisplayUnit { name: "km/h".into(), factor: Some(3.6), offset: None }]),
-        "N.m" => (base(&|b| {
-            b.kg = Some(1);
-            b.m = Some(2);
-            b.s = Some(-2)
-        }), vec![]),
-        "W" => (base(&|b| {
-            b.kg = Some(1);
-            b.m = Some(2);
-            b.s = Some(-3)
-        }), vec![md::DisplayUnit { name: "kW".into(), factor: Some(1e-3), offset: None }]),
+        "rad/s" => (
+            base(&|b| {
+                b.s = Some(-1);
+                b.rad = Some(1)
+            }),
+            vec![md::DisplayUnit { name: "rpm".into(), factor: Some(30.0 / std::f64::consts::PI), offset: None }],
+        ),
+        "m/s" => (
+            base(&|b| {
+                b.m = Some(1);
+                b.s = Some(-1)
+            }),
+            vec![md::DisplayUnit { name: "km/h".into(), factor: Some(3.6), offset: None }],
+        ),
+        "N.m" => (
+            base(&|b| {
+                b.kg = Some(1);
+                b.m = Some(2);
+                b.s = Some(-2)
+            }),
+            vec![],
+        ),
+        "W" => (
+            base(&|b| {
+                b.kg = Some(1);
+                b.m = Some(2);
+                b.s = Some(-3)
+            }),
+            vec![md::DisplayUnit { name: "kW".into(), factor: Some(1e-3), offset: None }],
+        ),
         "s" => (base(&|b| b.s = Some(1)), vec![]),
         "m" => (base(&|b| b.m = Some(1)), vec![]),
         "kg" => (base(&|b| b.kg = Some(1)), vec![]),
         "m2" => (base(&|b| b.m = Some(2)), vec![]),
-        "kg/m3" => (base(&|b| {
-            b.kg = Some(1);
-            b.m = Some(-3)
-        }), vec![]),
-        "m/s2" => (base(&|b| {
-            b.m = Some(1);
-            b.s = Some(-2)
-        }), vec![]),
-        "N.m/A" => (base(&|b| {
-            b.kg = Some(1);
-            b.m = Some(2);
-            b.s = Some(-2);
-            b.a = Some(-1)
-        }), vec![]),
-        "Ohm" => (base(&|b| {
-            b.kg = Some(1);
-            b.m = Some(2);
-            b.s = Some(-3);
-            b.a = Some(-2)
-        }), vec![]),
+        "kg/m3" => (
+            base(&|b| {
+                b.kg = Some(1);
+                b.m = Some(-3)
+            }),
+            vec![],
+        ),
+        "m/s2" => (
+            base(&|b| {
+                b.m = Some(1);
+                b.s = Some(-2)
+            }),
+            vec![],
+        ),
+        "N.m/A" => (
+            base(&|b| {
+                b.kg = Some(1);
+                b.m = Some(2);
+                b.s = Some(-2);
+                b.a = Some(-1)
+            }),
+            vec![],
+        ),
+        "Ohm" => (
+            base(&|b| {
+                b.kg = Some(1);
+                b.m = Some(2);
+                b.s = Some(-3);
+                b.a = Some(-2)
+            }),
+            vec![],
+        ),
         "A" => (base(&|b| b.a = Some(1)), vec![]),
         "1/K" => (base(&|b| b.k = Some(-1)), vec![]),
-        "1/(K.s)" => (base(&|b| {
-            b.k = Some(-1);
-            b.s = Some(-1)
-        }), vec![]),
-        "J/K" => (base(&|b| {
-            b.kg = Some(1);
-            b.m = Some(2);
-            b.s = Some(-2);
-            b.k = Some(-1)
-        }), vec![]),
-        "K/W" => (base(&|b| {
-            b.kg = Some(-1);
-            b.m = Some(-2);
-            b.s = Some(3);
-            b.k = Some(1)
-        }), vec![]),
+        "1/(K.s)" => (
+            base(&|b| {
+                b.k = Some(-1);
+                b.s = Some(-1)
+            }),
+            vec![],
+        ),
+        "J/K" => (
+            base(&|b| {
+                b.kg = Some(1);
+                b.m = Some(2);
+                b.s = Some(-2);
+                b.k = Some(-1)
+            }),
+            vec![],
+        ),
+        "K/W" => (
+            base(&|b| {
+                b.kg = Some(-1);
+                b.m = Some(-2);
+                b.s = Some(3);
+                b.k = Some(1)
+            }),
+            vec![],
+        ),
         "1" => (None, vec![]),
         other => panic!("unit `{other}` has no definition"),
     };
@@ -293,13 +326,22 @@ impl ModelSpec {
                     description: None,
                     kind: md::SimpleTypeKind::Enumeration(md::EnumerationType {
                         quantity: None,
-                        items: items.iter().enumerate().map(|(i, (n, d))| md::EnumerationItem { name: (*n).into(), value: i as i32 + 1, description: Some((*d).into()) }).collect(),
+                        items: items
+                            .iter()
+                            .enumerate()
+                            .map(|(i, (n, d))| md::EnumerationItem {
+                                name: (*n).into(),
+                                value: i as i32 + 1,
+                                description: Some((*d).into()),
+                            })
+                            .collect(),
                     }),
                 })
                 .collect()
         };
         let variables: Vec<md::ScalarVariable> = self.variables.iter().enumerate().map(|(vr, v)| self.scalar_variable(vr, v)).collect();
-        let index = |name: &str| self.index_of(name).map(|i| i as u32 + 1).unwrap_or_else(|| panic!("{}: no variable `{name}`", self.identifier));
+        let index =
+            |name: &str| self.index_of(name).map(|i| i as u32 + 1).unwrap_or_else(|| panic!("{}: no variable `{name}`", self.identifier));
         let parameters: Vec<u32> =
             self.variables.iter().enumerate().filter(|(_, v)| v.causality == Causality::Parameter).map(|(i, _)| i as u32 + 1).collect();
         let outputs: Vec<md::Unknown> = self
@@ -346,9 +388,17 @@ impl ModelSpec {
             unit_definitions: Some(md::UnitDefinitions { units: units.into_iter().map(unit_definition).collect() }),
             type_definitions: (!enumerations.is_empty()).then_some(md::TypeDefinitions { simple_types: enumerations }),
             log_categories: Some(md::LogCategories {
-                categories: LOG_CATEGORIES.iter().map(|(n, d)| md::Category { name: (*n).into(), description: Some((*d).into()) }).collect(),
+                categories: LOG_CATEGORIES
+                    .iter()
+                    .map(|(n, d)| md::Category { name: (*n).into(), description: Some((*d).into()) })
+                    .collect(),
             }),
-            default_experiment: Some(md::DefaultExperiment { start_time: Some(0.0), stop_time: Some(self.stop_time), tolerance: None, step_size: Some(self.step_size) }),
+            default_experiment: Some(md::DefaultExperiment {
+                start_time: Some(0.0),
+                stop_time: Some(self.stop_time),
+                tolerance: None,
+                step_size: Some(self.step_size),
+            }),
             model_variables: md::ModelVariables { variables },
             model_structure: md::ModelStructure {
                 outputs: Some(md::Unknowns { unknowns: outputs }),
@@ -374,9 +424,12 @@ impl ModelSpec {
             Kind::Integer => md::VariableKind::Integer(md::IntegerVariable { start: v.start.map(|s| s as i32), ..Default::default() }),
             Kind::Boolean => md::VariableKind::Boolean(md::BooleanVariable { declared_type: None, start: v.start.map(|s| s != 0.0) }),
             Kind::String => md::VariableKind::String(md::StringVariable { declared_type: None, start: v.start_string.clone() }),
-            Kind::Enumeration(name, _) => {
-                md::VariableKind::Enumeration(md::EnumerationVariable { declared_type: (*name).into(), min: None, max: None, start: v.start.map(|s| s as i32) })
-            }
+            Kind::Enumeration(name, _) => md::VariableKind::Enumeration(md::EnumerationVariable {
+                declared_type: (*name).into(),
+                min: None,
+                max: None,
+                start: v.start.map(|s| s as i32),
+            }),
         };
         md::ScalarVariable {
             name: v.name.clone(),

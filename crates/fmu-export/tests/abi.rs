@@ -228,7 +228,8 @@ fn fmu_state_restores_and_serializes_exactly() {
     for kind in ModelKind::ALL {
         let fmu = Fmu::new(kind);
         fmu.initialize();
-        let output = kind.registered().spec.variables.iter().position(|v| v.causality == fmu_export::spec::Causality::Output).unwrap() as u32;
+        let output =
+            kind.registered().spec.variables.iter().position(|v| v.causality == fmu_export::spec::Causality::Output).unwrap() as u32;
         let step = |from: usize, to: usize| {
             let mut values = Vec::new();
             for k in from..to {
@@ -323,11 +324,13 @@ fn corrupt_or_foreign_serialized_states_are_refused() {
 
 #[test]
 fn many_instances_in_many_threads_do_not_interfere() {
-    let reference: Vec<Vec<f64>> = (0..4).map(|i| {
-        let fmu = Fmu::new(ModelKind::MotorThermal);
-        fmu.initialize();
-        motor_run(&fmu, 50.0 + 50.0 * i as f64, 3000.0 * (i + 1) as f64, 300)
-    }).collect();
+    let reference: Vec<Vec<f64>> = (0..4)
+        .map(|i| {
+            let fmu = Fmu::new(ModelKind::MotorThermal);
+            fmu.initialize();
+            motor_run(&fmu, 50.0 + 50.0 * i as f64, 3000.0 * (i + 1) as f64, 300)
+        })
+        .collect();
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..4)
             .map(|i| {

@@ -476,7 +476,9 @@ impl ModelDescription {
                 return Err(Error::Invalid(format!("{place}: unit `{unit}` is not defined in <UnitDefinitions>")));
             };
             match display {
-                Some(d) if !definition.display_units.iter().any(|du| &du.name == d) => Err(Error::Invalid(format!("{place}: displayUnit `{d}` is not defined for unit `{unit}`"))),
+                Some(d) if !definition.display_units.iter().any(|du| &du.name == d) => {
+                    Err(Error::Invalid(format!("{place}: displayUnit `{d}` is not defined for unit `{unit}`")))
+                }
                 _ => Ok(()),
             }
         };
@@ -591,7 +593,12 @@ mod tests {
 
     #[test]
     fn malformed_xml_is_an_error_not_a_panic() {
-        for bad in ["", "<fmiModelDescription", "<fmiModelDescription fmiVersion=\"2.0\"/>", &SAMPLE.replace("index=\"2\" dependencies=\"1\"", "index=\"9\"")] {
+        for bad in [
+            "",
+            "<fmiModelDescription",
+            "<fmiModelDescription fmiVersion=\"2.0\"/>",
+            &SAMPLE.replace("index=\"2\" dependencies=\"1\"", "index=\"9\""),
+        ] {
             assert!(ModelDescription::from_xml(bad).is_err(), "{bad}");
         }
     }

@@ -47,7 +47,15 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Self { population: 100, generations: 250, seed: 1, crossover_probability: 0.9, crossover_eta: 15.0, mutation_probability: None, mutation_eta: 20.0 }
+        Self {
+            population: 100,
+            generations: 250,
+            seed: 1,
+            crossover_probability: 0.9,
+            crossover_eta: 15.0,
+            mutation_probability: None,
+            mutation_eta: 20.0,
+        }
     }
 }
 
@@ -185,7 +193,8 @@ fn sbx(p1: &[f64], p2: &[f64], bounds: &[(f64, f64)], s: &Settings, rng: &mut Ch
         let u: f64 = rng.gen();
         let child = |beta: f64, sign: f64| {
             let alpha = 2.0 - beta.powf(-(eta + 1.0));
-            let betaq = if u <= 1.0 / alpha { (u * alpha).powf(1.0 / (eta + 1.0)) } else { (1.0 / (2.0 - u * alpha)).powf(1.0 / (eta + 1.0)) };
+            let betaq =
+                if u <= 1.0 / alpha { (u * alpha).powf(1.0 / (eta + 1.0)) } else { (1.0 / (2.0 - u * alpha)).powf(1.0 / (eta + 1.0)) };
             0.5 * ((y1 + y2) - sign * betaq * (y2 - y1))
         };
         let a = child(1.0 + 2.0 * (y1 - lo) / (y2 - y1), 1.0).clamp(lo, hi);
@@ -251,7 +260,8 @@ pub fn optimize<P: Problem>(problem: &P, settings: &Settings, progress: &mut dyn
     let bounds = problem.bounds();
     let n = settings.population.max(4) & !1;
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
-    let initial: Vec<Vec<f64>> = (0..n).map(|_| bounds.iter().map(|&(lo, hi)| if hi > lo { rng.gen_range(lo..=hi) } else { lo }).collect()).collect();
+    let initial: Vec<Vec<f64>> =
+        (0..n).map(|_| bounds.iter().map(|&(lo, hi)| if hi > lo { rng.gen_range(lo..=hi) } else { lo }).collect()).collect();
     let mut population = evaluate_all(problem, initial);
     let mut archive = Vec::new();
     update_archive(&mut archive, &population);
@@ -273,7 +283,15 @@ pub fn optimize<P: Problem>(problem: &P, settings: &Settings, progress: &mut dyn
         population = select(combined, n);
         progress(generation + 1);
     }
-    archive.sort_by(|a, b| a.evaluation.objectives.iter().zip(&b.evaluation.objectives).map(|(x, y)| x.total_cmp(y)).find(|o| o.is_ne()).unwrap_or(std::cmp::Ordering::Equal));
+    archive.sort_by(|a, b| {
+        a.evaluation
+            .objectives
+            .iter()
+            .zip(&b.evaluation.objectives)
+            .map(|(x, y)| x.total_cmp(y))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
     Outcome { population, archive }
 }
 
@@ -281,7 +299,9 @@ pub fn optimize<P: Problem>(problem: &P, settings: &Settings, progress: &mut dyn
 fn select(mut combined: Vec<Individual>, n: usize) -> Vec<Individual> {
     assign_rank_and_crowding(&mut combined);
     let mut order: Vec<usize> = (0..combined.len()).collect();
-    order.sort_by(|&a, &b| combined[a].rank.cmp(&combined[b].rank).then(combined[b].crowding.total_cmp(&combined[a].crowding)).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| {
+        combined[a].rank.cmp(&combined[b].rank).then(combined[b].crowding.total_cmp(&combined[a].crowding)).then(a.cmp(&b))
+    });
     let keep: std::collections::HashSet<usize> = order.into_iter().take(n).collect();
     let mut survivors: Vec<Individual> = combined.into_iter().enumerate().filter(|(i, _)| keep.contains(i)).map(|(_, ind)| ind).collect();
     assign_rank_and_crowding(&mut survivors);
@@ -312,7 +332,8 @@ pub fn hypervolume_2d(points: &[[f64; 2]], reference: [f64; 2]) -> f64 {
 /// Inverted generational distance: mean distance from each reference-front point to the
 /// nearest point found.
 pub fn igd(found: &[[f64; 2]], reference_front: &[[f64; 2]]) -> f64 {
-    reference_front.iter().map(|r| found.iter().map(|p| (p[0] - r[0]).hypot(p[1] - r[1])).fold(f64::INFINITY, f64::min)).sum::<f64>() / reference_front.len() as f64
+    reference_front.iter().map(|r| found.iter().map(|p| (p[0] - r[0]).hypot(p[1] - r[1])).fold(f64::INFINITY, f64::min)).sum::<f64>()
+        / reference_front.len() as f64
 }
 
 #[cfg(test)]

@@ -57,7 +57,9 @@ fn check(problem: Zdt, name: &str) {
     // 100 + 249 x 100 = 25 000 evaluations
     let settings = Settings { population: 100, generations: 249, seed: 7, ..Settings::default() };
     let outcome = optimize(&problem, &settings, &mut |_| {});
-    let points = |set: &[&nsga2::Individual]| -> Vec<[f64; 2]> { set.iter().map(|i| [i.evaluation.objectives[0], i.evaluation.objectives[1]]).collect() };
+    let points = |set: &[&nsga2::Individual]| -> Vec<[f64; 2]> {
+        set.iter().map(|i| [i.evaluation.objectives[0], i.evaluation.objectives[1]]).collect()
+    };
     let population = points(&pareto_front(&outcome.population));
     let archive = points(&outcome.archive.iter().collect::<Vec<_>>());
     let exact = problem.exact_front();

@@ -86,7 +86,8 @@ impl FmuModel for VehicleFmu {
         variables.extend(core_parameters(&["vehicle.", "profile.", "motor.max_speed_rpm"]));
         ModelSpec {
             identifier: "Vehicle",
-            description: "Forward-backward longitudinal model of a 1250 kg electric sports car following a desired-speed profile on a closed circuit",
+            description:
+                "Forward-backward longitudinal model of a 1250 kg electric sports car following a desired-speed profile on a closed circuit",
             variables,
             stop_time: 430.0,
             step_size: 0.01,
@@ -123,7 +124,8 @@ impl FmuModel for VehicleFmu {
         let laps_before = self.laps.completed();
         self.laps.record(time, h, start, self.vehicle.state().distance);
         let completed = self.laps.completed();
-        Ok((completed > laps_before).then(|| format!("lap {completed} completed at t = {:.3} s", self.laps.crossings().last().copied().unwrap_or(time))))
+        Ok((completed > laps_before)
+            .then(|| format!("lap {completed} completed at t = {:.3} s", self.laps.crossings().last().copied().unwrap_or(time))))
     }
 
     fn state(&self) -> VehicleFmuState {
