@@ -620,10 +620,11 @@ impl System {
                 self.start_time
             )));
         }
-        let handles = self.watch(ports)?;
         let (full, last) = step_plan(stop_time - self.start_time, self.step);
         let steps = full + last.is_some() as u64;
         let interval = interval.max(1);
+        check_work(steps, interval)?;
+        let handles = self.watch(ports)?;
         let mut rows = Vec::new();
         for k in 0..=steps {
             self.propagate()?;
@@ -661,6 +662,27 @@ impl System {
 pub struct Run {
     pub rows: Vec<Vec<f64>>,
     pub stopped: Option<String>,
+}
+
+/// The most communication steps one run may take, and the most rows it may record: a run
+/// beyond them is refused up front (it would run for hours, or fill the memory).
+pub const MAX_STEPS: u64 = 100_000_000;
+pub const MAX_ROWS: u64 = 10_000_000;
+
+/// Refuses a run of `steps` steps recording every `interval`-th before it starts.
+pub fn check_work(steps: u64, interval: u64) -> Result<()> {
+    if steps > MAX_STEPS {
+        return Err(MasterError::System(format!(
+            "{steps} communication steps is more than {MAX_STEPS}: use a larger step or a shorter stop time"
+        )));
+    }
+    if steps / interval.max(1) > MAX_ROWS {
+        return Err(MasterError::System(format!(
+            "{} rows is more than {MAX_ROWS}: record every n-th step (--interval)",
+            steps / interval.max(1)
+        )));
+    }
+    Ok(())
 }
 
 /// Full steps of `step` in `span`, and the shorter last step that lands on its end, if one

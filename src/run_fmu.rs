@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use model_description::{Causality, ScalarVariable, VariableKind};
 
 use crate::importer::{Fmu, Instance, LogTarget, StepStatus};
-use crate::master::{step_plan, MasterError, Result};
+use crate::master::{check_work, step_plan, MasterError, Result};
 
 /// One input column: numbers (Real, Integer, Boolean as 0/1, Enumeration) or text (String).
 pub enum Signal {
@@ -120,6 +120,8 @@ pub fn run_fmu(options: &RunFmuOptions) -> Result<FmuRun> {
     if !(options.step.is_finite() && options.step > 0.0 && options.stop_time.is_finite() && options.stop_time >= 0.0) {
         return Err(MasterError::System(format!("step {} and stop time {} must be positive", options.step, options.stop_time)));
     }
+    let (full, last) = step_plan(options.stop_time, options.step);
+    check_work(full + last.is_some() as u64, 1)?;
     let fmu = Fmu::load(&options.fmu)?;
     let inputs = options.input.as_deref().map(|p| InputTable::read(p, &fmu)).transpose()?;
     let outputs: Vec<ScalarVariable> = fmu.outputs().filter(|v| !matches!(v.kind, VariableKind::String(_))).cloned().collect();

@@ -118,3 +118,34 @@ fn optimize_across_circuits_keeps_every_circuit_feasible() {
     }
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+/// Values that size work or memory, and values no motor has, end at once with one line that
+/// names the field (exit 2 for a parameter), never a hang, an abort or nonsense.
+#[test]
+fn values_that_would_hang_abort_or_mislead_are_refused_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, &str, &str); 6] = [
+        ("[plp]\ncritical_c = nan\n", "lut", "plp.critical_c"),
+        ("[plp]\ntable_speed_step_rpm = 1e-4\n", "lut", "plp.table_speed_step_rpm"),
+        ("[profile]\ngrid_m = 1e-6\n", "simulate", "profile.grid_m"),
+        ("[vehicle]\ngravity = nan\n", "simulate", "vehicle.gravity"),
+        ("[vehicle]\ncd_a = -5\n", "simulate", "vehicle.cd_a"),
+        ("[motor]\nmagnet_loss = -1e9\n", "lut", "motor.magnet_loss"),
+    ];
+    for (i, (text, command, field)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("p{i}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let mut args = vec![*command, "--params", path.to_str().unwrap()];
+        if *command == "simulate" {
+            args.extend(["--in-process", "--no-plots", "--out", dir.path().to_str().unwrap()]);
+        }
+        let output = derating().args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{text}: {stderr}");
+        assert!(stderr.contains(field) && stderr.lines().count() == 1, "{text}: {stderr}");
+    }
+    for args in [["simulate", "--laps", "1000000"], ["simulate", "--dt", "1e-9"]] {
+        let output = derating().args(args).args(["--in-process", "--out", dir.path().to_str().unwrap()]).output().unwrap();
+        assert_eq!(output.status.code(), Some(2), "{args:?}");
+    }
+}

@@ -362,64 +362,42 @@ impl Params {
 
     /// Checks physical sanity so that a bad file fails with the field's name, not a NaN later.
     pub fn validate(&self) -> Result<(), crate::Error> {
-        let positive = [
-            ("vehicle.mass", self.vehicle.mass),
-            ("vehicle.rotating_mass_factor", self.vehicle.rotating_mass_factor),
-            ("vehicle.wheel_radius", self.vehicle.wheel_radius),
-            ("vehicle.top_speed_kmh", self.vehicle.top_speed_kmh),
-            ("vehicle.gearbox_efficiency", self.vehicle.gearbox_efficiency),
-            ("profile.grid_m", self.profile.grid_m),
-            ("profile.friction", self.profile.friction),
-            ("profile.max_speed_kmh", self.profile.max_speed_kmh),
-            ("profile.max_acceleration", self.profile.max_acceleration),
-            ("profile.power", self.profile.power),
-            ("profile.max_deceleration", self.profile.max_deceleration),
-            ("motor.max_power", self.motor.max_power),
-            ("motor.max_torque", self.motor.max_torque),
-            ("motor.max_speed_rpm", self.motor.max_speed_rpm),
-            ("motor.torque_constant", self.motor.torque_constant),
-            ("motor.resistance_20c", self.motor.resistance_20c),
-            ("thermal.c2", self.thermal.c2),
-            ("thermal.c3", self.thermal.c3),
-            ("thermal.c4", self.thermal.c4),
-            ("thermal.r12", self.thermal.r12),
-            ("thermal.r13", self.thermal.r13),
-            ("thermal.r23", self.thermal.r23),
-            ("thermal.r34_low", self.thermal.r34_low),
-            ("thermal.r34_high", self.thermal.r34_high),
-            ("plp.window_long_s", self.plp.window_long_s),
-            ("plp.window_short_s", self.plp.window_short_s),
-            ("plp.table_speed_step_rpm", self.plp.table_speed_step_rpm),
-            ("plp.table_inlet_step_c", self.plp.table_inlet_step_c),
-            ("plp.learning.time_constant_s", self.plp.learning.time_constant_s),
-            ("plp.settle.window_s", self.plp.settle.window_s),
-            ("plp.settle.rate_down", self.plp.settle.rate_down),
-            ("plp.settle.rate_up", self.plp.settle.rate_up),
-            ("plp.settle.min_factor", self.plp.settle.min_factor),
-            ("plp.guard.horizon_s", self.plp.guard.horizon_s),
-            ("plp.guard.rotor_horizon_s", self.plp.guard.rotor_horizon_s),
-            ("plp.guard.observer_time_constant_s", self.plp.guard.observer_time_constant_s),
-            ("sim.dt", self.sim.dt),
-            ("sim.fluctuation_bin_rpm", self.sim.fluctuation_bin_rpm),
-        ];
-        for (name, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(crate::Error::InvalidParameter {
-                    name: name.into(),
-                    reason: format!("must be a positive number, got {value}"),
-                });
+        // Every leaf within its range (PARAMETER_INFO): no NaN, no infinity, nothing that
+        // sizes work or memory beyond reason.
+        let tree =
+            serde_json::to_value(self).map_err(|e| crate::Error::InvalidParameter { name: "parameters".into(), reason: e.to_string() })?;
+        for (path, value) in leaves(&tree) {
+            let Some(info) = PARAMETER_INFO.iter().find(|i| i.path == path) else { continue };
+            let number = match &value {
+                serde_json::Value::Number(n) => n.as_f64(),
+                serde_json::Value::Bool(_) => continue,
+                // serde_json writes a NaN or an infinity as null
+                _ => None,
+            };
+            match number {
+                Some(v) if v >= info.min && v <= info.max => {}
+                Some(v) => {
+                    return Err(crate::Error::InvalidParameter {
+                        name: path,
+                        reason: format!(
+                            "must lie in [{}, {}]{}, got {v}",
+                            info.min,
+                            info.max,
+                            if info.unit == "1" { String::new() } else { format!(" {}", info.unit) }
+                        ),
+                    })
+                }
+                None => return Err(crate::Error::InvalidParameter { name: path, reason: "must be a finite number".into() }),
             }
         }
-        let unit_interval = [
-            ("vehicle.gearbox_efficiency", self.vehicle.gearbox_efficiency),
-            ("motor.end_winding_share", self.motor.end_winding_share),
-            ("motor.iron_stator_share", self.motor.iron_stator_share),
-            ("plp.negative_power_factor", self.plp.negative_power_factor),
-        ];
-        for (name, value) in unit_interval {
-            if !(0.0..=1.0).contains(&value) {
-                return Err(crate::Error::InvalidParameter { name: name.into(), reason: format!("must lie in [0, 1], got {value}") });
-            }
+        // The PLP tables hold one steady state per grid point: their size is bounded too.
+        let speeds = self.motor.max_speed_rpm / self.plp.table_speed_step_rpm;
+        let inlets = (self.plp.table_inlet_max_c - self.plp.table_inlet_min_c) / self.plp.table_inlet_step_c;
+        if (speeds + 2.0) * (inlets + 2.0) > MAX_TABLE_POINTS {
+            return Err(crate::Error::InvalidParameter {
+                name: "plp.table_speed_step_rpm".into(),
+                reason: format!("with the inlet grid this makes a table of more than {MAX_TABLE_POINTS} points"),
+            });
         }
         for (name, curve) in [("basic", &self.basic), ("plp.last_resort", &self.plp.last_resort)] {
             if !(curve.start_c.is_finite() && curve.end_c > curve.start_c) {
@@ -434,21 +412,6 @@ impl Params {
                     self.plp.critical_c
                 ),
             });
-        }
-        for (name, value) in [
-            ("plp.settle.margin_k", self.plp.settle.margin_k),
-            ("plp.guard.margin_k", self.plp.guard.margin_k),
-            ("plp.guard.band_k", self.plp.guard.band_k),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(crate::Error::InvalidParameter {
-                    name: name.into(),
-                    reason: format!("must be a non-negative number, got {value}"),
-                });
-            }
-        }
-        if self.plp.settle.min_factor > 1.0 {
-            return Err(crate::Error::InvalidParameter { name: "plp.settle.min_factor".into(), reason: "must not be above 1".into() });
         }
         if !(self.plp.rotor.activation_c.is_finite() && self.plp.rotor.activation_c <= self.plp.rotor.critical_c) {
             return Err(crate::Error::InvalidParameter {
@@ -468,9 +431,6 @@ impl Params {
                 reason: "must be positive and not above max_factor".into(),
             });
         }
-        if self.sim.laps == 0 {
-            return Err(crate::Error::InvalidParameter { name: "sim.laps".into(), reason: "must be at least 1".into() });
-        }
         Ok(())
     }
 }
@@ -483,6 +443,9 @@ pub fn rad_s_to_rpm(omega: f64) -> f64 {
     omega * 30.0 / std::f64::consts::PI
 }
 
+/// The most points an endurable-loss table may have (the default has 671).
+pub const MAX_TABLE_POINTS: f64 = 100_000.0;
+
 /// Unit and meaning of every leaf of [`Params`], by its dotted path: what a user interface
 /// (an FMU's variable table, a file's documentation) shows. A test keeps it complete.
 #[derive(Debug, Clone, Copy)]
@@ -491,89 +454,93 @@ pub struct ParamInfo {
     /// "1" for dimensionless; "degC", "rpm" and "km/h" where the field name says so ("K"
     /// for a temperature difference, also one named `_c`: it takes no offset).
     pub unit: &'static str,
+    /// The physical range, in `unit` (the FMUs declare it as min and max): a value outside
+    /// it is refused naming the field. It also bounds the work a value can size.
+    pub min: f64,
+    pub max: f64,
     pub description: &'static str,
 }
 
 macro_rules! param_info {
-    ($($path:literal, $unit:literal, $desc:literal;)*) => {
-        &[$(ParamInfo { path: $path, unit: $unit, description: $desc }),*]
+    ($($path:literal, $unit:literal, $min:literal, $max:literal, $desc:literal;)*) => {
+        &[$(ParamInfo { path: $path, unit: $unit, min: $min, max: $max, description: $desc }),*]
     };
 }
 
 pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
-    "vehicle.mass", "kg", "Vehicle mass";
-    "vehicle.rotating_mass_factor", "1", "Rotating-mass factor (m_eff = factor * mass)";
-    "vehicle.cd_a", "m2", "Drag coefficient times frontal area";
-    "vehicle.air_density", "kg/m3", "Air density";
-    "vehicle.rolling_resistance", "1", "Rolling-resistance coefficient";
-    "vehicle.wheel_radius", "m", "Wheel radius";
-    "vehicle.top_speed_kmh", "km/h", "Top speed; the single gear maps the motor's maximum speed to it";
-    "vehicle.gearbox_efficiency", "1", "Gearbox efficiency (divides when motoring, multiplies when regenerating)";
-    "vehicle.gravity", "m/s2", "Gravitational acceleration";
-    "profile.grid_m", "m", "Grid spacing of the desired-speed profile";
-    "profile.friction", "1", "Tyre friction coefficient of the profile car";
-    "profile.max_speed_kmh", "km/h", "Speed cap of the profile car";
-    "profile.max_acceleration", "m/s2", "Acceleration cap of the profile car";
-    "profile.power", "W", "Power of the profile car";
-    "profile.max_deceleration", "m/s2", "Braking deceleration of the profile car";
-    "motor.max_power", "W", "Maximum motor power";
-    "motor.max_torque", "N.m", "Maximum motor torque";
-    "motor.max_speed_rpm", "rpm", "Maximum motor speed";
-    "motor.torque_constant", "N.m/A", "Torque constant (q-axis rms current)";
-    "motor.resistance_20c", "Ohm", "Phase resistance at 20 degC";
-    "motor.copper_temp_coefficient", "1/K", "Temperature coefficient of the copper resistance";
-    "motor.field_weakening_current", "A", "Field-weakening d-current at maximum speed (rms)";
-    "motor.end_winding_share", "1", "Share of the copper loss in the end windings";
-    "motor.iron_loss_linear", "W", "Iron loss coefficient, linear in n/n_max";
-    "motor.iron_loss_quadratic", "W", "Iron loss coefficient, quadratic in n/n_max";
-    "motor.iron_stator_share", "1", "Share of the iron loss in the stator (f_fe)";
-    "motor.magnet_loss", "W", "Magnet loss at maximum speed and full torque";
-    "thermal.c2", "J/K", "Heat capacity of the end windings (C2)";
-    "thermal.c3", "J/K", "Heat capacity of stator iron and slot copper (C3)";
-    "thermal.c4", "J/K", "Heat capacity of rotor and magnets (C4)";
-    "thermal.r12", "K/W", "Thermal resistance end windings to coolant";
-    "thermal.r13", "K/W", "Thermal resistance stator to coolant";
-    "thermal.r23", "K/W", "Thermal resistance end windings to stator";
-    "thermal.r34_low", "K/W", "Air-gap resistance at 0 rpm";
-    "thermal.r34_high", "K/W", "Air-gap resistance at maximum speed";
-    "basic.start_c", "degC", "Basic derating: end-winding temperature where the torque starts to fall";
-    "basic.end_c", "degC", "Basic derating: end-winding temperature where the torque reaches zero";
-    "plp.critical_c", "degC", "Critical end-winding temperature the endurable-loss table is made for";
-    "plp.activation_c", "degC", "PLP becomes active (latched) at this end-winding temperature";
-    "plp.window_long_s", "s", "Long floating window (dt_fl)";
-    "plp.window_short_s", "s", "Short floating window of the floating maximum (dt_fl,s)";
-    "plp.negative_power_factor", "1", "Negative power factor f_pv,gen";
-    "plp.last_resort.start_c", "degC", "Last resort: temperature where its closed-loop curve starts to fall";
-    "plp.last_resort.end_c", "degC", "Last resort: temperature where it reaches zero torque";
-    "plp.table_speed_step_rpm", "rpm", "Speed grid of the endurable-loss table";
-    "plp.table_inlet_min_c", "degC", "Lowest inlet temperature of the table";
-    "plp.table_inlet_max_c", "degC", "Highest inlet temperature of the table";
-    "plp.table_inlet_step_c", "K", "Inlet-temperature grid spacing of the table (a difference)";
-    "plp.learning.enabled", "1", "Learning factor on (paper 3.3.5)";
-    "plp.learning.time_constant_s", "s", "Learning: filter time constant of the comparison";
-    "plp.learning.delay_s", "s", "Learning: active derating must last this long first";
-    "plp.learning.gain", "1", "Learning: gain on the relative temperature-rise error";
-    "plp.learning.min_factor", "1", "Learning: lower bound of the factor";
-    "plp.learning.max_factor", "1", "Learning: upper bound of the factor";
-    "plp.settle.enabled", "1", "Settling loop on the peak temperatures on";
-    "plp.settle.margin_k", "K", "Settling: the target peak lies this far below the critical temperature";
-    "plp.settle.window_s", "s", "Settling: window of the peak temperature";
-    "plp.settle.rate_down", "1/(K.s)", "Settling: factor decrease per kelvin above the target and second";
-    "plp.settle.rate_up", "1/(K.s)", "Settling: factor increase per kelvin below the target and second";
-    "plp.settle.min_factor", "1", "Settling: lower bound of the factor";
-    "plp.guard.enabled", "1", "Predictive guard on";
-    "plp.guard.horizon_s", "s", "Guard: prediction horizon for the end windings";
-    "plp.guard.rotor_horizon_s", "s", "Guard: prediction horizon for the rotor";
-    "plp.guard.band_k", "K", "Guard: a component's guard runs this close to its critical temperature";
-    "plp.guard.margin_k", "K", "Guard: the prediction stays this far below the critical temperature";
-    "plp.guard.observer_time_constant_s", "s", "Guard: time constant of the disturbance observer";
-    "plp.rotor.critical_c", "degC", "Critical rotor (magnet) temperature";
-    "plp.rotor.activation_c", "degC", "PLP derates for the rotor from this rotor temperature";
-    "sim.dt", "s", "Time step";
-    "sim.laps", "1", "Laps to drive";
-    "sim.coolant_inlet_c", "degC", "Coolant inlet temperature";
-    "sim.initial_temp_c", "degC", "Initial temperature of every node";
-    "sim.fluctuation_bin_rpm", "rpm", "Speed bin width of the fluctuation number";
+    "vehicle.mass", "kg", 1.0, 100000.0, "Vehicle mass";
+    "vehicle.rotating_mass_factor", "1", 1.0, 3.0, "Rotating-mass factor (m_eff = factor * mass)";
+    "vehicle.cd_a", "m2", 0.0, 20.0, "Drag coefficient times frontal area";
+    "vehicle.air_density", "kg/m3", 0.0, 10.0, "Air density";
+    "vehicle.rolling_resistance", "1", 0.0, 1.0, "Rolling-resistance coefficient";
+    "vehicle.wheel_radius", "m", 0.05, 5.0, "Wheel radius";
+    "vehicle.top_speed_kmh", "km/h", 1.0, 1000.0, "Top speed; the single gear maps the motor's maximum speed to it";
+    "vehicle.gearbox_efficiency", "1", 0.01, 1.0, "Gearbox efficiency (divides when motoring, multiplies when regenerating)";
+    "vehicle.gravity", "m/s2", 0.1, 100.0, "Gravitational acceleration";
+    "profile.grid_m", "m", 0.01, 100.0, "Grid spacing of the desired-speed profile";
+    "profile.friction", "1", 0.01, 10.0, "Tyre friction coefficient of the profile car";
+    "profile.max_speed_kmh", "km/h", 1.0, 1000.0, "Speed cap of the profile car";
+    "profile.max_acceleration", "m/s2", 0.01, 100.0, "Acceleration cap of the profile car";
+    "profile.power", "W", 1.0, 100000000.0, "Power of the profile car";
+    "profile.max_deceleration", "m/s2", 0.01, 100.0, "Braking deceleration of the profile car";
+    "motor.max_power", "W", 1.0, 100000000.0, "Maximum motor power";
+    "motor.max_torque", "N.m", 0.01, 100000.0, "Maximum motor torque";
+    "motor.max_speed_rpm", "rpm", 10.0, 1000000.0, "Maximum motor speed";
+    "motor.torque_constant", "N.m/A", 0.0001, 100.0, "Torque constant (q-axis rms current)";
+    "motor.resistance_20c", "Ohm", 1e-07, 100.0, "Phase resistance at 20 degC";
+    "motor.copper_temp_coefficient", "1/K", 0.0, 0.01, "Temperature coefficient of the copper resistance";
+    "motor.field_weakening_current", "A", 0.0, 100000.0, "Field-weakening d-current at maximum speed (rms)";
+    "motor.end_winding_share", "1", 0.0, 1.0, "Share of the copper loss in the end windings";
+    "motor.iron_loss_linear", "W", 0.0, 10000000.0, "Iron loss coefficient, linear in n/n_max";
+    "motor.iron_loss_quadratic", "W", 0.0, 10000000.0, "Iron loss coefficient, quadratic in n/n_max";
+    "motor.iron_stator_share", "1", 0.0, 1.0, "Share of the iron loss in the stator (f_fe)";
+    "motor.magnet_loss", "W", 0.0, 10000000.0, "Magnet loss at maximum speed and full torque";
+    "thermal.c2", "J/K", 0.001, 1000000000.0, "Heat capacity of the end windings (C2)";
+    "thermal.c3", "J/K", 0.001, 1000000000.0, "Heat capacity of stator iron and slot copper (C3)";
+    "thermal.c4", "J/K", 0.001, 1000000000.0, "Heat capacity of rotor and magnets (C4)";
+    "thermal.r12", "K/W", 1e-06, 1000.0, "Thermal resistance end windings to coolant";
+    "thermal.r13", "K/W", 1e-06, 1000.0, "Thermal resistance stator to coolant";
+    "thermal.r23", "K/W", 1e-06, 1000.0, "Thermal resistance end windings to stator";
+    "thermal.r34_low", "K/W", 1e-06, 1000.0, "Air-gap resistance at 0 rpm";
+    "thermal.r34_high", "K/W", 1e-06, 1000.0, "Air-gap resistance at maximum speed";
+    "basic.start_c", "degC", -50.0, 1000.0, "Basic derating: end-winding temperature where the torque starts to fall";
+    "basic.end_c", "degC", -50.0, 1000.0, "Basic derating: end-winding temperature where the torque reaches zero";
+    "plp.critical_c", "degC", 0.0, 1000.0, "Critical end-winding temperature the endurable-loss table is made for";
+    "plp.activation_c", "degC", -50.0, 1000.0, "PLP becomes active (latched) at this end-winding temperature";
+    "plp.window_long_s", "s", 0.01, 100000.0, "Long floating window (dt_fl)";
+    "plp.window_short_s", "s", 0.01, 100000.0, "Short floating window of the floating maximum (dt_fl,s)";
+    "plp.negative_power_factor", "1", 0.0, 1.0, "Negative power factor f_pv,gen";
+    "plp.last_resort.start_c", "degC", -50.0, 1000.0, "Last resort: temperature where its closed-loop curve starts to fall";
+    "plp.last_resort.end_c", "degC", -50.0, 1000.0, "Last resort: temperature where it reaches zero torque";
+    "plp.table_speed_step_rpm", "rpm", 1.0, 100000.0, "Speed grid of the endurable-loss table";
+    "plp.table_inlet_min_c", "degC", -50.0, 200.0, "Lowest inlet temperature of the table";
+    "plp.table_inlet_max_c", "degC", -50.0, 200.0, "Highest inlet temperature of the table";
+    "plp.table_inlet_step_c", "K", 0.1, 250.0, "Inlet-temperature grid spacing of the table (a difference)";
+    "plp.learning.enabled", "1", 0.0, 1.0, "Learning factor on (paper 3.3.5)";
+    "plp.learning.time_constant_s", "s", 0.01, 1000000.0, "Learning: filter time constant of the comparison";
+    "plp.learning.delay_s", "s", 0.0, 1000000.0, "Learning: active derating must last this long first";
+    "plp.learning.gain", "1", 0.0, 100.0, "Learning: gain on the relative temperature-rise error";
+    "plp.learning.min_factor", "1", 0.01, 10.0, "Learning: lower bound of the factor";
+    "plp.learning.max_factor", "1", 0.01, 10.0, "Learning: upper bound of the factor";
+    "plp.settle.enabled", "1", 0.0, 1.0, "Settling loop on the peak temperatures on";
+    "plp.settle.margin_k", "K", 0.0, 100.0, "Settling: the target peak lies this far below the critical temperature";
+    "plp.settle.window_s", "s", 0.01, 100000.0, "Settling: window of the peak temperature";
+    "plp.settle.rate_down", "1/(K.s)", 0.0, 1.0, "Settling: factor decrease per kelvin above the target and second";
+    "plp.settle.rate_up", "1/(K.s)", 0.0, 1.0, "Settling: factor increase per kelvin below the target and second";
+    "plp.settle.min_factor", "1", 0.01, 1.0, "Settling: lower bound of the factor";
+    "plp.guard.enabled", "1", 0.0, 1.0, "Predictive guard on";
+    "plp.guard.horizon_s", "s", 0.001, 3600.0, "Guard: prediction horizon for the end windings";
+    "plp.guard.rotor_horizon_s", "s", 0.001, 3600.0, "Guard: prediction horizon for the rotor";
+    "plp.guard.band_k", "K", 0.0, 1000.0, "Guard: a component's guard runs this close to its critical temperature";
+    "plp.guard.margin_k", "K", 0.0, 100.0, "Guard: the prediction stays this far below the critical temperature";
+    "plp.guard.observer_time_constant_s", "s", 0.001, 100000.0, "Guard: time constant of the disturbance observer";
+    "plp.rotor.critical_c", "degC", 0.0, 1000.0, "Critical rotor (magnet) temperature";
+    "plp.rotor.activation_c", "degC", -50.0, 1000.0, "PLP derates for the rotor from this rotor temperature";
+    "sim.dt", "s", 0.0001, 10.0, "Time step";
+    "sim.laps", "1", 1.0, 1000.0, "Laps to drive";
+    "sim.coolant_inlet_c", "degC", -50.0, 200.0, "Coolant inlet temperature";
+    "sim.initial_temp_c", "degC", -50.0, 300.0, "Initial temperature of every node";
+    "sim.fluctuation_bin_rpm", "rpm", 0.1, 100000.0, "Speed bin width of the fluctuation number";
 };
 
 /// Every leaf of a serialised parameter tree as (dotted path, value).

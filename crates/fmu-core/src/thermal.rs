@@ -128,7 +128,8 @@ where
         *x = taylor_action(&a, &b, x, h);
         return;
     }
-    let squarings = (norm / MAX_TAYLOR_NORM).log2().ceil().clamp(1.0, 64.0) as i32;
+    // Up to 2^1000: any finite step (1e30 s, say) reaches the steady state without overflow.
+    let squarings = (norm / MAX_TAYLOR_NORM).log2().ceil().clamp(1.0, 1000.0) as i32;
     let (mut e, mut d) = taylor_map(&a, &b, h / 2f64.powi(squarings));
     for _ in 0..squarings {
         d = &e * &d + &d;

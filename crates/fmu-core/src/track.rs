@@ -36,6 +36,12 @@ struct TrackFile {
     segments: Vec<Segment>,
 }
 
+/// The longest lap a track may have [m]: the Nordschleife and more (the speed profile
+/// holds a point every `profile.grid_m`).
+pub const MAX_LAP_LENGTH_M: f64 = 100_000.0;
+/// The sharpest curvature a segment may have [1/m].
+pub const MAX_CURVATURE: f64 = 10.0;
+
 impl Track {
     pub fn from_segments(name: impl Into<String>, segments: Vec<Segment>) -> Result<Self, Error> {
         if segments.is_empty() {
@@ -47,8 +53,18 @@ impl Track {
             if !(seg.length.is_finite() && seg.length > 0.0 && seg.k0.is_finite() && seg.k1.is_finite()) {
                 return Err(Error::InvalidTrack(format!("segment {i}: length must be positive and curvatures finite")));
             }
+            if seg.k0.abs() > MAX_CURVATURE || seg.k1.abs() > MAX_CURVATURE {
+                return Err(Error::InvalidTrack(format!(
+                    "segment {i}: a curvature above {MAX_CURVATURE} 1/m (a radius below 10 cm) is no road"
+                )));
+            }
             starts.push(s);
             s += seg.length;
+        }
+        if s > MAX_LAP_LENGTH_M {
+            return Err(Error::InvalidTrack(format!(
+                "a lap of {s} m is longer than {MAX_LAP_LENGTH_M} m (the speed profile holds a point every grid step)"
+            )));
         }
         starts.push(s);
         Ok(Self { name: name.into(), segments, starts })

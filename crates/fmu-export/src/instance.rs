@@ -330,8 +330,9 @@ impl Instance {
     #[cold]
     fn invalid_value(&self, vr: u32, value: f64) -> FmiError {
         let v = &self.variables()[vr as usize];
-        match v.min {
-            Some(min) if value < min => FmiError::usage(format!("{value} is below the minimum {min} of `{}`", v.name)),
+        match (v.min, v.max) {
+            (Some(min), _) if value < min => FmiError::usage(format!("{value} is below the minimum {min} of `{}`", v.name)),
+            (_, Some(max)) if value > max => FmiError::usage(format!("{value} is above the maximum {max} of `{}`", v.name)),
             _ => FmiError::usage(format!("{value} is not a valid value for `{}`", v.name)),
         }
     }
@@ -352,8 +353,9 @@ impl Instance {
                 _ => return Err(self.not_settable(vr)),
             };
             let valid = match code {
-                TypeCode::Real => value.is_finite() && value >= slot.min,
+                TypeCode::Real => value.is_finite() && value >= slot.min && value <= slot.max,
                 TypeCode::Integer if slot.items > 0 => (1..=slot.items).contains(&(value as i64)),
+                TypeCode::Integer => value >= slot.min && value <= slot.max,
                 _ => true,
             };
             if !valid {

@@ -70,6 +70,7 @@ pub struct Variable {
     pub start: Option<f64>,
     pub start_string: Option<String>,
     pub min: Option<f64>,
+    pub max: Option<f64>,
     /// A difference (FMI relativeQuantity): no display-unit offset applies.
     pub relative_quantity: bool,
     /// For outputs: the names of the inputs they depend on at the same instant.
@@ -90,6 +91,7 @@ impl Variable {
             start: None,
             start_string: None,
             min: None,
+            max: None,
             relative_quantity: false,
             depends_on: &[],
             core_path: None,
@@ -125,6 +127,11 @@ impl Variable {
         self.min = Some(min);
         self
     }
+
+    pub fn with_max(mut self, max: f64) -> Self {
+        self.max = Some(max);
+        self
+    }
 }
 
 /// The FMU parameter name of a core path: unit suffixes go, since the unit is declared.
@@ -155,6 +162,12 @@ pub fn core_parameters(prefixes: &[&str]) -> Vec<Variable> {
                 other => panic!("parameter {} has an unsupported type: {other}", info.path),
             };
             let mut v = Variable::parameter(&fmu_parameter_name(info.path), kind.clone(), start, info.description);
+            // The core's range, in the FMU's unit (a parameter outside it is refused at
+            // initialisation, naming it).
+            if kind != Kind::Boolean {
+                v.min = Some(conversion.to_fmu(info.min));
+                v.max = Some(conversion.to_fmu(info.max));
+            }
             if kind == Kind::Real {
                 v.unit = Some(unit);
                 // Core temperatures in K (not degC) are differences: margins, steps.
@@ -418,10 +431,15 @@ impl ModelSpec {
                 display_unit: if v.relative_quantity { None } else { v.unit.and_then(display_unit_of) },
                 relative_quantity: v.relative_quantity.then_some(true),
                 min: v.min,
-                max: None,
+                max: v.max,
                 start: v.start,
             }),
-            Kind::Integer => md::VariableKind::Integer(md::IntegerVariable { start: v.start.map(|s| s as i32), ..Default::default() }),
+            Kind::Integer => md::VariableKind::Integer(md::IntegerVariable {
+                start: v.start.map(|s| s as i32),
+                min: v.min.map(|m| m as i32),
+                max: v.max.map(|m| m as i32),
+                ..Default::default()
+            }),
             Kind::Boolean => md::VariableKind::Boolean(md::BooleanVariable { declared_type: None, start: v.start.map(|s| s != 0.0) }),
             Kind::String => md::VariableKind::String(md::StringVariable { declared_type: None, start: v.start_string.clone() }),
             Kind::Enumeration(name, _) => md::VariableKind::Enumeration(md::EnumerationVariable {
@@ -451,7 +469,16 @@ impl ModelSpec {
         for (vr, v) in self.variables.iter().enumerate() {
             interface += &format!(
                 "{vr} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {} {:?}\n",
-                v.name, v.kind, v.causality, v.variability, v.unit, v.start, v.start_string, v.min, v.relative_quantity, v.depends_on
+                v.name,
+                v.kind,
+                v.causality,
+                v.variability,
+                v.unit,
+                v.start,
+                v.start_string,
+                (v.min, v.max),
+                v.relative_quantity,
+                v.depends_on
             );
         }
         format!("{{{}}}", uuid::Uuid::new_v5(&uuid::Uuid::NAMESPACE_OID, interface.as_bytes()))

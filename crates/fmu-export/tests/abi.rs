@@ -134,11 +134,8 @@ fn bad_values_and_references_are_refused_without_harm() {
     let torque = Fmu::vr(kind, "motor_torque");
     let r12 = Fmu::vr(kind, "thermal.r12");
     let output = Fmu::vr(kind, "total_loss");
-    assert_eq!(fmu.set(r12, -1.0), OK, "checked as a whole at initialisation");
-    unsafe {
-        assert_eq!(fmi2EnterInitializationMode(fmu.c), ERROR, "negative resistance refused");
-        assert_eq!(fmi2Reset(fmu.c), OK);
-    }
+    assert_eq!(fmu.set(r12, -1.0), ERROR, "below the declared minimum: refused at once");
+    assert_eq!(fmu.set(r12, 1e9), ERROR, "above the declared maximum");
     fmu.initialize();
     assert_eq!(fmu.set(torque, f64::NAN), ERROR);
     assert_eq!(fmu.set(torque, f64::INFINITY), ERROR);
@@ -151,6 +148,20 @@ fn bad_values_and_references_are_refused_without_harm() {
     }
     assert_eq!(fmu.set(torque, 100.0), OK);
     assert!(fmu.get(output) > 0.0, "the instance still works");
+}
+
+#[test]
+fn parameters_are_checked_as_a_whole_at_initialisation() {
+    let kind = ModelKind::DeratingController;
+    let fmu = Fmu::new(kind);
+    // each within its range, together not: the last resort would end above the critical temperature
+    assert_eq!(fmu.set(Fmu::vr(kind, "plp.last_resort.end"), 460.0), OK);
+    unsafe {
+        assert_eq!(fmi2SetupExperiment(fmu.c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(fmu.c), ERROR, "refused as a whole");
+        assert_eq!(fmi2Reset(fmu.c), OK);
+    }
+    fmu.initialize();
 }
 
 #[test]
@@ -345,4 +356,24 @@ fn many_instances_in_many_threads_do_not_interfere() {
             assert_eq!(h.join().unwrap(), reference[i]);
         }
     });
+}
+
+#[test]
+fn absurd_steps_and_inputs_are_refused_not_stepped_into_nan() {
+    let kind = ModelKind::MotorThermal;
+    let fmu = Fmu::new(kind);
+    fmu.initialize();
+    let (torque, temperature) = (Fmu::vr(kind, "motor_torque"), Fmu::vr(kind, "end_winding_temperature"));
+    assert_eq!(fmu.set(torque, 1e20), ERROR, "far beyond any motor");
+    assert_eq!(fmu.set(torque, 1e5), OK);
+    let before = fmu.get(temperature);
+    // at 1e5 N*m the steady state is far beyond any copper: refused, the state kept
+    assert_eq!(unsafe { fmi2DoStep(fmu.c, 0.0, 1e30, 1) }, ERROR);
+    assert_eq!(fmu.get(temperature), before);
+    // a failed step leaves the instance in the error state: reset, as an importer would
+    unsafe { assert_eq!(fmi2Reset(fmu.c), OK) };
+    fmu.initialize();
+    assert_eq!(fmu.set(torque, 100.0), OK);
+    assert_eq!(unsafe { fmi2DoStep(fmu.c, 0.0, 1e30, 1) }, OK, "a long step at a sane point reaches the steady state");
+    assert!(fmu.get(temperature).is_finite());
 }

@@ -189,8 +189,9 @@ pub struct Slot {
     pub group_bits: u8,
     /// An input some output depends on directly.
     pub feeds_through: bool,
-    /// Lower bound of a Real (-inf if none).
+    /// Bounds of a Real or Integer (infinite if none).
     pub min: f64,
+    pub max: f64,
     /// Number of items of an enumeration (0 otherwise).
     pub items: i64,
 }
@@ -217,7 +218,8 @@ fn slot_of(v: &crate::spec::Variable, all: &[crate::spec::Variable]) -> Slot {
         _ => 0,
     };
     let feeds_through = all.iter().any(|o| o.depends_on.contains(&v.name.as_str()));
-    Slot { type_code, settable, group_bits, feeds_through, min: v.min.unwrap_or(f64::NEG_INFINITY), items }
+    let (min, max) = (v.min.unwrap_or(f64::NEG_INFINITY), v.max.unwrap_or(f64::INFINITY));
+    Slot { type_code, settable, group_bits, feeds_through, min, max, items }
 }
 
 impl ModelKind {

@@ -12,11 +12,13 @@ use super::{declare_variables, FmuModel, Values};
 use crate::spec::{core_parameters, Conversion, ModelSpec, Variable};
 
 const K: Conversion = Conversion::CelsiusToKelvin;
+/// Temperatures a lumped network of a motor can mean (copper melts at 1085 degC).
+const MAX_TEMPERATURE_C: f64 = 1e4;
 const OPERATING_POINT: &[&str] = &["motor_torque", "motor_speed"];
 
 declare_variables!(V {
-    MotorTorque => Variable::input("motor_torque", "N.m", 0.0, "Motor torque"),
-    MotorSpeed => Variable::input("motor_speed", "rad/s", 0.0, "Motor speed"),
+    MotorTorque => Variable::input("motor_torque", "N.m", 0.0, "Motor torque").with_min(-1e5).with_max(1e5),
+    MotorSpeed => Variable::input("motor_speed", "rad/s", 0.0, "Motor speed").with_min(-1e5).with_max(1e5),
     CoolantInlet => Variable::input("coolant_inlet_temperature", "K", K.to_fmu(65.0), "Coolant inlet temperature").with_min(0.0),
     EndWinding => Variable::output("end_winding_temperature", "K", &[], "End-winding temperature"),
     Stator => Variable::output("stator_temperature", "K", &[], "Stator (iron and slot copper) temperature"),
@@ -90,7 +92,15 @@ impl FmuModel for MotorThermalFmu {
     fn do_step(&mut self, values: &Values, _time: f64, h: f64) -> Result<Option<String>, String> {
         let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
         let losses = self.losses(values.get(V::MotorTorque), speed_rpm);
-        self.core.network.step(&mut self.core.temps, &losses, speed_rpm, K.to_core(values.get(V::CoolantInlet)), h);
+        let mut temps = self.core.temps;
+        self.core.network.step(&mut temps, &losses, speed_rpm, K.to_core(values.get(V::CoolantInlet)), h);
+        // An operating point far outside the motor's (or a runaway) is refused, not stepped
+        // into NaN: the state stays where it was.
+        let all = [temps.end_winding_c, temps.stator_c, temps.rotor_c];
+        if !all.iter().all(|t| t.is_finite() && t.abs() < MAX_TEMPERATURE_C) {
+            return Err(format!("the node temperatures would leave the model's range (|T| < {MAX_TEMPERATURE_C} degC): {all:?}"));
+        }
+        self.core.temps = temps;
         self.last_losses.set(None);
         Ok(None)
     }
