@@ -371,6 +371,29 @@ pub struct ControllerState {
 }
 
 impl ControllerState {
+    /// Whether a run could have reached this state: the check a deserialized state needs
+    /// (its shape is all serde checks).
+    pub fn validate(&self) -> Result<(), String> {
+        let l = &self.learning;
+        if !(l.p.min_factor > 0.0 && l.p.min_factor <= l.p.max_factor && l.p.time_constant_s > 0.0) {
+            return Err("learning bounds are inconsistent (min_factor > max_factor or not positive)".into());
+        }
+        if !(l.factor.is_finite() && l.factor >= l.p.min_factor && l.factor <= l.p.max_factor) {
+            return Err(format!("learning factor {} lies outside its bounds", l.factor));
+        }
+        for (name, c) in [("end winding", &self.end_winding), ("rotor", &self.rotor)] {
+            if !(c.settle_factor.is_finite() && c.settle_factor > 0.0 && c.settle_factor <= 1.0) {
+                return Err(format!("{name} settling factor {} is outside (0, 1]", c.settle_factor));
+            }
+        }
+        let temps = [l.predicted, self.observer.predicted];
+        let finite = temps.iter().all(|t| t.end_winding_c.is_finite() && t.stator_c.is_finite() && t.rotor_c.is_finite());
+        if !(finite && self.observer.disturbance_w.iter().all(|d| d.is_finite()) && self.time_s.is_finite() && l.active_for_s.is_finite()) {
+            return Err("a temperature, heat flow or time of the state is not finite".into());
+        }
+        Ok(())
+    }
+
     fn component(&self, component: Critical) -> &ComponentState {
         match component {
             Critical::EndWinding => &self.end_winding,

@@ -42,18 +42,55 @@ impl LogSink for CallbackSink {
     }
 }
 
-/// Where an FMU state handed to the importer lives; the tag catches foreign pointers.
-struct StateBox {
-    tag: u64,
-    snapshot: Snapshot,
-}
-
-const STATE_TAG: u64 = 0x4445_5241_5446_4d55;
-
-/// Instance data the C side needs besides the instance: buffers for fmi2GetString.
+/// Instance data the C side needs besides the instance: buffers for fmi2GetString, and the
+/// FMU states handed to the importer. An fmi2FMUstate is a handle, its slot number + 1 cast
+/// to a pointer, never a pointer this code reads through: a foreign, stale or twice-freed
+/// one is refused by a table look-up, and every state is freed with its instance.
 pub struct Handle {
     instance: Instance,
     strings: Vec<CString>,
+    states: Vec<Option<Snapshot>>,
+}
+
+/// The snapshot an FMU state handle names.
+fn stored(states: &[Option<Snapshot>], state: FmuState) -> FmiResult<&Snapshot> {
+    let index = (state as usize).checked_sub(1).ok_or_else(|| FmiError::usage("FMUstate is a null pointer"))?;
+    match states.get(index) {
+        Some(Some(snapshot)) => Ok(snapshot),
+        Some(None) => Err(FmiError::usage("FMUstate was freed already")),
+        None => Err(FmiError::usage("FMUstate was not made by this instance")),
+    }
+}
+
+impl Handle {
+    fn state_slot(&mut self, state: FmuState) -> FmiResult<&mut Option<Snapshot>> {
+        let index = (state as usize).checked_sub(1).ok_or_else(|| FmiError::usage("FMUstate is a null pointer"))?;
+        self.states.get_mut(index).ok_or_else(|| FmiError::usage("FMUstate was not made by this instance"))
+    }
+
+    /// Stores a snapshot where `state` points: into the state it names, or a new one.
+    unsafe fn store_state(&mut self, state: *mut FmuState, snapshot: Snapshot) -> FmiResult<()> {
+        let slot = unsafe { out(state, "FMUstate")? };
+        if slot.is_null() {
+            let free = self.states.iter().position(Option::is_none);
+            let index = match free {
+                Some(i) => i,
+                None => {
+                    self.states.push(None);
+                    self.states.len() - 1
+                }
+            };
+            self.states[index] = Some(snapshot);
+            *slot = (index + 1) as FmuState;
+        } else {
+            let existing = self.state_slot(*slot)?;
+            if existing.is_none() {
+                return Err(FmiError::usage("FMUstate was freed already"));
+            }
+            *existing = Some(snapshot);
+        }
+        Ok(())
+    }
 }
 
 fn category_of(status: Status) -> &'static str {
@@ -244,7 +281,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Err(_) => None,
         };
         let instance = Instance::new(kind, &name, resources, logging_on != 0, Box::new(sink));
-        Box::into_raw(Box::new(Handle { instance, strings: Vec::new() })) as Component
+        Box::into_raw(Box::new(Handle { instance, strings: Vec::new(), states: Vec::new() })) as Component
     });
     result.unwrap_or(std::ptr::null_mut())
 }
@@ -404,52 +441,33 @@ pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const ValueReference, 
     }
 }
 
-unsafe fn state_box<'a>(state: FmuState) -> FmiResult<&'a mut StateBox> {
-    // SAFETY: non-null FMU states come from fmi2GetFMUstate/fmi2DeSerializeFMUstate.
-    let boxed = unsafe { (state as *mut StateBox).as_mut() }.ok_or_else(|| FmiError::usage("FMUstate is a null pointer"))?;
-    if boxed.tag != STATE_TAG {
-        return Err(FmiError::usage("FMUstate was not made by this FMU"));
-    }
-    Ok(boxed)
-}
-
-/// Stores a snapshot where `state` points: into the existing box, or a new one.
-unsafe fn store_state(state: *mut FmuState, snapshot: Snapshot) -> FmiResult<()> {
-    let slot = unsafe { out(state, "FMUstate")? };
-    if slot.is_null() {
-        *slot = Box::into_raw(Box::new(StateBox { tag: STATE_TAG, snapshot })) as FmuState;
-    } else {
-        unsafe { state_box(*slot)? }.snapshot = snapshot;
-    }
-    Ok(())
-}
-
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> c_int {
-    unsafe { dispatch(c, Function::GetFMUstate, |h| ok(store_state(state, h.instance.snapshot()))) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int {
     unsafe {
-        dispatch(c, Function::SetFMUstate, |h| {
-            let boxed = state_box(state)?;
-            ok(h.instance.restore(&boxed.snapshot))
+        dispatch(c, Function::GetFMUstate, |h| {
+            let snapshot = h.instance.snapshot();
+            ok(h.store_state(state, snapshot))
         })
     }
 }
 
 #[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int {
+    unsafe { dispatch(c, Function::SetFMUstate, |h| ok(h.instance.restore(stored(&h.states, state)?))) }
+}
+
+#[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) -> c_int {
     unsafe {
-        dispatch(c, Function::FreeFMUstate, |_| {
+        dispatch(c, Function::FreeFMUstate, |h| {
             let Some(slot) = state.as_mut() else { return Ok(Status::Ok) };
             if slot.is_null() {
                 return Ok(Status::Ok);
             }
-            state_box(*slot)?;
-            // SAFETY: checked above to be one of our boxes; freed once, then nulled.
-            drop(Box::from_raw(*slot as *mut StateBox));
+            let stored = h.state_slot(*slot)?;
+            if stored.take().is_none() {
+                return Err(FmiError::usage("FMUstate was freed already"));
+            }
             *slot = std::ptr::null_mut();
             Ok(Status::Ok)
         })
@@ -460,7 +478,7 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) ->
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuState, size: *mut usize) -> c_int {
     unsafe {
         dispatch(c, Function::SerializedFMUstateSize, |h| {
-            let bytes = h.instance.serialize(&state_box(state)?.snapshot)?;
+            let bytes = h.instance.serialize(stored(&h.states, state)?)?;
             *out(size, "size")? = bytes.len();
             Ok(Status::Ok)
         })
@@ -471,7 +489,7 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuStat
 pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, serialized: *mut c_char, size: usize) -> c_int {
     unsafe {
         dispatch(c, Function::SerializeFMUstate, |h| {
-            let bytes = h.instance.serialize(&state_box(state)?.snapshot)?;
+            let bytes = h.instance.serialize(stored(&h.states, state)?)?;
             if size < bytes.len() {
                 return Err(FmiError::usage(format!("buffer of {size} bytes is too small for {} bytes", bytes.len())));
             }
@@ -488,7 +506,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, serialized: *cons
         dispatch(c, Function::DeSerializeFMUstate, |h| {
             let bytes = slice(serialized as *const u8, size, "serializedState")?;
             let snapshot = h.instance.deserialize(bytes)?;
-            ok(store_state(state, snapshot))
+            ok(h.store_state(state, snapshot))
         })
     }
 }

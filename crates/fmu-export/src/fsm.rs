@@ -76,7 +76,8 @@ functions! {
     SetString = "fmi2SetString": SETTERS,
     GetFMUstate = "fmi2GetFMUstate": ALIVE,
     SetFMUstate = "fmi2SetFMUstate": ALIVE,
-    FreeFMUstate = "fmi2FreeFMUstate": ALIVE,
+    // States live in the instance's table: freeing one is harmless in any state, even after fmi2Fatal.
+    FreeFMUstate = "fmi2FreeFMUstate": ALIVE | FATAL,
     SerializedFMUstateSize = "fmi2SerializedFMUstateSize": ALIVE,
     SerializeFMUstate = "fmi2SerializeFMUstate": ALIVE,
     DeSerializeFMUstate = "fmi2DeSerializeFMUstate": ALIVE,

@@ -1,7 +1,7 @@
 //! The C ABI called as an importer would (without a logger: log output is checked by the
 //! fmpy harness), on bad input, out of order, with FMU states, and from many threads.
 
-use std::ffi::{c_int, CString};
+use std::ffi::{c_char, c_int, CString};
 use std::ptr::{null, null_mut};
 
 use fmu_core::params::rpm_to_rad_s;
@@ -376,4 +376,57 @@ fn absurd_steps_and_inputs_are_refused_not_stepped_into_nan() {
     assert_eq!(fmu.set(torque, 100.0), OK);
     assert_eq!(unsafe { fmi2DoStep(fmu.c, 0.0, 1e30, 1) }, OK, "a long step at a sane point reaches the steady state");
     assert!(fmu.get(temperature).is_finite());
+}
+
+#[test]
+fn fmu_states_are_handles_a_foreign_or_freed_one_is_refused() {
+    let kind = ModelKind::MotorThermal;
+    let fmu = Fmu::new(kind);
+    fmu.initialize();
+    let mut state: FmuState = null_mut();
+    unsafe {
+        assert_eq!(fmi2GetFMUstate(fmu.c, &mut state), OK);
+        let mut copy = state;
+        assert_eq!(fmi2FreeFMUstate(fmu.c, &mut state), OK);
+        assert!(state.is_null());
+        assert_eq!(fmi2FreeFMUstate(fmu.c, &mut copy), ERROR, "freed twice through a copied handle: refused, no heap harm");
+        assert_eq!(fmi2SetFMUstate(fmu.c, copy), ERROR, "a freed state");
+        let mut foreign = 0xdead_beef_usize as FmuState;
+        assert_eq!(fmi2SetFMUstate(fmu.c, foreign), ERROR, "never read through");
+        assert_eq!(fmi2FreeFMUstate(fmu.c, &mut foreign), ERROR);
+        // a state of another instance is no state of this one
+        let other = Fmu::new(kind);
+        other.initialize();
+        let mut theirs: FmuState = null_mut();
+        assert_eq!(fmi2GetFMUstate(other.c, &mut theirs), OK);
+        assert_eq!(fmi2GetFMUstate(fmu.c, &mut state), OK);
+        assert_eq!(fmi2SetFMUstate(fmu.c, state), OK);
+        assert_eq!(fmi2DoStep(fmu.c, 0.0, 1.0, 1), OK, "the instance goes on");
+    }
+}
+
+#[test]
+fn a_deserialized_state_no_run_could_reach_is_refused() {
+    let kind = ModelKind::DeratingController;
+    let fmu = Fmu::new(kind);
+    fmu.initialize();
+    unsafe {
+        assert_eq!(fmi2DoStep(fmu.c, 0.0, 0.1, 1), OK);
+        let mut state: FmuState = null_mut();
+        assert_eq!(fmi2GetFMUstate(fmu.c, &mut state), OK);
+        let mut size = 0usize;
+        assert_eq!(fmi2SerializedFMUstateSize(fmu.c, state, &mut size), OK);
+        let mut bytes = vec![0u8; size];
+        assert_eq!(fmi2SerializeFMUstate(fmu.c, state, bytes.as_mut_ptr() as *mut c_char, size), OK);
+        // the learning bounds swapped: min_factor 0.6 -> 5.0, above max_factor 1.1
+        let text = String::from_utf8_lossy(&bytes).into_owned();
+        let forged = text.replacen("\"min_factor\":0.6", "\"min_factor\":5.0", 1);
+        assert_ne!(forged, text, "the serialized state holds the learning bounds");
+        let mut restored: FmuState = null_mut();
+        assert_eq!(fmi2DeSerializeFMUstate(fmu.c, forged.as_ptr() as *const c_char, forged.len(), &mut restored), OK, "its shape is fine");
+        assert_eq!(fmi2SetFMUstate(fmu.c, restored), ERROR, "but no run reaches it");
+        assert_eq!(fmi2DoStep(fmu.c, 0.1, 0.1, 1), OK, "the instance goes on");
+        assert_eq!(fmi2FreeFMUstate(fmu.c, &mut restored), OK);
+        assert_eq!(fmi2FreeFMUstate(fmu.c, &mut state), OK);
+    }
 }

@@ -111,7 +111,9 @@ impl FmuModel for DeratingControllerFmu {
         self.core.state.clone()
     }
 
-    fn set_state(&mut self, state: ControllerState) {
+    fn set_state(&mut self, state: ControllerState) -> Result<(), String> {
+        state.validate()?;
         self.core.state = state;
+        Ok(())
     }
 }

@@ -111,7 +111,9 @@ pub trait FmuModel: Sized + Clone + Send + 'static {
     /// something worth telling happened (at most one thing does in one step).
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String>;
     fn state(&self) -> Self::State;
-    fn set_state(&mut self, state: Self::State);
+    /// Restores a state; one that no run could have reached (a deserialized state is only
+    /// checked for its shape by serde) is refused and changes nothing.
+    fn set_state(&mut self, state: Self::State) -> Result<(), String>;
 }
 
 /// The object-safe face of a model inside an instance.
@@ -138,8 +140,7 @@ impl<M: FmuModel> DynModel for M {
     }
     fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), String> {
         let state: M::State = serde_json::from_value(state).map_err(|e| format!("model state does not fit: {e}"))?;
-        self.set_state(state);
-        Ok(())
+        self.set_state(state)
     }
     fn clone_box(&self) -> Box<dyn DynModel> {
         Box::new(self.clone())

@@ -109,8 +109,13 @@ impl FmuModel for MotorThermalFmu {
         self.core.temps
     }
 
-    fn set_state(&mut self, state: NodeTemps) {
+    fn set_state(&mut self, state: NodeTemps) -> Result<(), String> {
+        let all = [state.end_winding_c, state.stator_c, state.rotor_c];
+        if !all.iter().all(|t| t.is_finite() && t.abs() < MAX_TEMPERATURE_C) {
+            return Err(format!("node temperatures {all:?} are outside the model's range"));
+        }
         self.core.temps = state;
         self.last_losses.set(None);
+        Ok(())
     }
 }

@@ -132,10 +132,18 @@ impl FmuModel for VehicleFmu {
         VehicleFmuState { vehicle: self.vehicle.state(), laps: self.laps.clone(), planned_step: self.planned_step }
     }
 
-    fn set_state(&mut self, state: VehicleFmuState) {
+    fn set_state(&mut self, state: VehicleFmuState) -> Result<(), String> {
+        let v = &state.vehicle;
+        if !(v.distance.is_finite() && v.distance >= 0.0 && v.speed.is_finite() && v.speed >= 0.0 && state.planned_step > 0.0) {
+            return Err(format!(
+                "vehicle state (distance {} m, speed {} m/s, planned step {} s) is impossible",
+                v.distance, v.speed, state.planned_step
+            ));
+        }
         self.vehicle.set_state(state.vehicle);
         self.laps = state.laps;
         self.planned_step = state.planned_step;
         self.last_plan.set(None);
+        Ok(())
     }
 }
