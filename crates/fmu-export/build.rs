@@ -27,6 +27,7 @@ fn main() {
         root.join("crates/fmu-core/src"),
         root.join("crates/fmu-core/Cargo.toml"),
         root.join("crates/modelDescription/src"),
+        root.join("crates/fmi2/src"),
         root.join("assets"),
     ];
     let mut files = Vec::new();

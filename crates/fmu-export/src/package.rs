@@ -47,13 +47,18 @@ pub fn check_binary(path: &Path, bytes: &[u8]) -> Result<(), PackageError> {
     }
 }
 
-/// The shared library cargo built beside `executable` (target/<profile>/ or its deps/).
+/// The shared library cargo built beside `executable` (target/<profile>/ or its deps/): the
+/// first built from this exporter's sources, else the first found (which `check_binary`
+/// then refuses as stale). `cargo test` refreshes only the deps/ copy, so a stale copy in
+/// target/<profile>/ must not hide a fresh one.
 pub fn locate_binary(executable: &Path) -> Result<PathBuf, PackageError> {
     let dir = executable.parent().unwrap_or(Path::new("."));
-    [dir.join("libfmu_export.so"), dir.join("deps/libfmu_export.so"), dir.join("../libfmu_export.so")]
+    let found: Vec<PathBuf> = [dir.join("libfmu_export.so"), dir.join("deps/libfmu_export.so"), dir.join("../libfmu_export.so")]
         .into_iter()
-        .find(|p| p.is_file())
-        .ok_or_else(|| PackageError::BinaryNotFound { searched: dir.to_path_buf() })
+        .filter(|p| p.is_file())
+        .collect();
+    let fresh = found.iter().find(|p| std::fs::read(p).is_ok_and(|bytes| binary_fingerprint(&bytes).as_deref() == Some(FINGERPRINT)));
+    fresh.or(found.first()).cloned().ok_or_else(|| PackageError::BinaryNotFound { searched: dir.to_path_buf() })
 }
 
 pub fn model_description_xml(kind: ModelKind) -> Result<String, PackageError> {
