@@ -3,7 +3,7 @@
 //!
 //! `core_reference MODEL INPUT.csv STEP OUTPUT.csv`, MODEL one of MotorThermal,
 //! DeratingController, Vehicle. Row k of the input holds time t_k and the inputs applied over
-//! [t_k, t_k + STEP]; row k of the output holds t_k + STEP and the outputs there, with the
+//! \[t_k, t_k + STEP\]; row k of the output holds t_k + STEP and the outputs there, with the
 //! feedthrough outputs still seeing the inputs of row k (as an importer records them).
 
 use std::error::Error;

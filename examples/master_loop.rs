@@ -1,6 +1,6 @@
 //! The Rust master's side of `benches/master_vs_fmpy.py`: the lap system through the three
 //! FMUs with the eight outputs the fmpy loop records, rows kept in memory, as that loop does.
-//! `cargo run --release --example master_loop -- FMU_DIR STEPS [REPEATS]` prints JSON:
+//! `cargo run --release --example master_loop -- FMU_DIR STEPS \[REPEATS\]` prints JSON:
 //! setup (unpack, dlopen, instantiate, initialise) and stepping, each the median of REPEATS.
 use std::time::Instant;
 

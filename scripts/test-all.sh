@@ -5,9 +5,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# What a reviewer checks first: formatting (rustfmt.toml) and clippy with warnings as errors.
+# What a reviewer checks first: formatting (rustfmt.toml), clippy and rustdoc with warnings
+# as errors.
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release --locked -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release --locked
 
 cargo test --workspace --release --locked
 

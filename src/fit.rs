@@ -106,7 +106,7 @@ impl Problem for FitProblem<'_> {
         BOUNDS.iter().map(|&(_, lo, hi)| (lo, hi)).collect()
     }
 
-    /// F_ew and F_rt as mean squared deviations [K^2] (eq. 3; the mean only scales the sum).
+    /// F_ew and F_rt as mean squared deviations \[K^2\] (eq. 3; the mean only scales the sum).
     fn evaluate(&self, p: &[f64]) -> Evaluation {
         let (thermal, motor) = apply(p, &self.motor);
         let (ew, rt) = simulate(self.measurements, &thermal, &motor);
@@ -117,7 +117,7 @@ impl Problem for FitProblem<'_> {
     }
 }
 
-/// The front point the fit settles on: the smallest sum of the two RMS deviations [K].
+/// The front point the fit settles on: the smallest sum of the two RMS deviations \[K\].
 pub fn compromise(front: &[(Vec<f64>, [f64; 2])]) -> Option<usize> {
     (0..front.len()).min_by(|&a, &b| {
         let score = |i: usize| front[i].1[0].sqrt() + front[i].1[1].sqrt();
@@ -125,7 +125,7 @@ pub fn compromise(front: &[(Vec<f64>, [f64; 2])]) -> Option<usize> {
     })
 }
 
-/// The paper's Table 1: deviations at the maximum temperature and mean deviations [K].
+/// The paper's Table 1: deviations at the maximum temperature and mean deviations \[K\].
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Validation {
     pub max_temp_deviation_end_winding_k: f64,

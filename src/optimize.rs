@@ -18,7 +18,7 @@ use serde::Serialize;
 pub const BOUNDS: [(&str, f64, f64); 3] =
     [("window_long_s", 10.0, 300.0), ("window_short_s", 1.0, 60.0), ("negative_power_factor", 0.05, 1.0)];
 
-/// The energy limit of paper 4 [kWh/100 km].
+/// The energy limit of paper 4 \[kWh/100 km\].
 pub const ENERGY_LIMIT: f64 = 85.0;
 
 /// PLP settings against one or more circuits at once.
@@ -33,15 +33,15 @@ pub struct PlpProblem<'a> {
 pub struct Outcome {
     /// Per circuit, in the order of the tracks.
     pub summaries: Vec<Summary>,
-    /// Mean over the circuits of their mean lap time [s].
+    /// Mean over the circuits of their mean lap time \[s\].
     pub mean_lap_s: f64,
-    /// Sum of the circuits' total times [s] (one circuit: its total time).
+    /// Sum of the circuits' total times \[s\] (one circuit: its total time).
     pub total_time_s: f64,
     /// The worst circuit's motor-mode fluctuation number.
     pub worst_fluctuation_motor: f64,
-    /// The highest energy use of the circuits [kWh/100 km].
+    /// The highest energy use of the circuits \[kWh/100 km\].
     pub max_energy_kwh_per_100km: f64,
-    /// The highest end-winding temperature of the circuits [degC].
+    /// The highest end-winding temperature of the circuits \[degC\].
     pub max_end_winding_c: f64,
     pub completed: bool,
 }
@@ -106,13 +106,13 @@ pub struct FrontPoint {
     pub window_long_s: f64,
     pub window_short_s: f64,
     pub negative_power_factor: f64,
-    /// Mean over the circuits of their mean lap time [s].
+    /// Mean over the circuits of their mean lap time \[s\].
     pub mean_lap_s: f64,
-    /// Sum of the circuits' total times [s].
+    /// Sum of the circuits' total times \[s\].
     pub total_time_s: f64,
     /// The worst circuit's motor-mode fluctuation number.
     pub fluctuation_motor: f64,
-    /// The highest energy use of the circuits [kWh/100 km].
+    /// The highest energy use of the circuits \[kWh/100 km\].
     pub energy_kwh_per_100km: f64,
     pub max_end_winding_c: f64,
 }

@@ -20,9 +20,9 @@ pub struct StudyCase {
     pub track: Arc<Track>,
     pub laps: u32,
     pub coolant_c: f64,
-    /// The plant's R12 over the controller's [-].
+    /// The plant's R12 over the controller's \[-\].
     pub r12_factor: f64,
-    /// The plant's C2 over the controller's [-].
+    /// The plant's C2 over the controller's \[-\].
     pub c2_factor: f64,
     pub strategy: Strategy,
 }
@@ -44,9 +44,9 @@ pub struct StudyRow {
     pub energy_kwh_per_100km: f64,
     pub max_end_winding_c: f64,
     pub max_rotor_c: f64,
-    /// Time the end windings spent above critical - 1 K [s].
+    /// Time the end windings spent above critical - 1 K \[s\].
     pub time_above_warning_s: f64,
-    /// Time the guard or the last resort limited the torque [s].
+    /// Time the guard or the last resort limited the torque \[s\].
     pub time_safety_limiting_s: f64,
 }
 

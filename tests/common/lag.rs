@@ -1,5 +1,5 @@
 //! The hand-written C lag FMU (tests/fixtures/lag) and the systems built from it, shared by
-//! the master tests and the master benchmark (`#[path]`-included by both).
+//! the master tests and the master benchmark (`#\[path\]`-included by both).
 #![allow(dead_code)]
 
 use std::io::Write;

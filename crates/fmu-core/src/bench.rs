@@ -31,13 +31,13 @@ pub struct BenchParams {
     pub capacities: [f64; NODES],
     /// (node a, node b, resistance K/W); `None` for b is the coolant.
     pub resistances: Vec<(usize, Option<usize>, f64)>,
-    /// Air gap teeth-rotor: at 0 rpm and at maximum speed [K/W].
+    /// Air gap teeth-rotor: at 0 rpm and at maximum speed \[K/W\].
     pub air_gap: (f64, f64),
     /// Share of the end-winding copper loss at the hot spot.
     pub hot_spot_share: f64,
     /// Share of the stator iron loss in the teeth (the rest in the yoke).
     pub teeth_iron_share: f64,
-    /// Sensor time constants [s] and noise standard deviations [K]: end winding, rotor.
+    /// Sensor time constants \[s\] and noise standard deviations \[K\]: end winding, rotor.
     pub sensor_lag_s: (f64, f64),
     pub sensor_noise_k: (f64, f64),
 }

@@ -58,7 +58,7 @@ impl Critical {
         }
     }
 
-    /// Its critical temperature [degC].
+    /// Its critical temperature \[degC\].
     pub fn critical_c(self, plp: &PlpParams) -> f64 {
         match self {
             Critical::EndWinding => plp.critical_c,
@@ -82,9 +82,9 @@ pub struct EnduranceTable {
     pub component: Critical,
     pub speeds_rpm: Vec<f64>,
     pub inlets_c: Vec<f64>,
-    /// loss_w[speed][inlet] [W].
+    /// `loss_w[speed][inlet]` \[W\].
     pub loss_w: Vec<Vec<f64>>,
-    /// The constant torque that gives that loss at steady state [N*m] (may exceed T_max(n)).
+    /// The constant torque that gives that loss at steady state \[N*m\] (may exceed T_max(n)).
     pub torque_nm: Vec<Vec<f64>>,
     pub critical_c: f64,
 }
@@ -127,7 +127,7 @@ impl EnduranceTable {
         Self { component, speeds_rpm, inlets_c, loss_w, torque_nm, critical_c }
     }
 
-    /// Bilinear interpolation, clamped to the grid's edges [W].
+    /// Bilinear interpolation, clamped to the grid's edges \[W\].
     pub fn endurable_loss(&self, speed_rpm: f64, inlet_c: f64) -> f64 {
         let (i0, i1, u) = locate(&self.speeds_rpm, speed_rpm.abs());
         let (j0, j1, w) = locate(&self.inlets_c, inlet_c);
@@ -272,11 +272,11 @@ pub enum Limiter {
 /// What the controller allows at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TorqueLimits {
-    /// Allowed motoring torque [N*m], >= 0.
+    /// Allowed motoring torque \[N*m\], >= 0.
     pub positive: f64,
-    /// Allowed regenerating torque [N*m], <= 0.
+    /// Allowed regenerating torque \[N*m\], <= 0.
     pub negative: f64,
-    /// T_max(n) the limits are normalised by [N*m].
+    /// T_max(n) the limits are normalised by \[N*m\].
     pub envelope: f64,
     pub derating_active: bool,
     /// Load ratio tau of the end windings' floating windows (1 for strategies without windows).
@@ -307,7 +307,7 @@ pub struct Measurements {
     pub inlet_c: f64,
 }
 
-/// The losses of the step that starts at the measurement [W].
+/// The losses of the step that starts at the measurement \[W\].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeasuredLosses {
     pub end_winding_w: f64,
@@ -353,7 +353,7 @@ impl ComponentState {
 struct Observer {
     /// The model's prediction for the coming measurement instant.
     predicted: NodeTemps,
-    /// Heat the model lacks: into the end windings and the rotor [W].
+    /// Heat the model lacks: into the end windings and the rotor \[W\].
     disturbance_w: [f64; 2],
     has_prediction: bool,
 }
@@ -365,7 +365,7 @@ pub struct ControllerState {
     rotor: ComponentState,
     learning: Learning,
     observer: Observer,
-    /// Time at which derating first became active [s], if it has.
+    /// Time at which derating first became active \[s\], if it has.
     pub active_since_s: Option<f64>,
     time_s: f64,
 }
@@ -467,7 +467,7 @@ impl DeratingController {
         self.state.component(component).settle_factor
     }
 
-    /// The nominal model's end-winding temperature (learning's prediction) [degC].
+    /// The nominal model's end-winding temperature (learning's prediction) \[degC\].
     pub fn predicted_end_winding_c(&self) -> f64 {
         self.state.learning.predicted.end_winding_c
     }
@@ -551,7 +551,7 @@ impl DeratingController {
             .fold(envelope, f64::min)
     }
 
-    /// Solves prediction(T) = limit on [0, envelope]. The copper is taken at the limit
+    /// Solves prediction(T) = limit on \[0, envelope\]. The copper is taken at the limit
     /// temperature over the horizon (worst case), so every loss is a quadratic in |T| and,
     /// the network being linear, so is the predicted temperature: three predictions give it.
     fn largest_torque_below(

@@ -41,7 +41,7 @@ impl FluctuationNumber {
     }
 }
 
-/// Maximum node temperatures [degC].
+/// Maximum node temperatures \[degC\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MaxTemps {
     pub end_winding: f64,
@@ -60,9 +60,9 @@ pub struct Summary {
     pub energy_kwh_per_100km: f64,
     pub max_temp_c: MaxTemps,
     pub derating_active_since_s: Option<f64>,
-    /// Time the end windings spent above the warning temperature (critical - 1 K) [s].
+    /// Time the end windings spent above the warning temperature (critical - 1 K) \[s\].
     pub time_above_warning_s: f64,
-    /// Time the predictive guard or the last resort limited the torque [s].
+    /// Time the predictive guard or the last resort limited the torque \[s\].
     pub time_safety_limiting_s: f64,
     /// False if the run stopped at its time limit before finishing its laps.
     pub completed: bool,
@@ -93,12 +93,12 @@ impl LapCounter {
         self.crossings_s.len()
     }
 
-    /// Times of the crossings [s].
+    /// Times of the crossings \[s\].
     pub fn crossings(&self) -> &[f64] {
         &self.crossings_s
     }
 
-    /// Time of the last completed lap [s] (0 before the first), the first measured from `start_s`.
+    /// Time of the last completed lap \[s\] (0 before the first), the first measured from `start_s`.
     pub fn last_lap_time(&self, start_s: f64) -> f64 {
         match self.crossings_s.as_slice() {
             [] => 0.0,
@@ -107,7 +107,7 @@ impl LapCounter {
         }
     }
 
-    /// Lap times [s], the first measured from `start_s`.
+    /// Lap times \[s\], the first measured from `start_s`.
     pub fn lap_times(&self, start_s: f64) -> Vec<f64> {
         let mut previous = start_s;
         self.crossings_s
@@ -152,7 +152,7 @@ pub struct MetricsRecorder {
 }
 
 impl MetricsRecorder {
-    /// `warning_c`: the end-winding temperature whose exceedance is timed [degC].
+    /// `warning_c`: the end-winding temperature whose exceedance is timed \[degC\].
     pub fn new(lap_length: f64, fluctuation_bin_rpm: f64, initial: NodeTemps, warning_c: f64) -> Self {
         Self {
             fluct_motor: FluctuationNumber::new(fluctuation_bin_rpm),

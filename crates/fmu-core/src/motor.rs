@@ -2,7 +2,7 @@
 
 use crate::params::{rpm_to_rad_s, MotorParams};
 
-/// Losses at one operating point, split by where they heat the motor [W].
+/// Losses at one operating point, split by where they heat the motor \[W\].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct NodeLosses {
     /// End-winding copper loss (into node 2).
@@ -19,7 +19,7 @@ impl NodeLosses {
     }
 }
 
-/// Temperatures the copper losses are evaluated at [degC].
+/// Temperatures the copper losses are evaluated at \[degC\].
 #[derive(Debug, Clone, Copy)]
 pub struct CopperTemps {
     pub end_winding_c: f64,
@@ -44,12 +44,12 @@ impl Motor {
         Self { p, base_speed_rpm }
     }
 
-    /// Base speed [rpm]: where maximum torque meets maximum power.
+    /// Base speed \[rpm\]: where maximum torque meets maximum power.
     pub fn base_speed_rpm(&self) -> f64 {
         self.base_speed_rpm
     }
 
-    /// T_max(n) = min(T_max, P_max / omega) [N*m].
+    /// T_max(n) = min(T_max, P_max / omega) \[N*m\].
     pub fn max_torque(&self, speed_rpm: f64) -> f64 {
         let omega = rpm_to_rad_s(speed_rpm.abs());
         if omega * self.p.max_torque <= self.p.max_power {
@@ -59,7 +59,7 @@ impl Motor {
         }
     }
 
-    /// Field-weakening current above base speed [A rms].
+    /// Field-weakening current above base speed \[A rms\].
     fn field_weakening_current(&self, speed_rpm: f64) -> f64 {
         let n = speed_rpm.abs();
         if n <= self.base_speed_rpm {
@@ -69,7 +69,7 @@ impl Motor {
         self.p.field_weakening_current * (1.0 - nb / n) / (1.0 - nb / self.p.max_speed_rpm)
     }
 
-    /// I_q^2 + I_d^2 [A^2].
+    /// I_q^2 + I_d^2 \[A^2\].
     pub fn current_squared(&self, torque: f64, speed_rpm: f64) -> f64 {
         let t = torque.abs();
         let iq = t / self.p.torque_constant;
@@ -77,12 +77,12 @@ impl Motor {
         iq * iq + id * id
     }
 
-    /// Three-phase copper loss per A^2 at a copper temperature [W/A^2].
+    /// Three-phase copper loss per A^2 at a copper temperature \[W/A^2\].
     fn copper_coefficient(&self, copper_c: f64) -> f64 {
         3.0 * self.p.resistance_20c * (1.0 + self.p.copper_temp_coefficient * (copper_c - 20.0))
     }
 
-    /// End-winding copper loss at a copper temperature [W].
+    /// End-winding copper loss at a copper temperature \[W\].
     pub fn end_winding_loss(&self, torque: f64, speed_rpm: f64, copper_c: f64) -> f64 {
         self.p.end_winding_share * self.copper_coefficient(copper_c) * self.current_squared(torque, speed_rpm)
     }
@@ -100,12 +100,12 @@ impl Motor {
         NodeLosses { end_winding, stator: slot + f_fe * iron, rotor: (1.0 - f_fe) * iron + magnet }
     }
 
-    /// Heat into the rotor [W]: its share of the iron loss and the magnet loss.
+    /// Heat into the rotor \[W\]: its share of the iron loss and the magnet loss.
     pub fn rotor_loss(&self, torque: f64, speed_rpm: f64) -> f64 {
         self.losses(torque, speed_rpm, CopperTemps::uniform(20.0)).rotor
     }
 
-    /// The torque magnitude [N*m] whose rotor loss equals `loss` (not limited to T_max(n)):
+    /// The torque magnitude \[N*m\] whose rotor loss equals `loss` (not limited to T_max(n)):
     /// the rotor loss is affine in |T|; 0 below its zero-torque value, infinite where the
     /// torque does not change it (standstill).
     pub fn torque_for_rotor_loss(&self, loss: f64, speed_rpm: f64) -> f64 {
@@ -120,18 +120,18 @@ impl Motor {
         (loss - at_zero) / slope
     }
 
-    /// Magnet loss [W] (it heats the rotor).
+    /// Magnet loss \[W\] (it heats the rotor).
     pub fn magnet_loss(&self, torque: f64, speed_rpm: f64) -> f64 {
         let x = speed_rpm.abs() / self.p.max_speed_rpm;
         self.p.magnet_loss * x * x * (0.5 + 0.5 * torque.abs() / self.p.max_torque)
     }
 
-    /// Electrical power drawn [W]: mechanical power plus all losses (negative when regenerating).
+    /// Electrical power drawn \[W\]: mechanical power plus all losses (negative when regenerating).
     pub fn electrical_power(&self, torque: f64, speed_rpm: f64, losses: &NodeLosses) -> f64 {
         torque * rpm_to_rad_s(speed_rpm) + losses.total()
     }
 
-    /// The torque magnitude [N*m] whose end-winding copper loss at `copper_c` equals `loss`
+    /// The torque magnitude \[N*m\] whose end-winding copper loss at `copper_c` equals `loss`
     /// (not limited to T_max(n)): the positive root of a quadratic in |T|.
     pub fn torque_for_end_winding_loss(&self, loss: f64, speed_rpm: f64, copper_c: f64) -> f64 {
         let k = self.p.end_winding_share * self.copper_coefficient(copper_c);

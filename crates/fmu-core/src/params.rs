@@ -10,23 +10,23 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VehicleParams {
-    /// Vehicle mass [kg].
+    /// Vehicle mass \[kg\].
     pub mass: f64,
-    /// Rotating-mass factor [-]: m_eff = factor * mass.
+    /// Rotating-mass factor \[-\]: m_eff = factor * mass.
     pub rotating_mass_factor: f64,
-    /// Drag coefficient times frontal area [m^2].
+    /// Drag coefficient times frontal area \[m^2\].
     pub cd_a: f64,
-    /// Air density [kg/m^3].
+    /// Air density \[kg/m^3\].
     pub air_density: f64,
-    /// Rolling-resistance coefficient [-].
+    /// Rolling-resistance coefficient \[-\].
     pub rolling_resistance: f64,
-    /// Wheel radius [m].
+    /// Wheel radius \[m\].
     pub wheel_radius: f64,
-    /// Top speed [km/h]: the single gear maps the motor's maximum speed to it.
+    /// Top speed \[km/h\]: the single gear maps the motor's maximum speed to it.
     pub top_speed_kmh: f64,
-    /// Gearbox efficiency [-] (divides when motoring, multiplies when regenerating).
+    /// Gearbox efficiency \[-\] (divides when motoring, multiplies when regenerating).
     pub gearbox_efficiency: f64,
-    /// Gravitational acceleration [m/s^2].
+    /// Gravitational acceleration \[m/s^2\].
     pub gravity: f64,
 }
 
@@ -50,17 +50,17 @@ impl Default for VehicleParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ProfileParams {
-    /// Grid spacing of the profile [m] (adjusted so the lap holds a whole number of cells).
+    /// Grid spacing of the profile \[m\] (adjusted so the lap holds a whole number of cells).
     pub grid_m: f64,
-    /// Tyre friction coefficient [-] for the cornering limit sqrt(mu*g/|kappa|).
+    /// Tyre friction coefficient \[-\] for the cornering limit sqrt(mu*g/|kappa|).
     pub friction: f64,
-    /// Speed cap [km/h].
+    /// Speed cap \[km/h\].
     pub max_speed_kmh: f64,
-    /// Acceleration cap [m/s^2].
+    /// Acceleration cap \[m/s^2\].
     pub max_acceleration: f64,
-    /// Power of the profile car [W]: a <= power / (m_eff * v).
+    /// Power of the profile car \[W\]: a <= power / (m_eff * v).
     pub power: f64,
-    /// Braking deceleration [m/s^2].
+    /// Braking deceleration \[m/s^2\].
     pub max_deceleration: f64,
 }
 
@@ -74,29 +74,29 @@ impl Default for ProfileParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MotorParams {
-    /// Maximum power [W].
+    /// Maximum power \[W\].
     pub max_power: f64,
-    /// Maximum torque [N*m].
+    /// Maximum torque \[N*m\].
     pub max_torque: f64,
-    /// Maximum speed [rpm].
+    /// Maximum speed \[rpm\].
     pub max_speed_rpm: f64,
-    /// Torque constant [N*m/A] (q-axis rms current).
+    /// Torque constant \[N*m/A\] (q-axis rms current).
     pub torque_constant: f64,
-    /// Phase resistance at 20 degC [Ohm].
+    /// Phase resistance at 20 degC \[Ohm\].
     pub resistance_20c: f64,
-    /// Temperature coefficient of copper [1/K].
+    /// Temperature coefficient of copper \[1/K\].
     pub copper_temp_coefficient: f64,
-    /// Field-weakening d-current at maximum speed [A rms].
+    /// Field-weakening d-current at maximum speed \[A rms\].
     pub field_weakening_current: f64,
-    /// Share of the copper loss in the end windings [-]; the rest is slot copper.
+    /// Share of the copper loss in the end windings \[-\]; the rest is slot copper.
     pub end_winding_share: f64,
-    /// Iron loss coefficient, linear in x = n/n_max [W].
+    /// Iron loss coefficient, linear in x = n/n_max \[W\].
     pub iron_loss_linear: f64,
-    /// Iron loss coefficient, quadratic in x [W].
+    /// Iron loss coefficient, quadratic in x \[W\].
     pub iron_loss_quadratic: f64,
-    /// Share of the iron loss in the stator [-] (the paper's f_fe); the rest is rotor.
+    /// Share of the iron loss in the stator \[-\] (the paper's f_fe); the rest is rotor.
     pub iron_stator_share: f64,
-    /// Magnet loss at maximum speed and full torque [W].
+    /// Magnet loss at maximum speed and full torque \[W\].
     pub magnet_loss: f64,
 }
 
@@ -123,21 +123,21 @@ impl Default for MotorParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ThermalParams {
-    /// End-winding heat capacity C2 [J/K].
+    /// End-winding heat capacity C2 \[J/K\].
     pub c2: f64,
-    /// Stator iron + slot copper heat capacity C3 [J/K].
+    /// Stator iron + slot copper heat capacity C3 \[J/K\].
     pub c3: f64,
-    /// Rotor + magnets heat capacity C4 [J/K].
+    /// Rotor + magnets heat capacity C4 \[J/K\].
     pub c4: f64,
-    /// End windings to coolant [K/W].
+    /// End windings to coolant \[K/W\].
     pub r12: f64,
-    /// Stator to coolant [K/W].
+    /// Stator to coolant \[K/W\].
     pub r13: f64,
-    /// End windings to stator [K/W].
+    /// End windings to stator \[K/W\].
     pub r23: f64,
-    /// Air gap (stator to rotor) at 0 rpm [K/W].
+    /// Air gap (stator to rotor) at 0 rpm \[K/W\].
     pub r34_low: f64,
-    /// Air gap at maximum speed [K/W].
+    /// Air gap at maximum speed \[K/W\].
     pub r34_high: f64,
 }
 
@@ -151,9 +151,9 @@ impl Default for ThermalParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BasicParams {
-    /// End-winding temperature where the torque starts to fall [degC].
+    /// End-winding temperature where the torque starts to fall \[degC\].
     pub start_c: f64,
-    /// End-winding temperature where the torque reaches zero [degC].
+    /// End-winding temperature where the torque reaches zero \[degC\].
     pub end_c: f64,
 }
 
@@ -168,16 +168,16 @@ impl Default for BasicParams {
 #[serde(default, deny_unknown_fields)]
 pub struct LearningParams {
     pub enabled: bool,
-    /// Time the prediction and the measurement are compared over (first-order filter) [s].
+    /// Time the prediction and the measurement are compared over (first-order filter) \[s\].
     pub time_constant_s: f64,
-    /// Active derating must have lasted this long before the factor moves [s].
+    /// Active derating must have lasted this long before the factor moves \[s\].
     pub delay_s: f64,
-    /// How strongly a relative temperature-rise error moves the factor [-]: above 1 because
+    /// How strongly a relative temperature-rise error moves the factor \[-\]: above 1 because
     /// the iron loss's share of the rise cannot be controlled by the torque.
     pub gain: f64,
-    /// Lower bound of the factor on the table's output [-].
+    /// Lower bound of the factor on the table's output \[-\].
     pub min_factor: f64,
-    /// Upper bound [-].
+    /// Upper bound \[-\].
     pub max_factor: f64,
 }
 
@@ -191,21 +191,21 @@ impl Default for LearningParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlpParams {
-    /// Critical end-winding temperature the table is made for [degC].
+    /// Critical end-winding temperature the table is made for \[degC\].
     pub critical_c: f64,
-    /// PLP becomes active (latched) when the end windings reach this [degC].
+    /// PLP becomes active (latched) when the end windings reach this \[degC\].
     pub activation_c: f64,
-    /// Long floating window dt_fl [s].
+    /// Long floating window dt_fl \[s\].
     pub window_long_s: f64,
-    /// Short floating window dt_fl,s for the floating maximum [s].
+    /// Short floating window dt_fl,s for the floating maximum \[s\].
     pub window_short_s: f64,
-    /// Negative power factor f_pv,gen [-].
+    /// Negative power factor f_pv,gen \[-\].
     pub negative_power_factor: f64,
     /// The closed-loop last resort: a basic curve over these temperatures.
     pub last_resort: BasicParams,
-    /// Speed grid of the endurable-loss table [rpm].
+    /// Speed grid of the endurable-loss table \[rpm\].
     pub table_speed_step_rpm: f64,
-    /// Inlet-temperature grid of the table [degC]: first, last, step.
+    /// Inlet-temperature grid of the table \[degC\]: first, last, step.
     pub table_inlet_min_c: f64,
     pub table_inlet_max_c: f64,
     pub table_inlet_step_c: f64,
@@ -225,9 +225,9 @@ pub struct PlpParams {
 #[serde(default, deny_unknown_fields)]
 pub struct SettleParams {
     pub enabled: bool,
-    /// The target peak lies this far below the critical temperature [K].
+    /// The target peak lies this far below the critical temperature \[K\].
     pub margin_k: f64,
-    /// Window of the peak temperature [s]: a lap or more, so the peak does not dip between
+    /// Window of the peak temperature \[s\]: a lap or more, so the peak does not dip between
     /// a lap's hot sections.
     pub window_s: f64,
     /// Factor decrease per kelvin above the target and second [1/(K*s)].
@@ -235,7 +235,7 @@ pub struct SettleParams {
     /// Factor increase per kelvin below the target and second [1/(K*s)]: slower than the
     /// decrease, so the factor settles at a level the stint sustains instead of cycling.
     pub rate_up: f64,
-    /// Lower bound of the factor [-] (the upper bound is 1: the table as generated).
+    /// Lower bound of the factor \[-\] (the upper bound is 1: the table as generated).
     pub min_factor: f64,
 }
 
@@ -253,17 +253,17 @@ impl Default for SettleParams {
 #[serde(default, deny_unknown_fields)]
 pub struct GuardParams {
     pub enabled: bool,
-    /// Prediction horizon for the end windings [s].
+    /// Prediction horizon for the end windings \[s\].
     pub horizon_s: f64,
-    /// Prediction horizon for the rotor, a slower node [s].
+    /// Prediction horizon for the rotor, a slower node \[s\].
     pub rotor_horizon_s: f64,
-    /// A component's guard runs once it is this close to its critical temperature [K]
+    /// A component's guard runs once it is this close to its critical temperature \[K\]
     /// (farther away its predictions are not worth their cost).
     pub band_k: f64,
-    /// The prediction stays this far below the critical temperature [K].
+    /// The prediction stays this far below the critical temperature \[K\].
     pub margin_k: f64,
     /// Time constant of the disturbance observer that learns the model's error as a heat
-    /// flow into the measured nodes [s].
+    /// flow into the measured nodes \[s\].
     pub observer_time_constant_s: f64,
 }
 
@@ -277,9 +277,9 @@ impl Default for GuardParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RotorLimitParams {
-    /// Critical rotor (magnet) temperature [degC].
+    /// Critical rotor (magnet) temperature \[degC\].
     pub critical_c: f64,
-    /// PLP derates for the rotor (latched) from this rotor temperature [degC].
+    /// PLP derates for the rotor (latched) from this rotor temperature \[degC\].
     pub activation_c: f64,
 }
 
@@ -314,15 +314,15 @@ impl Default for PlpParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimParams {
-    /// Time step [s].
+    /// Time step \[s\].
     pub dt: f64,
     /// Laps to drive.
     pub laps: u32,
-    /// Coolant inlet temperature [degC].
+    /// Coolant inlet temperature \[degC\].
     pub coolant_inlet_c: f64,
-    /// Initial temperature of every node [degC].
+    /// Initial temperature of every node \[degC\].
     pub initial_temp_c: f64,
-    /// Speed bin width of the fluctuation number [rpm].
+    /// Speed bin width of the fluctuation number \[rpm\].
     pub fluctuation_bin_rpm: f64,
 }
 
@@ -346,7 +346,7 @@ pub struct Params {
 }
 
 impl VehicleParams {
-    /// Effective (translational + rotating) mass [kg].
+    /// Effective (translational + rotating) mass \[kg\].
     pub fn effective_mass(&self) -> f64 {
         self.mass * self.rotating_mass_factor
     }

@@ -15,7 +15,7 @@ pub struct SpeedProfile {
     cells: f64,
     per_lap_cells: f64,
     last_cell: i64,
-    /// Speed [m/s] at s = i * cell, i in 0..=n: point n repeats point 0 (the lap is closed),
+    /// Speed \[m/s\] at s = i * cell, i in 0..=n: point n repeats point 0 (the lap is closed),
     /// so a lookup needs no wrap-around.
     speed: Vec<f64>,
 }
@@ -55,7 +55,7 @@ impl SpeedProfile {
         Self { lap_length, cell, per_cell: 1.0 / cell, cells: n as f64, per_lap_cells: 1.0 / n as f64, last_cell: n as i64 - 1, speed }
     }
 
-    /// Desired speed [m/s] at distance `s` (any lap), linear between grid points.
+    /// Desired speed \[m/s\] at distance `s` (any lap), linear between grid points.
     pub fn speed_at(&self, s: f64) -> f64 {
         // In grid cells, folded into this lap by the whole number of laps (no libm fmod or
         // floor in the hottest lookup; truncation is floor for x >= 0).
@@ -82,7 +82,7 @@ impl SpeedProfile {
         self.lap_length
     }
 
-    /// Lap time of the profile car [s], integrating ds / v with the trapezoidal mean speed.
+    /// Lap time of the profile car \[s\], integrating ds / v with the trapezoidal mean speed.
     pub fn lap_time(&self) -> f64 {
         self.speed.windows(2).map(|pair| 2.0 * self.cell / (pair[0] + pair[1])).sum()
     }

@@ -13,7 +13,7 @@ use crate::motor::{CopperTemps, Motor, NodeLosses};
 use crate::params::ThermalParams;
 use crate::Error;
 
-/// Temperatures of the three dynamic nodes [degC].
+/// Temperatures of the three dynamic nodes \[degC\].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NodeTemps {
     pub end_winding_c: f64,
@@ -54,7 +54,7 @@ impl ThermalNetwork {
         Self { p, max_speed_rpm }
     }
 
-    /// Air-gap resistance, linear in speed from R34_l at 0 rpm to R34_h at n_max [K/W].
+    /// Air-gap resistance, linear in speed from R34_l at 0 rpm to R34_h at n_max \[K/W\].
     pub fn r34(&self, speed_rpm: f64) -> f64 {
         let x = (speed_rpm.abs() / self.max_speed_rpm).min(1.0);
         self.p.r34_low + (self.p.r34_high - self.p.r34_low) * x
@@ -79,7 +79,7 @@ impl ThermalNetwork {
         Vector3::new(self.p.c2, self.p.c3, self.p.c4)
     }
 
-    /// Steady state for fixed losses [degC].
+    /// Steady state for fixed losses \[degC\].
     pub fn steady_state_fixed(&self, losses: &NodeLosses, speed_rpm: f64, inlet_c: f64) -> NodeTemps {
         let (g, coupling) = self.conductances(speed_rpm);
         let rhs = coupling * inlet_c + losses_vector(losses);
@@ -96,7 +96,7 @@ impl ThermalNetwork {
         *temps = NodeTemps::from_vector(x);
     }
 
-    /// Time derivative of the node temperatures [K/s] (for reference solvers and tests).
+    /// Time derivative of the node temperatures \[K/s\] (for reference solvers and tests).
     pub fn derivative(&self, temps: &NodeTemps, losses: &NodeLosses, speed_rpm: f64, inlet_c: f64) -> [f64; 3] {
         let (g, coupling) = self.conductances(speed_rpm);
         let x = temps.to_vector();
@@ -205,7 +205,7 @@ impl MotorThermal {
         }
     }
 
-    /// Losses at the node temperatures now (the start of the step) [W].
+    /// Losses at the node temperatures now (the start of the step) \[W\].
     pub fn losses(&self, torque: f64, speed_rpm: f64) -> NodeLosses {
         self.motor.losses(torque, speed_rpm, self.temps.copper())
     }

@@ -36,10 +36,10 @@ struct TrackFile {
     segments: Vec<Segment>,
 }
 
-/// The longest lap a track may have [m]: the Nordschleife and more (the speed profile
+/// The longest lap a track may have \[m\]: the Nordschleife and more (the speed profile
 /// holds a point every `profile.grid_m`).
 pub const MAX_LAP_LENGTH_M: f64 = 100_000.0;
-/// The sharpest curvature a segment may have [1/m].
+/// The sharpest curvature a segment may have \[1/m\].
 pub const MAX_CURVATURE: f64 = 10.0;
 
 impl Track {
@@ -80,13 +80,13 @@ impl Track {
         Self::from_json(TEST_TRACK_JSON).expect("the embedded track is valid")
     }
 
-    /// The project's segment format: `{"name": .., "segments": [{"L":..,"k0":..,"k1":..}]}`.
+    /// The project's segment format: `{"name": .., "segments": \[{"L":..,"k0":..,"k1":..}\]}`.
     pub fn from_json(text: &str) -> Result<Self, Error> {
         let file: TrackFile = serde_json::from_str(text).map_err(|e| Error::InvalidTrack(e.to_string()))?;
         Self::from_segments(file.name, file.segments)
     }
 
-    /// TUMFTM racetrack-database CSV: `# x_m,y_m[,w_tr_right_m,w_tr_left_m]`, a closed loop
+    /// TUMFTM racetrack-database CSV: `# x_m,y_m\[,w_tr_right_m,w_tr_left_m\]`, a closed loop
     /// without a repeated first point. Curvature comes from the points' headings, smoothed
     /// with a periodic moving average over about `smoothing_m` metres.
     pub fn from_tumftm_csv(name: impl Into<String>, text: &str, smoothing_m: f64) -> Result<Self, Error> {
@@ -157,7 +157,7 @@ impl Track {
         &self.segments
     }
 
-    /// Curvature [1/m] at distance `s` (wrapped onto the lap).
+    /// Curvature \[1/m\] at distance `s` (wrapped onto the lap).
     pub fn curvature(&self, s: f64) -> f64 {
         let s = s.rem_euclid(self.length());
         let i = match self.starts.binary_search_by(|start| start.total_cmp(&s)) {

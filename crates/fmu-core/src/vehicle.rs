@@ -29,9 +29,9 @@ pub struct StepPlan {
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct VehicleState {
-    /// Distance driven since the start [m].
+    /// Distance driven since the start \[m\].
     pub distance: f64,
-    /// Speed [m/s].
+    /// Speed \[m/s\].
     pub speed: f64,
 }
 
@@ -81,7 +81,7 @@ impl Vehicle {
         self.gear_ratio
     }
 
-    /// Motor speed [rpm] at the current vehicle speed.
+    /// Motor speed \[rpm\] at the current vehicle speed.
     pub fn motor_speed_rpm(&self) -> f64 {
         rad_s_to_rpm(self.state.speed / self.p.wheel_radius * self.gear_ratio)
     }
@@ -90,12 +90,12 @@ impl Vehicle {
         self.desired_speed
     }
 
-    /// Aerodynamic drag plus rolling resistance at speed v [N].
+    /// Aerodynamic drag plus rolling resistance at speed v \[N\].
     pub fn driving_resistance(&self, v: f64) -> f64 {
         0.5 * self.p.air_density * self.p.cd_a * v * v + self.p.rolling_resistance * self.p.mass * self.p.gravity
     }
 
-    /// Motor torque that produces a wheel force [N*m]: efficiency divides when motoring.
+    /// Motor torque that produces a wheel force \[N*m\]: efficiency divides when motoring.
     fn motor_torque_for_force(&self, force: f64) -> f64 {
         let wheel_torque = force * self.p.wheel_radius;
         let eta = self.p.gearbox_efficiency;
@@ -112,7 +112,7 @@ impl Vehicle {
         wheel_torque / self.p.wheel_radius
     }
 
-    /// Plans a step of `dt` seconds within the allowed torque band [negative, positive].
+    /// Plans a step of `dt` seconds within the allowed torque band \[negative, positive\].
     pub fn plan(&self, positive: f64, negative: f64, dt: f64) -> StepPlan {
         let VehicleState { distance: s, speed: v } = self.state;
         // Target: the desired speed where the step will end (two fixed-point iterations).

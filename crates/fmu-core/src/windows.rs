@@ -156,17 +156,17 @@ impl LossWindows {
         self.means.push([loss, self.short_max.max()], dt);
     }
 
-    /// P_V,fl: floating mean over the long window [W].
+    /// P_V,fl: floating mean over the long window \[W\].
     pub fn mean(&self) -> f64 {
         self.means.mean()[0]
     }
 
-    /// Floating maximum over the short window [W].
+    /// Floating maximum over the short window \[W\].
     pub fn short_max(&self) -> f64 {
         self.short_max.max()
     }
 
-    /// P^_V,fl: floating mean of the short-window maximum over the long window [W].
+    /// P^_V,fl: floating mean of the short-window maximum over the long window \[W\].
     pub fn mean_of_max(&self) -> f64 {
         self.means.mean()[1]
     }

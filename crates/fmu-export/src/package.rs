@@ -1,5 +1,5 @@
 //! Writing `.fmu` archives: modelDescription.xml generated from the model's declaration,
-//! the shared library under binaries/linux64/<modelIdentifier>.so, documentation/index.html
+//! the shared library under `binaries/linux64/<modelIdentifier>.so`, documentation/index.html
 //! and resources/.
 
 use std::io::Write;
@@ -47,10 +47,10 @@ pub fn check_binary(path: &Path, bytes: &[u8]) -> Result<(), PackageError> {
     }
 }
 
-/// The shared library cargo built beside `executable` (target/<profile>/ or its deps/): the
+/// The shared library cargo built beside `executable` (`target/<profile>/` or its `deps/`): the
 /// first built from this exporter's sources, else the first found (which `check_binary`
 /// then refuses as stale). `cargo test` refreshes only the deps/ copy, so a stale copy in
-/// target/<profile>/ must not hide a fresh one.
+/// `target/<profile>/` must not hide a fresh one.
 pub fn locate_binary(executable: &Path) -> Result<PathBuf, PackageError> {
     let dir = executable.parent().unwrap_or(Path::new("."));
     let found: Vec<PathBuf> = [dir.join("libfmu_export.so"), dir.join("deps/libfmu_export.so"), dir.join("../libfmu_export.so")]
