@@ -64,10 +64,10 @@ impl StrategyChoice {
 /// Options shared by the commands that drive laps.
 #[derive(clap::Args)]
 struct LapArgs {
-    /// Number of laps \[default: from the parameters, 5\].
+    /// Number of laps [default: from the parameters, 5].
     #[arg(long)]
     laps: Option<u32>,
-    /// Time step in seconds \[default: from the parameters, 0.01\].
+    /// Time step in seconds [default: from the parameters, 0.01].
     #[arg(long)]
     dt: Option<f64>,
     /// Parameter file (TOML or JSON); fields left out keep their defaults (see `derating params`).
@@ -98,7 +98,7 @@ enum Command {
         /// Run fmu-core directly instead of the three FMUs through the master.
         #[arg(long)]
         in_process: bool,
-        /// Take the FMUs from this folder \[default: export them on the fly\].
+        /// Take the FMUs from this folder [default: export them on the fly].
         #[arg(long, value_name = "DIR", conflicts_with = "in_process")]
         fmus: Option<PathBuf>,
         /// Write FMU log messages to this file instead of stderr.
@@ -107,13 +107,13 @@ enum Command {
     },
     /// Steady node temperatures and losses per node at a constant operating point.
     SteadyState {
-        /// Motor speed \[rpm\].
+        /// Motor speed [rpm].
         #[arg(long)]
         speed: f64,
-        /// Motor torque \[N*m\].
+        /// Motor torque [N*m].
         #[arg(long)]
         torque: f64,
-        /// Coolant inlet temperature \[degC\].
+        /// Coolant inlet temperature [degC].
         #[arg(long, default_value_t = 65.0)]
         coolant: f64,
         #[arg(long, value_name = "FILE")]
@@ -132,7 +132,7 @@ enum Command {
     Aging {
         #[command(flatten)]
         laps: LapArgs,
-        /// Factor on the plant's R12 \[-\].
+        /// Factor on the plant's R12 [-].
         #[arg(long, default_value_t = 1.2)]
         r12_factor: f64,
     },
@@ -146,7 +146,7 @@ enum Command {
         /// Laps of each stint.
         #[arg(long, default_value_t = 10)]
         laps: u32,
-        /// Coolant inlet temperatures \[degC\].
+        /// Coolant inlet temperatures [degC].
         #[arg(long, value_delimiter = ',', default_value = "65")]
         coolant: Vec<f64>,
         /// Factors on the plant's R12 (an aged motor; the controller keeps its parameters).
@@ -225,13 +225,13 @@ enum Command {
         /// Print the master's calls for one communication point (with the recorded variables) and stop.
         #[arg(long)]
         print_plan: bool,
-        /// Variables to record, `component.variable`, comma separated \[default: every connected output\].
+        /// Variables to record, `component.variable`, comma separated [default: every connected output].
         #[arg(long, value_delimiter = ',')]
         record: Vec<String>,
         /// Record every N-th communication point.
         #[arg(long, default_value_t = 1)]
         interval: u64,
-        /// FMU paths in the system file are relative to this folder \[default: the file's folder\].
+        /// FMU paths in the system file are relative to this folder [default: the file's folder].
         #[arg(long, value_name = "DIR")]
         fmus: Option<PathBuf>,
         #[arg(long, value_name = "CSV")]
@@ -249,7 +249,7 @@ enum Command {
         /// Inputs: a CSV with `time` and one column per input (linear between rows).
         #[arg(long, value_name = "CSV")]
         input: Option<PathBuf>,
-        /// Outputs: time and every output, one row per communication point \[default: stdout\].
+        /// Outputs: time and every output, one row per communication point [default: stdout].
         #[arg(long, value_name = "CSV")]
         out: Option<PathBuf>,
         /// Write FMU log messages to this file instead of stderr.
@@ -261,7 +261,7 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "fmus")]
         out: PathBuf,
-        /// The shared library to package \[default: libfmu_export.so built beside this program\].
+        /// The shared library to package [default: libfmu_export.so built beside this program].
         #[arg(long, value_name = "FILE")]
         binary: Option<PathBuf>,
     },
