@@ -3,6 +3,7 @@
 mod files;
 mod plots;
 mod report;
+mod results;
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -483,7 +484,8 @@ fn run_laps_in(
 
 fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots: bool, engine: &Engine) -> Result<()> {
     let (params, track) = load(args)?;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let results = results::ResultsFolder::new(out)?;
+    let written = results.path();
     // FMUs exported on the fly live in a temporary folder for this run only.
     let exported;
     let fmu_dir: Option<PathBuf> = match engine {
@@ -512,14 +514,14 @@ fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots
             fmu_dir.as_deref(),
         )?;
         let name = strategy.name();
-        report::write_series_csv(&out.join(format!("{name}.csv")), &result.series)?;
+        report::write_series_csv(&written.join(format!("{name}.csv")), &result.series)?;
         if !no_plots {
             // Lap ends: the cumulative lap times.
             let laps_s: Vec<f64> =
                 result.summary.lap_times_s.iter().scan(0.0, |end, lap| Some(std::mem::replace(end, *end + lap) + lap)).collect();
-            plots::velocity(&out.join(format!("{name}_velocity.png")), name, &result.series, &laps_s)?;
-            plots::overview(&out.join(format!("{name}_overview.png")), name, &result.series, &laps_s, params.plp.critical_c)?;
-            plots::operating_points(&out.join(format!("{name}_operating_points.png")), name, &result.series, &motor)?;
+            plots::velocity(&written.join(format!("{name}_velocity.png")), name, &result.series, &laps_s)?;
+            plots::overview(&written.join(format!("{name}_overview.png")), name, &result.series, &laps_s, params.plp.critical_c)?;
+            plots::operating_points(&written.join(format!("{name}_operating_points.png")), name, &result.series, &motor)?;
         }
         Ok(result.summary)
     };
@@ -527,7 +529,8 @@ fn simulate_command(args: &LapArgs, choice: StrategyChoice, out: &Path, no_plots
         let runs: Vec<_> = choice.strategies().into_iter().map(|strategy| scope.spawn(move || one(strategy))).collect();
         runs.into_iter().map(|run| run.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))).collect::<Result<Vec<_>>>()
     })?;
-    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summaries)?)?;
+    std::fs::write(written.join("summary.json"), serde_json::to_string_pretty(&summaries)?)?;
+    results.commit()?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summaries)?);
     } else {

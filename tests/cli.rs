@@ -149,3 +149,51 @@ fn values_that_would_hang_abort_or_mislead_are_refused_naming_the_field() {
         assert_eq!(output.status.code(), Some(2), "{args:?}");
     }
 }
+
+/// Results are replaced as a whole: a later run with fewer strategies leaves no stale files,
+/// a folder holding other files is refused, and a run killed at any moment leaves the old
+/// results or the new ones, whole.
+#[test]
+fn results_are_replaced_whole_or_not_at_all() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("results");
+    let simulate = |strategy: &str, laps: &str| {
+        derating().args(["simulate", "--in-process", "--strategy", strategy, "--laps", laps, "--out"]).arg(&out).output().unwrap()
+    };
+    assert!(simulate("both", "1").status.success());
+    assert!(out.join("plp.csv").exists() && out.join("basic.csv").exists());
+    assert!(simulate("basic", "1").status.success());
+    assert!(!out.join("plp.csv").exists(), "a basic run keeps no plp.csv of an earlier run");
+    let summary = |path: &std::path::Path| -> Vec<String> {
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path.join("summary.json")).unwrap()).unwrap();
+        v.as_array().unwrap().iter().map(|s| s["strategy"].as_str().unwrap().to_string()).collect()
+    };
+    assert_eq!(summary(&out), ["basic"]);
+
+    let foreign = dir.path().join("mine");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("notes.txt"), "keep me").unwrap();
+    let refused = derating().args(["simulate", "--in-process", "--laps", "1", "--out"]).arg(&foreign).output().unwrap();
+    assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("notes.txt"));
+    assert_eq!(std::fs::read_to_string(foreign.join("notes.txt")).unwrap(), "keep me");
+
+    // killed part way, again and again: the folder is the basic run's or a whole new both run
+    for wait_ms in [5, 40, 120, 250, 400] {
+        let mut child =
+            derating().args(["simulate", "--in-process", "--strategy", "both", "--laps", "2", "--out"]).arg(&out).spawn().unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(wait_ms));
+        let _ = child.kill();
+        let _ = child.wait();
+        let strategies = summary(&out);
+        for s in &strategies {
+            assert!(out.join(format!("{s}.csv")).exists(), "after {wait_ms} ms: {s}.csv is missing");
+        }
+        let files: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        let csvs = files.iter().filter(|f| f.ends_with(".csv")).count();
+        assert_eq!(csvs, strategies.len(), "after {wait_ms} ms: {files:?} against {strategies:?}");
+        // each run ends in a clean state: the basic run again
+        assert!(simulate("basic", "1").status.success());
+    }
+    // (A killed run may leave its hidden staging folder beside the results: no handler runs
+    // on SIGKILL. The results folder itself is never broken.)
+}
