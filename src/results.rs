@@ -2,7 +2,8 @@
 //! beside the target, which then takes the target's place in one atomic exchange
 //! (`renameat2(RENAME_EXCHANGE)`). A run killed at any moment leaves the old results or the
 //! new ones, never a mixture, and never files of another run (a `--strategy basic` run into
-//! a folder of a `both` run keeps no stale plp.csv).
+//! a folder of a `both` run keeps no stale plp.csv). Folders inside (`results/study` of
+//! `derating study`) are carried over.
 
 use std::ffi::CString;
 use std::path::{Path, PathBuf};
@@ -28,8 +29,10 @@ impl ResultsFolder {
         if out.exists() {
             let entries = std::fs::read_dir(out).with_context(|| format!("{} is no folder", out.display()))?;
             for entry in entries {
-                let name = entry?.file_name().to_string_lossy().into_owned();
-                if !is_result_file(&name) {
+                let entry = entry?;
+                let name = entry.file_name().to_string_lossy().into_owned();
+                // Folders (results/study of `derating study`, say) are carried over.
+                if !entry.file_type()?.is_dir() && !is_result_file(&name) {
                     bail!("{} holds `{name}`, which is no result of a lap study: the folder is replaced as a whole, so give an empty or a results folder", out.display());
                 }
             }
@@ -53,6 +56,15 @@ impl ResultsFolder {
         let staging = self.staging.take().expect("committed once").keep();
         if !self.out.exists() {
             return std::fs::rename(&staging, &self.out).with_context(|| format!("cannot move the results to {}", self.out.display()));
+        }
+        // Other commands' folders inside move into the new results first (a kill in this
+        // instant leaves them in the hidden staging folder beside, never deletes them).
+        for entry in std::fs::read_dir(&self.out).with_context(|| format!("cannot read {}", self.out.display()))? {
+            let entry = entry?;
+            if entry.file_type()?.is_dir() {
+                std::fs::rename(entry.path(), staging.join(entry.file_name()))
+                    .with_context(|| format!("cannot carry {} over", entry.path().display()))?;
+            }
         }
         let c = |p: &Path| CString::new(p.as_os_str().as_encoded_bytes()).context("a path with a NUL byte");
         let (from, to) = (c(&staging)?, c(&self.out)?);

@@ -162,6 +162,9 @@ fn results_are_replaced_whole_or_not_at_all() {
     };
     assert!(simulate("both", "1").status.success());
     assert!(out.join("plp.csv").exists() && out.join("basic.csv").exists());
+    // another command's folder inside survives the replacement
+    std::fs::create_dir_all(out.join("study")).unwrap();
+    std::fs::write(out.join("study/study.csv"), "x").unwrap();
     assert!(simulate("basic", "1").status.success());
     assert!(!out.join("plp.csv").exists(), "a basic run keeps no plp.csv of an earlier run");
     let summary = |path: &std::path::Path| -> Vec<String> {
@@ -169,6 +172,7 @@ fn results_are_replaced_whole_or_not_at_all() {
         v.as_array().unwrap().iter().map(|s| s["strategy"].as_str().unwrap().to_string()).collect()
     };
     assert_eq!(summary(&out), ["basic"]);
+    assert_eq!(std::fs::read_to_string(out.join("study/study.csv")).unwrap(), "x");
 
     let foreign = dir.path().join("mine");
     std::fs::create_dir_all(&foreign).unwrap();
