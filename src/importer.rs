@@ -152,6 +152,8 @@ macro_rules! fmi_functions {
             /// `handle` must be a live dlopen handle.
             unsafe fn resolve(handle: *mut c_void, path: &Path) -> Result<Self> {
                 Ok(Self { $($field: {
+                    // SAFETY: `handle` is a live dlopen handle (the caller's contract) and the name a
+                    // NUL-terminated literal.
                     let symbol = unsafe { libc::dlsym(handle, concat!($name, "\0").as_ptr() as *const c_char) };
                     if symbol.is_null() {
                         return fail(path, format!("the binary does not export {}", $name));
@@ -214,6 +216,7 @@ struct Library {
 // SAFETY: the library handle and function pointers are immutable after loading; FMI
 // functions themselves are called through `Instance`, one thread at a time per instance.
 unsafe impl Send for Library {}
+// SAFETY: as for Send above: after loading, the handle and the function pointers are only read.
 unsafe impl Sync for Library {}
 
 impl Drop for Library {
@@ -236,6 +239,8 @@ impl Library {
         let functions = match unsafe { Functions::resolve(handle, path) } {
             Ok(f) => f,
             Err(e) => {
+                // SAFETY: `handle` came from dlopen above and is closed once, on this error path; nothing of
+                // it was handed out.
                 unsafe { libc::dlclose(handle) };
                 return Err(e);
             }
@@ -246,9 +251,12 @@ impl Library {
         let version = if version_ptr.is_null() {
             "none (NULL)".to_string()
         } else {
+            // SAFETY: non-null (checked), and fmi2GetVersion returns a NUL-terminated static string.
             unsafe { CStr::from_ptr(version_ptr) }.to_string_lossy().into_owned()
         };
         if version != "2.0" {
+            // SAFETY: `handle` came from dlopen above and is closed once, on this error path; nothing of it
+            // was handed out.
             unsafe { libc::dlclose(handle) };
             return fail(path, format!("the binary reports FMI version {version}"));
         }
@@ -288,6 +296,8 @@ fn dl_error() -> String {
     if message.is_null() {
         "unknown dlopen error".into()
     } else {
+        // SAFETY: non-null (checked), and dlerror returns a NUL-terminated string valid until the next dl
+        // call.
         unsafe { CStr::from_ptr(message) }.to_string_lossy().into_owned()
     }
 }
@@ -432,6 +442,7 @@ unsafe extern "C" fn derating_log_text(
     text: *const c_char,
 ) {
     let _ = std::panic::catch_unwind(|| {
+        // SAFETY: non-null (checked); the FMU passes NUL-terminated strings to its logger (FMI 2.0, 2.1.5).
         let read = |p: *const c_char| if p.is_null() { String::new() } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() };
         // SAFETY: env is the LogContext this importer registered with the instance.
         let Some(context) = (unsafe { (env as *const LogContext).as_ref() }) else { return };
@@ -467,9 +478,6 @@ pub struct Instance {
 
 // SAFETY: an instance is used by one thread at a time (&mut self on every call that steps it).
 unsafe impl Send for Instance {}
-
-/// A saved FMU state; free it through the instance it came from.
-pub struct SavedState(FmuStatePtr);
 
 impl Instance {
     pub fn new(fmu: &Arc<Fmu>, name: &str, logging_on: bool, target: LogTarget) -> Result<Instance> {
@@ -534,6 +542,8 @@ impl Instance {
     /// fmi2GetBooleanStatus(fmi2Terminated): the FMU asks the master to end the simulation.
     pub fn terminated(&mut self) -> Result<bool> {
         let mut value: c_int = 0;
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().get_boolean_status)(self.component, FMI2_TERMINATED, &mut value) };
         self.check("fmi2GetBooleanStatus(fmi2Terminated)", status)?;
         Ok(value != 0)
@@ -542,6 +552,8 @@ impl Instance {
     /// fmi2GetRealStatus(fmi2LastSuccessfulTime).
     pub fn last_successful_time(&mut self) -> Result<f64> {
         let mut value = f64::NAN;
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().get_real_status)(self.component, FMI2_LAST_SUCCESSFUL_TIME, &mut value) };
         self.check("fmi2GetRealStatus(fmi2LastSuccessfulTime)", status)?;
         Ok(value)
@@ -555,16 +567,22 @@ impl Instance {
     }
 
     pub fn enter_initialization_mode(&mut self) -> Result<()> {
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().enter_initialization_mode)(self.component) };
         self.check("fmi2EnterInitializationMode", status)
     }
 
     pub fn exit_initialization_mode(&mut self) -> Result<()> {
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().exit_initialization_mode)(self.component) };
         self.check("fmi2ExitInitializationMode", status)
     }
 
     pub fn terminate(&mut self) -> Result<()> {
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().terminate)(self.component) };
         self.check("fmi2Terminate", status)
     }
@@ -572,6 +590,8 @@ impl Instance {
     #[inline]
     pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
         assert_eq!(vrs.len(), out.len());
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().get_real)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
         self.check("fmi2GetReal", status)
     }
@@ -579,6 +599,8 @@ impl Instance {
     #[inline]
     pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<()> {
         assert_eq!(vrs.len(), values.len());
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().set_real)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
         self.check("fmi2SetReal", status)
     }
@@ -586,12 +608,16 @@ impl Instance {
     #[inline]
     pub fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Result<()> {
         assert_eq!(vrs.len(), out.len());
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().get_integer)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
         self.check("fmi2GetInteger", status)
     }
 
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<()> {
         assert_eq!(vrs.len(), values.len());
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().set_integer)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
         self.check("fmi2SetInteger", status)
     }
@@ -609,12 +635,16 @@ impl Instance {
     #[inline]
     pub fn get_boolean_raw(&mut self, vrs: &[u32], out: &mut [c_int]) -> Result<()> {
         assert_eq!(vrs.len(), out.len());
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().get_boolean)(self.component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
         self.check("fmi2GetBoolean", status)
     }
 
     pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<()> {
         let raw: Vec<c_int> = values.iter().map(|&b| b as c_int).collect();
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().set_boolean)(self.component, vrs.as_ptr(), vrs.len(), raw.as_ptr()) };
         self.check("fmi2SetBoolean", status)
     }
@@ -626,6 +656,8 @@ impl Instance {
             .collect::<std::result::Result<_, _>>()
             .or_else(|_| fail(&self.fmu.path, "string value contains NUL"))?;
         let pointers: Vec<*const c_char> = owned.iter().map(|s| s.as_ptr()).collect();
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().set_string)(self.component, vrs.as_ptr(), vrs.len(), pointers.as_ptr()) };
         self.check("fmi2SetString", status)
     }
@@ -668,6 +700,8 @@ impl Instance {
     /// step (and may ask to terminate); what to do is the master's choice.
     #[inline]
     pub fn do_step(&mut self, time: f64, h: f64) -> Result<StepStatus> {
+        // SAFETY: a live component of this FMU's library (freed only when the Instance drops); the pointers
+        // are to buffers of the lengths passed, valid for the call.
         let status = unsafe { (self.fmu.functions().do_step)(self.component, time, h, 1) };
         match status {
             0 | 1 => Ok(StepStatus::Completed),
@@ -694,23 +728,6 @@ impl Instance {
                 Err(_) => format!("`{}` discarded the step from t = {time} s (fmi2Discard)", self.name),
             },
         }
-    }
-
-    pub fn get_state(&mut self) -> Result<SavedState> {
-        let mut state: FmuStatePtr = std::ptr::null_mut();
-        let status = unsafe { (self.fmu.functions().get_fmu_state)(self.component, &mut state) };
-        self.check("fmi2GetFMUstate", status)?;
-        Ok(SavedState(state))
-    }
-
-    pub fn set_state(&mut self, state: &SavedState) -> Result<()> {
-        let status = unsafe { (self.fmu.functions().set_fmu_state)(self.component, state.0) };
-        self.check("fmi2SetFMUstate", status)
-    }
-
-    pub fn free_state(&mut self, mut state: SavedState) -> Result<()> {
-        let status = unsafe { (self.fmu.functions().free_fmu_state)(self.component, &mut state.0) };
-        self.check("fmi2FreeFMUstate", status)
     }
 }
 

@@ -19,7 +19,9 @@ fn calls(c: &mut Criterion) {
     let kind = ModelKind::DeratingController;
     let name = CString::new("bench").unwrap();
     let guid = CString::new(kind.registered().guid.clone()).unwrap();
+    // SAFETY: a live component of the benchmark and buffers of the lengths passed, valid for the call.
     let fmu = unsafe { fmi2Instantiate(name.as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &callbacks, 0, 0) };
+    // SAFETY: a live component of the benchmark and buffers of the lengths passed, valid for the call.
     unsafe {
         fmi2EnterInitializationMode(fmu);
         fmi2ExitInitializationMode(fmu);
@@ -27,8 +29,11 @@ fn calls(c: &mut Criterion) {
     let vr = |n: &str| kind.registered().spec.index_of(n).unwrap() as u32;
     let (load_ratio, loss) = (vr("load_ratio"), vr("end_winding_loss"));
     let mut value = 0.0;
+    // SAFETY: a live component of the benchmark and buffers of the lengths passed, valid for the call.
     c.bench_function("fmi2GetReal_one_fresh_output", |b| b.iter(|| unsafe { black_box(fmi2GetReal(fmu, &load_ratio, 1, &mut value)) }));
+    // SAFETY: a live component of the benchmark and buffers of the lengths passed, valid for the call.
     c.bench_function("fmi2SetReal_one_step_only_input", |b| b.iter(|| unsafe { black_box(fmi2SetReal(fmu, &loss, 1, &1000.0)) }));
+    // SAFETY: a live component of the benchmark and buffers of the lengths passed, valid for the call.
     unsafe { fmi2FreeInstance(fmu) };
 }
 

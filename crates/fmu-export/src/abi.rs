@@ -24,6 +24,8 @@ struct CallbackSink {
     instance_name: CString,
 }
 
+// SAFETY: the logger is a C function pointer and the environment an opaque pointer the importer owns; the FMI
+// contract lets the instance call them from whichever thread calls the instance, one at a time.
 unsafe impl Send for CallbackSink {}
 
 /// Messages are preformatted: '%' doubled so a printf-style logger prints them verbatim.
@@ -70,6 +72,7 @@ impl Handle {
 
     /// Stores a snapshot where `state` points: into the state it names, or a new one.
     unsafe fn store_state(&mut self, state: *mut FmuState, snapshot: Snapshot) -> FmiResult<()> {
+        // SAFETY: `state` is the importer's fmi2FMUstate* argument; out() refuses a null pointer.
         let slot = unsafe { out(state, "FMUstate")? };
         if slot.is_null() {
             let free = self.states.iter().position(Option::is_none);
@@ -309,6 +312,9 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     n_categories: usize,
     categories: *const *const c_char,
 ) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SetDebugLogging, |h| {
             let pointers = slice(categories, n_categories, "categories")?;
@@ -329,31 +335,49 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     stop_time: f64,
 ) -> c_int {
     let stop_time = (stop_time_defined != 0).then_some(stop_time);
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::SetupExperiment, |h| ok(h.instance.setup_experiment(start_time, stop_time))) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::EnterInitializationMode, |h| ok(h.instance.enter_initialization_mode())) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::ExitInitializationMode, |h| ok(h.instance.exit_initialization_mode())) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Terminate(c: Component) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::Terminate, |h| ok(h.instance.terminate())) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::Reset, |h| ok(h.instance.reset())) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *mut f64) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetReal, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
@@ -364,6 +388,9 @@ pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nv
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const ValueReference, nvr: usize, value: *mut c_int) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetInteger, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
@@ -374,6 +401,9 @@ pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const ValueReference,
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const ValueReference, nvr: usize, value: *mut FmiBoolean) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetBoolean, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
@@ -384,6 +414,9 @@ pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const ValueReference,
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const ValueReference, nvr: usize, value: *mut *const c_char) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetString, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
@@ -400,6 +433,9 @@ pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const ValueReference, 
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *const f64) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SetReal, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
@@ -410,6 +446,9 @@ pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const ValueReference, nv
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const ValueReference, nvr: usize, value: *const c_int) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SetInteger, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
@@ -421,6 +460,9 @@ pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const ValueReference,
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const ValueReference, nvr: usize, value: *const FmiBoolean) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SetBoolean, |h| {
             let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
@@ -432,6 +474,9 @@ pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const ValueReference,
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const ValueReference, nvr: usize, value: *const *const c_char) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SetString, |h| {
             let (vrs, pointers) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
@@ -443,6 +488,9 @@ pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const ValueReference, 
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetFMUstate, |h| {
             let snapshot = h.instance.snapshot();
@@ -453,11 +501,17 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> 
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::SetFMUstate, |h| ok(h.instance.restore(stored(&h.states, state)?))) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::FreeFMUstate, |h| {
             let Some(slot) = state.as_mut() else { return Ok(Status::Ok) };
@@ -476,6 +530,9 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) ->
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuState, size: *mut usize) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SerializedFMUstateSize, |h| {
             let bytes = h.instance.serialize(stored(&h.states, state)?)?;
@@ -487,6 +544,9 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuStat
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, serialized: *mut c_char, size: usize) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SerializeFMUstate, |h| {
             let bytes = h.instance.serialize(stored(&h.states, state)?)?;
@@ -502,6 +562,9 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, se
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, serialized: *const c_char, size: usize, state: *mut FmuState) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::DeSerializeFMUstate, |h| {
             let bytes = slice(serialized as *const u8, size, "serializedState")?;
@@ -521,6 +584,9 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     _dv_known: *const f64,
     _dv_unknown: *mut f64,
 ) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetDirectionalDerivative, |_| {
             Err(FmiError::usage("directional derivatives are not provided (providesDirectionalDerivative=false)"))
@@ -536,6 +602,9 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     _order: *const c_int,
     _value: *const f64,
 ) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SetRealInputDerivatives, |_| {
             Err(FmiError::usage("input derivatives are not supported (canInterpolateInputs=false)"))
@@ -551,6 +620,9 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     _order: *const c_int,
     _value: *mut f64,
 ) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetRealOutputDerivatives, |_| {
             Err(FmiError::usage("output derivatives are not provided (maxOutputDerivativeOrder=0)"))
@@ -565,12 +637,18 @@ pub unsafe extern "C" fn fmi2DoStep(
     step_size: f64,
     _no_set_fmu_state_prior: FmiBoolean,
 ) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::DoStep, |h| ok(h.instance.do_step(current_communication_point, step_size))) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> c_int {
     // Steps are synchronous, so the table never lets this through; kept for the importer.
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::CancelStep, |_| Err(FmiError::usage("no asynchronous step to cancel"))) }
 }
 
@@ -585,6 +663,9 @@ fn no_such_status(kind: c_int, type_name: &str) -> FmiError {
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(c: Component, kind: c_int, value: *mut c_int) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetStatus, |_| match kind {
             DO_STEP_STATUS => {
@@ -598,6 +679,9 @@ pub unsafe extern "C" fn fmi2GetStatus(c: Component, kind: c_int, value: *mut c_
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mut f64) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetRealStatus, |h| match kind {
             LAST_SUCCESSFUL_TIME => {
@@ -611,11 +695,17 @@ pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mu
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Component, kind: c_int, _value: *mut c_int) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::GetIntegerStatus, |_| Err(no_such_status(kind, "Integer"))) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: *mut FmiBoolean) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::GetBooleanStatus, |_| match kind {
             // The slave never asks the master to stop.
@@ -630,6 +720,9 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: 
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStringStatus(c: Component, kind: c_int, _value: *mut *const c_char) -> c_int {
+    // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
+    // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
+    // use, their lengths are the importer's promise.
     unsafe { dispatch(c, Function::GetStringStatus, |_| Err(no_such_status(kind, "String"))) }
 }
 

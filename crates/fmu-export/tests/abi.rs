@@ -29,6 +29,7 @@ impl Fmu {
         let name = CString::new("test").unwrap();
         let guid = CString::new(kind.registered().guid.clone()).unwrap();
         let resources = CString::new("file:///nonexistent/resources").unwrap();
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         let c = unsafe { fmi2Instantiate(name.as_ptr(), 1, guid.as_ptr(), resources.as_ptr(), &*callbacks, 0, 0) };
         assert!(!c.is_null());
         Fmu { c, _callbacks: callbacks }
@@ -39,6 +40,7 @@ impl Fmu {
     }
 
     fn initialize(&self) {
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         unsafe {
             assert_eq!(fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0), OK);
             assert_eq!(fmi2EnterInitializationMode(self.c), OK);
@@ -47,11 +49,13 @@ impl Fmu {
     }
 
     fn set(&self, vr: u32, value: f64) -> c_int {
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         unsafe { fmi2SetReal(self.c, &vr, 1, &value) }
     }
 
     fn get(&self, vr: u32) -> f64 {
         let mut value = f64::NAN;
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         assert_eq!(unsafe { fmi2GetReal(self.c, &vr, 1, &mut value) }, OK);
         value
     }
@@ -59,6 +63,7 @@ impl Fmu {
 
 impl Drop for Fmu {
     fn drop(&mut self) {
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         unsafe { fmi2FreeInstance(self.c) };
     }
 }
@@ -69,6 +74,7 @@ fn instantiate_refuses_bad_arguments() {
     let name = CString::new("x").unwrap();
     let guid = CString::new(ModelKind::Vehicle.registered().guid.clone()).unwrap();
     let wrong = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert!(fmi2Instantiate(null(), 1, guid.as_ptr(), null(), &cb, 0, 0).is_null());
         assert!(fmi2Instantiate(name.as_ptr(), 0, guid.as_ptr(), null(), &cb, 0, 0).is_null(), "Model Exchange is not offered");
@@ -83,6 +89,7 @@ fn instantiate_refuses_bad_arguments() {
 
 #[test]
 fn null_component_and_pointers_are_errors() {
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2DoStep(null_mut(), 0.0, 0.01, 1), ERROR);
         assert_eq!(fmi2GetReal(null_mut(), null(), 0, null_mut()), ERROR);
@@ -90,6 +97,7 @@ fn null_component_and_pointers_are_errors() {
     }
     let fmu = Fmu::new(ModelKind::MotorThermal);
     fmu.initialize();
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2GetReal(fmu.c, null(), 1, null_mut()), ERROR);
         assert_eq!(fmi2GetReal(fmu.c, null(), 0, null_mut()), OK, "empty requests may pass null");
@@ -103,6 +111,7 @@ fn call_order_is_enforced() {
     let fmu = Fmu::new(ModelKind::MotorThermal);
     let vr = Fmu::vr(ModelKind::MotorThermal, "end_winding_temperature");
     let mut value = 0.0;
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2DoStep(fmu.c, 0.0, 0.01, 1), ERROR, "no step before initialisation");
         assert_eq!(fmi2GetReal(fmu.c, &vr, 1, &mut value), ERROR, "no get in Instantiated");
@@ -143,6 +152,7 @@ fn bad_values_and_references_are_refused_without_harm() {
     assert_eq!(fmu.set(output, 1.0), ERROR, "outputs are not settable");
     assert_eq!(fmu.set(r12, 0.1), ERROR, "fixed parameters are not settable after initialisation");
     let mut i = 0;
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2GetInteger(fmu.c, &torque, 1, &mut i), ERROR, "type mismatch");
     }
@@ -156,6 +166,7 @@ fn parameters_are_checked_as_a_whole_at_initialisation() {
     let fmu = Fmu::new(kind);
     // each within its range, together not: the last resort would end above the critical temperature
     assert_eq!(fmu.set(Fmu::vr(kind, "plp.last_resort.end"), 460.0), OK);
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2SetupExperiment(fmu.c, 0, 0.0, 0.0, 0, 0.0), OK);
         assert_eq!(fmi2EnterInitializationMode(fmu.c), ERROR, "refused as a whole");
@@ -168,6 +179,7 @@ fn parameters_are_checked_as_a_whole_at_initialisation() {
 fn enumeration_and_string_parameters() {
     let fmu = Fmu::new(ModelKind::DeratingController);
     let strategy = Fmu::vr(ModelKind::DeratingController, "strategy");
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2SetInteger(fmu.c, &strategy, 1, &7), ERROR, "not an item");
         assert_eq!(fmi2SetInteger(fmu.c, &strategy, 1, &1), OK);
@@ -176,6 +188,7 @@ fn enumeration_and_string_parameters() {
     let vehicle = Fmu::new(ModelKind::Vehicle);
     let track = Fmu::vr(ModelKind::Vehicle, "track_file");
     let missing = CString::new("no-such-track.json").unwrap();
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2SetString(vehicle.c, &track, 1, &missing.as_ptr()), OK);
         assert_eq!(fmi2EnterInitializationMode(vehicle.c), ERROR, "a missing track file is an error");
@@ -194,6 +207,7 @@ fn status_queries() {
     fmu.initialize();
     let mut t = 0.0;
     let mut b = 1;
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2DoStep(fmu.c, 0.0, 0.25, 1), OK);
         assert_eq!(fmi2GetRealStatus(fmu.c, 2, &mut t), OK);
@@ -215,6 +229,7 @@ fn motor_run(fmu: &Fmu, torque: f64, speed_rpm: f64, steps: usize) -> Vec<f64> {
         assert_eq!(fmu.set(t_vr, torque), OK);
         assert_eq!(fmu.set(n_vr, rpm_to_rad_s(speed_rpm)), OK);
         out.push(fmu.get(ew_vr));
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         assert_eq!(unsafe { fmi2DoStep(fmu.c, k as f64 * 0.1, 0.1, 1) }, OK);
     }
     out
@@ -245,6 +260,7 @@ fn fmu_state_restores_and_serializes_exactly() {
             let mut values = Vec::new();
             for k in from..to {
                 values.push(fmu.get(output));
+                // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
                 assert_eq!(unsafe { fmi2DoStep(fmu.c, k as f64 * 0.5, 0.5, 1) }, OK);
             }
             values
@@ -252,19 +268,23 @@ fn fmu_state_restores_and_serializes_exactly() {
         step(0, 40);
         let mut state: FmuState = null_mut();
         let mut size = 0usize;
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         unsafe {
             assert_eq!(fmi2GetFMUstate(fmu.c, &mut state), OK);
             assert_eq!(fmi2SerializedFMUstateSize(fmu.c, state, &mut size), OK);
         }
         let mut bytes = vec![0u8; size];
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         unsafe { assert_eq!(fmi2SerializeFMUstate(fmu.c, state, bytes.as_mut_ptr() as *mut _, size), OK) };
         let first = step(40, 100);
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         unsafe { assert_eq!(fmi2SetFMUstate(fmu.c, state), OK) };
         assert_eq!(step(40, 100), first, "{kind:?}: in-memory state");
         // a fresh instance restored from the bytes continues identically
         let other = Fmu::new(kind);
         other.initialize();
         let mut restored: FmuState = null_mut();
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         unsafe {
             assert_eq!(fmi2DeSerializeFMUstate(other.c, bytes.as_ptr() as *const _, size, &mut restored), OK);
             assert_eq!(fmi2SetFMUstate(other.c, restored), OK);
@@ -272,9 +292,11 @@ fn fmu_state_restores_and_serializes_exactly() {
         let mut again = Vec::new();
         for k in 40..100 {
             again.push(other.get(output));
+            // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
             assert_eq!(unsafe { fmi2DoStep(other.c, k as f64 * 0.5, 0.5, 1) }, OK);
         }
         assert_eq!(again, first, "{kind:?}: serialized state");
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         unsafe {
             assert_eq!(fmi2FreeFMUstate(fmu.c, &mut state), OK);
             assert!(state.is_null());
@@ -293,6 +315,7 @@ fn corrupt_or_foreign_serialized_states_are_refused() {
     let serialize = |fmu: &Fmu| {
         let mut state: FmuState = null_mut();
         let mut size = 0;
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         unsafe {
             fmi2GetFMUstate(fmu.c, &mut state);
             fmi2SerializedFMUstateSize(fmu.c, state, &mut size);
@@ -306,8 +329,10 @@ fn corrupt_or_foreign_serialized_states_are_refused() {
     let good = serialize(&motor);
     let deserialize = |bytes: &[u8]| {
         let mut state: FmuState = null_mut();
+        // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
         let status = unsafe { fmi2DeSerializeFMUstate(motor.c, bytes.as_ptr() as *const _, bytes.len(), &mut state) };
         if !state.is_null() {
+            // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
             unsafe { fmi2FreeFMUstate(motor.c, &mut state) };
         }
         status
@@ -368,12 +393,15 @@ fn absurd_steps_and_inputs_are_refused_not_stepped_into_nan() {
     assert_eq!(fmu.set(torque, 1e5), OK);
     let before = fmu.get(temperature);
     // at 1e5 N*m the steady state is far beyond any copper: refused, the state kept
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     assert_eq!(unsafe { fmi2DoStep(fmu.c, 0.0, 1e30, 1) }, ERROR);
     assert_eq!(fmu.get(temperature), before);
     // a failed step leaves the instance in the error state: reset, as an importer would
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe { assert_eq!(fmi2Reset(fmu.c), OK) };
     fmu.initialize();
     assert_eq!(fmu.set(torque, 100.0), OK);
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     assert_eq!(unsafe { fmi2DoStep(fmu.c, 0.0, 1e30, 1) }, OK, "a long step at a sane point reaches the steady state");
     assert!(fmu.get(temperature).is_finite());
 }
@@ -384,6 +412,7 @@ fn fmu_states_are_handles_a_foreign_or_freed_one_is_refused() {
     let fmu = Fmu::new(kind);
     fmu.initialize();
     let mut state: FmuState = null_mut();
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2GetFMUstate(fmu.c, &mut state), OK);
         let mut copy = state;
@@ -410,6 +439,7 @@ fn a_deserialized_state_no_run_could_reach_is_refused() {
     let kind = ModelKind::DeratingController;
     let fmu = Fmu::new(kind);
     fmu.initialize();
+    // SAFETY: a live component of the test and buffers of the lengths passed, valid for the call.
     unsafe {
         assert_eq!(fmi2DoStep(fmu.c, 0.0, 0.1, 1), OK);
         let mut state: FmuState = null_mut();
