@@ -1,0 +1,84 @@
+"""derating: lap studies of derating strategies for an electric sports car, the FMI 2.0
+master, and studies over a Dask cluster, on the project's Rust code (`derating._native`).
+
+Parameters are nested dicts with the names `derating params` prints; fields left out keep
+their defaults. A wrong name or value raises ValueError naming the field. The GIL is released
+while Rust runs, so Python threads run in parallel.
+"""
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from . import _native
+
+__all__ = ["simulate", "study", "run_system", "export", "default_params"]
+
+
+def _params_json(params):
+    if params is None:
+        return None
+    if not isinstance(params, dict):
+        raise ValueError("params must be a dict of dicts, as `derating params` prints them")
+    return json.dumps(params)
+
+
+def _frame(columns):
+    """A pandas DataFrame if pandas is installed, else the dict of NumPy arrays."""
+    try:
+        import pandas
+    except ImportError:
+        return columns
+    return pandas.DataFrame(columns)
+
+
+def default_params():
+    """The default parameter tree as nested dicts."""
+    return json.loads(_native.default_params())
+
+
+def simulate(params=None, track=None, laps=5, strategy="both", dt=0.01, record_every=1):
+    """Drives `laps` laps with each strategy ("basic", "plp", "none" or "both") on `track`
+    (None or "handling": the embedded circuit; "test-track"; or a TUMFTM CSV / JSON segment
+    file). Returns {"summaries": {strategy: summary dict}, "series": {strategy: columns}},
+    the summaries as `derating simulate --json` prints them, the series one NumPy array per
+    column (a pandas DataFrame if pandas is installed)."""
+    out = json.loads(_native.simulate(_params_json(params), None if track is None else str(track), laps, strategy, dt, record_every))
+    series = {}
+    for name, rows in out["series"].items():
+        keys = list(rows[0].keys()) if rows else []
+        series[name] = _frame({k: np.array([r[k] for r in rows]) for k in keys})
+    return {"summaries": {s["strategy"]: s for s in out["summaries"]}, "series": series}
+
+
+def study(cases, params=None, threads=None):
+    """One row per case (dicts with track, laps, coolant_c, r12_factor, c2_factor, strategy;
+    defaults: handling, 10, 65, 1, 1, "plp"), the figures of `derating study`, in the cases'
+    order. `threads`: worker threads (all cores if None). An aged motor (r12_factor,
+    c2_factor) changes the plant only: the controller keeps the parameters it was given."""
+    cases = [{k: (str(v) if k == "track" and v is not None else v) for k, v in dict(c).items()} for c in cases]
+    return json.loads(_native.study(json.dumps(cases), _params_json(params), threads))
+
+
+def run_system(path, stop_time, step, record=None, fmu_dir=None):
+    """The Rust master on a system file (TOML), an .ssd or an .ssp: {"time": array,
+    "component.variable": array, ...} and, if the run ended early, "stopped": the reason."""
+    out = json.loads(_native.run_system(str(path), float(stop_time), float(step), record, None if fmu_dir is None else str(fmu_dir)))
+    rows = np.array(out["rows"], dtype=float).reshape(-1, len(out["header"]))
+    result = {name: rows[:, i] for i, name in enumerate(out["header"])}
+    if out["stopped"]:
+        result["stopped"] = out["stopped"]
+    return result
+
+
+def export(out, binary=None):
+    """Writes MotorThermal.fmu, DeratingController.fmu, Vehicle.fmu and LapSystem.ssp into
+    `out`. `binary` is the FMUs' shared library as cargo builds it
+    (`target/release/libfmu_export.so`; default: $DERATING_FMU_BINARY)."""
+    binary = binary or os.environ.get("DERATING_FMU_BINARY")
+    if not binary:
+        raise ValueError("export needs the FMU library: pass binary= or set DERATING_FMU_BINARY (cargo build --release: target/release/libfmu_export.so)")
+    Path(out).mkdir(parents=True, exist_ok=True)
+    return _native.export(str(out), str(binary))

@@ -1,0 +1,113 @@
+"""The Python package `derating` (PyO3 extension over the Rust code): equal to the CLI,
+refusing bad parameters with ValueError, and studies over a dask.distributed LocalCluster
+equal to the local run, also when a worker is killed part way."""
+
+import json
+import os
+import signal
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import derating
+
+ROOT = Path(__file__).resolve().parents[2]
+CLI = ROOT / "target" / "release" / "derating"
+
+
+def test_simulate_equals_the_cli_json(tmp_path):
+    ours = derating.simulate(laps=2)
+    cli = json.loads(subprocess.run([str(CLI), "simulate", "--in-process", "--laps", "2", "--json", "--no-plots", "--out", str(tmp_path)], check=True, capture_output=True, text=True).stdout)
+    for theirs in cli:
+        mine = ours["summaries"][theirs["strategy"]]
+        for key in ["total_time_s", "fluctuation_motor", "fluctuation_generator", "energy_kwh_per_100km"]:
+            assert abs(mine[key] - theirs[key]) <= 1e-12 * max(abs(theirs[key]), 1.0), key
+        assert mine["lap_times_s"] == pytest.approx(theirs["lap_times_s"], rel=1e-12, abs=1e-12)
+    series = ours["series"]["plp"]
+    assert isinstance(series["end_winding_c"], np.ndarray) or hasattr(series, "columns")
+    assert len(series["time_s"]) > 10_000
+
+
+def test_bad_parameters_raise_value_error_naming_the_field():
+    with pytest.raises(ValueError, match="r99"):
+        derating.simulate(params={"thermal": {"r99": 1.0}}, laps=1)
+    with pytest.raises(ValueError, match="thermal.r12"):
+        derating.simulate(params={"thermal": {"r12": -1.0}}, laps=1)
+    with pytest.raises(ValueError, match="sim.laps"):
+        derating.simulate(laps=10**6)
+    with pytest.raises(ValueError, match="strategy"):
+        derating.simulate(strategy="fastest", laps=1)
+    with pytest.raises(ValueError, match="r12_factor"):
+        derating.study([{"laps": 1, "r12_factor": -2.0}])
+    assert derating.default_params()["plp"]["critical_c"] == 180.0
+
+
+def test_threads_run_studies_side_by_side_with_the_same_rows():
+    cases = [{"laps": 2, "coolant_c": c} for c in (50.0, 65.0, 80.0)]
+    alone = derating.study(cases, threads=1)
+    results = [None, None]
+
+    def run(i):
+        results[i] = derating.study(cases, threads=1)
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert results[0] == alone and results[1] == alone
+    assert [r["coolant_c"] for r in alone] == [50.0, 65.0, 80.0]
+
+
+def test_run_system_takes_the_ssp_and_the_toml_alike():
+    fmus = Path(os.environ.get("DERATING_FMU_DIR", ROOT / "target" / "fmus"))
+    toml = derating.run_system(ROOT / "assets" / "lap-system.toml", 5.0, 0.01, record=["vehicle.distance"], fmu_dir=fmus)
+    ssp = derating.run_system(fmus / "LapSystem.ssp", 5.0, 0.01, record=["vehicle.distance"])
+    assert toml["time"][-1] == 5.0
+    np.testing.assert_allclose(toml["vehicle.distance"], ssp["vehicle.distance"], rtol=1e-12, atol=0)
+
+
+def cases_48():
+    return [
+        {"track": track, "laps": 6, "coolant_c": coolant, "r12_factor": r12, "strategy": strategy}
+        for track in ("handling", "test-track")
+        for coolant in (55.0, 75.0, 90.0)
+        for r12 in (1.0, 1.5)
+        for strategy in ("basic", "plp")
+        for _ in range(2)
+    ]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            yield client
+
+
+def test_a_study_over_a_local_cluster_equals_the_local_run(cluster):
+    import derating.dask
+
+    cases = cases_48()
+    assert len(cases) >= 40
+    assert derating.dask.study(cases, cluster, batch_size=4, progress=False) == derating.study(cases)
+
+
+def test_a_worker_killed_during_the_study_loses_no_case(cluster):
+    import derating.dask
+    from dask.distributed import wait
+
+    cases = cases_48()
+    local = derating.study(cases)
+    pids = list(cluster.run(os.getpid).values())
+    batches = [cases[i : i + 2] for i in range(0, len(cases), 2)]
+    futures = [cluster.submit(derating.dask._run_batch, b, None, retries=3, pure=False) for b in batches]
+    wait(futures[:1])
+    os.kill(pids[0], signal.SIGKILL)
+    rows = [row for batch in cluster.gather(futures) for row in batch]
+    assert rows == local
+    assert pids[0] not in cluster.run(os.getpid).values(), "the killed worker was replaced"
