@@ -73,11 +73,22 @@ def run_system(path, stop_time, step, record=None, fmu_dir=None):
     return result
 
 
+def _built_binary():
+    """The FMU library of the cargo build this package sits in (an editable install in the
+    repository), if there is one: the binary an export must carry."""
+    root = Path(__file__).resolve().parents[2]
+    candidates = [p for p in (root / "target" / "release" / "libfmu_export.so", root / "target" / "release" / "deps" / "libfmu_export.so") if p.is_file()]
+    # cargo test refreshes only deps/: the newest is the one built from the sources
+    return str(max(candidates, key=lambda p: p.stat().st_mtime)) if candidates else None
+
+
 def export(out, binary=None):
     """Writes MotorThermal.fmu, DeratingController.fmu, Vehicle.fmu and LapSystem.ssp into
     `out`. `binary` is the FMUs' shared library as cargo builds it
-    (`target/release/libfmu_export.so`; default: $DERATING_FMU_BINARY)."""
-    binary = binary or os.environ.get("DERATING_FMU_BINARY")
+    (`target/release/libfmu_export.so`; default: $DERATING_FMU_BINARY, else the one of the
+    repository this package was installed from). A library built from other sources than
+    this package is refused."""
+    binary = binary or os.environ.get("DERATING_FMU_BINARY") or _built_binary()
     if not binary:
         raise ValueError("export needs the FMU library: pass binary= or set DERATING_FMU_BINARY (cargo build --release: target/release/libfmu_export.so)")
     Path(out).mkdir(parents=True, exist_ok=True)

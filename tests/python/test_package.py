@@ -111,3 +111,13 @@ def test_a_worker_killed_during_the_study_loses_no_case(cluster):
     rows = [row for batch in cluster.gather(futures) for row in batch]
     assert rows == local
     assert pids[0] not in cluster.run(os.getpid).values(), "the killed worker was replaced"
+
+
+def test_export_writes_the_fmus_and_the_ssp_that_fmpy_validates(tmp_path):
+    from fmpy.validation import validate_fmu
+
+    written = derating.export(tmp_path)
+    names = sorted(Path(p).name for p in written)
+    assert names == ["DeratingController.fmu", "LapSystem.ssp", "MotorThermal.fmu", "Vehicle.fmu"]
+    for fmu in ("MotorThermal", "DeratingController", "Vehicle"):
+        assert validate_fmu(str(tmp_path / f"{fmu}.fmu")) == []
