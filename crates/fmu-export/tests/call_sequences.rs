@@ -1,0 +1,190 @@
+//! Seeded random call sequences through the C ABI, wild values included (NaN, infinities,
+//! huge and negative numbers, unknown value references, null pointers, steps out of order).
+//! Each status is checked against the standard's state table (FMI 2.0, 4.2.4, written again
+//! in this file, not taken from the FMU's): a call the table forbids in the state the sequence has reached returns fmi2Error and changes no
+//! state; an allowed one returns OK, Warning, Discard or Error, never Fatal or Pending; the
+//! state follows the standard's transitions. The generator is a plain xorshift, seeded, so a
+//! failure names its sequence and can be replayed.
+
+use std::ffi::{c_char, c_int, CString};
+use std::ptr::{null, null_mut};
+
+use fmu_export::abi::*;
+use fmu_export::fsm::{Function, State};
+use fmu_export::models::ModelKind;
+
+const SEQUENCES: u64 = 10_000;
+const CALLS_PER_SEQUENCE: usize = 24;
+const OK: c_int = 0;
+const ERROR: c_int = 3;
+
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+    fn wild(&mut self) -> f64 {
+        const WILD: [f64; 9] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300, 0.0, -1.0, 1e-300, 5e-324];
+        match self.below(3) {
+            0 => WILD[self.below(WILD.len() as u64) as usize],
+            _ => (self.below(2000) as f64 - 500.0) * 0.7,
+        }
+    }
+}
+
+/// One call of the sequence and what the standard's table says of it.
+fn call(rng: &mut Rng, c: Component, kind: ModelKind, time: &mut f64) -> (Function, c_int) {
+    let n_vars = kind.registered().spec.variables.len() as u32;
+    let vr = if rng.below(5) == 0 { 10_000 + rng.below(10) as u32 } else { rng.below(n_vars as u64) as u32 };
+    let mut real = [rng.wild()];
+    let mut int = [rng.below(7) as c_int - 2];
+    let null_buffer = rng.below(10) == 0;
+    // SAFETY: `c` is a live component of the sequence; every pointer is a live local buffer of
+    // the length passed, or null on purpose (the FMU must refuse it).
+    unsafe {
+        let (real_ptr, int_ptr) = if null_buffer { (null_mut(), null_mut()) } else { (real.as_mut_ptr(), int.as_mut_ptr()) };
+        match rng.below(20) {
+            0 => (Function::SetupExperiment, fmi2SetupExperiment(c, 0, 0.0, 0.0, rng.below(2) as c_int, rng.wild().abs())),
+            1 => (Function::EnterInitializationMode, fmi2EnterInitializationMode(c)),
+            2 => (Function::ExitInitializationMode, fmi2ExitInitializationMode(c)),
+            3 | 4 | 5 => {
+                let h = if rng.below(4) == 0 { rng.wild() } else { 0.01 * (1 + rng.below(100)) as f64 };
+                let at = if rng.below(8) == 0 { rng.wild() } else { *time };
+                let status = fmi2DoStep(c, at, h, 1);
+                if status == OK {
+                    *time = at + h;
+                }
+                (Function::DoStep, status)
+            }
+            6 => (Function::Terminate, fmi2Terminate(c)),
+            7 => (Function::Reset, fmi2Reset(c)),
+            8 | 9 => (Function::GetReal, fmi2GetReal(c, &vr, 1, real_ptr)),
+            10 | 11 => (Function::SetReal, fmi2SetReal(c, &vr, 1, real_ptr)),
+            12 => (Function::GetInteger, fmi2GetInteger(c, &vr, 1, int_ptr)),
+            13 => (Function::SetInteger, fmi2SetInteger(c, &vr, 1, int_ptr)),
+            14 => {
+                let mut b: [FmiBoolean; 1] = [0];
+                (Function::GetBoolean, fmi2GetBoolean(c, &vr, 1, b.as_mut_ptr()))
+            }
+            15 => {
+                let mut s: [*const c_char; 1] = [null()];
+                (Function::GetString, fmi2GetString(c, &vr, 1, s.as_mut_ptr()))
+            }
+            16 => {
+                let mut state: FmuState = null_mut();
+                let got = fmi2GetFMUstate(c, &mut state);
+                if got == OK {
+                    let mut size = 0usize;
+                    assert_eq!(fmi2SerializedFMUstateSize(c, state, &mut size), OK);
+                    assert_eq!(fmi2SetFMUstate(c, state), OK);
+                    assert_eq!(fmi2FreeFMUstate(c, &mut state), OK);
+                }
+                (Function::GetFMUstate, got)
+            }
+            17 => (Function::SetFMUstate, fmi2SetFMUstate(c, (1 + rng.below(3) as usize) as FmuState)),
+            18 => {
+                let mut v = 0;
+                (Function::GetStatus, fmi2GetStatus(c, rng.below(4) as c_int, &mut v))
+            }
+            _ => (Function::CancelStep, fmi2CancelStep(c)),
+        }
+    }
+}
+
+/// The standard's table (FMI 2.0, 4.2.4), written here again from the standard, so that the
+/// FMU's own table (`fsm.rs`) is checked, not trusted.
+fn standard_allows(function: Function, state: State) -> bool {
+    use State::*;
+    let alive = [Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error];
+    let getters = [InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error];
+    let states: &[State] = match function {
+        Function::SetupExperiment | Function::EnterInitializationMode => &[Instantiated],
+        Function::ExitInitializationMode => &[InitializationMode],
+        Function::DoStep => &[StepComplete],
+        Function::Terminate => &[StepComplete, StepFailed],
+        Function::Reset | Function::GetFMUstate | Function::SetFMUstate => &alive,
+        Function::GetReal | Function::GetInteger | Function::GetBoolean | Function::GetString => &getters,
+        Function::SetReal | Function::SetInteger => &[Instantiated, InitializationMode, StepComplete],
+        Function::GetStatus => &[StepComplete, StepInProgress, StepFailed, Terminated],
+        Function::CancelStep => &[StepInProgress],
+        other => panic!("{} is not in the sequences", other.name()),
+    };
+    states.contains(&state)
+}
+
+/// The state after an allowed call that returned `status`, by the standard.
+fn next_state(state: State, function: Function, status: c_int) -> State {
+    if status > 1 {
+        // fmi2Error (and Discard) leave the state as it was for usage errors; a failed model
+        // call may move to Error, which the sequence resolves by a reset (below).
+        return state;
+    }
+    match function {
+        Function::EnterInitializationMode => State::InitializationMode,
+        Function::ExitInitializationMode => State::StepComplete,
+        Function::Terminate => State::Terminated,
+        Function::Reset => State::Instantiated,
+        _ => state,
+    }
+}
+
+#[test]
+fn ten_thousand_random_call_sequences_keep_the_state_table() {
+    let mut calls = 0usize;
+    for sequence in 0..SEQUENCES {
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (sequence + 1).wrapping_mul(0x2545_F491_4F6C_DD1D));
+        // the controller's table takes milliseconds to make: one sequence in twenty
+        let kind = match rng.below(20) {
+            0 => ModelKind::DeratingController,
+            1..=4 => ModelKind::Vehicle,
+            _ => ModelKind::MotorThermal,
+        };
+        let name = CString::new("fuzz").unwrap();
+        let guid = CString::new(kind.registered().guid.clone()).unwrap();
+        let resources = CString::new("file:///nonexistent/resources").unwrap();
+        let callbacks = CallbackFunctions {
+            logger: None,
+            allocate_memory: None,
+            free_memory: None,
+            step_finished: None,
+            component_environment: null_mut(),
+        };
+        // SAFETY: valid NUL-terminated strings and callbacks that outlive the instance.
+        let c = unsafe { fmi2Instantiate(name.as_ptr(), 1, guid.as_ptr(), resources.as_ptr(), &callbacks, 0, 0) };
+        assert!(!c.is_null(), "sequence {sequence}: instantiation failed");
+        let mut state = State::Instantiated;
+        let mut time = 0.0;
+        for step in 0..CALLS_PER_SEQUENCE {
+            let (function, status) = call(&mut rng, c, kind, &mut time);
+            calls += 1;
+            let at = format!("sequence {sequence}, call {step}: {} in {state:?} returned {status}", function.name());
+            assert!((0..=3).contains(&status), "{at}: never fmi2Fatal or fmi2Pending");
+            if !standard_allows(function, state) {
+                assert_eq!(status, ERROR, "{at}: the table forbids it");
+                continue;
+            }
+            if status == ERROR {
+                // Whatever the error, a reset must bring the instance back.
+                // SAFETY: a live component.
+                assert_eq!(unsafe { fmi2Reset(c) }, OK, "{at}: reset after an error");
+                state = State::Instantiated;
+                time = 0.0;
+                continue;
+            }
+            state = next_state(state, function, status);
+            if function == Function::Reset {
+                time = 0.0;
+            }
+        }
+        // SAFETY: freed once, at the end of its sequence.
+        unsafe { fmi2FreeInstance(c) };
+    }
+    assert!(calls >= SEQUENCES as usize * CALLS_PER_SEQUENCE);
+}
