@@ -54,7 +54,7 @@ fn call(rng: &mut Rng, c: Component, kind: ModelKind, time: &mut f64) -> (Functi
             0 => (Function::SetupExperiment, fmi2SetupExperiment(c, 0, 0.0, 0.0, rng.below(2) as c_int, rng.wild().abs())),
             1 => (Function::EnterInitializationMode, fmi2EnterInitializationMode(c)),
             2 => (Function::ExitInitializationMode, fmi2ExitInitializationMode(c)),
-            3 | 4 | 5 => {
+            3..=5 => {
                 let h = if rng.below(4) == 0 { rng.wild() } else { 0.01 * (1 + rng.below(100)) as f64 };
                 let at = if rng.below(8) == 0 { rng.wild() } else { *time };
                 let status = fmi2DoStep(c, at, h, 1);
