@@ -49,14 +49,7 @@ pub fn load_params(path: Option<&Path>) -> Result<Params, InputError> {
 pub fn load_track(path: Option<&Path>) -> Result<Track, InputError> {
     let Some(path) = path else { return Ok(Track::default_circuit()) };
     let text = read(path)?;
-    let is_csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
-    let track = if is_csv {
-        let name = path.file_stem().map_or("track".into(), |s| s.to_string_lossy().into_owned());
-        Track::from_tumftm_csv(name, &text, 15.0)
-    } else {
-        Track::from_json(&text)
-    };
-    track.map_err(|e| input_error(path, e.to_string()))
+    Track::from_file_text(&path.to_string_lossy(), &text).map_err(|e| input_error(path, e.to_string()))
 }
 
 /// The track files a `--tracks` entry names: `handling` (the embedded circuit, as None), a

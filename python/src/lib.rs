@@ -5,7 +5,7 @@
 //! every figure comes from fmu-core and the derating crate. The GIL is released while Rust
 //! runs, so Python threads run studies in parallel.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use derating::study::{run_case, StudyCase};
@@ -39,14 +39,7 @@ fn track_from(name: Option<&str>) -> PyResult<Track> {
         Some("test-track") => Ok(Track::test_track()),
         Some(path) => {
             let text = std::fs::read_to_string(path).map_err(|e| value_error(format!("{path}: {e}")))?;
-            let file = Path::new(path);
-            let track = if file.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
-                let stem = file.file_stem().map_or("track".into(), |s| s.to_string_lossy().into_owned());
-                Track::from_tumftm_csv(stem, &text, 15.0)
-            } else {
-                Track::from_json(&text)
-            };
-            track.map_err(|e| value_error(format!("{path}: {e}")))
+            Track::from_file_text(path, &text).map_err(|e| value_error(format!("{path}: {e}")))
         }
     }
 }

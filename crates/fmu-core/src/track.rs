@@ -36,6 +36,10 @@ struct TrackFile {
     segments: Vec<Segment>,
 }
 
+/// The length a TUMFTM centre line is smoothed over \[m\]: its points are a few metres
+/// apart and noisy in curvature.
+pub const TUMFTM_SMOOTHING_M: f64 = 15.0;
+
 /// The longest lap a track may have \[m\]: the Nordschleife and more (the speed profile
 /// holds a point every `profile.grid_m`).
 pub const MAX_LAP_LENGTH_M: f64 = 100_000.0;
@@ -68,6 +72,20 @@ impl Track {
         }
         starts.push(s);
         Ok(Self { name: name.into(), segments, starts })
+    }
+
+    /// A track from the text of a file named `file_name`: a TUMFTM racetrack-database CSV
+    /// (`.csv`, named after the file, its centre line smoothed over 15 m) or the project's
+    /// JSON segments. The one place that decides, for the CLI, the FMU and Python alike; the
+    /// caller reads the file (no I/O here).
+    pub fn from_file_text(file_name: &str, text: &str) -> Result<Self, Error> {
+        let path = std::path::Path::new(file_name);
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+            let stem = path.file_stem().map_or("track".into(), |s| s.to_string_lossy().into_owned());
+            Self::from_tumftm_csv(stem, text, TUMFTM_SMOOTHING_M)
+        } else {
+            Self::from_json(text)
+        }
     }
 
     /// The embedded default circuit.

@@ -55,12 +55,7 @@ fn load_track(file: &str, resources: Option<&Path>) -> Result<Track, String> {
         resources.ok_or_else(|| format!("track_file `{file}` is relative but the FMU got no resource location"))?.join(path)
     };
     let text = std::fs::read_to_string(&path).map_err(|e| format!("track_file {}: {e}", path.display()))?;
-    let track = if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
-        Track::from_tumftm_csv(path.file_stem().map_or("track".into(), |s| s.to_string_lossy().into_owned()), &text, 15.0)
-    } else {
-        Track::from_json(&text)
-    };
-    track.map_err(|e| format!("track_file {}: {e}", path.display()))
+    Track::from_file_text(&path.to_string_lossy(), &text).map_err(|e| format!("track_file {}: {e}", path.display()))
 }
 
 impl VehicleFmu {
