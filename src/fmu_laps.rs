@@ -12,7 +12,7 @@ use fmu_core::thermal::NodeTemps;
 use fmu_core::track::Track;
 use fmu_core::vehicle::Vehicle;
 use fmu_core::Params;
-use model_description::{Causality, ModelDescription, SimpleTypeKind, VariableKind};
+use model_description::{Causality, ModelDescription, VariableKind};
 
 use crate::importer::{Fmu, LogTarget};
 use crate::master::{MasterError, Result, System, SystemFile, LAP_SYSTEM_TOML};
@@ -60,13 +60,6 @@ fn parameter_starts(description: &ModelDescription, params: &Params) -> Vec<(Str
 }
 
 /// The enumeration value of `item` in the type `type_name`, from the description.
-fn enumeration_value(description: &ModelDescription, type_name: &str, item: &str) -> Option<i64> {
-    description.type_definitions.as_ref()?.simple_types.iter().find(|t| t.name == type_name).and_then(|t| match &t.kind {
-        SimpleTypeKind::Enumeration(e) => e.items.iter().find(|i| i.name == item).map(|i| i.value as i64),
-        _ => None,
-    })
-}
-
 pub struct FmuRunOptions<'a> {
     pub fmu_dir: &'a Path,
     /// The track file the vehicle FMU should read (None: its embedded circuit).
@@ -142,9 +135,10 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
         let inlet = toml::Value::Float(params.sim.coolant_inlet_c + KELVIN);
         match component {
             "controller" => {
-                let value = enumeration_value(description, "Strategy", strategy.name())
+                let value = description
+                    .enumeration_value("Strategy", strategy.name())
                     .ok_or_else(|| MasterError::System(format!("{}: no strategy `{}`", fmu.path.display(), strategy.name())))?;
-                starts.push(("strategy".into(), toml::Value::Integer(value)));
+                starts.push(("strategy".into(), toml::Value::Integer(value.into())));
                 starts.push(("coolant_inlet_temperature".into(), inlet));
             }
             "motor" => starts.push(("coolant_inlet_temperature".into(), inlet)),

@@ -13,7 +13,7 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-use model_description::{Causality, ModelDescription, SimpleTypeKind, Unit, VariableKind};
+use model_description::{Causality, ModelDescription, Unit, VariableKind};
 use quick_xml::escape::escape;
 use quick_xml::events::{BytesStart, Event};
 
@@ -58,10 +58,7 @@ fn parameter_set(name: &str, description: &ModelDescription, starts: &BTreeMap<S
 }
 
 fn enumeration_item(description: &ModelDescription, type_name: &str, value: i64) -> Option<String> {
-    description.type_definitions.as_ref()?.simple_types.iter().find(|t| t.name == type_name).and_then(|t| match &t.kind {
-        SimpleTypeKind::Enumeration(e) => e.items.iter().find(|i| i.value as i64 == value).map(|i| i.name.clone()),
-        _ => None,
-    })
+    description.enumeration_type(type_name)?.items.iter().find(|i| i64::from(i.value) == value).map(|i| i.name.clone())
 }
 
 fn unit_xml(unit: &Unit) -> String {
@@ -128,12 +125,7 @@ pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, st
                 }
             }
             if let VariableKind::Enumeration(e) = &v.kind {
-                if let Some(SimpleTypeKind::Enumeration(items)) = description
-                    .type_definitions
-                    .as_ref()
-                    .and_then(|t| t.simple_types.iter().find(|s| s.name == e.declared_type))
-                    .map(|s| &s.kind)
-                {
+                if let Some(items) = description.enumeration_type(&e.declared_type) {
                     let listed: String = items
                         .items
                         .iter()

@@ -66,6 +66,14 @@ impl Critical {
         }
     }
 
+    /// Its measured temperature [degC].
+    fn measured(self, m: &Measurements) -> f64 {
+        match self {
+            Critical::EndWinding => m.end_winding_c,
+            Critical::Rotor => m.rotor_c,
+        }
+    }
+
     fn activation_c(self, plp: &PlpParams) -> f64 {
         match self {
             Critical::EndWinding => plp.activation_c,
@@ -515,7 +523,7 @@ impl DeratingController {
     /// torque at the worst-case (critical) copper temperature.
     fn table_limits(&self, component: Critical, m: &Measurements, envelope: f64) -> Option<(f64, f64)> {
         let state = self.state.component(component);
-        let measured = component.temperature(&NodeTemps { end_winding_c: m.end_winding_c, stator_c: f64::NAN, rotor_c: m.rotor_c });
+        let measured = component.measured(m);
         if !(state.latched || measured >= component.activation_c(&self.plp)) {
             return None;
         }
@@ -538,12 +546,11 @@ impl DeratingController {
     fn guard_torque(&self, m: &Measurements, envelope: f64) -> f64 {
         let start = NodeTemps { end_winding_c: m.end_winding_c, stator_c: self.state.observer.predicted.stator_c, rotor_c: m.rotor_c };
         let guard = &self.plp.guard;
-        let measured = NodeTemps { end_winding_c: m.end_winding_c, stator_c: f64::NAN, rotor_c: m.rotor_c };
         [(Critical::EndWinding, guard.horizon_s), (Critical::Rotor, guard.rotor_horizon_s)]
             .into_iter()
             // Predictions cost a step each (the rotor's a scaled and squared one): a
             // component's guard runs only within `band_k` of its critical temperature.
-            .filter(|&(component, _)| component.temperature(&measured) >= component.critical_c(&self.plp) - guard.band_k)
+            .filter(|&(component, _)| component.measured(m) >= component.critical_c(&self.plp) - guard.band_k)
             .map(|(component, horizon)| {
                 let limit = component.critical_c(&self.plp) - guard.margin_k;
                 self.largest_torque_below(component, &start, m, envelope, horizon, limit)
@@ -604,11 +611,10 @@ impl DeratingController {
             Strategy::None => false,
             Strategy::Basic => linear_curve(&self.basic, m.end_winding_c) < 1.0,
             Strategy::Plp => {
-                let measured = NodeTemps { end_winding_c: m.end_winding_c, stator_c: f64::NAN, rotor_c: m.rotor_c };
                 let settle = self.plp.settle.clone();
                 let mut any = false;
                 for (component, loss) in [(Critical::EndWinding, losses.end_winding_w), (Critical::Rotor, losses.rotor_w)] {
-                    let temperature = component.temperature(&measured);
+                    let temperature = component.measured(m);
                     let target = component.critical_c(&self.plp) - settle.margin_k;
                     let activation = component.activation_c(&self.plp);
                     let state = match component {

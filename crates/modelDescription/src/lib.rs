@@ -495,12 +495,17 @@ impl ModelDescription {
         Ok(())
     }
 
-    /// The value of item `item` of the enumeration type `type_name`.
-    pub fn enumeration_value(&self, type_name: &str, item: &str) -> Option<i32> {
+    /// The enumeration type `type_name` of the TypeDefinitions.
+    pub fn enumeration_type(&self, type_name: &str) -> Option<&EnumerationType> {
         self.type_definitions.as_ref()?.simple_types.iter().find(|t| t.name == type_name).and_then(|t| match &t.kind {
-            SimpleTypeKind::Enumeration(e) => e.items.iter().find(|i| i.name == item).map(|i| i.value),
+            SimpleTypeKind::Enumeration(e) => Some(e),
             _ => None,
         })
+    }
+
+    /// The value of item `item` of the enumeration type `type_name`.
+    pub fn enumeration_value(&self, type_name: &str, item: &str) -> Option<i32> {
+        self.enumeration_type(type_name)?.items.iter().find(|i| i.name == item).map(|i| i.value)
     }
 
     pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
