@@ -114,6 +114,14 @@ impl<'a> Archive<'a> {
         }
     }
 
+    /// Its modelDescription.xml, read and checked.
+    fn model_description(&mut self) -> Result<ModelDescription> {
+        let path = self.path;
+        let Some(i) = self.find(Path::new("modelDescription.xml")) else { return fail(path, "no modelDescription.xml") };
+        let xml = String::from_utf8(self.read(i)?).or_else(|_| fail(path, "modelDescription.xml is not UTF-8"))?;
+        ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))
+    }
+
     /// Writes every entry but `except` below `into`.
     fn unpack(&mut self, into: &Path, except: Option<usize>) -> Result<()> {
         for (i, relative, is_dir) in std::mem::take(&mut self.entries) {
@@ -267,13 +275,7 @@ impl Library {
 /// The modelDescription.xml of an .fmu, read from the archive (checked as for loading)
 /// without unpacking or loading anything.
 pub fn read_model_description(path: &Path) -> Result<ModelDescription> {
-    let mut archive = Archive::open(path)?;
-    let xml = archive
-        .find(Path::new("modelDescription.xml"))
-        .map(|i| archive.read(i))
-        .unwrap_or_else(|| fail(path, "no modelDescription.xml"))?;
-    let xml = String::from_utf8(xml).or_else(|_| fail(path, "modelDescription.xml is not UTF-8"))?;
-    ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))
+    Archive::open(path)?.model_description()
 }
 
 /// Unpacks an archive (an .ssp) into `into`, with the checks FMUs get: nothing outside the
@@ -323,8 +325,8 @@ impl Fmu {
             }
             return Ok(same.clone());
         }
-        let description = read_model_description(path)?;
         let mut archive = Archive::open(path)?;
+        let description = archive.model_description()?;
         if description.fmi_version != "2.0" {
             return fail(path, format!("fmiVersion {} is not 2.0", description.fmi_version));
         }
