@@ -845,16 +845,10 @@ struct StudyGrid<'a> {
 fn study_command(grid: &StudyGrid, params: Option<&Path>, out: &Path, json: bool) -> Result<()> {
     let params = files::load_params(params)?;
     let tracks: Vec<Arc<Track>> = load_tracks(grid.tracks)?.into_iter().map(Arc::new).collect();
-    let positive = |name: &str, values: &[f64]| match values.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
-        Some(v) => Err(files::InputError { path: "command line".into(), message: format!("--{name}: {v} is not a positive factor") }),
-        None => Ok(()),
-    };
-    positive("r12-factor", grid.r12_factors)?;
-    positive("c2-factor", grid.c2_factors)?;
-    if grid.laps == 0 {
-        return Err(files::InputError { path: "command line".into(), message: "--laps must be at least 1".into() }.into());
-    }
     let cases = derating::study::cases(&tracks, grid.laps, grid.coolants_c, grid.r12_factors, grid.c2_factors, &grid.strategy.strategies());
+    for case in &cases {
+        case.check(&params).map_err(|message| files::InputError { path: "command line".into(), message })?;
+    }
     let bar = progress_bar(json, "cases".into());
     bar.set_length(cases.len() as u64);
     let rows = derating::study::run_study(&params, &cases, &|done| bar.set_position(done as u64));

@@ -74,13 +74,33 @@ pub fn cases(
     out
 }
 
+/// The controller's parameters of a case: `params` with its stint and coolant.
+fn case_params(params: &Params, case: &StudyCase) -> Params {
+    let mut p = params.clone();
+    p.sim.laps = case.laps;
+    p.sim.coolant_inlet_c = case.coolant_c;
+    p
+}
+
+impl StudyCase {
+    /// Whether the case can run: its stint and coolant within the parameters' ranges, its
+    /// plant factors positive. A message naming the field otherwise.
+    pub fn check(&self, params: &Params) -> Result<(), String> {
+        case_params(params, self).validate().map_err(|e| e.to_string())?;
+        for (name, factor) in [("r12_factor", self.r12_factor), ("c2_factor", self.c2_factor)] {
+            if !(factor.is_finite() && factor > 0.0) {
+                return Err(format!("{name} {factor} is not a positive factor"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// One case: the controller's parameters are `params` with the case's stint and coolant; the
 /// plant's thermal parameters are aged by the case's factors. `tables` must be made from
 /// `params` (the coolant does not enter them).
 pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase) -> StudyRow {
-    let mut p = params.clone();
-    p.sim.laps = case.laps;
-    p.sim.coolant_inlet_c = case.coolant_c;
+    let p = case_params(params, case);
     let mut options = RunOptions::new(case.strategy);
     options.record_every = 0;
     options.tables = Some(tables.clone());

@@ -141,16 +141,9 @@ fn study(py: Python<'_>, cases_json: &str, params_json: Option<&str>, threads: O
         let [strategy] = strategies_from(&c.strategy)?[..] else {
             return Err(value_error(format!("case {i}: one strategy per case, not `{}`", c.strategy)));
         };
-        let mut check = params.clone();
-        check.sim.laps = c.laps;
-        check.sim.coolant_inlet_c = c.coolant_c;
-        check.validate().map_err(|e| value_error(format!("case {i}: {e}")))?;
-        for (name, factor) in [("r12_factor", c.r12_factor), ("c2_factor", c.c2_factor)] {
-            if !(factor.is_finite() && factor > 0.0) {
-                return Err(value_error(format!("case {i}: {name} {factor} is not a positive factor")));
-            }
-        }
-        cases.push(StudyCase { track, laps: c.laps, coolant_c: c.coolant_c, r12_factor: c.r12_factor, c2_factor: c.c2_factor, strategy });
+        let case = StudyCase { track, laps: c.laps, coolant_c: c.coolant_c, r12_factor: c.r12_factor, c2_factor: c.c2_factor, strategy };
+        case.check(&params).map_err(|e| value_error(format!("case {i}: {e}")))?;
+        cases.push(case);
     }
     let threads = threads.unwrap_or(0);
     let text = py.detach(move || -> Result<String, String> {
