@@ -17,6 +17,9 @@ cargo build --release --locked --workspace --examples
 fmu_dir=target/fmus
 ./target/release/derating export --out "$fmu_dir"
 
+# Memory: valgrind over life cycles and load/unload cycles of the exported library.
+bash scripts/valgrind.sh "$fmu_dir"
+
 venv=.venv
 if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"

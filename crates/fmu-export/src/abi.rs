@@ -45,53 +45,80 @@ impl LogSink for CallbackSink {
 }
 
 /// Instance data the C side needs besides the instance: buffers for fmi2GetString, and the
-/// FMU states handed to the importer. An fmi2FMUstate is a handle, its slot number + 1 cast
-/// to a pointer, never a pointer this code reads through: a foreign, stale or twice-freed
-/// one is refused by a table look-up, and every state is freed with its instance.
+/// FMU states handed to the importer.
 pub struct Handle {
     instance: Instance,
     strings: Vec<CString>,
-    states: Vec<Option<Snapshot>>,
+    states: StateTable,
 }
 
-/// The snapshot an FMU state handle names.
-fn stored(states: &[Option<Snapshot>], state: FmuState) -> FmiResult<&Snapshot> {
-    let index = (state as usize).checked_sub(1).ok_or_else(|| FmiError::usage("FMUstate is a null pointer"))?;
-    match states.get(index) {
-        Some(Some(snapshot)) => Ok(snapshot),
-        Some(None) => Err(FmiError::usage("FMUstate was freed already")),
-        None => Err(FmiError::usage("FMUstate was not made by this instance")),
-    }
+/// The FMU states of one instance. An fmi2FMUstate is a handle, never a pointer this code
+/// reads through: its low 32 bits are the slot number + 1, its high 32 bits a tag drawn for
+/// the state (a random start per instance plus a serial number). A handle of another
+/// instance, a stale one whose slot was freed or reused, or a twice-freed one is refused by a
+/// table look-up (another instance's tag matches by a 1-in-2^32 chance), and every state is
+/// freed with its instance.
+struct StateTable {
+    slots: Vec<Option<(u32, Snapshot)>>,
+    next_tag: u32,
 }
 
-impl Handle {
-    fn state_slot(&mut self, state: FmuState) -> FmiResult<&mut Option<Snapshot>> {
-        let index = (state as usize).checked_sub(1).ok_or_else(|| FmiError::usage("FMUstate is a null pointer"))?;
-        self.states.get_mut(index).ok_or_else(|| FmiError::usage("FMUstate was not made by this instance"))
+impl StateTable {
+    fn new() -> Self {
+        use std::hash::{BuildHasher, Hasher};
+        // RandomState draws fresh keys per table: no global counter needed.
+        let seed = std::collections::hash_map::RandomState::new().build_hasher().finish();
+        Self { slots: Vec::new(), next_tag: seed as u32 }
     }
 
-    /// Stores a snapshot where `state` points: into the state it names, or a new one.
-    unsafe fn store_state(&mut self, state: *mut FmuState, snapshot: Snapshot) -> FmiResult<()> {
-        // SAFETY: `state` is the importer's fmi2FMUstate* argument; out() refuses a null pointer.
-        let slot = unsafe { out(state, "FMUstate")? };
-        if slot.is_null() {
-            let free = self.states.iter().position(Option::is_none);
-            let index = match free {
-                Some(i) => i,
-                None => {
-                    self.states.push(None);
-                    self.states.len() - 1
-                }
-            };
-            self.states[index] = Some(snapshot);
-            *slot = (index + 1) as FmuState;
-        } else {
-            let existing = self.state_slot(*slot)?;
-            if existing.is_none() {
-                return Err(FmiError::usage("FMUstate was freed already"));
-            }
-            *existing = Some(snapshot);
+    fn handle(index: usize, tag: u32) -> FmuState {
+        ((u64::from(tag) << 32) | (index as u64 + 1)) as usize as FmuState
+    }
+
+    /// The slot a handle names, if its tag is the one that slot's state was handed out with.
+    fn index_of(&self, state: FmuState) -> FmiResult<usize> {
+        if state.is_null() {
+            return Err(FmiError::usage("FMUstate is a null pointer"));
         }
+        let bits = state as usize as u64;
+        let (index, tag) = (((bits & 0xFFFF_FFFF) as usize).wrapping_sub(1), (bits >> 32) as u32);
+        match self.slots.get(index) {
+            Some(Some((stored_tag, _))) if *stored_tag == tag => Ok(index),
+            Some(_) => Err(FmiError::usage("FMUstate was freed already or was not made by this instance")),
+            None => Err(FmiError::usage("FMUstate was not made by this instance")),
+        }
+    }
+
+    fn get(&self, state: FmuState) -> FmiResult<&Snapshot> {
+        let index = self.index_of(state)?;
+        Ok(&self.slots[index].as_ref().expect("index_of found a state").1)
+    }
+
+    /// Stores a snapshot into the state `*state` names, or into a new one whose handle is
+    /// written to `*state` when it is null.
+    fn store(&mut self, state: &mut FmuState, snapshot: Snapshot) -> FmiResult<()> {
+        if !state.is_null() {
+            let index = self.index_of(*state)?;
+            self.slots[index].as_mut().expect("index_of found a state").1 = snapshot;
+            return Ok(());
+        }
+        if self.slots.len() >= u32::MAX as usize - 1 {
+            return Err(FmiError::usage("too many FMU states are alive"));
+        }
+        let index = self.slots.iter().position(Option::is_none).unwrap_or_else(|| {
+            self.slots.push(None);
+            self.slots.len() - 1
+        });
+        let tag = self.next_tag;
+        self.next_tag = self.next_tag.wrapping_add(1);
+        self.slots[index] = Some((tag, snapshot));
+        *state = Self::handle(index, tag);
+        Ok(())
+    }
+
+    fn free(&mut self, state: FmuState) -> FmiResult<()> {
+        let index = self.index_of(state)?;
+        self.slots[index] = None;
         Ok(())
     }
 }
@@ -263,10 +290,9 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Ok(g) => g,
             Err(e) => return fail(e.message.clone()),
         };
-        let Some(kind) = ModelKind::from_guid(&guid) else {
-            let known: Vec<String> =
-                ModelKind::ALL.iter().map(|k| format!("{} {}", k.registered().spec.identifier, k.registered().guid)).collect();
-            return fail(format!("GUID {guid} matches none of this binary's models ({})", known.join(", ")));
+        let registered = match ModelKind::for_guid(&guid) {
+            Ok(registered) => registered,
+            Err(why) => return fail(why),
         };
         // SAFETY: null or a NUL-terminated string.
         let resources = match unsafe { text(resource_location, "fmuResourceLocation") } {
@@ -283,8 +309,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
             }
             Err(_) => None,
         };
-        let instance = Instance::new(kind, &name, resources, logging_on != 0, Box::new(sink));
-        Box::into_raw(Box::new(Handle { instance, strings: Vec::new(), states: Vec::new() })) as Component
+        let instance = Instance::new(registered, &name, resources, logging_on != 0, Box::new(sink));
+        Box::into_raw(Box::new(Handle { instance, strings: Vec::new(), states: StateTable::new() })) as Component
     });
     result.unwrap_or(std::ptr::null_mut())
 }
@@ -494,7 +520,7 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> 
     unsafe {
         dispatch(c, Function::GetFMUstate, |h| {
             let snapshot = h.instance.snapshot();
-            ok(h.store_state(state, snapshot))
+            ok(h.states.store(out(state, "FMUstate")?, snapshot))
         })
     }
 }
@@ -504,7 +530,7 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::SetFMUstate, |h| ok(h.instance.restore(stored(&h.states, state)?))) }
+    unsafe { dispatch(c, Function::SetFMUstate, |h| ok(h.instance.restore(h.states.get(state)?))) }
 }
 
 #[no_mangle]
@@ -518,10 +544,7 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) ->
             if slot.is_null() {
                 return Ok(Status::Ok);
             }
-            let stored = h.state_slot(*slot)?;
-            if stored.take().is_none() {
-                return Err(FmiError::usage("FMUstate was freed already"));
-            }
+            h.states.free(*slot)?;
             *slot = std::ptr::null_mut();
             Ok(Status::Ok)
         })
@@ -535,7 +558,7 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuStat
     // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SerializedFMUstateSize, |h| {
-            let bytes = h.instance.serialize(stored(&h.states, state)?)?;
+            let bytes = h.instance.serialize(h.states.get(state)?)?;
             *out(size, "size")? = bytes.len();
             Ok(Status::Ok)
         })
@@ -549,7 +572,7 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, se
     // use, their lengths are the importer's promise.
     unsafe {
         dispatch(c, Function::SerializeFMUstate, |h| {
-            let bytes = h.instance.serialize(stored(&h.states, state)?)?;
+            let bytes = h.instance.serialize(h.states.get(state)?)?;
             if size < bytes.len() {
                 return Err(FmiError::usage(format!("buffer of {size} bytes is too small for {} bytes", bytes.len())));
             }
@@ -569,7 +592,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, serialized: *cons
         dispatch(c, Function::DeSerializeFMUstate, |h| {
             let bytes = slice(serialized as *const u8, size, "serializedState")?;
             let snapshot = h.instance.deserialize(bytes)?;
-            ok(h.store_state(state, snapshot))
+            ok(h.states.store(out(state, "FMUstate")?, snapshot))
         })
     }
 }

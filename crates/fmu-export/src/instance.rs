@@ -91,8 +91,8 @@ pub const SNAPSHOT_FORMAT_VERSION: u32 = 3;
 
 pub struct Instance {
     pub kind: ModelKind,
-    /// The model's declaration, looked up once.
-    registered: &'static crate::models::Registered,
+    /// The model's declaration, owned so that nothing outlives the last instance.
+    registered: crate::models::Registered,
     pub state: State,
     pub name: String,
     values: Values,
@@ -123,15 +123,19 @@ fn category_index(name: &str) -> Option<usize> {
 }
 
 impl Instance {
-    pub fn new(kind: ModelKind, name: &str, resources: Option<PathBuf>, logging_on: bool, sink: Box<dyn LogSink>) -> Self {
-        let registered = kind.registered();
-        let spec = &registered.spec;
+    pub fn new(
+        registered: crate::models::Registered,
+        name: &str,
+        resources: Option<PathBuf>,
+        logging_on: bool,
+        sink: Box<dyn LogSink>,
+    ) -> Self {
         Self {
-            kind,
+            kind: registered.kind,
+            values: Values::start(&registered.spec),
             registered,
             state: State::Instantiated,
             name: name.into(),
-            values: Values::start(spec),
             model: None,
             stale: EVERYTHING_STALE,
             time: 0.0,
@@ -144,7 +148,7 @@ impl Instance {
     }
 
     #[inline]
-    fn variables(&self) -> &'static [Variable] {
+    fn variables(&self) -> &[Variable] {
         &self.registered.spec.variables
     }
 
@@ -219,7 +223,7 @@ impl Instance {
     fn build_model(&mut self) -> FmiResult<()> {
         let model = self
             .kind
-            .build(&self.values, self.resources.as_deref())
+            .build(&self.registered.spec, &self.values, self.resources.as_deref())
             .map_err(|e| FmiError::model(format!("cannot initialise {}: {e}", self.registered.spec.identifier)))?;
         self.model = Some(model);
         self.stale = STATE_GROUP | FEEDTHROUGH_GROUP;
@@ -273,8 +277,7 @@ impl Instance {
     }
 
     pub fn reset(&mut self) -> FmiResult<()> {
-        let spec = &self.kind.registered().spec;
-        self.values = Values::start(spec);
+        self.values = Values::start(&self.registered.spec);
         self.model = None;
         self.stale = EVERYTHING_STALE;
         self.time = 0.0;
@@ -285,7 +288,7 @@ impl Instance {
 
     /// The slot of `vr` if it is of type `code`.
     #[inline]
-    fn slot(&self, vr: u32, code: TypeCode) -> FmiResult<&'static Slot> {
+    fn slot(&self, vr: u32, code: TypeCode) -> FmiResult<&Slot> {
         match self.registered.slots.get(vr as usize) {
             Some(slot) if slot.type_code == code => Ok(slot),
             _ => Err(self.reference_error(vr, code)),
@@ -461,7 +464,7 @@ impl Instance {
             (None, Some(state)) => {
                 let mut model = self
                     .kind
-                    .build(&snapshot.values, self.resources.as_deref())
+                    .build(&self.registered.spec, &snapshot.values, self.resources.as_deref())
                     .map_err(|e| FmiError::usage(format!("cannot rebuild the model for the FMU state: {e}")))?;
                 model.set_state_json(state.clone()).map_err(FmiError::usage)?;
                 Some(model)
@@ -477,7 +480,7 @@ impl Instance {
     }
 
     pub fn serialize(&self, snapshot: &Snapshot) -> FmiResult<Vec<u8>> {
-        let registered = self.kind.registered();
+        let registered = &self.registered;
         let model_state = match (&snapshot.model, &snapshot.model_state) {
             (Some(model), _) => Some(model.state_json()),
             (None, state) => state.clone(),
@@ -499,8 +502,7 @@ impl Instance {
     /// Reads bytes written by `serialize`, refusing another model's, another format
     /// version's, or anything that does not parse into this model's state.
     pub fn deserialize(&self, bytes: &[u8]) -> FmiResult<Snapshot> {
-        let corrupt =
-            |why: &str| FmiError::usage(format!("not a serialized FMU state of {}: {why}", self.kind.registered().spec.identifier));
+        let corrupt = |why: &str| FmiError::usage(format!("not a serialized FMU state of {}: {why}", self.registered.spec.identifier));
         if bytes.len() < 12 || &bytes[..8] != SNAPSHOT_MAGIC {
             return Err(corrupt("wrong magic bytes"));
         }
@@ -509,7 +511,7 @@ impl Instance {
             return Err(corrupt(&format!("format version {version}, this FMU reads {SNAPSHOT_FORMAT_VERSION}")));
         }
         let body: SerializedSnapshot = serde_json::from_slice(&bytes[12..]).map_err(|e| corrupt(&e.to_string()))?;
-        let registered = self.kind.registered();
+        let registered = &self.registered;
         if body.model != registered.spec.identifier || body.guid != registered.guid {
             return Err(corrupt(&format!("it was written by {} with GUID {}", body.model, body.guid)));
         }

@@ -429,8 +429,13 @@ fn fmu_states_are_handles_a_foreign_or_freed_one_is_refused() {
         let mut theirs: FmuState = null_mut();
         assert_eq!(fmi2GetFMUstate(other.c, &mut theirs), OK);
         assert_eq!(fmi2GetFMUstate(fmu.c, &mut state), OK);
+        assert_eq!(state as usize & 0xFFFF_FFFF, theirs as usize & 0xFFFF_FFFF, "both in their first slot");
+        assert_eq!(fmi2SetFMUstate(fmu.c, theirs), ERROR, "another instance's state in the same slot");
+        assert_eq!(fmi2FreeFMUstate(fmu.c, &mut theirs), ERROR);
+        assert_eq!(fmi2SetFMUstate(fmu.c, copy), ERROR, "a freed handle whose slot was reused");
         assert_eq!(fmi2SetFMUstate(fmu.c, state), OK);
         assert_eq!(fmi2DoStep(fmu.c, 0.0, 1.0, 1), OK, "the instance goes on");
+        assert_eq!(fmi2FreeFMUstate(other.c, &mut theirs), OK, "still its owner's");
     }
 }
 

@@ -40,8 +40,7 @@ impl Rng {
 }
 
 /// One call of the sequence and what the standard's table says of it.
-fn call(rng: &mut Rng, c: Component, kind: ModelKind, time: &mut f64) -> (Function, c_int) {
-    let n_vars = kind.registered().spec.variables.len() as u32;
+fn call(rng: &mut Rng, c: Component, n_vars: u32, time: &mut f64) -> (Function, c_int) {
     let vr = if rng.below(5) == 0 { 10_000 + rng.below(10) as u32 } else { rng.below(n_vars as u64) as u32 };
     let mut real = [rng.wild()];
     let mut int = [rng.below(7) as c_int - 2];
@@ -138,6 +137,7 @@ fn next_state(state: State, function: Function, status: c_int) -> State {
 #[test]
 fn ten_thousand_random_call_sequences_keep_the_state_table() {
     let mut calls = 0usize;
+    let declared = ModelKind::ALL.map(ModelKind::registered);
     for sequence in 0..SEQUENCES {
         let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (sequence + 1).wrapping_mul(0x2545_F491_4F6C_DD1D));
         // the controller's table takes milliseconds to make: one sequence in twenty
@@ -147,7 +147,9 @@ fn ten_thousand_random_call_sequences_keep_the_state_table() {
             _ => ModelKind::MotorThermal,
         };
         let name = CString::new("fuzz").unwrap();
-        let guid = CString::new(kind.registered().guid.clone()).unwrap();
+        let registered = &declared[kind as usize];
+        let n_vars = registered.spec.variables.len() as u32;
+        let guid = CString::new(registered.guid.clone()).unwrap();
         let resources = CString::new("file:///nonexistent/resources").unwrap();
         let callbacks = CallbackFunctions {
             logger: None,
@@ -162,7 +164,7 @@ fn ten_thousand_random_call_sequences_keep_the_state_table() {
         let mut state = State::Instantiated;
         let mut time = 0.0;
         for step in 0..CALLS_PER_SEQUENCE {
-            let (function, status) = call(&mut rng, c, kind, &mut time);
+            let (function, status) = call(&mut rng, c, n_vars, &mut time);
             calls += 1;
             let at = format!("sequence {sequence}, call {step}: {} in {state:?} returned {status}", function.name());
             assert!((0..=3).contains(&status), "{at}: never fmi2Fatal or fmi2Pending");

@@ -6,7 +6,6 @@ mod motor_thermal;
 mod vehicle;
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use fmu_core::Params;
 use serde::de::DeserializeOwned;
@@ -226,32 +225,31 @@ fn slot_of(v: &crate::spec::Variable, all: &[crate::spec::Variable]) -> Slot {
 impl ModelKind {
     pub const ALL: [ModelKind; 3] = [ModelKind::MotorThermal, ModelKind::DeratingController, ModelKind::Vehicle];
 
-    pub fn registered(self) -> &'static Registered {
-        static REGISTRY: OnceLock<Vec<Registered>> = OnceLock::new();
-        let all = REGISTRY.get_or_init(|| {
-            Self::ALL
-                .iter()
-                .map(|&kind| {
-                    let spec = match kind {
-                        ModelKind::MotorThermal => MotorThermalFmu::spec(),
-                        ModelKind::DeratingController => DeratingControllerFmu::spec(),
-                        ModelKind::Vehicle => VehicleFmu::spec(),
-                    };
-                    let guid = spec.guid();
-                    let slots = spec.variables.iter().map(|v| slot_of(v, &spec.variables)).collect();
-                    Registered { kind, spec, guid, slots }
-                })
-                .collect()
-        });
-        &all[self as usize]
+    /// The model's declaration with its GUID and value-reference slots. Built for each
+    /// instance (tens of microseconds beside milliseconds of initialisation) and dropped with
+    /// it: a cache in a static would outlive the library when an importer unloads it.
+    pub fn registered(self) -> Registered {
+        let spec = match self {
+            ModelKind::MotorThermal => MotorThermalFmu::spec(),
+            ModelKind::DeratingController => DeratingControllerFmu::spec(),
+            ModelKind::Vehicle => VehicleFmu::spec(),
+        };
+        let guid = spec.guid();
+        let slots = spec.variables.iter().map(|v| slot_of(v, &spec.variables)).collect();
+        Registered { kind: self, spec, guid, slots }
     }
 
-    pub fn from_guid(guid: &str) -> Option<ModelKind> {
-        Self::ALL.into_iter().find(|k| k.registered().guid == guid)
-    }
-
-    pub fn from_identifier(identifier: &str) -> Option<ModelKind> {
-        Self::ALL.into_iter().find(|k| k.registered().spec.identifier == identifier)
+    /// The declaration of the model whose GUID this is, or why there is none.
+    pub fn for_guid(guid: &str) -> Result<Registered, String> {
+        let mut known = Vec::new();
+        for kind in Self::ALL {
+            let registered = kind.registered();
+            if registered.guid == guid {
+                return Ok(registered);
+            }
+            known.push(format!("{} {}", registered.spec.identifier, registered.guid));
+        }
+        Err(format!("GUID {guid} matches none of this binary's models ({})", known.join(", ")))
     }
 
     /// Whether a serialized model state parses into this model's state type.
@@ -266,8 +264,7 @@ impl ModelKind {
         }
     }
 
-    pub fn build(self, values: &Values, resources: Option<&Path>) -> Result<Box<dyn DynModel>, String> {
-        let spec = &self.registered().spec;
+    pub fn build(self, spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Box<dyn DynModel>, String> {
         Ok(match self {
             ModelKind::MotorThermal => Box::new(MotorThermalFmu::build(spec, values, resources)?),
             ModelKind::DeratingController => Box::new(DeratingControllerFmu::build(spec, values, resources)?),
@@ -287,7 +284,7 @@ mod tests {
         for kind in ModelKind::ALL {
             let registered = kind.registered();
             let mut values = Values::start(&registered.spec);
-            let model = kind.build(&values, None).unwrap();
+            let model = kind.build(&registered.spec, &values, None).unwrap();
             for (group_under_test, bit) in [(OutputGroup::State, STATE_GROUP), (OutputGroup::Feedthrough, FEEDTHROUGH_GROUP)] {
                 for (i, slot) in registered.slots.iter().enumerate() {
                     if slot.group_bits != 0 {
