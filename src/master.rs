@@ -25,6 +25,52 @@ pub enum MasterError {
     /// A component returned fmi2Discard from fmi2DoStep: the run ends there.
     #[error("{0}")]
     Discarded(String),
+    /// A run failed part way: where, and why (its rows up to there were delivered).
+    #[error("stopped at t = {time_s} s: {cause}")]
+    Stopped { time_s: f64, cause: Box<MasterError> },
+    /// The user asked the run to stop (Ctrl-C, SIGTERM).
+    #[error("interrupted at t = {0} s")]
+    Interrupted(f64),
+}
+
+/// Where a run's rows go as they are computed: kept in memory, or written out as they come
+/// (so a run that fails or is interrupted keeps every row it computed).
+pub trait RowSink {
+    /// The column names, once, before the first row.
+    fn header(&mut self, _names: &[String]) -> Result<()> {
+        Ok(())
+    }
+    fn row(&mut self, row: &[f64]) -> Result<()>;
+}
+
+impl RowSink for Vec<Vec<f64>> {
+    fn row(&mut self, row: &[f64]) -> Result<()> {
+        self.push(row.to_vec());
+        Ok(())
+    }
+}
+
+/// A flag the user's signal sets and long runs look at between steps, so that they stop
+/// cleanly (their temporary folders removed, their rows kept) instead of being killed.
+#[derive(Debug, Clone, Default)]
+pub struct Interrupt(Arc<std::sync::atomic::AtomicBool>);
+
+impl Interrupt {
+    pub fn raise(&self) {
+        self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    pub fn is_raised(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// Err(Interrupted) once the flag is raised.
+    pub fn check(&self, time_s: f64) -> Result<()> {
+        if self.is_raised() {
+            return Err(MasterError::Interrupted(time_s));
+        }
+        Ok(())
+    }
 }
 
 pub type Result<T> = std::result::Result<T, MasterError>;
@@ -156,6 +202,8 @@ pub struct System {
     end_time: Option<f64>,
     /// The order components step in under Gauss-Seidel.
     step_order: Vec<usize>,
+    /// Looked at before every step, if set.
+    interrupt: Option<Interrupt>,
 }
 
 /// (component index, variable name) of `component.variable`.
@@ -210,6 +258,7 @@ impl System {
             ticks: 0,
             end_time: None,
             step_order: Vec::new(),
+            interrupt: None,
         };
         system.connect(&file.connections)?;
         for c in &mut system.components {
@@ -510,6 +559,9 @@ impl System {
     /// As `advance` with a step of `h`; a step other than the system's is the last one.
     fn advance_by(&mut self, h: f64) -> Result<()> {
         let t = self.time();
+        if let Some(interrupt) = &self.interrupt {
+            interrupt.check(t)?;
+        }
         let sequential = self.algorithm == Algorithm::GaussSeidel;
         for position in 0..self.components.len() {
             let c = if sequential { self.step_order[position] } else { position };
@@ -614,6 +666,15 @@ impl System {
     /// step gets a shorter last step that lands on it. A component that discards a step
     /// ends the run there: the rows so far come back with the reason.
     pub fn run(&mut self, stop_time: f64, ports: &[String], interval: u64) -> Result<Run> {
+        let mut rows = Vec::new();
+        let stopped = self.run_into(stop_time, ports, interval, &mut rows)?;
+        Ok(Run { rows, stopped })
+    }
+
+    /// `run`, each row handed to `sink` as it is computed; returns why the run ended early,
+    /// if a component discarded a step. An error part way is `Stopped` with its time, the
+    /// rows before it delivered.
+    pub fn run_into(&mut self, stop_time: f64, ports: &[String], interval: u64, sink: &mut dyn RowSink) -> Result<Option<String>> {
         if !(stop_time.is_finite() && stop_time >= self.start_time) {
             return Err(MasterError::System(format!(
                 "stop time {stop_time} must be a number not before the start time {}",
@@ -625,28 +686,48 @@ impl System {
         let interval = interval.max(1);
         check_work(steps, interval)?;
         let handles = self.watch(ports)?;
-        let mut rows = Vec::new();
+        sink.header(&std::iter::once("time".to_string()).chain(ports.iter().cloned()).collect::<Vec<_>>())?;
+        let mut row = vec![0.0; handles.len() + 1];
+        let mut last_row_time = None;
+        let stopped_at = |time_s: f64| move |e: MasterError| MasterError::Stopped { time_s, cause: Box::new(e) };
         for k in 0..=steps {
-            self.propagate()?;
+            self.propagate().map_err(stopped_at(self.time()))?;
             if k % interval == 0 || k == steps {
-                rows.push(std::iter::once(self.time()).chain(handles.iter().map(|&h| self.value(h))).collect());
+                self.read_row(&handles, &mut row);
+                sink.row(&row)?;
+                last_row_time = Some(row[0]);
             }
-            if k < steps {
-                let h = if k < full { self.step } else { last.unwrap_or(self.step) };
-                match self.advance_by(h) {
-                    Ok(()) => {}
-                    Err(MasterError::Discarded(reason)) => {
-                        // The state at the last completed point, so the rows end with it.
-                        if rows.last().is_some_and(|r: &Vec<f64>| r[0] != self.time()) {
-                            rows.push(std::iter::once(self.time()).chain(handles.iter().map(|&h| self.value(h))).collect());
-                        }
-                        return Ok(Run { rows, stopped: Some(reason) });
+            if k == steps {
+                break;
+            }
+            let h = if k < full { self.step } else { last.unwrap_or(self.step) };
+            match self.advance_by(h) {
+                Ok(()) => {}
+                Err(MasterError::Discarded(reason)) => {
+                    // The state at the last completed point, so the rows end with it.
+                    if last_row_time != Some(self.time()) {
+                        self.read_row(&handles, &mut row);
+                        sink.row(&row)?;
                     }
-                    Err(e) => return Err(e),
+                    return Ok(Some(reason));
                 }
+                Err(e @ MasterError::Interrupted(_)) => return Err(e),
+                Err(e) => return Err(stopped_at(self.time())(e)),
             }
         }
-        Ok(Run { rows, stopped: None })
+        Ok(None)
+    }
+
+    fn read_row(&self, handles: &[usize], row: &mut [f64]) {
+        row[0] = self.time();
+        for (value, &h) in row[1..].iter_mut().zip(handles) {
+            *value = self.value(h);
+        }
+    }
+
+    /// Makes `run` and `advance` stop with `Interrupted` once `interrupt` is raised.
+    pub fn set_interrupt(&mut self, interrupt: Interrupt) {
+        self.interrupt = Some(interrupt);
     }
 
     pub fn terminate(&mut self) -> Result<()> {

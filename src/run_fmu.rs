@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use model_description::{Causality, ScalarVariable, VariableKind};
 
 use crate::importer::{Fmu, Instance, LogTarget, StepStatus};
-use crate::master::{check_work, step_plan, MasterError, Result};
+use crate::master::{check_work, step_plan, Interrupt, MasterError, Result, RowSink};
 
 /// One input column: numbers (Real, Integer, Boolean as 0/1, Enumeration) or text (String).
 pub enum Signal {
@@ -102,8 +102,9 @@ pub struct RunFmuOptions {
     pub stop_time: f64,
     pub step: f64,
     pub input: Option<PathBuf>,
-    pub output: Option<PathBuf>,
     pub log: LogTarget,
+    /// Stops the run between two steps once raised.
+    pub interrupt: Option<Interrupt>,
 }
 
 /// What a run gave: the header (time first, then every numeric output), the rows, and why
@@ -114,9 +115,28 @@ pub struct FmuRun {
     pub stopped: Option<String>,
 }
 
-/// Runs the FMU. The CSV, if asked for, holds every row computed, also when the FMU fails
-/// part way (the error is returned after it is written).
+/// Runs the FMU and keeps its rows in memory.
 pub fn run_fmu(options: &RunFmuOptions) -> Result<FmuRun> {
+    struct Collect(Vec<String>, Vec<Vec<f64>>);
+    impl RowSink for Collect {
+        fn header(&mut self, names: &[String]) -> Result<()> {
+            self.0 = names.to_vec();
+            Ok(())
+        }
+        fn row(&mut self, row: &[f64]) -> Result<()> {
+            self.1.push(row.to_vec());
+            Ok(())
+        }
+    }
+    let mut collected = Collect(Vec::new(), Vec::new());
+    let stopped = run_fmu_into(options, &mut collected)?;
+    Ok(FmuRun { header: collected.0, rows: collected.1, stopped })
+}
+
+/// Runs the FMU, each row handed to `sink` as it is computed; returns why the run ended
+/// early, if it did. An error part way is `Stopped` with its time, the rows before it
+/// delivered.
+pub fn run_fmu_into(options: &RunFmuOptions, sink: &mut dyn RowSink) -> Result<Option<String>> {
     if !(options.step.is_finite() && options.step > 0.0 && options.stop_time.is_finite() && options.stop_time >= 0.0) {
         return Err(MasterError::System(format!("step {} and stop time {} must be positive", options.step, options.stop_time)));
     }
@@ -126,63 +146,107 @@ pub fn run_fmu(options: &RunFmuOptions) -> Result<FmuRun> {
     let inputs = options.input.as_deref().map(|p| InputTable::read(p, &fmu)).transpose()?;
     let outputs: Vec<ScalarVariable> = fmu.outputs().filter(|v| !matches!(v.kind, VariableKind::String(_))).cloned().collect();
     let header: Vec<String> = std::iter::once("time".to_string()).chain(outputs.iter().map(|v| v.name.clone())).collect();
-    let mut run = FmuRun { header, rows: Vec::new(), stopped: None };
-    let result = simulate(&fmu, inputs.as_ref(), &outputs, options, &mut run);
-    if let Some(path) = &options.output {
-        std::fs::write(path, csv_text(&run.header, &run.rows)).map_err(|e| MasterError::System(format!("{}: {e}", path.display())))?;
+    sink.header(&header)?;
+    let mut instance = Instance::new(&fmu, "run-fmu", false, options.log.clone())?;
+    let mut t = 0.0;
+    let result = simulate(&mut instance, inputs.as_ref(), &outputs, options, sink, &mut t);
+    match result {
+        Ok(stopped) => Ok(stopped),
+        Err(e @ (MasterError::Interrupted(_) | MasterError::Stopped { .. })) => Err(e),
+        Err(e) => Err(MasterError::Stopped { time_s: t, cause: Box::new(e) }),
     }
-    result.map(|()| run)
 }
 
 fn simulate(
-    fmu: &std::sync::Arc<Fmu>,
+    instance: &mut Instance,
     inputs: Option<&InputTable>,
     outputs: &[ScalarVariable],
     options: &RunFmuOptions,
-    run: &mut FmuRun,
-) -> Result<()> {
-    let mut instance = Instance::new(fmu, "run-fmu", false, options.log.clone())?;
+    sink: &mut dyn RowSink,
+    t: &mut f64,
+) -> Result<Option<String>> {
     instance.setup_experiment(0.0, Some(options.stop_time))?;
     instance.enter_initialization_mode()?;
     if let Some(inputs) = inputs {
-        inputs.apply(&mut instance, 0.0)?;
+        inputs.apply(instance, 0.0)?;
     }
     instance.exit_initialization_mode()?;
     let (full, last) = step_plan(options.stop_time, options.step);
     let steps = full + last.is_some() as u64;
-    let mut t = 0.0;
+    let mut row = vec![0.0; outputs.len() + 1];
+    let mut stopped = None;
     for k in 0..=steps {
         if let Some(inputs) = inputs {
-            inputs.apply(&mut instance, t)?;
+            inputs.apply(instance, *t)?;
         }
-        let mut row = vec![t];
-        for v in outputs {
-            row.push(instance.get_number(v)?);
+        row[0] = *t;
+        for (value, v) in row[1..].iter_mut().zip(outputs) {
+            *value = instance.get_number(v)?;
         }
-        run.rows.push(row);
+        sink.row(&row)?;
         if k == steps {
             break;
         }
+        if let Some(interrupt) = &options.interrupt {
+            interrupt.check(*t)?;
+        }
         let h = if k < full { options.step } else { last.unwrap_or(options.step) };
-        if instance.do_step(t, h)? == StepStatus::Discarded {
-            run.stopped = Some(instance.discard_reason(t));
+        if instance.do_step(*t, h)? == StepStatus::Discarded {
+            stopped = Some(instance.discard_reason(*t));
             break;
         }
         // Points on the grid, not a running sum; the last one is the stop time itself.
-        t = if k + 1 == steps { options.stop_time } else { (k + 1) as f64 * options.step };
+        *t = if k + 1 == steps { options.stop_time } else { (k + 1) as f64 * options.step };
     }
     instance.terminate()?;
-    Ok(())
+    Ok(stopped)
 }
 
-/// Cross-check style CSV: a header of quoted names, then one row of numbers per point
-/// (shortest representation that reads back exactly).
-pub fn csv_text(header: &[String], rows: &[Vec<f64>]) -> String {
-    let mut writer = csv::WriterBuilder::new().quote_style(csv::QuoteStyle::NonNumeric).from_writer(Vec::new());
-    // Writing into memory cannot fail.
-    let _ = writer.write_record(header);
-    for row in rows {
-        let _ = writer.write_record(row.iter().map(|v| format!("{v:?}")));
+/// Rows written as CSV as they come, cross-check style: a header of quoted names, then one
+/// row of numbers per point (the shortest representation that reads back exactly). The csv
+/// writer buffers; `flush` writes out what is left, also after an error part way.
+pub struct CsvRows<W: std::io::Write> {
+    writer: csv::Writer<W>,
+    reader_gone: bool,
+}
+
+impl<W: std::io::Write> CsvRows<W> {
+    pub fn new(destination: W) -> Self {
+        Self { writer: csv::WriterBuilder::new().quote_style(csv::QuoteStyle::NonNumeric).from_writer(destination), reader_gone: false }
     }
-    String::from_utf8(writer.into_inner().unwrap_or_default()).unwrap_or_default()
+
+    /// Whether writing failed because the reader went away (a pipe into `head`): no error
+    /// of the run's.
+    pub fn reader_gone(&self) -> bool {
+        self.reader_gone
+    }
+
+    pub fn flush(&mut self) -> Result<()> {
+        let flushed = self.writer.flush();
+        flushed.map_err(|e| self.failed(e.into()))
+    }
+
+    /// The destination, everything flushed into it.
+    pub fn into_inner(self) -> Result<W> {
+        self.writer.into_inner().map_err(|e| MasterError::System(format!("cannot write the rows: {}", e.error())))
+    }
+
+    fn failed(&mut self, error: csv::Error) -> MasterError {
+        if matches!(error.kind(), csv::ErrorKind::Io(e) if e.kind() == std::io::ErrorKind::BrokenPipe) {
+            self.reader_gone = true;
+        }
+        MasterError::System(format!("cannot write the rows: {error}"))
+    }
+}
+
+impl<W: std::io::Write> RowSink for CsvRows<W> {
+    fn header(&mut self, names: &[String]) -> Result<()> {
+        let written = self.writer.write_record(names);
+        written.map_err(|e| self.failed(e))
+    }
+
+    fn row(&mut self, row: &[f64]) -> Result<()> {
+        let written = self.writer.write_record(row.iter().map(|v| format!("{v:?}")));
+        written.map_err(|e| self.failed(e))
+    }
 }

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use derating::importer::LogTarget;
 use derating::master::{System, SystemFile};
-use derating::run_fmu::{run_fmu, FmuRun, RunFmuOptions};
+use derating::run_fmu::{run_fmu, run_fmu_into, CsvRows, FmuRun, RunFmuOptions};
 
 const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/rules");
 
@@ -34,7 +34,7 @@ fn run(fmu: &Path, stop_time: f64, step: f64, input: Option<&Path>) -> FmuRun {
         stop_time,
         step,
         input: input.map(Path::to_path_buf),
-        output: None,
+        interrupt: None,
         log: LogTarget::Memory(Default::default()),
     })
     .unwrap()
@@ -85,15 +85,19 @@ fn an_fmu_that_asks_to_terminate_ends_the_run_with_its_rows() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = rules_fmu(dir.path());
     let out = dir.path().join("out.csv");
-    let result = run_fmu(&RunFmuOptions {
+    let options = RunFmuOptions {
         fmu: fmu.clone(),
         stop_time: 20.0,
         step: 1.0,
         input: None,
-        output: Some(out.clone()),
         log: LogTarget::Memory(Default::default()),
-    })
-    .unwrap();
+        interrupt: None,
+    };
+    let result = run_fmu(&options).unwrap();
+    let mut csv = CsvRows::new(std::fs::File::create(&out).unwrap());
+    assert_eq!(run_fmu_into(&options, &mut csv).unwrap(), result.stopped);
+    csv.flush().unwrap();
+    drop(csv);
     let reason = result.stopped.clone().expect("stopped at 9 s");
     assert!(reason.contains("asked to terminate at t = 9 s") && reason.contains("fmi2Terminated"), "{reason}");
     assert_eq!(*column(&result, "time").last().unwrap(), 9.0);

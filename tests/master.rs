@@ -8,7 +8,7 @@ use std::process::Command;
 use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
 use derating::importer::{Fmu, LogTarget};
 use derating::master::{MasterError, System, SystemFile};
-use derating::run_fmu::{run_fmu, RunFmuOptions};
+use derating::run_fmu::{run_fmu, run_fmu_into, CsvRows, RunFmuOptions};
 use fmu_core::derating::Strategy;
 use fmu_core::sim::{simulate, RunOptions};
 use fmu_core::track::Track;
@@ -29,8 +29,7 @@ fn run_fmu_simulates_a_foreign_fmu() {
     let fmu = lag_fmu(dir.path());
     let input = dir.path().join("in.csv");
     std::fs::write(&input, "time,u\n0,1\n1,1\n1,3\n3,3\n").unwrap();
-    let out = dir.path().join("out.csv");
-    let options = RunFmuOptions { fmu, stop_time: 3.0, step: 0.1, input: Some(input), output: Some(out.clone()), log: memory_log() };
+    let options = RunFmuOptions { fmu, stop_time: 3.0, step: 0.1, input: Some(input), log: memory_log(), interrupt: None };
     let run = run_fmu(&options).unwrap();
     let (header, rows) = (run.header, run.rows);
     assert_eq!(header, ["time", "y", "z"]);
@@ -42,8 +41,11 @@ fn run_fmu_simulates_a_foreign_fmu() {
     }
     assert_eq!(rows[5][2], 2.0, "feedthrough sees the input of its own point");
     assert_eq!(rows[20][2], 6.0);
-    let text = std::fs::read_to_string(out).unwrap();
-    assert!(text.starts_with("\"time\",\"y\",\"z\"\n"));
+    let mut csv = CsvRows::new(Vec::new());
+    assert_eq!(run_fmu_into(&options, &mut csv).unwrap(), None);
+    let text = String::from_utf8(csv.into_inner().unwrap()).unwrap();
+    assert!(text.starts_with("\"time\",\"y\",\"z\"\n0.0,0.0,2.0\n"), "{text}");
+    assert_eq!(text.lines().count(), 32);
 }
 
 fn two_lags(dir: &Path, algorithm: &str, loop_back: bool) -> SystemFile {

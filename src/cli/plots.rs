@@ -8,7 +8,7 @@ use fmu_core::sim::Sample;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+const FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 /// The plotting backend draws text only with a registered font; ours ships in the binary.
 pub fn register_font() {

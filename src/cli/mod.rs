@@ -1,0 +1,96 @@
+//! The `derating` command line: `args` declares the commands, one module runs each family
+//! of them, `session` holds what they share. Everything here is the program's; the library
+//! (`derating::*`, fmu-core) knows nothing of it.
+
+mod args;
+mod files;
+mod laps;
+mod optimize;
+mod plots;
+mod report;
+mod results;
+mod session;
+mod study;
+mod systems;
+mod thermal;
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::Parser;
+use derating::master::MasterError;
+
+use args::{Cli, Command};
+use laps::Engine;
+use session::{log_target, Interrupted, Session, INTERRUPTED_EXIT_CODE};
+
+/// Failures in what the user gave us exit with 2, a run the user interrupted with 130,
+/// everything else with 1.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let session = Session::start();
+    // An interrupted in-process run unwinds (see `session`): every owner cleans up on the way.
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(&session, cli)));
+    match outcome {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(error)) if matches!(error.downcast_ref::<MasterError>(), Some(MasterError::Interrupted(_))) => {
+            eprintln!("{error:#}");
+            ExitCode::from(INTERRUPTED_EXIT_CODE)
+        }
+        Ok(Err(error)) => {
+            eprintln!("error: {error:#}");
+            if error.downcast_ref::<files::InputError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+        Err(payload) if payload.is::<Interrupted>() => {
+            eprintln!("interrupted");
+            ExitCode::from(INTERRUPTED_EXIT_CODE)
+        }
+        Err(payload) => std::panic::resume_unwind(payload),
+    }
+}
+
+fn run(session: &Session, cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Simulate { laps, strategy, out, no_plots, in_process, fmus, log } => {
+            let engine = if in_process { Engine::InProcess } else { Engine::Fmus { dir: fmus, log: log_target(log.as_deref())? } };
+            laps::simulate_command(session, &laps, strategy, &out, no_plots, &engine)
+        }
+        Command::Aging { laps, r12_factor } => laps::aging_command(session, &laps, r12_factor),
+        Command::RunSystem { system, stop_time, step, print_plan, record, interval, fmus, out, log } => {
+            let args = systems::RunSystemArgs { system, stop_time, step, print_plan, record, interval, fmus, out, log };
+            systems::run_system_command(session, args)
+        }
+        Command::RunFmu { fmu, stop_time, step, input, out, log } => {
+            systems::run_fmu_command(session, fmu, stop_time, step, input, out.as_deref(), log.as_deref())
+        }
+        Command::Export { out, binary } => systems::export_command(&out, binary.as_deref()),
+        Command::SteadyState { speed, torque, coolant, params, json } => {
+            thermal::steady_state_command(speed, torque, coolant, params.as_deref(), json)
+        }
+        Command::Lut { params, json } => thermal::lut_command(params.as_deref(), json),
+        Command::BenchData { circuit, seed, out } => thermal::bench_data_command(circuit, seed, &out),
+        Command::Fit { measurements, validation, population, generations, seed, out, json } => {
+            let settings = nsga2::Settings { population, generations, seed, ..nsga2::Settings::default() };
+            thermal::fit_command(session, &measurements, validation.as_deref(), &settings, &out, json)
+        }
+        Command::Optimize { laps, population, generations, seed, tracks, out } => {
+            optimize::optimize_command(session, &laps, &tracks, population, generations, seed, &out)
+        }
+        Command::Study { tracks, laps, coolant, r12_factor, c2_factor, strategy, params, out, json } => {
+            let grid = study::StudyGrid {
+                tracks: &tracks,
+                laps,
+                coolants_c: &coolant,
+                r12_factors: &r12_factor,
+                c2_factors: &c2_factor,
+                strategy,
+            };
+            study::study_command(session, &grid, params.as_deref(), &out, json)
+        }
+        Command::Params => session::emit(&toml::to_string_pretty(&fmu_core::Params::default())?),
+    }
+}

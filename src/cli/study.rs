@@ -1,0 +1,56 @@
+//! `study`: stints over circuits, coolant temperatures and aged motors, every case with each
+//! strategy, in parallel.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use fmu_core::track::Track;
+
+use super::args::StrategyChoice;
+use super::session::{emit, Session};
+use super::{files, plots, report};
+
+/// What `derating study` varies.
+pub struct StudyGrid<'a> {
+    pub tracks: &'a [PathBuf],
+    pub laps: u32,
+    pub coolants_c: &'a [f64],
+    pub r12_factors: &'a [f64],
+    pub c2_factors: &'a [f64],
+    pub strategy: StrategyChoice,
+}
+
+pub fn study_command(session: &Session, grid: &StudyGrid, params: Option<&Path>, out: &Path, json: bool) -> Result<()> {
+    let params = files::load_params(params)?;
+    let tracks: Vec<Arc<Track>> = load_tracks(grid.tracks)?.into_iter().map(Arc::new).collect();
+    let cases = derating::study::cases(&tracks, grid.laps, grid.coolants_c, grid.r12_factors, grid.c2_factors, &grid.strategy.strategies());
+    for case in &cases {
+        case.check(&params).map_err(|message| files::InputError { path: "command line".into(), message })?;
+    }
+    let bar = session.bar(json, "cases");
+    bar.set_length(cases.len() as u64);
+    let rows = derating::study::run_study(&params, &cases, &|done| bar.set_position(done as u64));
+    bar.finish_and_clear();
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    report::write_rows_csv(&out.join("study.csv"), &rows)?;
+    plots::register_font();
+    plots::study(&out.join("study.png"), &rows, params.plp.critical_c)?;
+    if json {
+        emit(&serde_json::to_string_pretty(&rows)?)?;
+        return Ok(());
+    }
+    emit(&report::study_table(&rows, params.plp.critical_c - 1.0))?;
+    emit(&format!("\nresults in {}/\n", out.display()))
+}
+
+/// The tracks `--tracks` names, in order (a folder's files in name order).
+pub fn load_tracks(paths: &[PathBuf]) -> Result<Vec<Track>> {
+    let mut tracks = Vec::new();
+    for path in paths {
+        for file in files::track_files(path)? {
+            tracks.push(files::load_track(file.as_deref())?);
+        }
+    }
+    Ok(tracks)
+}
