@@ -692,7 +692,13 @@ impl Instance {
         let vr = [variable.value_reference];
         match &variable.kind {
             VariableKind::Real(_) => self.set_real(&vr, &[value]),
-            VariableKind::Integer(_) | VariableKind::Enumeration(_) => self.set_integer(&vr, &[value as i32]),
+            VariableKind::Integer(_) | VariableKind::Enumeration(_) => {
+                // No silent rounding or saturation: an fmi2Integer holds exactly this or nothing.
+                if value.fract() != 0.0 || !(f64::from(i32::MIN)..=f64::from(i32::MAX)).contains(&value) {
+                    return fail(&self.fmu.path, format!("{value} is no fmi2Integer value (`{}`)", variable.name));
+                }
+                self.set_integer(&vr, &[value as i32])
+            }
             VariableKind::Boolean(_) => self.set_boolean(&vr, &[value != 0.0]),
             VariableKind::String(_) => fail(&self.fmu.path, format!("`{}` is a String", variable.name)),
         }

@@ -790,7 +790,9 @@ fn grouped<K: PartialEq>(items: impl Iterator<Item = (K, u32, usize)>) -> Vec<(K
     groups
 }
 
-fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::Value) -> Result<()> {
+/// Sets the start value of variable `name` from a TOML value of its type (an enumeration
+/// also by its item's name).
+pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::Value) -> Result<()> {
     let variable = fmu.variable(name)?.clone();
     let bad = || MasterError::System(format!("{}: start value of `{name}` has the wrong type", fmu.path.display()));
     match (&variable.kind, value) {

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use model_description::{Causality, ScalarVariable, VariableKind};
 
 use crate::importer::{Fmu, Instance, LogTarget, StepStatus};
-use crate::master::{check_work, step_plan, Interrupt, MasterError, Result, RowSink};
+use crate::master::{check_work, set_start, step_plan, Interrupt, MasterError, Result, RowSink};
 
 /// One input column: numbers (Real, Integer, Boolean as 0/1, Enumeration) or text (String).
 pub enum Signal {
@@ -102,6 +102,8 @@ pub struct RunFmuOptions {
     pub stop_time: f64,
     pub step: f64,
     pub input: Option<PathBuf>,
+    /// Start values set after instantiation (parameters, inputs' first values).
+    pub starts: Vec<(String, toml::Value)>,
     pub log: LogTarget,
     /// Stops the run between two steps once raised.
     pub interrupt: Option<Interrupt>,
@@ -146,40 +148,47 @@ pub fn run_fmu_into(options: &RunFmuOptions, sink: &mut dyn RowSink) -> Result<O
     let inputs = options.input.as_deref().map(|p| InputTable::read(p, &fmu)).transpose()?;
     let outputs: Vec<ScalarVariable> = fmu.outputs().filter(|v| !matches!(v.kind, VariableKind::String(_))).cloned().collect();
     let header: Vec<String> = std::iter::once("time".to_string()).chain(outputs.iter().map(|v| v.name.clone())).collect();
-    sink.header(&header)?;
     let mut instance = Instance::new(&fmu, "run-fmu", false, options.log.clone())?;
-    let mut t = 0.0;
-    let result = simulate(&mut instance, inputs.as_ref(), &outputs, options, sink, &mut t);
-    match result {
-        Ok(stopped) => Ok(stopped),
-        Err(e @ (MasterError::Interrupted(_) | MasterError::Stopped { .. })) => Err(e),
-        Err(e) => Err(MasterError::Stopped { time_s: t, cause: Box::new(e) }),
+    let mut reached = None;
+    let result = simulate(&fmu, &mut instance, inputs.as_ref(), (&header, &outputs), options, sink, &mut reached);
+    match (result, reached) {
+        (Ok(stopped), _) => Ok(stopped),
+        // Rows were delivered: say up to where.
+        (Err(e), Some(time_s)) if !matches!(e, MasterError::Interrupted(_)) => Err(MasterError::Stopped { time_s, cause: Box::new(e) }),
+        (Err(e), _) => Err(e),
     }
 }
 
 fn simulate(
+    fmu: &std::sync::Arc<Fmu>,
     instance: &mut Instance,
     inputs: Option<&InputTable>,
-    outputs: &[ScalarVariable],
+    (header, outputs): (&[String], &[ScalarVariable]),
     options: &RunFmuOptions,
     sink: &mut dyn RowSink,
-    t: &mut f64,
+    reached: &mut Option<f64>,
 ) -> Result<Option<String>> {
+    for (name, value) in &options.starts {
+        set_start(instance, fmu, name, value)?;
+    }
     instance.setup_experiment(0.0, Some(options.stop_time))?;
     instance.enter_initialization_mode()?;
     if let Some(inputs) = inputs {
         inputs.apply(instance, 0.0)?;
     }
     instance.exit_initialization_mode()?;
+    sink.header(header)?;
     let (full, last) = step_plan(options.stop_time, options.step);
     let steps = full + last.is_some() as u64;
     let mut row = vec![0.0; outputs.len() + 1];
     let mut stopped = None;
+    let mut t = 0.0;
     for k in 0..=steps {
+        *reached = Some(t);
         if let Some(inputs) = inputs {
-            inputs.apply(instance, *t)?;
+            inputs.apply(instance, t)?;
         }
-        row[0] = *t;
+        row[0] = t;
         for (value, v) in row[1..].iter_mut().zip(outputs) {
             *value = instance.get_number(v)?;
         }
@@ -188,15 +197,15 @@ fn simulate(
             break;
         }
         if let Some(interrupt) = &options.interrupt {
-            interrupt.check(*t)?;
+            interrupt.check(t)?;
         }
         let h = if k < full { options.step } else { last.unwrap_or(options.step) };
-        if instance.do_step(*t, h)? == StepStatus::Discarded {
-            stopped = Some(instance.discard_reason(*t));
+        if instance.do_step(t, h)? == StepStatus::Discarded {
+            stopped = Some(instance.discard_reason(t));
             break;
         }
         // Points on the grid, not a running sum; the last one is the stop time itself.
-        *t = if k + 1 == steps { options.stop_time } else { (k + 1) as f64 * options.step };
+        t = if k + 1 == steps { options.stop_time } else { (k + 1) as f64 * options.step };
     }
     instance.terminate()?;
     Ok(stopped)

@@ -34,6 +34,7 @@ fn run(fmu: &Path, stop_time: f64, step: f64, input: Option<&Path>) -> FmuRun {
         stop_time,
         step,
         input: input.map(Path::to_path_buf),
+        starts: Vec::new(),
         interrupt: None,
         log: LogTarget::Memory(Default::default()),
     })
@@ -91,6 +92,7 @@ fn an_fmu_that_asks_to_terminate_ends_the_run_with_its_rows() {
         step: 1.0,
         input: None,
         log: LogTarget::Memory(Default::default()),
+        starts: Vec::new(),
         interrupt: None,
     };
     let result = run_fmu(&options).unwrap();

@@ -29,7 +29,8 @@ fn run_fmu_simulates_a_foreign_fmu() {
     let fmu = lag_fmu(dir.path());
     let input = dir.path().join("in.csv");
     std::fs::write(&input, "time,u\n0,1\n1,1\n1,3\n3,3\n").unwrap();
-    let options = RunFmuOptions { fmu, stop_time: 3.0, step: 0.1, input: Some(input), log: memory_log(), interrupt: None };
+    let options =
+        RunFmuOptions { fmu, stop_time: 3.0, step: 0.1, input: Some(input), log: memory_log(), starts: Vec::new(), interrupt: None };
     let run = run_fmu(&options).unwrap();
     let (header, rows) = (run.header, run.rows);
     assert_eq!(header, ["time", "y", "z"]);

@@ -230,6 +230,9 @@ pub enum Command {
         /// Inputs: a CSV with `time` and one column per input (linear between rows).
         #[arg(long, value_name = "CSV")]
         input: Option<PathBuf>,
+        /// A start value, NAME=VALUE (a parameter, or an input's first value); repeat for more.
+        #[arg(long, value_name = "NAME=VALUE", value_parser = super::systems::parse_start)]
+        start: Vec<(String, toml::Value)>,
         /// Outputs: time and every output, one row per communication point [default: stdout].
         #[arg(long, value_name = "CSV")]
         out: Option<PathBuf>,

@@ -64,8 +64,8 @@ fn run(session: &Session, cli: Cli) -> Result<()> {
             let args = systems::RunSystemArgs { system, stop_time, step, print_plan, record, interval, fmus, out, log };
             systems::run_system_command(session, args)
         }
-        Command::RunFmu { fmu, stop_time, step, input, out, log } => {
-            systems::run_fmu_command(session, fmu, stop_time, step, input, out.as_deref(), log.as_deref())
+        Command::RunFmu { fmu, stop_time, step, input, start, out, log } => {
+            systems::run_fmu_command(session, systems::RunFmuArgs { fmu, stop_time, step, input, starts: start, out, log })
         }
         Command::Export { out, binary } => systems::export_command(&out, binary.as_deref()),
         Command::SteadyState { speed, torque, coolant, params, json } => {

@@ -17,6 +17,14 @@ use super::session::{log_target, say, Session};
 /// The default experiment of the exported lap system: about five laps of the handling circuit.
 const LAP_SYSTEM_STOP_TIME_S: f64 = 430.0;
 
+/// `NAME=VALUE` of `--start`: the value as TOML (`1.5`, `nan`, `true`, `"text"`), or else the
+/// text itself.
+pub fn parse_start(text: &str) -> std::result::Result<(String, toml::Value), String> {
+    let (name, value) = text.split_once('=').ok_or_else(|| format!("`{text}` is not NAME=VALUE"))?;
+    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}")).ok().and_then(|mut t| t.remove("v"));
+    Ok((name.trim().to_string(), parsed.unwrap_or_else(|| toml::Value::String(value.to_string()))))
+}
+
 /// A file created at its first write: a run that fails before its first row leaves no file
 /// (and an older one of that name untouched).
 struct CreatedOnWrite {
@@ -92,17 +100,21 @@ pub fn run_system_command(session: &Session, args: RunSystemArgs) -> Result<()> 
     finish_rows(rows, outcome)
 }
 
-pub fn run_fmu_command(
-    session: &Session,
-    fmu: PathBuf,
-    stop_time: f64,
-    step: f64,
-    input: Option<PathBuf>,
-    out: Option<&Path>,
-    log: Option<&Path>,
-) -> Result<()> {
-    let options = RunFmuOptions { fmu, stop_time, step, input, log: log_target(log)?, interrupt: Some(session.interrupt.clone()) };
-    let mut rows = csv_destination(out);
+pub struct RunFmuArgs {
+    pub fmu: PathBuf,
+    pub stop_time: f64,
+    pub step: f64,
+    pub input: Option<PathBuf>,
+    pub starts: Vec<(String, toml::Value)>,
+    pub out: Option<PathBuf>,
+    pub log: Option<PathBuf>,
+}
+
+pub fn run_fmu_command(session: &Session, args: RunFmuArgs) -> Result<()> {
+    let RunFmuArgs { fmu, stop_time, step, input, starts, out, log } = args;
+    let log = log_target(log.as_deref())?;
+    let options = RunFmuOptions { fmu, stop_time, step, input, starts, log, interrupt: Some(session.interrupt.clone()) };
+    let mut rows = csv_destination(out.as_deref());
     let outcome = run_fmu_into(&options, &mut rows);
     finish_rows(rows, outcome)
 }

@@ -490,7 +490,7 @@ pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
     "motor.resistance_20c", "Ohm", 1e-07, 100.0, "Phase resistance at 20 degC";
     "motor.copper_temp_coefficient", "1/K", 0.0, 0.01, "Temperature coefficient of the copper resistance";
     "motor.field_weakening_current", "A", 0.0, 100000.0, "Field-weakening d-current at maximum speed (rms)";
-    "motor.end_winding_share", "1", 0.0, 1.0, "Share of the copper loss in the end windings";
+    "motor.end_winding_share", "1", 0.01, 1.0, "Share of the copper loss in the end windings (some, or the end-winding limit means nothing)";
     "motor.iron_loss_linear", "W", 0.0, 10000000.0, "Iron loss coefficient, linear in n/n_max";
     "motor.iron_loss_quadratic", "W", 0.0, 10000000.0, "Iron loss coefficient, quadratic in n/n_max";
     "motor.iron_stator_share", "1", 0.0, 1.0, "Share of the iron loss in the stator (f_fe)";

@@ -334,8 +334,8 @@ impl Instance {
     fn invalid_value(&self, vr: u32, value: f64) -> FmiError {
         let v = &self.variables()[vr as usize];
         match (v.min, v.max) {
-            (Some(min), _) if value < min => FmiError::usage(format!("{value} is below the minimum {min} of `{}`", v.name)),
-            (_, Some(max)) if value > max => FmiError::usage(format!("{value} is above the maximum {max} of `{}`", v.name)),
+            (Some(min), _) if value < min => FmiError::usage(format!("{value:?} is below the minimum {min:?} of `{}`", v.name)),
+            (_, Some(max)) if value > max => FmiError::usage(format!("{value:?} is above the maximum {max:?} of `{}`", v.name)),
             _ => FmiError::usage(format!("{value} is not a valid value for `{}`", v.name)),
         }
     }
