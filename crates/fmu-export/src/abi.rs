@@ -2,8 +2,15 @@
 //!
 //! Each function only translates pointers and calls `Instance`; `dispatch` applies the
 //! call-order table, catches panics (none may cross into the importer) and logs failures.
+//!
+//! # Safety (of every function here)
+//!
+//! The FMI 2.0 contract: a component is null (refused) or a value this library's
+//! fmi2Instantiate returned and fmi2FreeInstance did not free yet, used by one thread at a
+//! time; pointer arguments are null (refused where the standard gives them a meaning) or
+//! point at buffers of the lengths passed, valid for the call; strings are NUL-terminated.
 
-#![allow(non_snake_case, clippy::missing_safety_doc)]
+#![allow(non_snake_case)]
 
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -247,16 +254,20 @@ pub fn resource_directory(uri: &str) -> Option<PathBuf> {
 static TYPES_PLATFORM: &CStr = c"default";
 static VERSION: &CStr = c"2.0";
 
+/// The types platform this binary was compiled for (`default`), a static string.
 #[no_mangle]
 pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
     TYPES_PLATFORM.as_ptr()
 }
 
+/// The FMI version (`2.0`), a static string.
 #[no_mangle]
 pub extern "C" fn fmi2GetVersion() -> *const c_char {
     VERSION.as_ptr()
 }
 
+/// # Safety
+/// Strings null or NUL-terminated, `functions` null or valid for the call (module docs).
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Instantiate(
     instance_name: *const c_char,
@@ -315,6 +326,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
     result.unwrap_or(std::ptr::null_mut())
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
     let mut allowed = false;
@@ -331,6 +344,8 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetDebugLogging(
     c: Component,
@@ -351,6 +366,8 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetupExperiment(
     c: Component,
@@ -367,6 +384,8 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     unsafe { dispatch(c, Function::SetupExperiment, |h| ok(h.instance.setup_experiment(start_time, stop_time))) }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -375,6 +394,8 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> c_int {
     unsafe { dispatch(c, Function::EnterInitializationMode, |h| ok(h.instance.enter_initialization_mode())) }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -383,6 +404,8 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> c_int {
     unsafe { dispatch(c, Function::ExitInitializationMode, |h| ok(h.instance.exit_initialization_mode())) }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Terminate(c: Component) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -391,6 +414,8 @@ pub unsafe extern "C" fn fmi2Terminate(c: Component) -> c_int {
     unsafe { dispatch(c, Function::Terminate, |h| ok(h.instance.terminate())) }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -399,6 +424,8 @@ pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
     unsafe { dispatch(c, Function::Reset, |h| ok(h.instance.reset())) }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *mut f64) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -412,6 +439,8 @@ pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nv
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const ValueReference, nvr: usize, value: *mut c_int) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -425,6 +454,8 @@ pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const ValueReference,
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const ValueReference, nvr: usize, value: *mut FmiBoolean) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -438,6 +469,8 @@ pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const ValueReference,
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const ValueReference, nvr: usize, value: *mut *const c_char) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -457,6 +490,8 @@ pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const ValueReference, 
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *const f64) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -470,6 +505,8 @@ pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const ValueReference, nv
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const ValueReference, nvr: usize, value: *const c_int) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -484,6 +521,8 @@ pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const ValueReference,
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const ValueReference, nvr: usize, value: *const FmiBoolean) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -498,6 +537,8 @@ pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const ValueReference,
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const ValueReference, nvr: usize, value: *const *const c_char) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -512,6 +553,8 @@ pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const ValueReference, 
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -525,6 +568,8 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> 
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -533,6 +578,8 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int
     unsafe { dispatch(c, Function::SetFMUstate, |h| ok(h.instance.restore(h.states.get(state)?))) }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -551,6 +598,8 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) ->
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuState, size: *mut usize) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -565,6 +614,8 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuStat
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, serialized: *mut c_char, size: usize) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -583,6 +634,8 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, se
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, serialized: *const c_char, size: usize, state: *mut FmuState) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -597,6 +650,8 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, serialized: *cons
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: Component,
@@ -617,6 +672,8 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: Component,
@@ -635,6 +692,8 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: Component,
@@ -653,6 +712,8 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2DoStep(
     c: Component,
@@ -666,6 +727,8 @@ pub unsafe extern "C" fn fmi2DoStep(
     unsafe { dispatch(c, Function::DoStep, |h| ok(h.instance.do_step(current_communication_point, step_size))) }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> c_int {
     // Steps are synchronous, so the table never lets this through; kept for the importer.
@@ -684,6 +747,8 @@ fn no_such_status(kind: c_int, type_name: &str) -> FmiError {
     FmiError::discard(format!("status kind {kind} has no {type_name} value here (steps are synchronous)"))
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(c: Component, kind: c_int, value: *mut c_int) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -700,6 +765,8 @@ pub unsafe extern "C" fn fmi2GetStatus(c: Component, kind: c_int, value: *mut c_
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mut f64) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -716,6 +783,8 @@ pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mu
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Component, kind: c_int, _value: *mut c_int) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -724,6 +793,8 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Component, kind: c_int, _value:
     unsafe { dispatch(c, Function::GetIntegerStatus, |_| Err(no_such_status(kind, "Integer"))) }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: *mut FmiBoolean) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
@@ -741,6 +812,8 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: 
     }
 }
 
+/// # Safety
+/// The FMI 2.0 contract of the module docs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStringStatus(c: Component, kind: c_int, _value: *mut *const c_char) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
