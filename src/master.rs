@@ -234,10 +234,20 @@ impl System {
             return Err(MasterError::System(format!("step {step} must be positive")));
         }
         let mut components = Vec::new();
-        let mut loaded: Vec<Arc<Fmu>> = Vec::new();
+        let mut loaded: Vec<(PathBuf, bool)> = Vec::new();
         for def in &file.components {
-            let fmu = Fmu::load_sharing(&base.join(&def.fmu), &loaded)?;
-            loaded.push(fmu.clone());
+            let path = base.join(&def.fmu);
+            let fmu = Fmu::load(&path)?;
+            // The same archive twice is two libraries; one that may be instantiated only once
+            // per process is refused the second time, as the standard asks.
+            let canonical = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
+            if loaded.iter().any(|(p, once)| *once && *p == canonical) {
+                return Err(MasterError::System(format!(
+                    "{}: the FMU can be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess) and is in the system twice",
+                    path.display()
+                )));
+            }
+            loaded.push((canonical, fmu.once_per_process()));
             let mut instance = Instance::new(&fmu, &def.name, false, log.clone())?;
             instance.setup_experiment(start_time, None)?;
             for (name, value) in def.start.iter().map(|(n, v)| (n.clone(), v.clone())).chain(starts(&def.name, &fmu)?) {
@@ -413,10 +423,9 @@ impl System {
 
     /// The propagation plan, level by level. A node's level is one more than the highest of
     /// the nodes it waits on, so the nodes of one level never wait on each other. Each level
-    /// reads its nodes with one call per component and type, then passes values on with one
-    /// call per receiving component: each connection at a level between its source's read
-    /// and the first read that needs it, chosen so that a component's inputs go in as few
-    /// calls as possible.
+    /// reads its nodes with one call per component and type, then passes the values just read
+    /// on with one call per receiving component. (Passing each connection as late as allowed
+    /// saves a call or two per point and nothing measurable: BENCHMARKS.md.)
     fn replan(&mut self) -> Result<()> {
         let depends: Vec<Vec<usize>> = self.nodes.iter().map(|n| n.waits_for.iter().map(|&k| self.connections[k].from).collect()).collect();
         let label = |i: usize| format!("{}.{}", self.components[self.nodes[i].component].name, self.nodes[i].name);
@@ -428,21 +437,7 @@ impl System {
         for &i in &order {
             level[i] = depends[i].iter().map(|&d| level[d] + 1).max().unwrap_or(0);
         }
-        // A watched output keeps its value once its inputs are set, so it joins the first
-        // read of its component (and type) at or after its level: no call of its own.
-        for i in (0..self.nodes.len()).filter(|&i| !self.nodes[i].connected) {
-            let (component, read) = (self.nodes[i].component, self.nodes[i].read);
-            let joinable = (0..self.nodes.len())
-                .filter(|&k| self.nodes[k].connected && self.nodes[k].component == component && self.nodes[k].read == read)
-                .map(|k| level[k])
-                .filter(|&l| l >= level[i])
-                .min();
-            if let Some(l) = joinable {
-                level[i] = l;
-            }
-        }
         let levels = level.iter().copied().max().map_or(0, |m| m + 1);
-        let set_level = self.set_levels(&level, levels);
         let mut plan = Vec::new();
         let mut position = vec![0; self.nodes.len()];
         let mut next_slot = 0;
@@ -457,9 +452,11 @@ impl System {
                 next_slot = slots.end;
                 plan.push(Action::Get { component, read, ints: vec![0; vrs.len()], vrs, nodes, slots });
             }
-            let sinks = (0..self.connections.len())
-                .filter(|&k| set_level[k] == l)
-                .map(|k| (self.connections[k].to_component, self.connections[k].to_vr, self.connections[k].from));
+            let sinks = self
+                .connections
+                .iter()
+                .filter(|k| level[k.from] == l)
+                .map(|k| (k.to_component, k.to_vr, k.from));
             for (component, vrs, nodes) in grouped(sinks) {
                 let sources = nodes.iter().map(|&n| position[n]).collect();
                 plan.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, nodes, sources });
@@ -469,41 +466,6 @@ impl System {
         self.position = position;
         self.plan = plan;
         Ok(())
-    }
-
-    /// The level each connection is passed on at. Connection k may go at any level from its
-    /// source's (sets follow a level's reads) to one before the first read waiting on it (the
-    /// last level if none does: before the step). Per receiving component, the earliest
-    /// deadline among the unplaced connections takes all whose window contains it: the fewest
-    /// calls (interval stabbing).
-    fn set_levels(&self, level: &[usize], levels: usize) -> Vec<usize> {
-        let n = self.connections.len();
-        let start: Vec<usize> = self.connections.iter().map(|k| level[k.from]).collect();
-        let mut deadline = vec![levels.saturating_sub(1); n];
-        for (i, node) in self.nodes.iter().enumerate() {
-            for &k in &node.waits_for {
-                deadline[k] = deadline[k].min(level[i].saturating_sub(1));
-            }
-        }
-        let mut placed = vec![usize::MAX; n];
-        let mut by_deadline: Vec<usize> = (0..n).collect();
-        by_deadline.sort_by_key(|&k| (deadline[k], k));
-        for &k in &by_deadline {
-            if placed[k] != usize::MAX {
-                continue;
-            }
-            let at = deadline[k];
-            for &j in &by_deadline {
-                if placed[j] == usize::MAX
-                    && self.connections[j].to_component == self.connections[k].to_component
-                    && start[j] <= at
-                    && at <= deadline[j]
-                {
-                    placed[j] = at;
-                }
-            }
-        }
-        placed
     }
 
     pub fn time(&self) -> f64 {

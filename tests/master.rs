@@ -259,21 +259,24 @@ fn the_lap_study_through_fmus_agrees_with_the_in_process_run() {
     }
 }
 
-/// The lap system's plan: feedthrough resolved at the same point in five reads and four
-/// writes; the motor's speed waits for its torque so both go in one call.
+/// The lap system's plan: feedthrough resolved at the same point in five reads and five
+/// writes, each input set after its source's read and before the reads that depend on it.
 #[test]
-fn the_lap_plan_makes_the_fewest_calls_feedthrough_allows() {
+fn the_lap_plan_resolves_feedthrough_level_by_level() {
     let fmus = exported_fmus();
     let file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
     let system = System::new(&file, fmus.path(), 0.01, 0.0, memory_log()).unwrap();
     let plan = system.describe_plan();
     assert_eq!(plan.iter().filter(|l| l.starts_with("get ")).count(), 5, "{plan:?}");
-    assert_eq!(plan.iter().filter(|l| l.starts_with("set ")).count(), 4, "{plan:?}");
+    assert_eq!(plan.iter().filter(|l| l.starts_with("set ")).count(), 5, "{plan:?}");
     let position = |line: &str| plan.iter().position(|l| l == line).unwrap_or_else(|| panic!("{line} not in {plan:?}"));
-    let motor_inputs = position("set motor motor_speed<-vehicle.motor_speed motor_torque<-vehicle.motor_torque");
-    assert!(position("get vehicle motor_torque") < motor_inputs && motor_inputs < position("get motor end_winding_copper_loss heat_rotor"));
+    let torque_in = position("set motor motor_torque<-vehicle.motor_torque");
+    assert!(position("get vehicle motor_torque") < torque_in && torque_in < position("get motor end_winding_copper_loss heat_rotor"));
     let controller_inputs = "set controller motor_speed<-vehicle.motor_speed end_winding_temperature<-motor.end_winding_temperature rotor_temperature<-motor.rotor_temperature";
     assert!(position(controller_inputs) < position("get controller allowed_torque_positive allowed_torque_negative"));
+    let limits_in = "set vehicle allowed_torque_positive<-controller.allowed_torque_positive allowed_torque_negative<-controller.allowed_torque_negative";
+    assert!(position("get controller allowed_torque_positive allowed_torque_negative") < position(limits_in));
+    assert!(position(limits_in) < position("get vehicle motor_torque"));
 }
 
 #[test]
@@ -337,49 +340,30 @@ fn every_packaged_fmu_exports_all_34_functions() {
     }
 }
 
-/// FMUs of one binary run on one loaded copy (the exporter's three do); an archive used twice
-/// is one FMU; an FMU that may be instantiated once per process is neither shared nor
-/// instantiated twice.
+/// Each component's FMU is a library of its own, also an archive used twice (two
+/// independent instances); an FMU that may be instantiated only once per process is refused
+/// the second time.
 #[test]
-fn identical_binaries_share_one_library_unless_the_fmu_forbids_it() {
-    let fmus = exported_fmus();
-    let vehicle = Fmu::load(&fmus.path().join("Vehicle.fmu")).unwrap();
-    let motor = Fmu::load_sharing(&fmus.path().join("MotorThermal.fmu"), std::slice::from_ref(&vehicle)).unwrap();
-    assert!(motor.shares_library_with(&vehicle));
-    assert_eq!(motor.description.model_name, "MotorThermal");
+fn an_archive_twice_is_two_libraries_unless_the_fmu_allows_one_instance() {
     let dir = tempfile::tempdir().unwrap();
-    let lag = lag_fmu(dir.path());
-    let first = Fmu::load_sharing(&lag, std::slice::from_ref(&vehicle)).unwrap();
-    assert!(!first.shares_library_with(&vehicle));
-    let again = Fmu::load_sharing(&lag, &[vehicle.clone(), first.clone()]).unwrap();
-    assert!(std::sync::Arc::ptr_eq(&first, &again));
-    // a binary of the same size that differs in one byte (of a log message) is its own library
-    let mut other = std::fs::read(dir.path().join("lag.so")).unwrap();
-    let at = other.windows(12).position(|w| w == b"not settable").unwrap();
-    other[at] = b'N';
-    let changed = dir.path().join("changed.fmu");
-    zip_fmu(
-        &changed,
-        &[
-            ("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()),
-            ("binaries/linux64/lag.so", &other),
-        ],
-    );
-    let second = Fmu::load_sharing(&changed, std::slice::from_ref(&first)).unwrap();
-    assert!(!second.shares_library_with(&first));
-    // the same binary as an FMU that allows one instance per process
+    lag_fmu(dir.path());
+    let twice = "[[components]]\nname = \"a\"\nfmu = \"lag.fmu\"\nstart = { u = 1.0 }\n[[components]]\nname = \"b\"\nfmu = \"lag.fmu\"\nstart = { u = 3.0 }\n";
+    let mut system = System::new(&SystemFile::parse(twice).unwrap(), dir.path(), 0.1, 0.0, memory_log()).unwrap();
+    let rows = system.run(1.0, &["a.y".to_string(), "b.y".to_string()], 1).unwrap().rows;
+    let last = rows.last().unwrap();
+    assert!((last[2] / last[1] - 3.0).abs() < 1e-12, "independent instances: {last:?}");
     let xml = std::fs::read_to_string(Path::new(FIXTURE).join("modelDescription.xml"))
         .unwrap()
         .replace("<CoSimulation ", "<CoSimulation canBeInstantiatedOnlyOncePerProcess=\"true\" ");
-    let once = dir.path().join("once.fmu");
     zip_fmu(
-        &once,
+        &dir.path().join("once.fmu"),
         &[("modelDescription.xml", xml.as_bytes()), ("binaries/linux64/lag.so", &std::fs::read(dir.path().join("lag.so")).unwrap())],
     );
-    let single = Fmu::load_sharing(&once, std::slice::from_ref(&first)).unwrap();
-    assert!(!single.shares_library_with(&first));
-    let error = Fmu::load_sharing(&once, &[single]).err().unwrap().to_string();
+    let once = twice.replace("lag.fmu", "once.fmu");
+    let error = System::new(&SystemFile::parse(&once).unwrap(), dir.path(), 0.1, 0.0, memory_log()).err().unwrap().to_string();
     assert!(error.contains("once per process"), "{error}");
+    let alone = "[[components]]\nname = \"a\"\nfmu = \"once.fmu\"\n";
+    assert!(System::new(&SystemFile::parse(alone).unwrap(), dir.path(), 0.1, 0.0, memory_log()).is_ok());
 }
 
 /// FMUs log printf-style (a format and its arguments): the importer formats them.

@@ -9,17 +9,17 @@ from fmpy.fmi2 import FMU2Slave
 KELVIN = 273.15
 # The Rust master's plan for assets/lap-system.toml with the outputs this loop records:
 # level by level (by direct feedthrough), one getReal per component and level reading its
-# connected and recorded outputs, then one setReal per receiving component, each input as late
-# as the reads that need it allow (the motor's speed waits for its torque). Each set names
-# (input, source output); the source was read earlier in the same level or before.
+# connected and recorded outputs, then one setReal per receiving component with the values
+# that level read. Each set names (input, source output); the source was read just before.
 PLAN = [
     ("get", "vehicle", ["motor_speed", "distance", "vehicle_speed"]),
     ("get", "motor", ["end_winding_temperature", "rotor_temperature"]),
     ("set", "controller", [("motor_speed", "vehicle.motor_speed"), ("end_winding_temperature", "motor.end_winding_temperature"), ("rotor_temperature", "motor.rotor_temperature")]),
+    ("set", "motor", [("motor_speed", "vehicle.motor_speed")]),
     ("get", "controller", ["allowed_torque_positive", "allowed_torque_negative", "normalised_torque_motor"]),
     ("set", "vehicle", [("allowed_torque_positive", "controller.allowed_torque_positive"), ("allowed_torque_negative", "controller.allowed_torque_negative")]),
     ("get", "vehicle", ["motor_torque"]),
-    ("set", "motor", [("motor_speed", "vehicle.motor_speed"), ("motor_torque", "vehicle.motor_torque")]),
+    ("set", "motor", [("motor_torque", "vehicle.motor_torque")]),
     ("get", "motor", ["end_winding_copper_loss", "heat_rotor"]),
     ("set", "controller", [("end_winding_loss", "motor.end_winding_copper_loss"), ("rotor_loss", "motor.heat_rotor")]),
 ]

@@ -1,0 +1,101 @@
+//! An .fmu (or .ssp) archive opened with every entry checked before anything is read or
+//! written.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+use model_description::ModelDescription;
+
+use super::{fail, Result};
+
+/// Refuses archives that would unpack to more than this (zip bombs).
+const MAX_UNPACKED_BYTES: u64 = 2 << 30;
+const MAX_ENTRIES: usize = 100_000;
+
+/// An opened .fmu whose every entry was checked before anything is read or written: none
+/// would escape the unpack folder (absolute paths, `..`, symbolic links) and together they
+/// stay under the size limit.
+pub(super) struct Archive<'a> {
+    path: &'a Path,
+    zip: zip::ZipArchive<std::fs::File>,
+    /// (index, path inside the FMU, is a folder) of every entry.
+    entries: Vec<(usize, PathBuf, bool)>,
+}
+
+impl<'a> Archive<'a> {
+    pub(super) fn open(path: &'a Path) -> Result<Self> {
+        let file = std::fs::File::open(path).or_else(|e| fail(path, format!("cannot open: {e}")))?;
+        let mut zip = zip::ZipArchive::new(file).or_else(|e| fail(path, format!("not a zip archive: {e}")))?;
+        if zip.len() > MAX_ENTRIES {
+            return fail(path, format!("{} entries is more than an FMU needs", zip.len()));
+        }
+        let mut total = 0u64;
+        let mut entries = Vec::with_capacity(zip.len());
+        for i in 0..zip.len() {
+            let entry = zip.by_index_raw(i).or_else(|e| fail(path, format!("entry {i}: {e}")))?;
+            let Some(relative) = entry.enclosed_name() else {
+                return fail(path, format!("entry `{}` would be written outside the FMU's directory", entry.name()));
+            };
+            if entry.is_symlink() {
+                return fail(path, format!("entry `{}` is a symbolic link", entry.name()));
+            }
+            total = total.saturating_add(entry.size());
+            if total > MAX_UNPACKED_BYTES {
+                return fail(path, "unpacks to more than 2 GiB");
+            }
+            entries.push((i, relative, entry.is_dir()));
+        }
+        Ok(Self { path, zip, entries })
+    }
+
+    /// The index of the file entry at `relative`.
+    pub(super) fn find(&self, relative: &Path) -> Option<usize> {
+        self.entries.iter().find(|(_, r, is_dir)| !is_dir && r == relative).map(|&(i, _, _)| i)
+    }
+
+    /// Streams entry `i` into `out`, at most its declared size (+1 to notice a lie), so a
+    /// forged header cannot flood the disk or the memory.
+    pub(super) fn copy(&mut self, i: usize, out: &mut impl Write) -> Result<()> {
+        let mut entry = self.zip.by_index(i).or_else(|e| fail(self.path, format!("entry {i}: {e}")))?;
+        let declared = entry.size();
+        let name = entry.name().to_string();
+        let copied = std::io::copy(&mut (&mut entry).take(declared + 1), out).or_else(|e| fail(self.path, format!("{name}: {e}")))?;
+        if copied > declared {
+            return fail(self.path, format!("entry `{name}` is larger than its header says"));
+        }
+        Ok(())
+    }
+
+    pub(super) fn read(&mut self, i: usize) -> Result<Vec<u8>> {
+        let declared = self.zip.by_index_raw(i).map_or(0, |e| e.size());
+        let mut bytes = Vec::with_capacity(declared.min(MAX_UNPACKED_BYTES) as usize);
+        self.copy(i, &mut bytes)?;
+        Ok(bytes)
+    }
+
+    /// Its modelDescription.xml, read and checked.
+    pub(super) fn model_description(&mut self) -> Result<ModelDescription> {
+        let path = self.path;
+        let Some(i) = self.find(Path::new("modelDescription.xml")) else { return fail(path, "no modelDescription.xml") };
+        let xml = String::from_utf8(self.read(i)?).or_else(|_| fail(path, "modelDescription.xml is not UTF-8"))?;
+        ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))
+    }
+
+    /// Writes every entry below `into`.
+    pub(super) fn unpack(&mut self, into: &Path) -> Result<()> {
+        for (i, relative, is_dir) in std::mem::take(&mut self.entries) {
+            let target = into.join(&relative);
+            let folder = if is_dir { Some(target.as_path()) } else { target.parent() };
+            if let Some(folder) = folder {
+                std::fs::create_dir_all(folder).or_else(|e| fail(self.path, format!("{}: {e}", folder.display())))?;
+            }
+            if is_dir {
+                continue;
+            }
+            let mut out = std::fs::File::create(&target).or_else(|e| fail(self.path, format!("{}: {e}", target.display())))?;
+            self.copy(i, &mut out)?;
+            out.flush().or_else(|e| fail(self.path, format!("{}: {e}", target.display())))?;
+        }
+        Ok(())
+    }
+}
