@@ -38,10 +38,10 @@ fn main() {
 
 fn load_only(dir: &std::path::Path) -> f64 {
     let start = Instant::now();
-    // as a system loads them: the three byte-identical binaries share one library
+    // as a system loads them: each FMU unpacked and loaded on its own
     let mut loaded = Vec::new();
     for name in ["Vehicle", "DeratingController", "MotorThermal"] {
-        loaded.push(derating::importer::Fmu::load_sharing(&dir.join(format!("{name}.fmu")), &loaded).unwrap());
+        loaded.push(derating::importer::Fmu::load(&dir.join(format!("{name}.fmu"))).unwrap());
     }
     drop(loaded);
     start.elapsed().as_secs_f64()

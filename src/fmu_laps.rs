@@ -6,49 +6,47 @@
 use std::path::Path;
 
 use fmu_core::derating::Strategy;
-use fmu_core::params::{leaves, rad_s_to_rpm};
+use fmu_core::params::{leaves, parameter_info, quantity_name};
 use fmu_core::sim::{time_limit_s, LapRecorder, Sample, SimResult};
 use fmu_core::thermal::NodeTemps;
 use fmu_core::track::Track;
 use fmu_core::vehicle::Vehicle;
 use fmu_core::Params;
-use model_description::{Causality, ModelDescription, VariableKind};
+use model_description::{Causality, DisplayUnit, ModelDescription, ScalarVariable, VariableKind};
 
 use crate::importer::{Fmu, LogTarget};
 use crate::master::{MasterError, Result, System, SystemFile, LAP_SYSTEM_TOML};
 
-const KELVIN: f64 = 273.15;
-
-/// The core value of an FMU parameter, converted to the unit the FMU declares.
-fn fmu_value(unit: Option<&str>, relative: bool, core_path: &str, core: f64) -> f64 {
-    match (unit, core_path) {
-        // A difference (relativeQuantity) in K is the same number in degC.
-        (Some("K"), p) if p.ends_with("_c") && !relative => core + KELVIN,
-        (Some("rad/s"), p) if p.ends_with("_rpm") => fmu_core::params::rpm_to_rad_s(core),
-        (Some("m/s"), p) if p.ends_with("_kmh") => core / 3.6,
-        _ => core,
+/// `value` in `from_unit` as a value of `variable` in the unit it declares, through the
+/// display units its modelDescription.xml declares (the same unit needs none).
+fn to_declared_unit(description: &ModelDescription, variable: &ScalarVariable, value: f64, from_unit: &str) -> Result<f64> {
+    let VariableKind::Real(real) = &variable.kind else { return Ok(value) };
+    match real.unit.as_deref() {
+        None => Ok(value),
+        Some(unit) if unit == from_unit => Ok(value),
+        Some(unit) => description
+            .display_unit(unit, from_unit)
+            .map(|display| display.to_unit(value, real.relative_quantity == Some(true)))
+            .ok_or_else(|| MasterError::System(format!("`{}` is in {unit}, which declares no display unit {from_unit}", variable.name))),
     }
 }
 
-/// Start values for every FMU parameter that corresponds to a core parameter.
-fn parameter_starts(description: &ModelDescription, params: &Params) -> Vec<(String, toml::Value)> {
+/// Start values for every FMU parameter that is a core parameter: matched by the one naming
+/// rule (`quantity_name`), converted from the core's unit to the unit the FMU declares.
+fn parameter_starts(description: &ModelDescription, params: &Params) -> Result<Vec<(String, toml::Value)>> {
     let tree = serde_json::to_value(params).expect("parameters serialise");
     let core = leaves(&tree);
-    // Each core path under the names an FMU may give it (the path without its unit suffix).
-    let mut by_name: std::collections::HashMap<&str, (&str, &serde_json::Value)> = std::collections::HashMap::new();
-    for (path, value) in &core {
-        for name in [path.as_str(), path.trim_end_matches("_c"), path.trim_end_matches("_rpm"), path.trim_end_matches("_kmh")] {
-            by_name.entry(name).or_insert((path.as_str(), value));
-        }
-    }
+    let by_name: std::collections::HashMap<&str, (&str, &serde_json::Value)> =
+        core.iter().map(|(path, value)| (quantity_name(path), (path.as_str(), value))).collect();
     let mut starts = Vec::new();
     for v in description.model_variables.variables.iter().filter(|v| v.causality() == Causality::Parameter) {
         let Some(&(path, value)) = by_name.get(v.name.as_str()) else {
             continue;
         };
         let start = match (&v.kind, value) {
-            (VariableKind::Real(r), serde_json::Value::Number(n)) => {
-                toml::Value::Float(fmu_value(r.unit.as_deref(), r.relative_quantity == Some(true), path, n.as_f64().unwrap_or(f64::NAN)))
+            (VariableKind::Real(_), serde_json::Value::Number(n)) => {
+                let core_unit = parameter_info(path).map_or("1", |info| info.unit);
+                toml::Value::Float(to_declared_unit(description, v, n.as_f64().unwrap_or(f64::NAN), core_unit)?)
             }
             (VariableKind::Integer(_), serde_json::Value::Number(n)) => toml::Value::Integer(n.as_i64().unwrap_or(0)),
             (VariableKind::Boolean(_), serde_json::Value::Bool(b)) => toml::Value::Boolean(*b),
@@ -56,7 +54,7 @@ fn parameter_starts(description: &ModelDescription, params: &Params) -> Vec<(Str
         };
         starts.push((v.name.clone(), start));
     }
-    starts
+    Ok(starts)
 }
 
 /// The enumeration value of `item` in the type `type_name`, from the description.
@@ -68,39 +66,65 @@ pub struct FmuRunOptions<'a> {
     pub log: LogTarget,
 }
 
-/// The outputs a lap study reads at each communication point, in the order of `row`.
-const WATCHED: [&str; 20] = [
-    "vehicle.distance",
-    "vehicle.vehicle_speed",
-    "vehicle.desired_speed",
-    "vehicle.motor_speed",
-    "vehicle.motor_torque",
-    "controller.max_torque",
-    "controller.allowed_torque_positive",
-    "controller.allowed_torque_negative",
-    "controller.normalised_torque_motor",
-    "controller.normalised_torque_generator",
-    "controller.derating_active",
-    "controller.load_ratio",
-    "controller.learning_factor",
-    "motor.end_winding_temperature",
-    "motor.stator_temperature",
-    "motor.rotor_temperature",
-    "motor.end_winding_copper_loss",
-    "motor.total_loss",
-    "motor.electrical_power",
-    "controller.safety_limiting",
+/// The outputs a lap study reads at each communication point, in the order of `row`, with
+/// the unit `Sample` has them in (converted from the unit each FMU declares).
+const WATCHED: [(&str, &str); 20] = [
+    ("vehicle.distance", "m"),
+    ("vehicle.vehicle_speed", "km/h"),
+    ("vehicle.desired_speed", "km/h"),
+    ("vehicle.motor_speed", "rpm"),
+    ("vehicle.motor_torque", "N.m"),
+    ("controller.max_torque", "N.m"),
+    ("controller.allowed_torque_positive", "N.m"),
+    ("controller.allowed_torque_negative", "N.m"),
+    ("controller.normalised_torque_motor", "1"),
+    ("controller.normalised_torque_generator", "1"),
+    ("controller.derating_active", "1"),
+    ("controller.load_ratio", "1"),
+    ("controller.learning_factor", "1"),
+    ("motor.end_winding_temperature", "degC"),
+    ("motor.stator_temperature", "degC"),
+    ("motor.rotor_temperature", "degC"),
+    ("motor.end_winding_copper_loss", "W"),
+    ("motor.total_loss", "W"),
+    ("motor.electrical_power", "W"),
+    ("controller.safety_limiting", "1"),
 ];
 
-/// The row of a communication point from the watched outputs (SI from the FMUs, the
-/// units of `Sample` out).
+/// The display unit each watched output is converted to, if its declared unit is another.
+fn watched_conversions(system: &mut System) -> Result<Vec<Option<DisplayUnit>>> {
+    WATCHED
+        .iter()
+        .map(|&(port, wanted)| {
+            let (component, name) = port.split_once('.').expect("component.variable");
+            let instance = system.component(component).ok_or_else(|| MasterError::System(format!("no component `{component}`")))?;
+            let description = &instance.fmu().description;
+            let variable = instance.fmu().variable(name)?;
+            let declared = match &variable.kind {
+                VariableKind::Real(real) => real.unit.as_deref(),
+                _ => None,
+            };
+            match declared {
+                None => Ok(None),
+                Some(unit) if unit == wanted => Ok(None),
+                Some(unit) => description
+                    .display_unit(unit, wanted)
+                    .cloned()
+                    .map(Some)
+                    .ok_or_else(|| MasterError::System(format!("`{port}` is in {unit}, which declares no display unit {wanted}"))),
+            }
+        })
+        .collect()
+}
+
+/// The row of a communication point from the watched outputs, in `Sample`'s units.
 fn row(time_s: f64, w: &[f64; WATCHED.len()]) -> Sample {
     Sample {
         time_s,
         distance_m: w[0],
-        speed_kmh: w[1] * 3.6,
-        desired_speed_kmh: w[2] * 3.6,
-        motor_speed_rpm: rad_s_to_rpm(w[3]),
+        speed_kmh: w[1],
+        desired_speed_kmh: w[2],
+        motor_speed_rpm: w[3],
         motor_torque_nm: w[4],
         max_torque_nm: w[5],
         allowed_positive_nm: w[6],
@@ -111,9 +135,9 @@ fn row(time_s: f64, w: &[f64; WATCHED.len()]) -> Sample {
         safety_limiting: w[19] != 0.0,
         load_ratio: w[11],
         learning_factor: w[12],
-        end_winding_c: w[13] - KELVIN,
-        stator_c: w[14] - KELVIN,
-        rotor_c: w[15] - KELVIN,
+        end_winding_c: w[13],
+        stator_c: w[14],
+        rotor_c: w[15],
         end_winding_loss_w: w[16],
         total_loss_w: w[17],
         electrical_power_w: w[18],
@@ -131,17 +155,20 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
         .transpose()?;
     let starts = |component: &str, fmu: &Fmu| -> Result<Vec<(String, toml::Value)>> {
         let description = &fmu.description;
-        let mut starts = parameter_starts(description, params);
-        let inlet = toml::Value::Float(params.sim.coolant_inlet_c + KELVIN);
+        let mut starts = parameter_starts(description, params)?;
+        let inlet = || -> Result<toml::Value> {
+            let variable = fmu.variable("coolant_inlet_temperature")?;
+            Ok(toml::Value::Float(to_declared_unit(description, variable, params.sim.coolant_inlet_c, "degC")?))
+        };
         match component {
             "controller" => {
                 let value = description
                     .enumeration_value("Strategy", strategy.name())
                     .ok_or_else(|| MasterError::System(format!("{}: no strategy `{}`", fmu.path.display(), strategy.name())))?;
                 starts.push(("strategy".into(), toml::Value::Integer(value.into())));
-                starts.push(("coolant_inlet_temperature".into(), inlet));
+                starts.push(("coolant_inlet_temperature".into(), inlet()?));
             }
-            "motor" => starts.push(("coolant_inlet_temperature".into(), inlet)),
+            "motor" => starts.push(("coolant_inlet_temperature".into(), inlet()?)),
             "vehicle" => {
                 starts.push(("nominal_step".into(), toml::Value::Float(params.sim.dt)));
                 if let Some(track) = &track_file {
@@ -167,13 +194,16 @@ pub fn simulate_through_fmus(
 ) -> Result<SimResult> {
     let mut system = lap_system(params, strategy, options)?;
     let limit = time_limit_s(&Vehicle::new(params, track), params.sim.laps);
-    let handles = system.watch(&WATCHED)?;
+    let ports: Vec<&str> = WATCHED.iter().map(|(port, _)| *port).collect();
+    let handles = system.watch(&ports)?;
+    let conversions = watched_conversions(&mut system)?;
     let mut watched = [0.0; WATCHED.len()];
     let mut recorder = LapRecorder::new(params, track.length(), limit, options.record_every, progress);
     let mut pending: Option<Sample> = None;
     let last = loop {
-        for (value, &handle) in watched.iter_mut().zip(&handles) {
-            *value = system.value(handle);
+        for ((value, &handle), conversion) in watched.iter_mut().zip(&handles).zip(&conversions) {
+            let declared = system.value(handle);
+            *value = conversion.as_ref().map_or(declared, |display| display.to_display(declared, false));
         }
         let now = row(system.time(), &watched);
         if let Some(previous) = pending.take() {

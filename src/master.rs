@@ -452,11 +452,7 @@ impl System {
                 next_slot = slots.end;
                 plan.push(Action::Get { component, read, ints: vec![0; vrs.len()], vrs, nodes, slots });
             }
-            let sinks = self
-                .connections
-                .iter()
-                .filter(|k| level[k.from] == l)
-                .map(|k| (k.to_component, k.to_vr, k.from));
+            let sinks = self.connections.iter().filter(|k| level[k.from] == l).map(|k| (k.to_component, k.to_vr, k.from));
             for (component, vrs, nodes) in grouped(sinks) {
                 let sources = nodes.iter().map(|&n| position[n]).collect();
                 plan.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, nodes, sources });

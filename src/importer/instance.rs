@@ -7,7 +7,10 @@ use std::io::Write;
 use std::sync::Arc;
 
 use fmi2::{CallbackFunctions, Component, Status};
-use fmi2::{DISCARD as FMI2_DISCARD, FATAL as FMI2_FATAL, LAST_SUCCESSFUL_TIME as FMI2_LAST_SUCCESSFUL_TIME, STATUS_NAMES, TERMINATED as FMI2_TERMINATED};
+use fmi2::{
+    DISCARD as FMI2_DISCARD, FATAL as FMI2_FATAL, LAST_SUCCESSFUL_TIME as FMI2_LAST_SUCCESSFUL_TIME, STATUS_NAMES,
+    TERMINATED as FMI2_TERMINATED,
+};
 use model_description::{ScalarVariable, VariableKind};
 
 use super::{fail, status_name, Fmu, LogTarget, Result};

@@ -132,4 +132,3 @@ pub fn status_name(status: c_int) -> String {
         None => format!("an unknown status ({status})"),
     }
 }
-

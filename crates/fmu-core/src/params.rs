@@ -543,6 +543,20 @@ pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
     "sim.fluctuation_bin_rpm", "rpm", 0.1, 100000.0, "Speed bin width of the fluctuation number";
 };
 
+/// Unit suffixes of parameter paths (`critical_c`, `max_speed_rpm`): the unit in the name.
+const UNIT_SUFFIXES: [&str; 3] = ["_c", "_rpm", "_kmh"];
+
+/// A parameter path without its unit suffix: the name under which an interface that declares
+/// units (the FMUs) offers the quantity. The one naming rule both sides of it follow.
+pub fn quantity_name(path: &str) -> &str {
+    UNIT_SUFFIXES.iter().find_map(|suffix| path.strip_suffix(suffix)).unwrap_or(path)
+}
+
+/// The entry of the parameter table for `path`.
+pub fn parameter_info(path: &str) -> Option<&'static ParamInfo> {
+    PARAMETER_INFO.iter().find(|info| info.path == path)
+}
+
 /// Every leaf of a serialised parameter tree as (dotted path, value).
 pub fn leaves(value: &serde_json::Value) -> Vec<(String, serde_json::Value)> {
     fn walk(prefix: &str, value: &serde_json::Value, out: &mut Vec<(String, serde_json::Value)>) {

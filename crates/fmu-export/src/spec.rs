@@ -134,16 +134,6 @@ impl Variable {
     }
 }
 
-/// The FMU parameter name of a core path: unit suffixes go, since the unit is declared.
-fn fmu_parameter_name(path: &str) -> String {
-    for suffix in ["_c", "_rpm", "_kmh"] {
-        if let Some(stem) = path.strip_suffix(suffix) {
-            return stem.to_string();
-        }
-    }
-    path.to_string()
-}
-
 /// Parameters of the core's tree whose path starts with one of `prefixes`, with the
 /// defaults as start values.
 pub fn core_parameters(prefixes: &[&str]) -> Vec<Variable> {
@@ -161,7 +151,7 @@ pub fn core_parameters(prefixes: &[&str]) -> Vec<Variable> {
                 serde_json::Value::Number(n) => (Kind::Integer, n.as_f64().unwrap()),
                 other => panic!("parameter {} has an unsupported type: {other}", info.path),
             };
-            let mut v = Variable::parameter(&fmu_parameter_name(info.path), kind.clone(), start, info.description);
+            let mut v = Variable::parameter(fmu_core::params::quantity_name(info.path), kind.clone(), start, info.description);
             // The core's range, in the FMU's unit (a parameter outside it is refused at
             // initialisation, naming it).
             if kind != Kind::Boolean {
@@ -488,5 +478,28 @@ impl ModelSpec {
         let mut description = self.description_without_guid();
         description.guid = self.guid();
         description
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The conversions the models compute with and the display units the XML declares are
+    /// written apart (the models' on the hot path in fmu-core's own arithmetic): they agree,
+    /// so an importer converting by the declared units gets the values the models use.
+    #[test]
+    fn conversions_agree_with_the_declared_display_units() {
+        for core_unit in ["degC", "rpm", "km/h"] {
+            let (unit, conversion) = Conversion::for_core_unit(core_unit);
+            let declared = unit_definition(unit);
+            let display = declared.display_units.iter().find(|d| d.name == core_unit).expect("declared as a display unit");
+            assert_eq!(display_unit_of(unit).as_deref(), Some(core_unit));
+            for core in [-40.0, 0.0, 65.0, 180.0, 8000.0, 20000.0] {
+                let fmu = conversion.to_fmu(core);
+                assert!((fmu - display.to_unit(core, false)).abs() <= 1e-12 * fmu.abs().max(1.0), "{core_unit} {core}");
+                assert!((conversion.to_core(fmu) - display.to_display(fmu, false)).abs() <= 1e-12 * core.abs().max(1.0));
+            }
+        }
     }
 }

@@ -137,6 +137,21 @@ pub struct DisplayUnit {
     pub offset: Option<f64>,
 }
 
+impl DisplayUnit {
+    /// A value in this display unit as a value in its unit. A relative quantity (a
+    /// difference, `relativeQuantity="true"`) takes no offset.
+    pub fn to_unit(&self, display: f64, relative: bool) -> f64 {
+        let offset = if relative { 0.0 } else { self.offset.unwrap_or(0.0) };
+        (display - offset) / self.factor.unwrap_or(1.0)
+    }
+
+    /// A value in its unit as a value in this display unit.
+    pub fn to_display(&self, value: f64, relative: bool) -> f64 {
+        let offset = if relative { 0.0 } else { self.offset.unwrap_or(0.0) };
+        self.factor.unwrap_or(1.0) * value + offset
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct TypeDefinitions {
     #[serde(rename = "SimpleType", default)]
@@ -506,6 +521,12 @@ impl ModelDescription {
     /// The value of item `item` of the enumeration type `type_name`.
     pub fn enumeration_value(&self, type_name: &str, item: &str) -> Option<i32> {
         self.enumeration_type(type_name)?.items.iter().find(|i| i.name == item).map(|i| i.value)
+    }
+
+    /// The display unit `display` of unit `unit` as the unit definitions declare it.
+    pub fn display_unit(&self, unit: &str, display: &str) -> Option<&DisplayUnit> {
+        let units = self.unit_definitions.as_ref()?;
+        units.units.iter().find(|u| u.name == unit)?.display_units.iter().find(|d| d.name == display)
     }
 
     pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
