@@ -202,8 +202,9 @@ fn attributes(e: &BytesStart) -> Result<BTreeMap<String, String>> {
     let mut out = BTreeMap::new();
     for a in e.attributes() {
         let a = a.map_err(|e| bad(format!("SystemStructure.ssd: {e}")))?;
-        let key = String::from_utf8_lossy(a.key.local_name().as_ref()).into_owned();
-        let value = a.unescape_value().map_err(|e| bad(format!("SystemStructure.ssd: {e}")))?.into_owned();
+        let key = a.key.local_name().as_ref().to_string();
+        let value =
+            a.normalized_value(quick_xml::XmlVersion::Implicit1_0).map_err(|e| bad(format!("SystemStructure.ssd: {e}")))?.into_owned();
         out.insert(key, value);
     }
     Ok(out)
@@ -224,7 +225,7 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
             Event::Start(e) => (e, true),
             Event::Empty(e) => (e, false),
             Event::End(e) => {
-                if e.local_name().as_ref() == b"System" {
+                if e.local_name().as_ref() == "System" {
                     depth_in_system = depth_in_system.saturating_sub(1);
                 }
                 continue;
@@ -234,7 +235,7 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
         };
         let name = e.local_name();
         match name.as_ref() {
-            b"System" => {
+            "System" => {
                 if depth_in_system > 0 {
                     return Err(bad("SystemStructure.ssd: nested <ssd:System> elements are not supported"));
                 }
@@ -242,7 +243,7 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
                     depth_in_system += 1;
                 }
             }
-            b"Component" => {
+            "Component" => {
                 let a = attributes(e)?;
                 let kind = a.get("type").map(String::as_str).unwrap_or("application/x-fmu-sharedlibrary");
                 if kind != "application/x-fmu-sharedlibrary" {
@@ -252,7 +253,7 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
                 let source = a.get("source").ok_or_else(|| bad(format!("SystemStructure.ssd: component `{component}` has no source")))?;
                 components.push(ComponentFile { name: component.clone(), fmu: PathBuf::from(source), start: BTreeMap::new() });
             }
-            b"ParameterBinding" => {
+            "ParameterBinding" => {
                 let a = attributes(e)?;
                 let Some(component) = components.last_mut() else {
                     return Err(bad("SystemStructure.ssd: a system-level <ssd:ParameterBinding> is not supported"));
@@ -263,7 +264,7 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
                 let ssv = std::fs::read_to_string(base.join(source)).map_err(|e| bad(format!("{source}: {e}")))?;
                 component.start.extend(read_ssv(&ssv, source)?);
             }
-            b"Connection" => {
+            "Connection" => {
                 let a = attributes(e)?;
                 let port = |element: &str, connector: &str| -> Result<String> {
                     match (a.get(element), a.get(connector)) {
@@ -273,14 +274,14 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
                 };
                 connections.push(ConnectionFile { from: port("startElement", "startConnector")?, to: port("endElement", "endConnector")? });
             }
-            b"Master" => {
+            "Master" => {
                 if let Some(name) = attributes(e)?.get("algorithm") {
                     algorithm = crate::master::Algorithm::from_name(name)
                         .ok_or_else(|| bad(format!("SystemStructure.ssd: unknown algorithm `{name}`")))?;
                 }
             }
-            b"SignalDictionary" | b"SignalDictionaryReference" | b"ParameterMapping" => {
-                return Err(bad(format!("SystemStructure.ssd: <ssd:{}> is not supported", String::from_utf8_lossy(name.as_ref()))));
+            "SignalDictionary" | "SignalDictionaryReference" | "ParameterMapping" => {
+                return Err(bad(format!("SystemStructure.ssd: <ssd:{}> is not supported", name.as_ref())));
             }
             _ => {}
         }
@@ -306,18 +307,18 @@ fn read_ssv(text: &str, source: &str) -> Result<Vec<(String, toml::Value)>> {
         let a = attributes(e)?;
         let value = || a.get("value").cloned().ok_or_else(|| bad(format!("{source}: a value without `value`")));
         let parsed = match e.local_name().as_ref() {
-            b"Parameter" => {
+            "Parameter" => {
                 current = a.get("name").cloned();
                 continue;
             }
-            b"Real" => toml::Value::Float(
+            "Real" => toml::Value::Float(
                 value()?.parse().map_err(|_| bad(format!("{source}: `{}` is not a number", value().unwrap_or_default())))?,
             ),
-            b"Integer" => toml::Value::Integer(
+            "Integer" => toml::Value::Integer(
                 value()?.parse().map_err(|_| bad(format!("{source}: `{}` is not an integer", value().unwrap_or_default())))?,
             ),
-            b"Boolean" => toml::Value::Boolean(matches!(value()?.as_str(), "true" | "1")),
-            b"String" | b"Enumeration" => toml::Value::String(value()?),
+            "Boolean" => toml::Value::Boolean(matches!(value()?.as_str(), "true" | "1")),
+            "String" | "Enumeration" => toml::Value::String(value()?),
             _ => continue,
         };
         let name = current.take().ok_or_else(|| bad(format!("{source}: a value outside <ssv:Parameter>")))?;

@@ -22,6 +22,11 @@ pub(super) struct Archive<'a> {
     entries: Vec<(usize, PathBuf, bool)>,
 }
 
+/// An entry's name for messages (zip decodes names, and a name may not decode).
+fn entry_name(entry: &zip::read::ZipFile<'_, impl Read>) -> String {
+    entry.name().map_or_else(|e| format!("<a name that does not decode: {e}>"), |n| n.into_owned())
+}
+
 impl<'a> Archive<'a> {
     pub(super) fn open(path: &'a Path) -> Result<Self> {
         let file = std::fs::File::open(path).or_else(|e| fail(path, format!("cannot open: {e}")))?;
@@ -33,11 +38,13 @@ impl<'a> Archive<'a> {
         let mut entries = Vec::with_capacity(zip.len());
         for i in 0..zip.len() {
             let entry = zip.by_index_raw(i).or_else(|e| fail(path, format!("entry {i}: {e}")))?;
-            let Some(relative) = entry.enclosed_name() else {
-                return fail(path, format!("entry `{}` would be written outside the FMU's directory", entry.name()));
+            // An absolute name is refused as it stands, not read as a relative one.
+            let absolute = entry.name().is_ok_and(|n| n.starts_with(['/', '\\']));
+            let Some(relative) = entry.enclosed_name().filter(|_| !absolute) else {
+                return fail(path, format!("entry `{}` would be written outside the FMU's directory", entry_name(&entry)));
             };
             if entry.is_symlink() {
-                return fail(path, format!("entry `{}` is a symbolic link", entry.name()));
+                return fail(path, format!("entry `{}` is a symbolic link", entry_name(&entry)));
             }
             total = total.saturating_add(entry.size());
             if total > MAX_UNPACKED_BYTES {
@@ -58,7 +65,7 @@ impl<'a> Archive<'a> {
     pub(super) fn copy(&mut self, i: usize, out: &mut impl Write) -> Result<()> {
         let mut entry = self.zip.by_index(i).or_else(|e| fail(self.path, format!("entry {i}: {e}")))?;
         let declared = entry.size();
-        let name = entry.name().to_string();
+        let name = entry_name(&entry);
         let copied = std::io::copy(&mut (&mut entry).take(declared + 1), out).or_else(|e| fail(self.path, format!("{name}: {e}")))?;
         if copied > declared {
             return fail(self.path, format!("entry `{name}` is larger than its header says"));

@@ -185,7 +185,7 @@ impl LossWindows {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
+    use rand::{RngExt, SeedableRng};
 
     #[test]
     fn windows_match_brute_force_on_random_data() {
@@ -196,7 +196,7 @@ mod tests {
         let mut values = Vec::new();
         let mut maxes = Vec::new();
         for i in 0..5000usize {
-            let v: f64 = if rng.gen_bool(0.1) { 0.0 } else { rng.gen_range(0.0..5000.0) };
+            let v: f64 = if rng.random_bool(0.1) { 0.0 } else { rng.random_range(0.0..5000.0) };
             values.push(v);
             w.push(v, dt);
             let lo = |n: usize| (i + 1).saturating_sub(n);

@@ -6,7 +6,7 @@
 //! objectives of a generation are evaluated in parallel (rayon) and collected in order, so the
 //! thread count does not change the result either.
 
-use rand::{Rng, SeedableRng};
+use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
@@ -164,13 +164,13 @@ fn better(a: &Individual, b: &Individual) -> bool {
 }
 
 fn tournament<'a>(population: &'a [Individual], rng: &mut ChaCha8Rng) -> &'a Individual {
-    let a = &population[rng.gen_range(0..population.len())];
-    let b = &population[rng.gen_range(0..population.len())];
+    let a = &population[rng.random_range(0..population.len())];
+    let b = &population[rng.random_range(0..population.len())];
     if better(a, b) {
         a
     } else if better(b, a) {
         b
-    } else if rng.gen_bool(0.5) {
+    } else if rng.random_bool(0.5) {
         a
     } else {
         b
@@ -180,17 +180,17 @@ fn tournament<'a>(population: &'a [Individual], rng: &mut ChaCha8Rng) -> &'a Ind
 /// Simulated binary crossover (Deb and Agrawal 1995), bounded form.
 fn sbx(p1: &[f64], p2: &[f64], bounds: &[(f64, f64)], s: &Settings, rng: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>) {
     let (mut c1, mut c2) = (p1.to_vec(), p2.to_vec());
-    if !rng.gen_bool(s.crossover_probability) {
+    if !rng.random_bool(s.crossover_probability) {
         return (c1, c2);
     }
     let eta = s.crossover_eta;
     for i in 0..p1.len() {
-        if !rng.gen_bool(0.5) || (p1[i] - p2[i]).abs() < 1e-14 {
+        if !rng.random_bool(0.5) || (p1[i] - p2[i]).abs() < 1e-14 {
             continue;
         }
         let (lo, hi) = bounds[i];
         let (y1, y2) = if p1[i] < p2[i] { (p1[i], p2[i]) } else { (p2[i], p1[i]) };
-        let u: f64 = rng.gen();
+        let u: f64 = rng.random();
         let child = |beta: f64, sign: f64| {
             let alpha = 2.0 - beta.powf(-(eta + 1.0));
             let betaq =
@@ -199,7 +199,7 @@ fn sbx(p1: &[f64], p2: &[f64], bounds: &[(f64, f64)], s: &Settings, rng: &mut Ch
         };
         let a = child(1.0 + 2.0 * (y1 - lo) / (y2 - y1), 1.0).clamp(lo, hi);
         let b = child(1.0 + 2.0 * (hi - y2) / (y2 - y1), -1.0).clamp(lo, hi);
-        if rng.gen_bool(0.5) {
+        if rng.random_bool(0.5) {
             c1[i] = b;
             c2[i] = a;
         } else {
@@ -215,11 +215,11 @@ fn mutate(x: &mut [f64], bounds: &[(f64, f64)], s: &Settings, rng: &mut ChaCha8R
     let probability = s.mutation_probability.unwrap_or(1.0 / x.len() as f64);
     let eta = s.mutation_eta;
     for (xi, &(lo, hi)) in x.iter_mut().zip(bounds) {
-        if hi <= lo || !rng.gen_bool(probability.clamp(0.0, 1.0)) {
+        if hi <= lo || !rng.random_bool(probability.clamp(0.0, 1.0)) {
             continue;
         }
         let (d1, d2) = ((*xi - lo) / (hi - lo), (hi - *xi) / (hi - lo));
-        let u: f64 = rng.gen();
+        let u: f64 = rng.random();
         let power = 1.0 / (eta + 1.0);
         let dq = if u < 0.5 {
             (2.0 * u + (1.0 - 2.0 * u) * (1.0 - d1).powf(eta + 1.0)).powf(power) - 1.0
@@ -261,7 +261,7 @@ pub fn optimize<P: Problem>(problem: &P, settings: &Settings, progress: &mut dyn
     let n = settings.population.max(4) & !1;
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
     let initial: Vec<Vec<f64>> =
-        (0..n).map(|_| bounds.iter().map(|&(lo, hi)| if hi > lo { rng.gen_range(lo..=hi) } else { lo }).collect()).collect();
+        (0..n).map(|_| bounds.iter().map(|&(lo, hi)| if hi > lo { rng.random_range(lo..=hi) } else { lo }).collect()).collect();
     let mut population = evaluate_all(problem, initial);
     let mut archive = Vec::new();
     update_archive(&mut archive, &population);
