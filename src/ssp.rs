@@ -82,7 +82,8 @@ fn unit_xml(unit: &Unit) -> String {
 
 /// Writes `out` (an .ssp): the system's components with their FMUs from `fmu_dir`, their
 /// connectors and connections, units, enumerations, the default experiment and a parameter
-/// set per component that has start values.
+/// set per component that has start values. (Long: one document written in the order of
+/// the SSD schema's elements, which reads best as one piece.)
 pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, stop_time: f64) -> Result<()> {
     let descriptions: Vec<ModelDescription> =
         system.components.iter().map(|c| read_model_description(&fmu_dir.join(&c.fmu))).collect::<std::result::Result<_, _>>()?;

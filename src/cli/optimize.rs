@@ -9,6 +9,8 @@ use fmu_core::metrics::Summary;
 use fmu_core::sim::{simulate, RunOptions};
 use serde::Serialize;
 
+use derating::optimize::{knee, FrontPoint, PlpProblem, BOUNDS, ENERGY_LIMIT};
+
 use super::args::LapArgs;
 use super::laps::load;
 use super::session::{say, Session};
@@ -24,7 +26,6 @@ pub fn optimize_command(
     seed: u64,
     out: &Path,
 ) -> Result<()> {
-    use derating::optimize::{knee, FrontPoint, PlpProblem, BOUNDS, ENERGY_LIMIT};
     let (params, track) = load(args)?;
     let tracks = if track_paths.is_empty() { vec![track] } else { load_tracks(track_paths)? };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -36,20 +37,7 @@ pub fn optimize_command(
     let outcome = nsga2::optimize(&problem, &settings, &mut |g| bar.set_position(g as u64));
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
-    let front: Vec<FrontPoint> = outcome
-        .archive
-        .iter()
-        .map(|i| FrontPoint {
-            window_long_s: i.x[0],
-            window_short_s: i.x[1],
-            negative_power_factor: i.x[2],
-            mean_lap_s: i.evaluation.objectives[0],
-            total_time_s: i.evaluation.data[1],
-            fluctuation_motor: i.evaluation.objectives[1],
-            energy_kwh_per_100km: i.evaluation.data[0],
-            max_end_winding_c: i.evaluation.data[2],
-        })
-        .collect();
+    let front: Vec<FrontPoint> = outcome.archive.iter().map(front_point).collect();
     let given = [params.plp.window_long_s, params.plp.window_short_s, params.plp.negative_power_factor];
     let defaults = problem.run(&given);
     let basic_options = RunOptions { record_every: 0, ..RunOptions::new(Strategy::Basic) };
@@ -87,6 +75,36 @@ pub fn optimize_command(
         BOUNDS.iter().map(|(n, lo, hi)| format!("{n} [{lo}, {hi}]")).collect::<Vec<_>>().join(", "),
         params.plp.critical_c
     )?;
+    print_front(&front, k)?;
+    say!(
+        "given ({} s, {} s, {}): mean lap {:.3} s, worst fluct. {:.1}; basic: mean lap {basic_mean_lap:.3} s, worst fluct. {basic_worst:.1}",
+        given[0], given[1], given[2], defaults.mean_lap_s, defaults.worst_fluctuation_motor
+    )?;
+    if let (Some(i), true) = (k, tracks.len() > 1) {
+        // How the chosen setting does on each circuit, beside the given one and basic.
+        let knee_point = &front[i];
+        let chosen = problem.run(&[knee_point.window_long_s, knee_point.window_short_s, knee_point.negative_power_factor]);
+        print_per_circuit(&names, &basic, &defaults.summaries, &chosen.summaries)?;
+    }
+    say!("results in {}/", out.display())?;
+    Ok(())
+}
+
+fn front_point(i: &nsga2::Individual) -> FrontPoint {
+    FrontPoint {
+        window_long_s: i.x[0],
+        window_short_s: i.x[1],
+        negative_power_factor: i.x[2],
+        mean_lap_s: i.evaluation.objectives[0],
+        total_time_s: i.evaluation.data[1],
+        fluctuation_motor: i.evaluation.objectives[1],
+        energy_kwh_per_100km: i.evaluation.data[0],
+        max_end_winding_c: i.evaluation.data[2],
+    }
+}
+
+/// The Pareto set as a table, the knee marked.
+fn print_front(front: &[FrontPoint], knee: Option<usize>) -> Result<()> {
     say!(
         "{:>9} {:>10} {:>9} {:>11} {:>13} {:>17} {:>18}",
         "dt_fl/s",
@@ -98,7 +116,7 @@ pub fn optimize_command(
         "max kWh/100km"
     )?;
     for (i, p) in front.iter().enumerate() {
-        let mark = if Some(i) == k { "  <- knee" } else { "" };
+        let mark = if Some(i) == knee { "  <- knee" } else { "" };
         say!(
             "{:>9.2} {:>10.2} {:>9.3} {:>11.3} {:>13.2} {:>17.1} {:>18.1}{mark}",
             p.window_long_s,
@@ -110,25 +128,15 @@ pub fn optimize_command(
             p.energy_kwh_per_100km
         )?;
     }
-    say!(
-        "given ({} s, {} s, {}): mean lap {:.3} s, worst fluct. {:.1}; basic: mean lap {basic_mean_lap:.3} s, worst fluct. {basic_worst:.1}",
-        given[0], given[1], given[2], defaults.mean_lap_s, defaults.worst_fluctuation_motor
-    )?;
-    if let (Some(i), true) = (k, tracks.len() > 1) {
-        // How the chosen setting does on each circuit, beside the given one and basic.
-        let knee_point = &front[i];
-        let chosen = problem.run(&[knee_point.window_long_s, knee_point.window_short_s, knee_point.negative_power_factor]);
-        say!("\nper circuit: {:<18} {:>22} {:>22} {:>22}", "", "basic (lap s / fl.)", "given (lap s / fl.)", "knee (lap s / fl.)")?;
-        for (j, name) in names.iter().enumerate() {
-            let cell = |s: &Summary| format!("{:.2} / {:.1}", s.total_time_s / s.lap_times_s.len().max(1) as f64, s.fluctuation_motor);
-            say!(
-                "             {name:<18} {:>22} {:>22} {:>22}",
-                cell(&basic[j]),
-                cell(&defaults.summaries[j]),
-                cell(&chosen.summaries[j])
-            )?;
-        }
+    Ok(())
+}
+
+/// Lap time and fluctuation per circuit: basic, the given setting, the knee.
+fn print_per_circuit(names: &[&str], basic: &[Summary], given: &[Summary], knee: &[Summary]) -> Result<()> {
+    say!("\nper circuit: {:<18} {:>22} {:>22} {:>22}", "", "basic (lap s / fl.)", "given (lap s / fl.)", "knee (lap s / fl.)")?;
+    let cell = |s: &Summary| format!("{:.2} / {:.1}", s.total_time_s / s.lap_times_s.len().max(1) as f64, s.fluctuation_motor);
+    for (j, name) in names.iter().enumerate() {
+        say!("             {name:<18} {:>22} {:>22} {:>22}", cell(&basic[j]), cell(&given[j]), cell(&knee[j]))?;
     }
-    say!("results in {}/", out.display())?;
     Ok(())
 }

@@ -338,6 +338,8 @@ pub fn validation(path: &Path, data: &derating::fit::Measurements, ew: &[f64], r
 
 /// The study's cases side by side: motor and generator fluctuation numbers (log scale) and
 /// the maximum end-winding temperature against the critical one, a bar per strategy.
+/// (Long: three panels of one figure drawn top to bottom; split, the pieces would pass the
+/// same layout, scales and colours around.)
 pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -> Result<()> {
     let mut cases: Vec<String> = Vec::new();
     for r in rows {

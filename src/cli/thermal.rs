@@ -112,16 +112,7 @@ pub fn fit_command(
         outcome.archive.iter().map(|i| (i.x.clone(), [i.evaluation.objectives[0], i.evaluation.objectives[1]])).collect();
     let chosen = compromise(&front).context("the fit found no solution")?;
     let (thermal, motor) = apply(&front[chosen].0, &defaults.motor);
-    let mut writer = csv::Writer::from_path(out.join("fit_front.csv"))?;
-    let mut header: Vec<String> = BOUNDS.iter().map(|b| b.0.to_string()).collect();
-    header.extend(["rms_end_winding_k".into(), "rms_rotor_k".into(), "chosen".into()]);
-    writer.write_record(&header)?;
-    for (i, (p, f)) in front.iter().enumerate() {
-        let mut record: Vec<String> = p.iter().map(|v| v.to_string()).collect();
-        record.extend([f[0].sqrt().to_string(), f[1].sqrt().to_string(), (i == chosen).to_string()]);
-        writer.write_record(&record)?;
-    }
-    writer.flush()?;
+    write_fit_front(&out.join("fit_front.csv"), &front, chosen)?;
     let fitted = Params { thermal: thermal.clone(), motor: motor.clone(), ..Params::default() };
     std::fs::write(
         out.join("fitted.toml"),
@@ -172,21 +163,7 @@ pub fn fit_command(
     }
     if let Some(v) = table {
         say!("\nvalidation on {} (the paper's Table 1):", validation.unwrap().display())?;
-        say!(
-            "{:>34} {:>27} {:>28} {:>20}",
-            "deviation max. temp. end windings",
-            "deviation max. temp. rotor",
-            "mean deviation end windings",
-            "mean deviation rotor"
-        )?;
-        say!(
-            "{:>32.2} K {:>25.2} K {:>26.2} K {:>18.2} K",
-            v.max_temp_deviation_end_winding_k,
-            v.max_temp_deviation_rotor_k,
-            v.mean_deviation_end_winding_k,
-            v.mean_deviation_rotor_k
-        )?;
-        say!("(paper: 1.6 K, 3.8 K, 2.6 K, 2.0 K; tolerance 5 K)")?;
+        print_table_1(&v)?;
     }
     say!("results in {}/ (fitted.toml works as --params)", out.display())?;
     Ok(())
@@ -211,4 +188,39 @@ pub fn bench_data_command(circuit: Circuit, seed: u64, out: &Path) -> Result<()>
         out.display()
     );
     Ok(())
+}
+
+/// Every point of the fit's front: the parameters, both RMS deviations, which one was chosen.
+fn write_fit_front(path: &Path, front: &[(Vec<f64>, [f64; 2])], chosen: usize) -> Result<()> {
+    use derating::fit::BOUNDS;
+    let mut writer = csv::Writer::from_path(path)?;
+    let mut header: Vec<String> = BOUNDS.iter().map(|b| b.0.to_string()).collect();
+    header.extend(["rms_end_winding_k".into(), "rms_rotor_k".into(), "chosen".into()]);
+    writer.write_record(&header)?;
+    for (i, (p, f)) in front.iter().enumerate() {
+        let mut record: Vec<String> = p.iter().map(|v| v.to_string()).collect();
+        record.extend([f[0].sqrt().to_string(), f[1].sqrt().to_string(), (i == chosen).to_string()]);
+        writer.write_record(&record)?;
+    }
+    writer.flush()?;
+    Ok(())
+}
+
+/// The paper's Table 1 for a validation run, with the paper's figures beside.
+fn print_table_1(v: &derating::fit::Validation) -> Result<()> {
+    say!(
+        "{:>34} {:>27} {:>28} {:>20}",
+        "deviation max. temp. end windings",
+        "deviation max. temp. rotor",
+        "mean deviation end windings",
+        "mean deviation rotor"
+    )?;
+    say!(
+        "{:>32.2} K {:>25.2} K {:>26.2} K {:>18.2} K",
+        v.max_temp_deviation_end_winding_k,
+        v.max_temp_deviation_rotor_k,
+        v.mean_deviation_end_winding_k,
+        v.mean_deviation_rotor_k
+    )?;
+    say!("(paper: 1.6 K, 3.8 K, 2.6 K, 2.0 K; tolerance 5 K)")
 }

@@ -179,111 +179,51 @@ pub struct ModelSpec {
     pub step_size: f64,
 }
 
-/// Unit definitions: every unit the FMUs use, in SI base units, with display units.
+/// Every unit the FMUs use: its name, its SI base-unit exponents (kg, m, s, A, K, rad; 0 is
+/// left out of the XML) and its display units (name, factor, offset: display = factor * value
+/// + offset). `"1"` has no base unit at all.
+type DisplayUnitRow = (&'static str, Option<f64>, Option<f64>);
+
+#[rustfmt::skip]
+const UNITS: &[(&str, [i32; 6], &[DisplayUnitRow])] = &[
+    ("K",       [0, 0, 0, 0, 1, 0],   &[("degC", None, Some(-273.15))]),
+    ("rad/s",   [0, 0, -1, 0, 0, 1],  &[("rpm", Some(30.0 / std::f64::consts::PI), None)]),
+    ("m/s",     [0, 1, -1, 0, 0, 0],  &[("km/h", Some(3.6), None)]),
+    ("N.m",     [1, 2, -2, 0, 0, 0],  &[]),
+    ("W",       [1, 2, -3, 0, 0, 0],  &[("kW", Some(1e-3), None)]),
+    ("s",       [0, 0, 1, 0, 0, 0],   &[]),
+    ("m",       [0, 1, 0, 0, 0, 0],   &[]),
+    ("kg",      [1, 0, 0, 0, 0, 0],   &[]),
+    ("m2",      [0, 2, 0, 0, 0, 0],   &[]),
+    ("kg/m3",   [1, -3, 0, 0, 0, 0],  &[]),
+    ("m/s2",    [0, 1, -2, 0, 0, 0],  &[]),
+    ("N.m/A",   [1, 2, -2, -1, 0, 0], &[]),
+    ("Ohm",     [1, 2, -3, -2, 0, 0], &[]),
+    ("A",       [0, 0, 0, 1, 0, 0],   &[]),
+    ("1/K",     [0, 0, 0, 0, -1, 0],  &[]),
+    ("1/(K.s)", [0, 0, -1, 0, -1, 0], &[]),
+    ("J/K",     [1, 2, -2, 0, -1, 0], &[]),
+    ("K/W",     [-1, -2, 3, 0, 1, 0], &[]),
+    ("1",       [0; 6],               &[]),
+];
+
+/// The unit definition of `name` (from `UNITS`).
 fn unit_definition(name: &str) -> md::Unit {
-    let base = |f: &dyn Fn(&mut md::BaseUnit)| {
-        let mut b = md::BaseUnit::default();
-        f(&mut b);
-        Some(b)
+    let Some(&(_, [kg, m, s, a, k, rad], displays)) = UNITS.iter().find(|(n, _, _)| *n == name) else {
+        panic!("unit `{name}` has no definition")
     };
-    let (base_unit, display_units) = match name {
-        "K" => (base(&|b| b.k = Some(1)), vec![md::DisplayUnit { name: "degC".into(), factor: None, offset: Some(-273.15) }]),
-        "rad/s" => (
-            base(&|b| {
-                b.s = Some(-1);
-                b.rad = Some(1)
-            }),
-            vec![md::DisplayUnit { name: "rpm".into(), factor: Some(30.0 / std::f64::consts::PI), offset: None }],
-        ),
-        "m/s" => (
-            base(&|b| {
-                b.m = Some(1);
-                b.s = Some(-1)
-            }),
-            vec![md::DisplayUnit { name: "km/h".into(), factor: Some(3.6), offset: None }],
-        ),
-        "N.m" => (
-            base(&|b| {
-                b.kg = Some(1);
-                b.m = Some(2);
-                b.s = Some(-2)
-            }),
-            vec![],
-        ),
-        "W" => (
-            base(&|b| {
-                b.kg = Some(1);
-                b.m = Some(2);
-                b.s = Some(-3)
-            }),
-            vec![md::DisplayUnit { name: "kW".into(), factor: Some(1e-3), offset: None }],
-        ),
-        "s" => (base(&|b| b.s = Some(1)), vec![]),
-        "m" => (base(&|b| b.m = Some(1)), vec![]),
-        "kg" => (base(&|b| b.kg = Some(1)), vec![]),
-        "m2" => (base(&|b| b.m = Some(2)), vec![]),
-        "kg/m3" => (
-            base(&|b| {
-                b.kg = Some(1);
-                b.m = Some(-3)
-            }),
-            vec![],
-        ),
-        "m/s2" => (
-            base(&|b| {
-                b.m = Some(1);
-                b.s = Some(-2)
-            }),
-            vec![],
-        ),
-        "N.m/A" => (
-            base(&|b| {
-                b.kg = Some(1);
-                b.m = Some(2);
-                b.s = Some(-2);
-                b.a = Some(-1)
-            }),
-            vec![],
-        ),
-        "Ohm" => (
-            base(&|b| {
-                b.kg = Some(1);
-                b.m = Some(2);
-                b.s = Some(-3);
-                b.a = Some(-2)
-            }),
-            vec![],
-        ),
-        "A" => (base(&|b| b.a = Some(1)), vec![]),
-        "1/K" => (base(&|b| b.k = Some(-1)), vec![]),
-        "1/(K.s)" => (
-            base(&|b| {
-                b.k = Some(-1);
-                b.s = Some(-1)
-            }),
-            vec![],
-        ),
-        "J/K" => (
-            base(&|b| {
-                b.kg = Some(1);
-                b.m = Some(2);
-                b.s = Some(-2);
-                b.k = Some(-1)
-            }),
-            vec![],
-        ),
-        "K/W" => (
-            base(&|b| {
-                b.kg = Some(-1);
-                b.m = Some(-2);
-                b.s = Some(3);
-                b.k = Some(1)
-            }),
-            vec![],
-        ),
-        "1" => (None, vec![]),
-        other => panic!("unit `{other}` has no definition"),
-    };
+    let exponent = |e: i32| (e != 0).then_some(e);
+    let base_unit = (name != "1").then(|| md::BaseUnit {
+        kg: exponent(kg),
+        m: exponent(m),
+        s: exponent(s),
+        a: exponent(a),
+        k: exponent(k),
+        rad: exponent(rad),
+        ..md::BaseUnit::default()
+    });
+    let display_units =
+        displays.iter().map(|&(display, factor, offset)| md::DisplayUnit { name: display.into(), factor, offset }).collect();
     md::Unit { name: name.into(), base_unit, display_units }
 }
 
@@ -309,7 +249,8 @@ impl ModelSpec {
         self.variables.iter().position(|v| v.name == name)
     }
 
-    /// The description with an empty GUID: what the GUID is computed from.
+    /// The description with an empty GUID: what the GUID is computed from. (Long: the
+    /// schema's elements in their order, each a few lines.)
     fn description_without_guid(&self) -> md::ModelDescription {
         let mut units: Vec<&str> = self.variables.iter().filter_map(|v| v.unit).collect();
         units.sort_unstable();
