@@ -147,7 +147,12 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// Runs one FMI call: call-order check, panic barrier, error logging.
-unsafe fn dispatch(c: Component, function: Function, body: impl FnOnce(&mut Handle) -> FmiResult<Status>) -> c_int {
+/// The extent of one FMI call. The importer's pointers are valid for the call (FMI 2.0,
+/// 2.1.3), so the references `slice`, `slice_mut` and `out` make from them borrow the `Scope`
+/// that `dispatch` lends to the call's body: none can outlive the call.
+struct Scope(std::marker::PhantomData<*const ()>);
+
+unsafe fn dispatch(c: Component, function: Function, body: impl FnOnce(&mut Handle, &Scope) -> FmiResult<Status>) -> c_int {
     if c.is_null() {
         return Status::Error as c_int;
     }
@@ -159,7 +164,8 @@ unsafe fn dispatch(c: Component, function: Function, body: impl FnOnce(&mut Hand
         return Status::Error as c_int;
     }
     handle.instance.log(Status::Ok, "logCalls", function.name());
-    match catch_unwind(AssertUnwindSafe(|| body(handle))) {
+    let scope = Scope(std::marker::PhantomData);
+    match catch_unwind(AssertUnwindSafe(|| body(handle, &scope))) {
         Ok(Ok(status)) => status as c_int,
         Ok(Err(error)) => {
             handle.instance.log(error.status, category_of(error.status), &format!("{}: {}", function.name(), error.message));
@@ -185,7 +191,7 @@ fn ok(result: FmiResult<()>) -> FmiResult<Status> {
 }
 
 /// A C array as a slice; a null pointer is an error unless the length is zero.
-unsafe fn slice<'a, T>(ptr: *const T, len: usize, what: &str) -> FmiResult<&'a [T]> {
+unsafe fn slice<'a, T>(_call: &'a Scope, ptr: *const T, len: usize, what: &str) -> FmiResult<&'a [T]> {
     if len == 0 {
         return Ok(&[]);
     }
@@ -196,7 +202,9 @@ unsafe fn slice<'a, T>(ptr: *const T, len: usize, what: &str) -> FmiResult<&'a [
     Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
 }
 
-unsafe fn slice_mut<'a, T>(ptr: *mut T, len: usize, what: &str) -> FmiResult<&'a mut [T]> {
+// The scope only bounds the lifetime: the memory is the importer's buffer, not the scope's.
+#[allow(clippy::mut_from_ref)]
+unsafe fn slice_mut<'a, T>(_call: &'a Scope, ptr: *mut T, len: usize, what: &str) -> FmiResult<&'a mut [T]> {
     if len == 0 {
         return Ok(&mut []);
     }
@@ -215,7 +223,9 @@ unsafe fn text(ptr: *const c_char, what: &str) -> FmiResult<String> {
     unsafe { CStr::from_ptr(ptr) }.to_str().map(str::to_owned).map_err(|_| FmiError::usage(format!("{what} is not UTF-8")))
 }
 
-unsafe fn out<'a, T>(ptr: *mut T, what: &str) -> FmiResult<&'a mut T> {
+// The scope only bounds the lifetime: the memory is the importer's buffer, not the scope's.
+#[allow(clippy::mut_from_ref)]
+unsafe fn out<'a, T>(_call: &'a Scope, ptr: *mut T, what: &str) -> FmiResult<&'a mut T> {
     // SAFETY: a non-null output pointer from the importer points at writable memory.
     unsafe { ptr.as_mut() }.ok_or_else(|| FmiError::usage(format!("{what} is a null pointer")))
 }
@@ -333,7 +343,7 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
     let mut allowed = false;
     // SAFETY: see dispatch.
     unsafe {
-        dispatch(c, Function::FreeInstance, |_| {
+        dispatch(c, Function::FreeInstance, |_, _| {
             allowed = true;
             Ok(Status::Ok)
         })
@@ -357,8 +367,8 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::SetDebugLogging, |h| {
-            let pointers = slice(categories, n_categories, "categories")?;
+        dispatch(c, Function::SetDebugLogging, |h, call| {
+            let pointers = slice(call, categories, n_categories, "categories")?;
             let names = pointers.iter().map(|&p| text(p, "category")).collect::<FmiResult<Vec<String>>>()?;
             let names: Vec<&str> = names.iter().map(String::as_str).collect();
             ok(h.instance.set_debug_logging(logging_on != 0, &names))
@@ -381,7 +391,7 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::SetupExperiment, |h| ok(h.instance.setup_experiment(start_time, stop_time))) }
+    unsafe { dispatch(c, Function::SetupExperiment, |h, _| ok(h.instance.setup_experiment(start_time, stop_time))) }
 }
 
 /// # Safety
@@ -391,7 +401,7 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::EnterInitializationMode, |h| ok(h.instance.enter_initialization_mode())) }
+    unsafe { dispatch(c, Function::EnterInitializationMode, |h, _| ok(h.instance.enter_initialization_mode())) }
 }
 
 /// # Safety
@@ -401,7 +411,7 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::ExitInitializationMode, |h| ok(h.instance.exit_initialization_mode())) }
+    unsafe { dispatch(c, Function::ExitInitializationMode, |h, _| ok(h.instance.exit_initialization_mode())) }
 }
 
 /// # Safety
@@ -411,7 +421,7 @@ pub unsafe extern "C" fn fmi2Terminate(c: Component) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::Terminate, |h| ok(h.instance.terminate())) }
+    unsafe { dispatch(c, Function::Terminate, |h, _| ok(h.instance.terminate())) }
 }
 
 /// # Safety
@@ -421,7 +431,7 @@ pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::Reset, |h| ok(h.instance.reset())) }
+    unsafe { dispatch(c, Function::Reset, |h, _| ok(h.instance.reset())) }
 }
 
 /// # Safety
@@ -432,8 +442,8 @@ pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nv
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetReal, |h| {
-            let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
+        dispatch(c, Function::GetReal, |h, call| {
+            let (vrs, values) = (slice(call, vr, nvr, "vr")?, slice_mut(call, value, nvr, "value")?);
             ok(h.instance.get_numbers(vrs, TypeCode::Real, values, |v| v))
         })
     }
@@ -447,8 +457,8 @@ pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const ValueReference,
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetInteger, |h| {
-            let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
+        dispatch(c, Function::GetInteger, |h, call| {
+            let (vrs, values) = (slice(call, vr, nvr, "vr")?, slice_mut(call, value, nvr, "value")?);
             ok(h.instance.get_numbers(vrs, TypeCode::Integer, values, |v| v as c_int))
         })
     }
@@ -462,8 +472,8 @@ pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const ValueReference,
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetBoolean, |h| {
-            let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
+        dispatch(c, Function::GetBoolean, |h, call| {
+            let (vrs, values) = (slice(call, vr, nvr, "vr")?, slice_mut(call, value, nvr, "value")?);
             ok(h.instance.get_numbers(vrs, TypeCode::Boolean, values, |v| (v != 0.0) as FmiBoolean))
         })
     }
@@ -477,8 +487,8 @@ pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const ValueReference, 
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetString, |h| {
-            let (vrs, values) = (slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?);
+        dispatch(c, Function::GetString, |h, call| {
+            let (vrs, values) = (slice(call, vr, nvr, "vr")?, slice_mut(call, value, nvr, "value")?);
             // The strings stay valid until the next call on this instance, as the standard asks.
             h.strings =
                 h.instance.get_strings(vrs)?.iter().map(|s| CString::new(s.replace('\0', " ")).expect("NULs were replaced")).collect();
@@ -498,8 +508,8 @@ pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const ValueReference, nv
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::SetReal, |h| {
-            let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
+        dispatch(c, Function::SetReal, |h, call| {
+            let (vrs, values) = (slice(call, vr, nvr, "vr")?, slice(call, value, nvr, "value")?);
             ok(h.instance.set_numbers(vrs, values, TypeCode::Real))
         })
     }
@@ -513,8 +523,8 @@ pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const ValueReference,
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::SetInteger, |h| {
-            let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
+        dispatch(c, Function::SetInteger, |h, call| {
+            let (vrs, values) = (slice(call, vr, nvr, "vr")?, slice(call, value, nvr, "value")?);
             let values: Vec<f64> = values.iter().map(|&v| v as f64).collect();
             ok(h.instance.set_numbers(vrs, &values, TypeCode::Integer))
         })
@@ -529,8 +539,8 @@ pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const ValueReference,
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::SetBoolean, |h| {
-            let (vrs, values) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
+        dispatch(c, Function::SetBoolean, |h, call| {
+            let (vrs, values) = (slice(call, vr, nvr, "vr")?, slice(call, value, nvr, "value")?);
             let values: Vec<f64> = values.iter().map(|&v| if v != 0 { 1.0 } else { 0.0 }).collect();
             ok(h.instance.set_numbers(vrs, &values, TypeCode::Boolean))
         })
@@ -545,8 +555,8 @@ pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const ValueReference, 
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::SetString, |h| {
-            let (vrs, pointers) = (slice(vr, nvr, "vr")?, slice(value, nvr, "value")?);
+        dispatch(c, Function::SetString, |h, call| {
+            let (vrs, pointers) = (slice(call, vr, nvr, "vr")?, slice(call, value, nvr, "value")?);
             let values = pointers.iter().map(|&p| text(p, "value")).collect::<FmiResult<Vec<String>>>()?;
             ok(h.instance.set_strings(vrs, &values))
         })
@@ -561,9 +571,9 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> 
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetFMUstate, |h| {
+        dispatch(c, Function::GetFMUstate, |h, call| {
             let snapshot = h.instance.snapshot();
-            ok(h.states.store(out(state, "FMUstate")?, snapshot))
+            ok(h.states.store(out(call, state, "FMUstate")?, snapshot))
         })
     }
 }
@@ -575,7 +585,7 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::SetFMUstate, |h| ok(h.instance.restore(h.states.get(state)?))) }
+    unsafe { dispatch(c, Function::SetFMUstate, |h, _| ok(h.instance.restore(h.states.get(state)?))) }
 }
 
 /// # Safety
@@ -586,7 +596,7 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) ->
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::FreeFMUstate, |h| {
+        dispatch(c, Function::FreeFMUstate, |h, _| {
             let Some(slot) = state.as_mut() else { return Ok(Status::Ok) };
             if slot.is_null() {
                 return Ok(Status::Ok);
@@ -606,9 +616,9 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuStat
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::SerializedFMUstateSize, |h| {
+        dispatch(c, Function::SerializedFMUstateSize, |h, call| {
             let bytes = h.instance.serialize(h.states.get(state)?)?;
-            *out(size, "size")? = bytes.len();
+            *out(call, size, "size")? = bytes.len();
             Ok(Status::Ok)
         })
     }
@@ -622,12 +632,12 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, se
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::SerializeFMUstate, |h| {
+        dispatch(c, Function::SerializeFMUstate, |h, call| {
             let bytes = h.instance.serialize(h.states.get(state)?)?;
             if size < bytes.len() {
                 return Err(FmiError::usage(format!("buffer of {size} bytes is too small for {} bytes", bytes.len())));
             }
-            let buffer = slice_mut(serialized as *mut u8, bytes.len(), "serializedState")?;
+            let buffer = slice_mut(call, serialized as *mut u8, bytes.len(), "serializedState")?;
             buffer.copy_from_slice(&bytes);
             Ok(Status::Ok)
         })
@@ -642,10 +652,10 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, serialized: *cons
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::DeSerializeFMUstate, |h| {
-            let bytes = slice(serialized as *const u8, size, "serializedState")?;
+        dispatch(c, Function::DeSerializeFMUstate, |h, call| {
+            let bytes = slice(call, serialized as *const u8, size, "serializedState")?;
             let snapshot = h.instance.deserialize(bytes)?;
-            ok(h.states.store(out(state, "FMUstate")?, snapshot))
+            ok(h.states.store(out(call, state, "FMUstate")?, snapshot))
         })
     }
 }
@@ -666,7 +676,7 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetDirectionalDerivative, |_| {
+        dispatch(c, Function::GetDirectionalDerivative, |_, _| {
             Err(FmiError::usage("directional derivatives are not provided (providesDirectionalDerivative=false)"))
         })
     }
@@ -686,7 +696,7 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::SetRealInputDerivatives, |_| {
+        dispatch(c, Function::SetRealInputDerivatives, |_, _| {
             Err(FmiError::usage("input derivatives are not supported (canInterpolateInputs=false)"))
         })
     }
@@ -706,7 +716,7 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetRealOutputDerivatives, |_| {
+        dispatch(c, Function::GetRealOutputDerivatives, |_, _| {
             Err(FmiError::usage("output derivatives are not provided (maxOutputDerivativeOrder=0)"))
         })
     }
@@ -724,7 +734,7 @@ pub unsafe extern "C" fn fmi2DoStep(
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::DoStep, |h| ok(h.instance.do_step(current_communication_point, step_size))) }
+    unsafe { dispatch(c, Function::DoStep, |h, _| ok(h.instance.do_step(current_communication_point, step_size))) }
 }
 
 /// # Safety
@@ -735,7 +745,7 @@ pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> c_int {
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::CancelStep, |_| Err(FmiError::usage("no asynchronous step to cancel"))) }
+    unsafe { dispatch(c, Function::CancelStep, |_, _| Err(FmiError::usage("no asynchronous step to cancel"))) }
 }
 
 // fmi2StatusKind values; fmi2PendingStatus (1) has no answer here: steps never pend.
@@ -755,9 +765,9 @@ pub unsafe extern "C" fn fmi2GetStatus(c: Component, kind: c_int, value: *mut c_
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetStatus, |_| match kind {
+        dispatch(c, Function::GetStatus, |_, call| match kind {
             DO_STEP_STATUS => {
-                *out(value, "value")? = Status::Ok as c_int;
+                *out(call, value, "value")? = Status::Ok as c_int;
                 Ok(Status::Ok)
             }
             other => Err(no_such_status(other, "fmi2Status")),
@@ -773,9 +783,9 @@ pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mu
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetRealStatus, |h| match kind {
+        dispatch(c, Function::GetRealStatus, |h, call| match kind {
             LAST_SUCCESSFUL_TIME => {
-                *out(value, "value")? = h.instance.time();
+                *out(call, value, "value")? = h.instance.time();
                 Ok(Status::Ok)
             }
             other => Err(no_such_status(other, "Real")),
@@ -790,7 +800,7 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Component, kind: c_int, _value:
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::GetIntegerStatus, |_| Err(no_such_status(kind, "Integer"))) }
+    unsafe { dispatch(c, Function::GetIntegerStatus, |_, _| Err(no_such_status(kind, "Integer"))) }
 }
 
 /// # Safety
@@ -801,10 +811,10 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: 
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
     unsafe {
-        dispatch(c, Function::GetBooleanStatus, |_| match kind {
+        dispatch(c, Function::GetBooleanStatus, |_, call| match kind {
             // The slave never asks the master to stop.
             TERMINATED => {
-                *out(value, "value")? = 0;
+                *out(call, value, "value")? = 0;
                 Ok(Status::Ok)
             }
             other => Err(no_such_status(other, "Boolean")),
@@ -819,7 +829,7 @@ pub unsafe extern "C" fn fmi2GetStringStatus(c: Component, kind: c_int, _value: 
     // SAFETY: `c` is null (refused by dispatch) or what fmi2Instantiate returned and not yet freed, as the
     // FMI contract of this function requires; pointer arguments are checked for null by slice/out/text before
     // use, their lengths are the importer's promise.
-    unsafe { dispatch(c, Function::GetStringStatus, |_| Err(no_such_status(kind, "String"))) }
+    unsafe { dispatch(c, Function::GetStringStatus, |_, _| Err(no_such_status(kind, "String"))) }
 }
 
 #[cfg(test)]
