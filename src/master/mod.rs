@@ -11,8 +11,11 @@ use serde::Deserialize;
 
 use crate::importer::{Fmu, ImportError, Instance, LogTarget, StepStatus};
 
+mod plan;
+use plan::{Action, Connection, Node, Plan, ReadType};
+
 /// The three-FMU lap system the main job runs.
-pub const LAP_SYSTEM_TOML: &str = include_str!("../assets/lap-system.toml");
+pub const LAP_SYSTEM_TOML: &str = include_str!("../../assets/lap-system.toml");
 
 #[derive(Debug, thiserror::Error)]
 pub enum MasterError {
@@ -150,51 +153,12 @@ struct Component {
     instance: Instance,
 }
 
-/// How the master reads an output: connected outputs are Real; watched ones may be any
-/// numeric type (held as f64 in their slot).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum ReadType {
-    Real,
-    Integer,
-    Boolean,
-}
-
-/// One move of the propagation plan: read outputs of one component straight into a run of
-/// slots, or gather slots into the inputs of one component. The nodes of one Get own
-/// consecutive slots, so a Real read needs no copy; the buffers keep calls allocation-free.
-enum Action {
-    Get { component: usize, read: ReadType, vrs: Vec<u32>, nodes: Vec<usize>, slots: std::ops::Range<usize>, ints: Vec<i32> },
-    Set { component: usize, vrs: Vec<u32>, nodes: Vec<usize>, sources: Vec<usize>, scratch: Vec<f64> },
-}
-
-/// An output the master reads each communication point: connected, watched, or both.
-struct Node {
-    component: usize,
-    name: String,
-    vr: u32,
-    read: ReadType,
-    /// Connections that must be passed on before this read: those into the inputs it has
-    /// direct feedthrough from (their sources are read before it).
-    waits_for: Vec<usize>,
-    connected: bool,
-}
-
-struct Connection {
-    from: usize,
-    to_component: usize,
-    to_vr: u32,
-}
-
 pub struct System {
     components: Vec<Component>,
     algorithm: Algorithm,
     nodes: Vec<Node>,
     connections: Vec<Connection>,
-    plan: Vec<Action>,
-    /// The latest value of every node, at the node's position in the plan.
-    slots: Vec<f64>,
-    /// Each node's slot.
-    position: Vec<usize>,
+    plan: Plan,
     step: f64,
     start_time: f64,
     ticks: u64,
@@ -260,9 +224,7 @@ impl System {
             algorithm: file.algorithm,
             nodes: Vec::new(),
             connections: Vec::new(),
-            plan: Vec::new(),
-            slots: Vec::new(),
-            position: Vec::new(),
+            plan: Plan::default(),
             step,
             start_time,
             ticks: 0,
@@ -418,50 +380,7 @@ impl System {
     /// The value of a watched (or connected) output at the last propagation.
     #[inline]
     pub fn value(&self, handle: usize) -> f64 {
-        self.slots[self.position[handle]]
-    }
-
-    /// The propagation plan, level by level. A node's level is one more than the highest of
-    /// the nodes it waits on, so the nodes of one level never wait on each other. Each level
-    /// reads its nodes with one call per component and type, then passes the values just read
-    /// on with one call per receiving component. (Passing each connection as late as allowed
-    /// saves a call or two per point and nothing measurable: BENCHMARKS.md.)
-    fn replan(&mut self) -> Result<()> {
-        let depends: Vec<Vec<usize>> = self.nodes.iter().map(|n| n.waits_for.iter().map(|&k| self.connections[k].from).collect()).collect();
-        let label = |i: usize| format!("{}.{}", self.components[self.nodes[i].component].name, self.nodes[i].name);
-        let order = topological_order(&depends)
-            .map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| label(i)).collect::<Vec<_>>().join(" -> ")))?;
-        let mut level = vec![0usize; self.nodes.len()];
-        // (Under Jacobi connected outputs wait for nothing, so they are all on level 0 and a
-        // watched output that waits for a connection is read on level 1, after the inputs are set.)
-        for &i in &order {
-            level[i] = depends[i].iter().map(|&d| level[d] + 1).max().unwrap_or(0);
-        }
-        let levels = level.iter().copied().max().map_or(0, |m| m + 1);
-        let mut plan = Vec::new();
-        let mut position = vec![0; self.nodes.len()];
-        let mut next_slot = 0;
-        for l in 0..levels {
-            let at_level: Vec<usize> = order.iter().copied().filter(|&i| level[i] == l).collect();
-            let reads = grouped(at_level.iter().map(|&i| ((self.nodes[i].component, self.nodes[i].read), self.nodes[i].vr, i)));
-            for ((component, read), vrs, nodes) in reads {
-                for (k, &node) in nodes.iter().enumerate() {
-                    position[node] = next_slot + k;
-                }
-                let slots = next_slot..next_slot + nodes.len();
-                next_slot = slots.end;
-                plan.push(Action::Get { component, read, ints: vec![0; vrs.len()], vrs, nodes, slots });
-            }
-            let sinks = self.connections.iter().filter(|k| level[k.from] == l).map(|k| (k.to_component, k.to_vr, k.from));
-            for (component, vrs, nodes) in grouped(sinks) {
-                let sources = nodes.iter().map(|&n| position[n]).collect();
-                plan.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, nodes, sources });
-            }
-        }
-        self.slots = vec![0.0; self.nodes.len()];
-        self.position = position;
-        self.plan = plan;
-        Ok(())
+        self.plan.slots[self.plan.position[handle]]
     }
 
     pub fn time(&self) -> f64 {
@@ -475,13 +394,21 @@ impl System {
         self.step
     }
 
+    /// The plan for the nodes and connections as they are now.
+    fn replan(&mut self) -> Result<()> {
+        let label = |i: usize| format!("{}.{}", self.components[self.nodes[i].component].name, self.nodes[i].name);
+        self.plan = Plan::build(&self.nodes, &self.connections)
+            .map_err(|cycle| MasterError::AlgebraicLoop(cycle.iter().map(|&i| label(i)).collect::<Vec<_>>().join(" -> ")))?;
+        Ok(())
+    }
+
     /// Reads every node and passes every connection's value on, in the plan's order.
     pub fn propagate(&mut self) -> Result<()> {
-        for action in &mut self.plan {
+        for action in &mut self.plan.actions {
             match action {
                 Action::Get { component, read, vrs, slots, ints, .. } => {
                     let instance = &mut self.components[*component].instance;
-                    let out = &mut self.slots[slots.clone()];
+                    let out = &mut self.plan.slots[slots.clone()];
                     match read {
                         ReadType::Real => instance.get_real(vrs, out)?,
                         ReadType::Integer => {
@@ -500,7 +427,7 @@ impl System {
                 }
                 Action::Set { component, vrs, sources, scratch, .. } => {
                     for (value, &slot) in scratch.iter_mut().zip(sources.iter()) {
-                        *value = self.slots[slot];
+                        *value = self.plan.slots[slot];
                     }
                     self.components[*component].instance.set_real(vrs, scratch)?;
                 }
@@ -569,6 +496,7 @@ impl System {
     /// Connected outputs in the order they are read.
     pub fn evaluation_order(&self) -> Vec<String> {
         self.plan
+            .actions
             .iter()
             .flat_map(|a| match a {
                 Action::Get { component, nodes, .. } => nodes
@@ -586,6 +514,7 @@ impl System {
     pub fn describe_plan(&self) -> Vec<String> {
         let port = |node: usize| format!("{}.{}", self.components[self.nodes[node].component].name, self.nodes[node].name);
         self.plan
+            .actions
             .iter()
             .map(|action| match action {
                 Action::Get { component, read, nodes, .. } => {
@@ -733,23 +662,6 @@ pub fn step_plan(span: f64, step: f64) -> (u64, Option<f64>) {
     (full, (rest > 1e-9 * step).then_some(rest))
 }
 
-/// (key, value references, nodes) per key, in order of first appearance.
-fn grouped<K: PartialEq>(items: impl Iterator<Item = (K, u32, usize)>) -> Vec<(K, Vec<u32>, Vec<usize>)> {
-    let mut groups: Vec<(K, Vec<u32>, Vec<usize>)> = Vec::new();
-    for (key, vr, slot) in items {
-        match groups.iter_mut().find(|(k, _, _)| *k == key) {
-            Some((_, vrs, slots)) => {
-                vrs.push(vr);
-                slots.push(slot);
-            }
-            None => groups.push((key, vec![vr], vec![slot])),
-        }
-    }
-    groups
-}
-
-/// Sets the start value of variable `name` from a TOML value of its type (an enumeration
-/// also by its item's name).
 pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::Value) -> Result<()> {
     let variable = fmu.variable(name)?.clone();
     let bad = || MasterError::System(format!("{}: start value of `{name}` has the wrong type", fmu.path.display()));
@@ -770,50 +682,9 @@ pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &to
     Ok(())
 }
 
-/// Kahn's algorithm, ties broken by index so the order is deterministic; on a cycle, the
-/// nodes of one cycle.
-fn topological_order(depends: &[Vec<usize>]) -> std::result::Result<Vec<usize>, Vec<usize>> {
-    let n = depends.len();
-    let mut done = vec![false; n];
-    let mut order = Vec::with_capacity(n);
-    while order.len() < n {
-        let next = (0..n).find(|&i| !done[i] && depends[i].iter().all(|&d| done[d]));
-        match next {
-            Some(i) => {
-                done[i] = true;
-                order.push(i);
-            }
-            None => {
-                // Walk dependencies among the remaining nodes until one repeats.
-                let mut path = vec![(0..n).find(|&i| !done[i]).expect("some node remains")];
-                loop {
-                    let last = *path.last().unwrap();
-                    let dep = *depends[last].iter().find(|&&d| !done[d]).expect("a remaining node waits on a remaining node");
-                    if let Some(at) = path.iter().position(|&p| p == dep) {
-                        let mut cycle: Vec<usize> = path[at..].to_vec();
-                        cycle.reverse();
-                        cycle.push(cycle[0]);
-                        return Err(cycle);
-                    }
-                    path.push(dep);
-                }
-            }
-        }
-    }
-    Ok(order)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn topological_order_and_cycles() {
-        assert_eq!(topological_order(&[vec![1], vec![], vec![0, 1]]), Ok(vec![1, 0, 2]));
-        let cycle = topological_order(&[vec![2], vec![0], vec![1], vec![]]).unwrap_err();
-        assert_eq!(cycle.first(), cycle.last());
-        assert_eq!(cycle.len(), 4);
-    }
 
     #[test]
     fn the_embedded_lap_system_parses() {
