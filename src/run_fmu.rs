@@ -237,14 +237,14 @@ impl<W: std::io::Write> CsvRows<W> {
 
     /// The destination, everything flushed into it.
     pub fn into_inner(self) -> Result<W> {
-        self.writer.into_inner().map_err(|e| MasterError::System(format!("cannot write the rows: {}", e.error())))
+        self.writer.into_inner().map_err(|e| MasterError::Rows(e.error().to_string()))
     }
 
     fn failed(&mut self, error: csv::Error) -> MasterError {
         if matches!(error.kind(), csv::ErrorKind::Io(e) if e.kind() == std::io::ErrorKind::BrokenPipe) {
             self.reader_gone = true;
         }
-        MasterError::System(format!("cannot write the rows: {error}"))
+        MasterError::Rows(error.to_string())
     }
 }
 

@@ -35,7 +35,9 @@ struct CreatedOnWrite {
 impl Write for CreatedOnWrite {
     fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
         if self.file.is_none() {
-            self.file = Some(std::fs::File::create(&self.path)?);
+            let file =
+                std::fs::File::create(&self.path).map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", self.path.display())))?;
+            self.file = Some(file);
         }
         self.file.as_mut().expect("created above").write(bytes)
     }

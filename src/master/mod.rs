@@ -31,6 +31,9 @@ pub enum MasterError {
     /// A run failed part way: where, and why (its rows up to there were delivered).
     #[error("stopped at t = {time_s} s: {cause}")]
     Stopped { time_s: f64, cause: Box<MasterError> },
+    /// The rows could not be written where they go.
+    #[error("cannot write the rows: {0}")]
+    Rows(String),
     /// The user asked the run to stop (Ctrl-C, SIGTERM).
     #[error("interrupted at t = {0} s")]
     Interrupted(f64),
