@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use model_description::{Causality, ScalarVariable, VariableKind};
 
 use crate::importer::{Fmu, Instance, LogTarget, StepStatus};
-use crate::master::{check_work, set_start, step_plan, Interrupt, MasterError, Result, RowSink};
+use crate::master::{check_work, fixed_step_refusal, set_start, step_plan, Interrupt, MasterError, Result, RowSink};
 
 /// One input column: numbers (Real, Integer, Boolean as 0/1, Enumeration) or text (String).
 pub enum Signal {
@@ -145,6 +145,9 @@ pub fn run_fmu_into(options: &RunFmuOptions, sink: &mut dyn RowSink) -> Result<O
     let (full, last) = step_plan(options.stop_time, options.step);
     check_work(full + last.is_some() as u64, 1)?;
     let fmu = Fmu::load(&options.fmu)?;
+    if last.is_some() && fmu.fixed_step_only() {
+        return Err(fixed_step_refusal(options.stop_time, options.step, "run-fmu", &fmu));
+    }
     let inputs = options.input.as_deref().map(|p| InputTable::read(p, &fmu)).transpose()?;
     let outputs: Vec<ScalarVariable> = fmu.outputs().filter(|v| !matches!(v.kind, VariableKind::String(_))).cloned().collect();
     let header: Vec<String> = std::iter::once("time".to_string()).chain(outputs.iter().map(|v| v.name.clone())).collect();

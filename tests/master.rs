@@ -464,3 +464,42 @@ fn the_lap_system_as_ssp_runs_as_the_toml_does() {
     let opened = derating::ssp::open_system(&ssp).unwrap();
     assert_ne!(run(&opened.file, &opened.base).last(), reference.last(), "basic derates otherwise than PLP");
 }
+
+/// An FMU that does not declare canHandleVariableCommunicationStepSize="true" takes steps of
+/// one size only: a run whose last step would be shorter is refused before it starts (by
+/// run-fmu and by the master), a whole number of steps runs; an FMU that needs its execution
+/// tool is refused at load.
+#[test]
+fn fixed_step_fmus_get_fixed_steps_and_execution_tools_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    lag_fmu(dir.path());
+    let md = std::fs::read_to_string(Path::new(FIXTURE).join("modelDescription.xml")).unwrap();
+    let binary = std::fs::read(dir.path().join("lag.so")).unwrap();
+    let fixed = dir.path().join("fixed.fmu");
+    let xml = md.replace(" canHandleVariableCommunicationStepSize=\"true\"", "");
+    assert_ne!(xml, md);
+    zip_fmu(&fixed, &[("modelDescription.xml", xml.as_bytes()), ("binaries/linux64/lag.so", &binary)]);
+    let options = |stop_time: f64| RunFmuOptions {
+        fmu: fixed.clone(),
+        stop_time,
+        step: 0.1,
+        input: None,
+        starts: Vec::new(),
+        log: memory_log(),
+        interrupt: None,
+    };
+    let error = run_fmu(&options(1.05)).err().unwrap().to_string();
+    assert!(error.contains("canHandleVariableCommunicationStepSize") && error.contains("k * 0.1 s"), "{error}");
+    assert_eq!(run_fmu(&options(1.0)).unwrap().rows.len(), 11);
+    let file = SystemFile::parse("[[components]]\nname = \"f\"\nfmu = \"fixed.fmu\"\n").unwrap();
+    let mut system = System::new(&file, dir.path(), 0.1, 0.0, memory_log()).unwrap();
+    let error = system.run(1.05, &["f.y".to_string()], 1).err().unwrap().to_string();
+    assert!(error.contains("`f`") && error.contains("one size only"), "{error}");
+    assert_eq!(system.run(1.0, &["f.y".to_string()], 1).unwrap().rows.len(), 11);
+
+    let tool = dir.path().join("tool.fmu");
+    let xml = md.replace("<CoSimulation ", "<CoSimulation needsExecutionTool=\"true\" ");
+    zip_fmu(&tool, &[("modelDescription.xml", xml.as_bytes()), ("binaries/linux64/lag.so", &binary)]);
+    let error = Fmu::load(&tool).err().unwrap().to_string();
+    assert!(error.contains("needsExecutionTool"), "{error}");
+}

@@ -64,6 +64,9 @@ impl Fmu {
             return fail(path, format!("fmiVersion {} is not 2.0", description.fmi_version));
         }
         let Some(cs) = &description.co_simulation else { return fail(path, "the FMU does not support Co-Simulation") };
+        if cs.needs_execution_tool == Some(true) {
+            return fail(path, "the FMU needs its execution tool (needsExecutionTool), which this importer cannot start");
+        }
         let identifier = &cs.model_identifier;
         if identifier.is_empty() || identifier.contains(['/', '\\']) || identifier.contains("..") {
             return fail(path, format!("modelIdentifier `{identifier}` is not a plain file name"));
@@ -79,6 +82,12 @@ impl Fmu {
         archive.unpack(directory.path())?;
         let library = Library::open(path, &directory.path().join(&relative), identifier)?;
         Ok(Arc::new(Fmu { path: path.to_path_buf(), description, library, directory }))
+    }
+
+    /// Whether the FMU takes only steps of one size: canHandleVariableCommunicationStepSize
+    /// is false, or not given (its default in FMI 2.0).
+    pub fn fixed_step_only(&self) -> bool {
+        self.description.co_simulation.as_ref().and_then(|c| c.can_handle_variable_communication_step_size) != Some(true)
     }
 
     /// Whether the FMU declares canBeInstantiatedOnlyOncePerProcess.

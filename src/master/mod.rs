@@ -572,6 +572,9 @@ impl System {
             )));
         }
         let (full, last) = step_plan(stop_time - self.start_time, self.step);
+        if let (Some(_), Some(fixed)) = (last, self.components.iter().find(|c| c.instance.fmu().fixed_step_only())) {
+            return Err(fixed_step_refusal(stop_time - self.start_time, self.step, &fixed.name, fixed.instance.fmu()));
+        }
         let steps = full + last.is_some() as u64;
         let interval = interval.max(1);
         check_work(steps, interval)?;
@@ -654,6 +657,15 @@ pub fn check_work(steps: u64, interval: u64) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// Why a run whose last step would be shorter cannot go to an FMU that takes steps of one
+/// size only.
+pub fn fixed_step_refusal(span: f64, step: f64, component: &str, fmu: &Fmu) -> MasterError {
+    MasterError::System(format!(
+        "a run of {span} s is no whole number of {step} s steps, and `{component}` ({}) takes steps of one size only (canHandleVariableCommunicationStepSize is not true): choose a stop time of k * {step} s",
+        fmu.path.display()
+    ))
 }
 
 /// Full steps of `step` in `span`, and the shorter last step that lands on its end, if one
