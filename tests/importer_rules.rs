@@ -152,3 +152,30 @@ fn after_fmi2_fatal_nothing_is_called_not_even_free_instance() {
     assert!(lines.iter().any(|l| l.contains("u is NaN")), "{lines:?}");
     assert!(!lines.iter().any(|l| l.contains("fmi2FreeInstance")), "freed after fmi2Fatal: {lines:?}");
 }
+
+/// Integer and Boolean signals travel between FMUs as they are (fmi2GetInteger ->
+/// fmi2SetInteger, fmi2GetBoolean -> fmi2SetBoolean), resolved at the same point through the
+/// declared feedthrough; a connection between types is refused.
+#[test]
+fn integer_and_boolean_connections_pass_their_values() {
+    let dir = tempfile::tempdir().unwrap();
+    rules_fmu(dir.path());
+    let system_text = |extra: &str| {
+        format!(
+            "[[components]]\nname = \"a\"\nfmu = \"rules.fmu\"\nstart = {{ n = 7, b = true, u = 1.0 }}\n\
+             [[components]]\nname = \"b\"\nfmu = \"rules.fmu\"\nstart = {{ u = 1.0 }}\n\
+             [[connections]]\nfrom = \"a.n_out\"\nto = \"b.n\"\n[[connections]]\nfrom = \"a.b_out\"\nto = \"b.b\"\n{extra}"
+        )
+    };
+    let file = SystemFile::parse(&system_text("")).unwrap();
+    let mut system = System::new(&file, dir.path(), 0.5, 0.0, LogTarget::Memory(Default::default())).unwrap();
+    let plan = system.describe_plan();
+    assert!(plan.contains(&"set-integer b n<-a.n_out".to_string()) && plan.contains(&"set-boolean b b<-a.b_out".to_string()), "{plan:?}");
+    let run = system.run(2.0, &["b.n_out".to_string(), "b.b_out".to_string()], 1).unwrap();
+    for row in &run.rows {
+        assert_eq!((row[1], row[2]), (7.0, 1.0), "the same point sees a's values: {row:?}");
+    }
+    let mixed = SystemFile::parse(&system_text("[[connections]]\nfrom = \"a.x\"\nto = \"b.n\"\n")).unwrap();
+    let error = System::new(&mixed, dir.path(), 0.5, 0.0, LogTarget::Memory(Default::default())).err().unwrap().to_string();
+    assert!(error.contains("a.x -> b.n") && error.contains("two Real, two Integer"), "{error}");
+}

@@ -257,16 +257,11 @@ impl System {
         {
             return Ok(i);
         }
-        let read = match &variable.kind {
-            VariableKind::Real(_) => ReadType::Real,
-            VariableKind::Integer(_) | VariableKind::Enumeration(_) => ReadType::Integer,
-            VariableKind::Boolean(_) => ReadType::Boolean,
-            VariableKind::String(_) => {
-                return Err(MasterError::System(format!(
-                    "{}.{} is a String: only numbers can be read",
-                    self.components[component].name, variable.name
-                )))
-            }
+        let Some(read) = read_type(variable) else {
+            return Err(MasterError::System(format!(
+                "{}.{} is a String: only numbers can be read",
+                self.components[component].name, variable.name
+            )));
         };
         self.nodes.push(Node {
             component,
@@ -289,15 +284,19 @@ impl System {
             if from_var.causality() != Causality::Output || to_var.causality() != Causality::Input {
                 return Err(MasterError::System(format!("{} -> {}: connections go from an output to an input", c.from, c.to)));
             }
-            if !matches!(from_var.kind, VariableKind::Real(_)) || !matches!(to_var.kind, VariableKind::Real(_)) {
-                return Err(MasterError::System(format!("{} -> {}: only Real variables can be connected", c.from, c.to)));
+            if read_type(&from_var).is_none() || read_type(&from_var) != read_type(&to_var) {
+                return Err(MasterError::System(format!(
+                    "{} -> {}: connections join two Real, two Integer (or Enumeration) or two Boolean variables; String connections are not supported",
+                    c.from, c.to
+                )));
             }
-            if self.connections.iter().any(|k| k.to_component == to_c && k.to_vr == to_var.value_reference) {
+            let kind = read_type(&to_var).expect("checked above");
+            if self.connections.iter().any(|k| k.to_component == to_c && k.to_vr == to_var.value_reference && k.kind == kind) {
                 return Err(MasterError::System(format!("{} is connected twice", c.to)));
             }
             let from = self.node(from_c, &from_var)?;
             self.nodes[from].connected = true;
-            self.connections.push(Connection { from, to_component: to_c, to_vr: to_var.value_reference });
+            self.connections.push(Connection { from, to_component: to_c, to_vr: to_var.value_reference, kind });
         }
         // Jacobi waits on nothing among connected outputs: every one is read before any input is set.
         if self.algorithm != Algorithm::Jacobi {
@@ -344,7 +343,11 @@ impl System {
             .unwrap_or_else(|| fmu.description.model_variables.variables.iter().filter(|v| v.causality() == Causality::Input).collect());
         inputs
             .iter()
-            .filter_map(|input| self.connections.iter().position(|k| k.to_component == node.component && k.to_vr == input.value_reference))
+            .filter_map(|input| {
+                self.connections
+                    .iter()
+                    .position(|k| k.to_component == node.component && k.to_vr == input.value_reference && Some(k.kind) == read_type(input))
+            })
             .collect()
     }
 
@@ -366,7 +369,11 @@ impl System {
                     Causality::Output => self.feedthrough_connections(i),
                     // an input is read once the master has set it
                     Causality::Input => {
-                        connections.filter(|(_, k)| into_component(k) && k.to_vr == variable.value_reference).map(|(k, _)| k).collect()
+                        let kind = read_type(&variable);
+                        connections
+                            .filter(|(_, k)| into_component(k) && k.to_vr == variable.value_reference && Some(k.kind) == kind)
+                            .map(|(k, _)| k)
+                            .collect()
                     }
                     // ModelStructure says nothing of the rest: read after every input is set
                     _ => connections.filter(|(_, k)| into_component(k)).map(|(k, _)| k).collect(),
@@ -428,11 +435,11 @@ impl System {
                         }
                     }
                 }
-                Action::Set { component, vrs, sources, scratch, .. } => {
+                Action::Set { component, write, vrs, sources, scratch, ints, .. } => {
                     for (value, &slot) in scratch.iter_mut().zip(sources.iter()) {
                         *value = self.plan.slots[slot];
                     }
-                    self.components[*component].instance.set_real(vrs, scratch)?;
+                    write_inputs(&mut self.components[*component].instance, *write, vrs, scratch, ints)?;
                 }
             }
         }
@@ -477,11 +484,10 @@ impl System {
                 continue;
             }
             let node = &self.nodes[self.connections[k].from];
-            let (source, vr) = (node.component, node.vr);
-            let mut value = [0.0];
-            self.components[source].instance.get_real(&[vr], &mut value)?;
+            let (source, vr, kind) = (node.component, node.vr, self.connections[k].kind);
+            let value = [read_output(&mut self.components[source].instance, kind, vr)?];
             let to_vr = self.connections[k].to_vr;
-            self.components[c].instance.set_real(&[to_vr], &value)?;
+            write_inputs(&mut self.components[c].instance, kind, &[to_vr], &value, &mut [0])?;
         }
         Ok(())
     }
@@ -529,7 +535,7 @@ impl System {
                     };
                     format!("{call} {} {}", self.components[*component].name, names.join(" "))
                 }
-                Action::Set { component, vrs, nodes, .. } => {
+                Action::Set { component, write, vrs, nodes, .. } => {
                     let fmu = self.components[*component].instance.fmu();
                     let inputs: Vec<String> = vrs
                         .iter()
@@ -540,12 +546,17 @@ impl System {
                                 .model_variables
                                 .variables
                                 .iter()
-                                .find(|v| v.value_reference == vr && v.causality() == Causality::Input)
+                                .find(|v| v.value_reference == vr && v.causality() == Causality::Input && read_type(v) == Some(*write))
                                 .map_or("?", |v| v.name.as_str());
                             format!("{input}<-{}", port(s))
                         })
                         .collect();
-                    format!("set {} {}", self.components[*component].name, inputs.join(" "))
+                    let call = match write {
+                        ReadType::Real => "set",
+                        ReadType::Integer => "set-integer",
+                        ReadType::Boolean => "set-boolean",
+                    };
+                    format!("{call} {} {}", self.components[*component].name, inputs.join(" "))
                 }
             })
             .collect()
@@ -657,6 +668,53 @@ pub fn check_work(steps: u64, interval: u64) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// The numeric type a variable is read and written with (None: a String).
+fn read_type(v: &ScalarVariable) -> Option<ReadType> {
+    match v.kind {
+        VariableKind::Real(_) => Some(ReadType::Real),
+        VariableKind::Integer(_) | VariableKind::Enumeration(_) => Some(ReadType::Integer),
+        VariableKind::Boolean(_) => Some(ReadType::Boolean),
+        VariableKind::String(_) => None,
+    }
+}
+
+/// Writes `values` (as the master holds them, f64) to the inputs `vrs` of type `kind`.
+fn write_inputs(instance: &mut Instance, kind: ReadType, vrs: &[u32], values: &[f64], ints: &mut [i32]) -> Result<()> {
+    match kind {
+        ReadType::Real => instance.set_real(vrs, values)?,
+        ReadType::Integer => {
+            // Integer slots hold what an Integer output gave: exact in f64.
+            for (int, &value) in ints.iter_mut().zip(values) {
+                *int = value as i32;
+            }
+            instance.set_integer(vrs, ints)?
+        }
+        ReadType::Boolean => instance.set_boolean(vrs, &values.iter().map(|&v| v != 0.0).collect::<Vec<_>>())?,
+    }
+    Ok(())
+}
+
+/// One output of type `kind` as the master holds it (f64).
+fn read_output(instance: &mut Instance, kind: ReadType, vr: u32) -> Result<f64> {
+    Ok(match kind {
+        ReadType::Real => {
+            let mut value = [0.0];
+            instance.get_real(&[vr], &mut value)?;
+            value[0]
+        }
+        ReadType::Integer => {
+            let mut value = [0];
+            instance.get_integer(&[vr], &mut value)?;
+            f64::from(value[0])
+        }
+        ReadType::Boolean => {
+            let mut value = [0];
+            instance.get_boolean_raw(&[vr], &mut value)?;
+            f64::from(value[0] != 0)
+        }
+    })
 }
 
 /// Why a run whose last step would be shorter cannot go to an FMU that takes steps of one

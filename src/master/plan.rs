@@ -25,7 +25,7 @@ pub(super) enum ReadType {
 /// consecutive slots, so a Real read needs no copy; the buffers keep calls allocation-free.
 pub(super) enum Action {
     Get { component: usize, read: ReadType, vrs: Vec<u32>, nodes: Vec<usize>, slots: std::ops::Range<usize>, ints: Vec<i32> },
-    Set { component: usize, vrs: Vec<u32>, nodes: Vec<usize>, sources: Vec<usize>, scratch: Vec<f64> },
+    Set { component: usize, write: ReadType, vrs: Vec<u32>, nodes: Vec<usize>, sources: Vec<usize>, scratch: Vec<f64>, ints: Vec<i32> },
 }
 
 /// An output the master reads each communication point: connected, watched, or both.
@@ -44,6 +44,8 @@ pub(super) struct Connection {
     pub(super) from: usize,
     pub(super) to_component: usize,
     pub(super) to_vr: u32,
+    /// The type of both ends (value references are unique per type only).
+    pub(super) kind: ReadType,
 }
 
 impl Plan {
@@ -76,10 +78,18 @@ impl Plan {
                 next_slot = slots.end;
                 plan.push(Action::Get { component, read, ints: vec![0; vrs.len()], vrs, nodes, slots });
             }
-            let sinks = connections.iter().filter(|k| level[k.from] == l).map(|k| (k.to_component, k.to_vr, k.from));
-            for (component, vrs, nodes) in grouped(sinks) {
-                let sources = nodes.iter().map(|&n| position[n]).collect();
-                plan.push(Action::Set { component, scratch: vec![0.0; vrs.len()], vrs, nodes, sources });
+            let sinks = connections.iter().filter(|k| level[k.from] == l).map(|k| ((k.to_component, k.kind), k.to_vr, k.from));
+            for ((component, write), vrs, from) in grouped(sinks) {
+                let sources = from.iter().map(|&n| position[n]).collect();
+                plan.push(Action::Set {
+                    component,
+                    write,
+                    scratch: vec![0.0; vrs.len()],
+                    ints: vec![0; vrs.len()],
+                    vrs,
+                    nodes: from,
+                    sources,
+                });
             }
         }
         Ok(Plan { actions: plan, slots: vec![0.0; nodes.len()], position })
