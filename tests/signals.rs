@@ -135,3 +135,13 @@ fn an_fmu_error_part_way_keeps_the_rows_before_it_and_says_when() {
     let left: Vec<String> = entries(tmp.path()).into_iter().filter(|e| e.starts_with("derating-")).collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+#[test]
+fn a_full_stderr_keeps_the_exit_code() {
+    // An error to report where stderr cannot be written (eprintln! would panic, exit 101):
+    // the message is lost, the exit code still says what happened.
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else { return };
+    let status =
+        Command::new(env!("CARGO_BIN_EXE_derating")).args(["lut", "--params", "/nonexistent/params.toml"]).stderr(full).status().unwrap();
+    assert_eq!(status.code(), Some(2));
+}

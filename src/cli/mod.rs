@@ -22,7 +22,7 @@ use derating::master::MasterError;
 
 use args::{Cli, Command};
 use laps::Engine;
-use session::{log_target, Interrupted, Session, INTERRUPTED_EXIT_CODE};
+use session::{log_target, tell, Interrupted, Session, INTERRUPTED_EXIT_CODE};
 
 /// Failures in what the user gave us exit with 2, a run the user interrupted with 130,
 /// everything else with 1.
@@ -34,11 +34,11 @@ pub fn main() -> ExitCode {
     match outcome {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(error)) if matches!(error.downcast_ref::<MasterError>(), Some(MasterError::Interrupted(_))) => {
-            eprintln!("{error:#}");
+            tell!("{error:#}");
             ExitCode::from(INTERRUPTED_EXIT_CODE)
         }
         Ok(Err(error)) => {
-            eprintln!("error: {error:#}");
+            tell!("error: {error:#}");
             if error.downcast_ref::<files::InputError>().is_some() {
                 ExitCode::from(2)
             } else {
@@ -46,7 +46,7 @@ pub fn main() -> ExitCode {
             }
         }
         Err(payload) if payload.is::<Interrupted>() => {
-            eprintln!("interrupted");
+            tell!("interrupted");
             ExitCode::from(INTERRUPTED_EXIT_CODE)
         }
         Err(payload) => std::panic::resume_unwind(payload),

@@ -116,6 +116,16 @@ macro_rules! say {
 }
 pub(crate) use say;
 
+/// `eprintln!` that cannot panic: a message to stderr, lost (rather than aborting the run)
+/// if stderr itself cannot be written.
+macro_rules! tell {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+pub(crate) use tell;
+
 /// Where FMU log messages go: a file, or stderr.
 pub fn log_target(path: Option<&Path>) -> Result<LogTarget> {
     Ok(match path {

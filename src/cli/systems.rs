@@ -12,7 +12,7 @@ use derating::run_fmu::{run_fmu_into, CsvRows, RunFmuOptions};
 
 use super::files;
 use super::laps::export_fmus;
-use super::session::{log_target, say, Session};
+use super::session::{log_target, say, tell, Session};
 
 /// The default experiment of the exported lap system: about five laps of the handling circuit.
 const LAP_SYSTEM_STOP_TIME_S: f64 = 430.0;
@@ -65,7 +65,7 @@ fn finish_rows(mut rows: CsvRows<Box<dyn Write>>, outcome: std::result::Result<O
     let stopped = outcome?;
     flushed?;
     if let Some(reason) = stopped {
-        eprintln!("stopped early: {reason}");
+        tell!("stopped early: {reason}");
     }
     Ok(())
 }

@@ -12,7 +12,7 @@ use fmu_core::Params;
 use serde::Serialize;
 
 use super::args::Circuit;
-use super::session::{emit, say, Session};
+use super::session::{emit, say, tell, Session};
 use super::{files, plots};
 
 #[derive(Serialize)]
@@ -180,7 +180,7 @@ pub fn bench_data_command(circuit: Circuit, seed: u64, out: &Path) -> Result<()>
         writer.serialize(row)?;
     }
     writer.flush()?;
-    eprintln!(
+    tell!(
         "{} rows ({:.0} s) of synthetic bench data on {} written to {}",
         rows.len(),
         rows.last().map_or(0.0, |r| r.time_s),
