@@ -8,6 +8,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use derating::master::Interrupt;
 use derating::study::{run_case, StudyCase};
 use fmu_core::derating::{PlpTables, Strategy};
 use fmu_core::sim::{simulate as simulate_laps, RunOptions};
@@ -16,6 +17,33 @@ use fmu_core::Params;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
+
+/// Runs `work` on a thread of its own while the calling thread (Python's main thread, as a
+/// rule, where signal handlers run) looks for Ctrl-C every 50 ms without the GIL held the rest
+/// of the time. A KeyboardInterrupt raises `interrupt`, at which the work stops, and reaches
+/// Python once the work has returned (its temporary folders removed).
+fn interruptible<T: Send>(py: Python<'_>, interrupt: &Interrupt, work: impl FnOnce() -> T + Send) -> PyResult<T> {
+    let mut signal: Option<PyErr> = None;
+    let outcome = py.detach(|| {
+        std::thread::scope(|scope| {
+            let worker = scope.spawn(work);
+            while !worker.is_finished() {
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                if signal.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        interrupt.raise();
+                        signal = Some(e);
+                    }
+                }
+            }
+            worker.join()
+        })
+    });
+    if let Some(e) = signal {
+        return Err(e);
+    }
+    outcome.map_err(|_| PyRuntimeError::new_err("the run panicked"))
+}
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -146,12 +174,15 @@ fn study(py: Python<'_>, cases_json: &str, params_json: Option<&str>, threads: O
         cases.push(case);
     }
     let threads = threads.unwrap_or(0);
-    let text = py.detach(move || -> Result<String, String> {
+    let interrupt = Interrupt::default();
+    let text = interruptible(py, &interrupt, || -> Result<String, String> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
         let tables = Arc::new(PlpTables::generate(&params));
-        let rows: Vec<_> = pool.install(|| cases.par_iter().map(|case| run_case(&params, &tables, case)).collect());
+        // Cases not started when Ctrl-C comes are skipped; the interrupt is what returns.
+        let rows: Vec<_> =
+            pool.install(|| cases.par_iter().map(|case| (!interrupt.is_raised()).then(|| run_case(&params, &tables, case))).collect());
         serde_json::to_string(&rows).map_err(|e| e.to_string())
-    });
+    })?;
     text.map_err(PyRuntimeError::new_err)
 }
 
@@ -166,17 +197,19 @@ fn run_system(
     record: Option<Vec<String>>,
     fmu_dir: Option<PathBuf>,
 ) -> PyResult<String> {
-    let text = py.detach(move || -> Result<String, String> {
+    let interrupt = Interrupt::default();
+    let text = interruptible(py, &interrupt, || -> Result<String, String> {
         let opened = derating::ssp::open_system(&path).map_err(|e| e.to_string())?;
         let base = fmu_dir.unwrap_or_else(|| opened.base.clone());
         let log = derating::importer::LogTarget::Memory(Default::default());
         let mut system = derating::master::System::new(&opened.file, &base, step, 0.0, log).map_err(|e| e.to_string())?;
+        system.set_interrupt(interrupt.clone());
         let ports = record.unwrap_or_else(|| system.evaluation_order());
         let run = system.run(stop_time, &ports, 1).map_err(|e| e.to_string())?;
         system.terminate().map_err(|e| e.to_string())?;
         let header: Vec<String> = std::iter::once("time".to_string()).chain(ports).collect();
         serde_json::to_string(&serde_json::json!({ "header": header, "rows": run.rows, "stopped": run.stopped })).map_err(|e| e.to_string())
-    });
+    })?;
     text.map_err(value_error)
 }
 

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +69,41 @@ def test_run_system_takes_the_ssp_and_the_toml_alike():
     ssp = derating.run_system(fmus / "LapSystem.ssp", 5.0, 0.01, record=["vehicle.distance"])
     assert toml["time"][-1] == 5.0
     np.testing.assert_allclose(toml["vehicle.distance"], ssp["vehicle.distance"], rtol=1e-12, atol=0)
+
+
+INTERRUPTED = """
+import sys, time, derating
+try:
+    if sys.argv[1] == "run_system":
+        derating.run_system(sys.argv[2], 1e5, 0.01, record=["vehicle.distance"])
+    else:
+        derating.study([{"track": "handling", "laps": 1000, "coolant_c": 40.0 + i} for i in range(8)], threads=2)
+except KeyboardInterrupt:
+    print("KeyboardInterrupt", flush=True)
+    sys.exit(130)
+print("finished", flush=True)
+"""
+
+
+@pytest.mark.parametrize("call", ["run_system", "study"])
+def test_ctrl_c_stops_a_long_run_with_keyboard_interrupt_and_no_temporary_folders(tmp_path, call):
+    fmus = Path(os.environ.get("DERATING_FMU_DIR", ROOT / "target" / "fmus"))
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    child = subprocess.Popen(
+        [os.sys.executable, "-c", INTERRUPTED, call, str(fmus / "LapSystem.ssp")],
+        env={**os.environ, "TMPDIR": str(scratch)},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    # Long enough for the run to be under way (FMUs unpacked, tables made).
+    time.sleep(2.0)
+    assert child.poll() is None, child.communicate()
+    child.send_signal(signal.SIGINT)
+    out, err = child.communicate(timeout=30)
+    assert child.returncode == 130 and "KeyboardInterrupt" in out, (out, err)
+    assert list(scratch.iterdir()) == []
 
 
 def cases_48():
