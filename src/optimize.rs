@@ -60,6 +60,15 @@ impl<'a> PlpProblem<'a> {
         params
     }
 
+    /// How far the setting `x` with its outcome `o` is from feasible (0: feasible): every
+    /// circuit within the energy limit and never above the critical temperature, the short
+    /// window within the long one, the laps completed.
+    pub fn violation(&self, x: &[f64], o: &Outcome) -> f64 {
+        let energy: f64 = o.summaries.iter().map(|s| (s.energy_kwh_per_100km - ENERGY_LIMIT).max(0.0)).sum();
+        let overheat = (o.max_end_winding_c - self.params.plp.critical_c).max(0.0);
+        energy + overheat + (x[1] - x[0]).max(0.0) + if o.completed { 0.0 } else { 1e3 }
+    }
+
     /// The parameters' laps with PLP at the setting, on every circuit.
     pub fn run(&self, x: &[f64]) -> Outcome {
         let params = self.params_at(x);
@@ -88,11 +97,7 @@ impl Problem for PlpProblem<'_> {
 
     fn evaluate(&self, x: &[f64]) -> Evaluation {
         let o = self.run(x);
-        // Every circuit within the energy limit and never above the critical temperature;
-        // the short window must fit in the long one; the laps must be completed.
-        let energy: f64 = o.summaries.iter().map(|s| (s.energy_kwh_per_100km - ENERGY_LIMIT).max(0.0)).sum();
-        let overheat = (o.max_end_winding_c - self.params.plp.critical_c).max(0.0);
-        let violation = energy + overheat + (x[1] - x[0]).max(0.0) + if o.completed { 0.0 } else { 1e3 };
+        let violation = self.violation(x, &o);
         Evaluation {
             objectives: vec![o.mean_lap_s, o.worst_fluctuation_motor],
             violation,

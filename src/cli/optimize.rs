@@ -46,12 +46,21 @@ pub fn optimize_command(
     let basic_worst = basic.iter().map(|s| s.fluctuation_motor).fold(0.0, f64::max);
     report::write_rows_csv(&out.join("pareto.csv"), &front)?;
     plots::register_font();
+    // The given setting may break a constraint the front keeps (energy over longer stints).
+    let given_feasible = problem.violation(&given, &defaults) == 0.0;
+    let given_label = format!(
+        "PLP as given ({} s, {} s, {}){}",
+        given[0],
+        given[1],
+        given[2],
+        if given_feasible { String::new() } else { format!(": infeasible, up to {:.1} kWh/100 km", defaults.max_energy_kwh_per_100km) }
+    );
     plots::pareto(
         &out.join("pareto.png"),
         &front,
         (basic_mean_lap, basic_worst),
         (defaults.mean_lap_s, defaults.worst_fluctuation_motor),
-        &given,
+        &given_label,
     )?;
     let k = knee(&front);
     if args.json {
@@ -77,8 +86,13 @@ pub fn optimize_command(
     )?;
     print_front(&front, k)?;
     say!(
-        "given ({} s, {} s, {}): mean lap {:.3} s, worst fluct. {:.1}; basic: mean lap {basic_mean_lap:.3} s, worst fluct. {basic_worst:.1}",
-        given[0], given[1], given[2], defaults.mean_lap_s, defaults.worst_fluctuation_motor
+        "given ({} s, {} s, {}): mean lap {:.3} s, worst fluct. {:.1}{}; basic: mean lap {basic_mean_lap:.3} s, worst fluct. {basic_worst:.1}",
+        given[0],
+        given[1],
+        given[2],
+        defaults.mean_lap_s,
+        defaults.worst_fluctuation_motor,
+        if given_feasible { "" } else { " (infeasible)" }
     )?;
     if let (Some(i), true) = (k, tracks.len() > 1) {
         // How the chosen setting does on each circuit, beside the given one and basic.

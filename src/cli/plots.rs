@@ -241,7 +241,7 @@ pub fn pareto(
     front: &[derating::optimize::FrontPoint],
     basic: (f64, f64),
     defaults: (f64, f64),
-    given: &[f64; 3],
+    given_label: &str,
 ) -> Result<()> {
     let root = BitMapBackend::new(path, (900, 650)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
@@ -271,7 +271,7 @@ pub fn pareto(
     chart
         .draw_series([TriangleMarker::new(defaults, 8, RGBColor(0, 150, 0).filled())])
         .map_err(draw_err)?
-        .label(format!("PLP as given ({} s, {} s, {})", given[0], given[1], given[2]))
+        .label(given_label)
         .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, RGBColor(0, 150, 0).filled()));
     chart
         .draw_series([Cross::new(basic, 8, RED.stroke_width(3))])
