@@ -1,7 +1,7 @@
 //! The controller's promise, as issue 10 states it: whatever the circuit, stint, coolant
 //! inlet temperature (40-90 degC) or ageing of the motor (R12 up to x2, C2 down to x0.7,
-//! which the controller does not know), neither strategy lets the end windings pass their
-//! critical temperature by more than 0.05 K, and with a low rotor limit PLP keeps the
+//! which the controller does not know) or motor (which both know), neither strategy lets the
+//! end windings pass their critical temperature by more than 0.05 K, and with a low rotor limit PLP keeps the
 //! rotor below it too; and over long stints PLP is faster than basic with a fluctuation
 //! number at most a fifth of basic's. The circuits are the embedded ones, an oval of long
 //! straights at full power and a circuit of full-torque accelerations out of hairpins: not
@@ -52,6 +52,58 @@ fn end_windings_stay_below_critical_on_any_circuit_coolant_and_aged_motor() {
             describe(r),
             r.max_end_winding_c
         );
+    }
+}
+
+/// A different motor, which plant and controller both know (its tables are made from its own
+/// parameters): weaker cooling, a smaller winding heat capacity, more copper resistance, a
+/// smaller and a stronger machine. The promise holds for each.
+#[test]
+fn a_different_motor_that_both_know_stays_below_critical() {
+    type Variant = (&'static str, fn(&mut Params));
+    let variants: [Variant; 5] = [
+        ("R12 and R13 x1.5", |p| {
+            p.thermal.r12 *= 1.5;
+            p.thermal.r13 *= 1.5;
+        }),
+        ("C2 x0.6", |p| p.thermal.c2 *= 0.6),
+        ("copper resistance x1.3", |p| p.motor.resistance_20c *= 1.3),
+        ("torque and power x0.8", |p| {
+            p.motor.max_torque *= 0.8;
+            p.motor.max_power *= 0.8;
+        }),
+        ("torque and power x1.2", |p| {
+            p.motor.max_torque *= 1.2;
+            p.motor.max_power *= 1.2;
+        }),
+    ];
+    for (name, change) in variants {
+        let mut params = Params::default();
+        change(&mut params);
+        params.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+        let grid = cases(&tracks(), 8, &[65.0, 90.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]);
+        let rows = run_study(&params, &grid, &|_| {});
+        for r in &rows {
+            assert!(r.completed, "{name}, {}: did not finish", describe(r));
+            assert!(
+                r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K,
+                "{name}, {}: end windings at {:.3} degC",
+                describe(r),
+                r.max_end_winding_c
+            );
+        }
+        // Where basic derates, PLP's torque curve is the calmer one (by 4x or more when this
+        // test was written; a third is asked).
+        for basic in rows.iter().filter(|r| r.strategy == "basic" && r.fluctuation_motor > 100.0) {
+            let plp = rows.iter().find(|r| r.strategy == "plp" && r.circuit == basic.circuit && r.coolant_c == basic.coolant_c).unwrap();
+            assert!(
+                plp.fluctuation_motor * 3.0 < basic.fluctuation_motor,
+                "{name}, {}: fluctuation {:.1} against basic's {:.1}",
+                describe(plp),
+                plp.fluctuation_motor,
+                basic.fluctuation_motor
+            );
+        }
     }
 }
 
