@@ -92,7 +92,7 @@ fn a_different_motor_that_both_know_stays_below_critical() {
                 r.max_end_winding_c
             );
         }
-        // Where basic derates, PLP's torque curve is the calmer one (by 4x or more when this
+        // Where basic derates, PLP's torque curve is the calmer one (by 4.6x or more when this
         // test was written; a third is asked).
         for basic in rows.iter().filter(|r| r.strategy == "basic" && r.fluctuation_motor > 100.0) {
             let plp = rows.iter().find(|r| r.strategy == "plp" && r.circuit == basic.circuit && r.coolant_c == basic.coolant_c).unwrap();
