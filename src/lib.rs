@@ -7,5 +7,6 @@ pub mod importer;
 pub mod master;
 pub mod optimize;
 pub mod run_fmu;
+pub mod scratch;
 pub mod ssp;
 pub mod study;

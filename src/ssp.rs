@@ -345,7 +345,7 @@ pub fn open_system(path: &Path) -> Result<OpenedSystem> {
     match extension.as_deref() {
         Some("ssp") => {
             let unpacked = tempfile::Builder::new()
-                .prefix("derating-ssp-")
+                .prefix(&crate::scratch::prefix("derating-ssp"))
                 .tempdir()
                 .map_err(|e| bad(format!("cannot create a temporary folder: {e}")))?;
             crate::importer::unpack_archive(path, unpacked.path())?;

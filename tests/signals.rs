@@ -145,3 +145,24 @@ fn a_full_stderr_keeps_the_exit_code() {
         Command::new(env!("CARGO_BIN_EXE_derating")).args(["lut", "--params", "/nonexistent/params.toml"]).stderr(full).status().unwrap();
     assert_eq!(status.code(), Some(2));
 }
+
+#[test]
+fn what_a_killed_run_left_in_tmpdir_is_removed_by_the_next_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fmus = tempfile::tempdir().unwrap();
+    let exported = Command::new(env!("CARGO_BIN_EXE_derating")).args(["export", "--out"]).arg(fmus.path()).output().unwrap();
+    assert!(exported.status.success());
+    let mut child = derating(tmp.path())
+        .arg("run-system")
+        .arg(fmus.path().join("LapSystem.ssp"))
+        .args(["--stop-time", "100000", "--step", "0.01", "--out"])
+        .arg(fmus.path().join("rows.csv"))
+        .spawn()
+        .unwrap();
+    wait_for("unpacked FMUs", || entries(tmp.path()).len() >= 4);
+    child.kill().unwrap(); // SIGKILL: no handler runs
+    child.wait().unwrap();
+    assert!(!entries(tmp.path()).is_empty(), "SIGKILL leaves the unpacked FMUs");
+    assert!(derating(tmp.path()).arg("params").status().unwrap().success());
+    assert_eq!(entries(tmp.path()), Vec::<String>::new(), "the next run removed them");
+}

@@ -70,7 +70,7 @@ pub fn simulate_command(
         Engine::InProcess => None,
         Engine::Fmus { dir: Some(dir), .. } => Some(dir.clone()),
         Engine::Fmus { dir: None, .. } => {
-            exported = tempfile::Builder::new().prefix("derating-fmus-").tempdir()?;
+            exported = tempfile::Builder::new().prefix(&derating::scratch::prefix("derating-fmus")).tempdir()?;
             export_fmus(exported.path(), None)?;
             Some(exported.path().to_path_buf())
         }

@@ -40,7 +40,7 @@ impl ResultsFolder {
         let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         std::fs::create_dir_all(parent).with_context(|| format!("cannot create {}", parent.display()))?;
         let staging = tempfile::Builder::new()
-            .prefix(".derating-results-")
+            .prefix(&derating::scratch::prefix(".derating-results"))
             .tempdir_in(parent)
             .with_context(|| format!("cannot create a folder in {}", parent.display()))?;
         Ok(Self { staging: Some(staging), out: out.to_path_buf() })

@@ -43,6 +43,9 @@ impl Session {
         if let Err(e) = installed {
             let _ = writeln!(std::io::stderr(), "warning: no Ctrl-C handler ({e}); a signal ends the run without cleaning up");
         }
+        // What runs killed with SIGKILL left (they could not clean up): unpacked and exported
+        // FMUs, unpacked SSPs of processes that are gone.
+        derating::scratch::sweep(&std::env::temp_dir(), &["derating-fmu", "derating-fmus", "derating-ssp"]);
         Self { interrupt }
     }
 

@@ -76,7 +76,7 @@ impl Fmu {
             return fail(path, format!("no binary {}", relative.display()));
         }
         let directory = tempfile::Builder::new()
-            .prefix("derating-fmu-")
+            .prefix(&crate::scratch::prefix("derating-fmu"))
             .tempdir()
             .or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
         archive.unpack(directory.path())?;
