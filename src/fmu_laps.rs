@@ -17,18 +17,24 @@ use model_description::{Causality, DisplayUnit, ModelDescription, ScalarVariable
 use crate::importer::{Fmu, LogTarget};
 use crate::master::{MasterError, Result, System, SystemFile, LAP_SYSTEM_TOML};
 
-/// `value` in `from_unit` as a value of `variable` in the unit it declares, through the
-/// display units its modelDescription.xml declares (the same unit needs none).
-fn to_declared_unit(description: &ModelDescription, variable: &ScalarVariable, value: f64, from_unit: &str) -> Result<f64> {
-    let VariableKind::Real(real) = &variable.kind else { return Ok(value) };
+/// The display unit `other` of the unit `variable` declares, through which values go between
+/// the two; None when the variable is in `other` itself or declares no unit.
+fn display_unit_for<'a>(description: &'a ModelDescription, variable: &ScalarVariable, other: &str) -> Result<Option<&'a DisplayUnit>> {
+    let VariableKind::Real(real) = &variable.kind else { return Ok(None) };
     match real.unit.as_deref() {
-        None => Ok(value),
-        Some(unit) if unit == from_unit => Ok(value),
+        None => Ok(None),
+        Some(unit) if unit == other => Ok(None),
         Some(unit) => description
-            .display_unit(unit, from_unit)
-            .map(|display| display.to_unit(value, real.relative_quantity == Some(true)))
-            .ok_or_else(|| MasterError::System(format!("`{}` is in {unit}, which declares no display unit {from_unit}", variable.name))),
+            .display_unit(unit, other)
+            .map(Some)
+            .ok_or_else(|| MasterError::System(format!("`{}` is in {unit}, which declares no display unit {other}", variable.name))),
     }
+}
+
+/// `value` in `from_unit` as a value of `variable` in the unit it declares.
+fn to_declared_unit(description: &ModelDescription, variable: &ScalarVariable, value: f64, from_unit: &str) -> Result<f64> {
+    let relative = matches!(&variable.kind, VariableKind::Real(r) if r.relative_quantity == Some(true));
+    Ok(display_unit_for(description, variable, from_unit)?.map_or(value, |display| display.to_unit(value, relative)))
 }
 
 /// Start values for every FMU parameter that is a core parameter: matched by the one naming
@@ -98,21 +104,8 @@ fn watched_conversions(system: &mut System) -> Result<Vec<Option<DisplayUnit>>> 
         .map(|&(port, wanted)| {
             let (component, name) = port.split_once('.').expect("component.variable");
             let instance = system.component(component).ok_or_else(|| MasterError::System(format!("no component `{component}`")))?;
-            let description = &instance.fmu().description;
-            let variable = instance.fmu().variable(name)?;
-            let declared = match &variable.kind {
-                VariableKind::Real(real) => real.unit.as_deref(),
-                _ => None,
-            };
-            match declared {
-                None => Ok(None),
-                Some(unit) if unit == wanted => Ok(None),
-                Some(unit) => description
-                    .display_unit(unit, wanted)
-                    .cloned()
-                    .map(Some)
-                    .ok_or_else(|| MasterError::System(format!("`{port}` is in {unit}, which declares no display unit {wanted}"))),
-            }
+            let fmu = instance.fmu();
+            Ok(display_unit_for(&fmu.description, fmu.variable(name)?, wanted)?.cloned())
         })
         .collect()
 }

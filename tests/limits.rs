@@ -38,21 +38,26 @@ fn describe(r: &StudyRow) -> String {
 
 const TOLERANCE_K: f64 = 0.05;
 
+/// Every run finished its laps and kept the end windings within TOLERANCE_K of critical.
+fn assert_finished_below_critical(rows: &[StudyRow], params: &Params, motor: &str) {
+    for r in rows {
+        assert!(r.completed, "{motor}, {}: did not finish", describe(r));
+        assert!(
+            r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K,
+            "{motor}, {}: end windings at {:.3} degC",
+            describe(r),
+            r.max_end_winding_c
+        );
+    }
+}
+
 #[test]
 fn end_windings_stay_below_critical_on_any_circuit_coolant_and_aged_motor() {
     let params = Params::default();
     let grid = cases(&tracks(), 8, &[40.0, 65.0, 90.0], &[1.0, 1.5, 2.0], &[1.0, 0.7], &[Strategy::Basic, Strategy::Plp]);
     let rows = run_study(&params, &grid, &|_| {});
     assert_eq!(rows.len(), 4 * 3 * 3 * 2 * 2);
-    for r in &rows {
-        assert!(r.completed, "{}: did not finish", describe(r));
-        assert!(
-            r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K,
-            "{}: end windings at {:.3} degC",
-            describe(r),
-            r.max_end_winding_c
-        );
-    }
+    assert_finished_below_critical(&rows, &params, "nominal motor");
 }
 
 /// A different motor, which plant and controller both know (its tables are made from its own
@@ -83,15 +88,7 @@ fn a_different_motor_that_both_know_stays_below_critical() {
         params.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
         let grid = cases(&tracks(), 8, &[65.0, 90.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]);
         let rows = run_study(&params, &grid, &|_| {});
-        for r in &rows {
-            assert!(r.completed, "{name}, {}: did not finish", describe(r));
-            assert!(
-                r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K,
-                "{name}, {}: end windings at {:.3} degC",
-                describe(r),
-                r.max_end_winding_c
-            );
-        }
+        assert_finished_below_critical(&rows, &params, name);
         // Where basic derates, PLP's torque curve is the calmer one (by 4.6x or more when this
         // test was written; a third is asked).
         for basic in rows.iter().filter(|r| r.strategy == "basic" && r.fluctuation_motor > 100.0) {

@@ -417,23 +417,7 @@ impl System {
         for action in &mut self.plan.actions {
             match action {
                 Action::Get { component, read, vrs, slots, ints, .. } => {
-                    let instance = &mut self.components[*component].instance;
-                    let out = &mut self.plan.slots[slots.clone()];
-                    match read {
-                        ReadType::Real => instance.get_real(vrs, out)?,
-                        ReadType::Integer => {
-                            instance.get_integer(vrs, ints)?;
-                            for (o, &v) in out.iter_mut().zip(ints.iter()) {
-                                *o = v as f64;
-                            }
-                        }
-                        ReadType::Boolean => {
-                            instance.get_boolean_raw(vrs, ints)?;
-                            for (o, &v) in out.iter_mut().zip(ints.iter()) {
-                                *o = (v != 0) as u8 as f64;
-                            }
-                        }
-                    }
+                    read_outputs(&mut self.components[*component].instance, *read, vrs, &mut self.plan.slots[slots.clone()], ints)?;
                 }
                 Action::Set { component, write, vrs, sources, scratch, ints, .. } => {
                     for (value, &slot) in scratch.iter_mut().zip(sources.iter()) {
@@ -485,7 +469,8 @@ impl System {
             }
             let node = &self.nodes[self.connections[k].from];
             let (source, vr, kind) = (node.component, node.vr, self.connections[k].kind);
-            let value = [read_output(&mut self.components[source].instance, kind, vr)?];
+            let mut value = [0.0];
+            read_outputs(&mut self.components[source].instance, kind, &[vr], &mut value, &mut [0])?;
             let to_vr = self.connections[k].to_vr;
             write_inputs(&mut self.components[c].instance, kind, &[to_vr], &value, &mut [0])?;
         }
@@ -696,25 +681,25 @@ fn write_inputs(instance: &mut Instance, kind: ReadType, vrs: &[u32], values: &[
     Ok(())
 }
 
-/// One output of type `kind` as the master holds it (f64).
-fn read_output(instance: &mut Instance, kind: ReadType, vr: u32) -> Result<f64> {
-    Ok(match kind {
-        ReadType::Real => {
-            let mut value = [0.0];
-            instance.get_real(&[vr], &mut value)?;
-            value[0]
-        }
+/// Reads the outputs `vrs` of type `kind` into `out` as the master holds them (f64); `ints`
+/// is the buffer for Integer and Boolean reads.
+fn read_outputs(instance: &mut Instance, kind: ReadType, vrs: &[u32], out: &mut [f64], ints: &mut [i32]) -> Result<()> {
+    match kind {
+        ReadType::Real => instance.get_real(vrs, out)?,
         ReadType::Integer => {
-            let mut value = [0];
-            instance.get_integer(&[vr], &mut value)?;
-            f64::from(value[0])
+            instance.get_integer(vrs, ints)?;
+            for (o, &v) in out.iter_mut().zip(ints.iter()) {
+                *o = f64::from(v);
+            }
         }
         ReadType::Boolean => {
-            let mut value = [0];
-            instance.get_boolean_raw(&[vr], &mut value)?;
-            f64::from(value[0] != 0)
+            instance.get_boolean_raw(vrs, ints)?;
+            for (o, &v) in out.iter_mut().zip(ints.iter()) {
+                *o = f64::from(v != 0);
+            }
         }
-    })
+    }
+    Ok(())
 }
 
 /// Why a run whose last step would be shorter cannot go to an FMU that takes steps of one
