@@ -8,7 +8,7 @@
 
 use std::error::Error;
 
-use fmu_core::derating::{DeratingController, MeasuredLosses, Measurements, Strategy};
+use fmu_core::derating::{Critical, DeratingController, MeasuredLosses, Measurements, StepInputs, Strategy};
 use fmu_core::metrics::LapCounter;
 use fmu_core::params::{rad_s_to_rpm, rpm_to_rad_s};
 use fmu_core::thermal::MotorThermal;
@@ -37,6 +37,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             writer.write_record([
                 "time",
                 "end_winding_temperature",
+                "end_winding_sensor_temperature",
                 "stator_temperature",
                 "rotor_temperature",
                 "heat_end_winding",
@@ -56,6 +57,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                 let values = [
                     row[0] + h,
                     temps.end_winding_c + K,
+                    motor.sensor.reading_c() + K,
                     temps.stator_c + K,
                     temps.rotor_c + K,
                     l.end_winding,
@@ -69,12 +71,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             }
         }
         "DeratingController" => {
-            let (n, ew, loss, inlet) = (
-                column("motor_speed")?,
-                column("end_winding_temperature")?,
-                column("end_winding_loss")?,
-                column("coolant_inlet_temperature")?,
-            );
+            let (n, ew, inlet) = (column("motor_speed")?, column("end_winding_temperature")?, column("coolant_inlet_temperature")?);
             writer.write_record([
                 "time",
                 "allowed_torque_positive",
@@ -84,20 +81,23 @@ fn main() -> Result<(), Box<dyn Error>> {
                 "normalised_torque_generator",
                 "derating_active",
                 "load_ratio",
-                "learning_factor",
+                "table_factor",
             ])?;
-            // The rotor inputs are optional: without them, the FMU's start values.
-            let (rotor, rotor_loss) = (column("rotor_temperature").ok(), column("rotor_loss").ok());
+            // The torque, rotor and loss inputs are optional: without them, the FMU's start values.
+            let optional = |name: &str| column(name).ok();
+            let (torque, rotor, loss, rotor_loss) =
+                (optional("motor_torque"), optional("rotor_temperature"), optional("end_winding_loss"), optional("rotor_loss"));
             let mut controller = DeratingController::new(Strategy::Plp, &params);
             for row in &rows {
                 let m = Measurements {
                     speed_rpm: rad_s_to_rpm(row[n]),
                     end_winding_c: row[ew] - K,
                     // the FMU's start value goes through K and back, as an importer's would
-                    rotor_c: rotor.map_or(params.sim.initial_temp_c + K, |c| row[c]) - K,
+                    rotor_c: Some(rotor.map_or(params.sim.initial_temp_c + K, |c| row[c]) - K),
                     inlet_c: row[inlet] - K,
                 };
-                controller.record(&m, &MeasuredLosses { end_winding_w: row[loss], rotor_w: rotor_loss.map_or(0.0, |c| row[c]) }, h);
+                let losses = MeasuredLosses { end_winding_w: loss.map_or(0.0, |c| row[c]), rotor_w: rotor_loss.map_or(0.0, |c| row[c]) };
+                controller.record(&m, &StepInputs { torque_nm: torque.map_or(0.0, |c| row[c]), losses: Some(losses) }, h);
                 let l = controller.limits(&m);
                 let values = [
                     row[0] + h,
@@ -108,7 +108,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                     l.normalised_generator(),
                     l.derating_active as u8 as f64,
                     l.load_ratio,
-                    controller.learning_factor(),
+                    controller.settle_factor(Critical::EndWinding),
                 ];
                 writer.write_record(values.iter().map(|v| format!("{v:e}")))?;
             }

@@ -31,11 +31,11 @@ fn main() {
     let variants: [Variant; 5] = [
         ("basic", |_| {}),
         ("plp: windows alone", |p| {
-            p.plp.learning.enabled = false;
+            p.estimator.learn_mismatch = false;
             p.plp.settle.enabled = false;
             p.plp.guard.enabled = false;
         }),
-        ("plp: + learning", |p| {
+        ("plp: + mismatch estimate", |p| {
             p.plp.settle.enabled = false;
             p.plp.guard.enabled = false;
         }),

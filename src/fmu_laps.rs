@@ -74,7 +74,7 @@ pub struct FmuRunOptions<'a> {
 
 /// The outputs a lap study reads at each communication point, in the order of `row`, with
 /// the unit `Sample` has them in (converted from the unit each FMU declares).
-const WATCHED: [(&str, &str); 20] = [
+const WATCHED: [(&str, &str); 24] = [
     ("vehicle.distance", "m"),
     ("vehicle.vehicle_speed", "km/h"),
     ("vehicle.desired_speed", "km/h"),
@@ -87,7 +87,7 @@ const WATCHED: [(&str, &str); 20] = [
     ("controller.normalised_torque_generator", "1"),
     ("controller.derating_active", "1"),
     ("controller.load_ratio", "1"),
-    ("controller.learning_factor", "1"),
+    ("controller.table_factor", "1"),
     ("motor.end_winding_temperature", "degC"),
     ("motor.stator_temperature", "degC"),
     ("motor.rotor_temperature", "degC"),
@@ -95,6 +95,10 @@ const WATCHED: [(&str, &str); 20] = [
     ("motor.total_loss", "W"),
     ("motor.electrical_power", "W"),
     ("controller.safety_limiting", "1"),
+    ("controller.mismatch_heat", "W"),
+    ("motor.end_winding_sensor_temperature", "degC"),
+    ("controller.estimated_end_winding_temperature", "degC"),
+    ("controller.estimated_rotor_temperature", "degC"),
 ];
 
 /// The display unit each watched output is converted to, if its declared unit is another.
@@ -127,7 +131,11 @@ fn row(time_s: f64, w: &[f64; WATCHED.len()]) -> Sample {
         derating_active: w[10] != 0.0,
         safety_limiting: w[19] != 0.0,
         load_ratio: w[11],
-        learning_factor: w[12],
+        table_factor: w[12],
+        mismatch_heat_w: w[20],
+        sensor_end_winding_c: w[21],
+        estimated_end_winding_c: w[22],
+        estimated_rotor_c: w[23],
         end_winding_c: w[13],
         stator_c: w[14],
         rotor_c: w[15],

@@ -50,13 +50,13 @@ fn a_ten_times_finer_step_moves_the_total_time_by_less_than_a_permille() {
 }
 
 #[test]
-fn learning_keeps_an_aged_motor_off_the_last_resort() {
+fn the_learnt_mismatch_keeps_an_aged_motor_off_the_last_resort() {
     let nominal_params = Params::default();
     let mut aged = nominal_params.thermal.clone();
     aged.r12 *= 1.2;
     let run_aged = |learning: bool| {
         let mut params = nominal_params.clone();
-        params.plp.learning.enabled = learning;
+        params.estimator.learn_mismatch = learning;
         let mut options = RunOptions::new(Strategy::Plp);
         options.plant_thermal = Some(aged.clone());
         simulate(&params, &Track::default_circuit(), &options, &mut |_| {})
@@ -69,6 +69,7 @@ fn learning_keeps_an_aged_motor_off_the_last_resort() {
     assert!(without.summary.fluctuation_motor > 3.0 * nominal.fluctuation_motor);
     assert!(with.summary.max_temp_c.end_winding < last_resort, "{}", with.summary.max_temp_c.end_winding);
     assert!(with.summary.fluctuation_motor < 2.0 * nominal.fluctuation_motor);
-    let factor = with.series.last().unwrap().learning_factor;
-    assert!(factor < 0.97 && factor > nominal_params.plp.learning.min_factor, "{factor}");
+    // The aged plant sheds less heat than the model: the estimator finds the heat it lacks.
+    let mismatch = with.series.last().unwrap().mismatch_heat_w;
+    assert!(mismatch > 50.0, "{mismatch} W");
 }

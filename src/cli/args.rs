@@ -109,7 +109,7 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// PLP on an aged motor (R12 higher than the table assumes), without and with learning.
+    /// PLP on an aged motor (R12 higher than the table assumes), without and with the estimator's learnt heat mismatch.
     Aging {
         #[command(flatten)]
         laps: LapArgs,

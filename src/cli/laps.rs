@@ -128,27 +128,27 @@ pub fn aging_command(session: &Session, args: &LapArgs, r12_factor: f64) -> Resu
     let mut rows: Vec<(Summary, f64, f64)> = Vec::new();
     for (label, is_aged, learning) in cases {
         let mut p = params.clone();
-        p.plp.learning.enabled = learning;
+        p.estimator.learn_mismatch = learning;
         let mut options = RunOptions::new(Strategy::Plp);
         options.plant_thermal = is_aged.then(|| aged.clone());
         let bar = session.bar(args.json, label);
         let result = simulate(&p, &track, &options, &mut |fraction| bar.set_fraction(fraction));
         bar.finish_and_clear();
         let last_resort_s = result.series.iter().filter(|s| s.end_winding_c > p.plp.last_resort.start_c).count() as f64 * p.sim.dt;
-        let factor = result.series.last().map_or(1.0, |s| s.learning_factor);
+        let mismatch_w = result.series.last().map_or(0.0, |s| s.mismatch_heat_w);
         let mut summary = result.summary;
         summary.strategy = label.into();
-        rows.push((summary, last_resort_s, factor));
+        rows.push((summary, last_resort_s, mismatch_w));
     }
     if args.json {
         #[derive(Serialize)]
         struct Row<'a> {
             summary: &'a Summary,
             time_above_last_resort_start_s: f64,
-            final_learning_factor: f64,
+            final_mismatch_heat_w: f64,
         }
         let out: Vec<Row> =
-            rows.iter().map(|(s, t, f)| Row { summary: s, time_above_last_resort_start_s: *t, final_learning_factor: *f }).collect();
+            rows.iter().map(|(s, t, f)| Row { summary: s, time_above_last_resort_start_s: *t, final_mismatch_heat_w: *f }).collect();
         return say!("{}", serde_json::to_string_pretty(&out)?);
     }
     say!("PLP with the plant's R12 x {r12_factor} (the table assumes x 1.0)")?;
@@ -161,11 +161,11 @@ pub fn aging_command(session: &Session, args: &LapArgs, r12_factor: f64) -> Resu
         "fluct. gen.",
         "max T_ew/°C",
         above,
-        "table factor"
+        "mismatch/W"
     )?;
     for (s, t, f) in &rows {
         say!(
-            "{:<11} {:>13.2} {:>13.1} {:>13.1} {:>12.2} {:>22.2} {:>15.3}",
+            "{:<11} {:>13.2} {:>13.1} {:>13.1} {:>12.2} {:>22.2} {:>15.1}",
             s.strategy,
             s.total_time_s,
             s.fluctuation_motor,

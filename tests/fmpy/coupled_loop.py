@@ -13,15 +13,15 @@ KELVIN = 273.15
 # that level read. Each set names (input, source output); the source was read just before.
 PLAN = [
     ("get", "vehicle", ["motor_speed", "distance", "vehicle_speed"]),
-    ("get", "motor", ["end_winding_temperature", "rotor_temperature"]),
-    ("set", "controller", [("motor_speed", "vehicle.motor_speed"), ("end_winding_temperature", "motor.end_winding_temperature"), ("rotor_temperature", "motor.rotor_temperature")]),
+    ("get", "motor", ["end_winding_sensor_temperature", "end_winding_temperature"]),
+    ("set", "controller", [("motor_speed", "vehicle.motor_speed"), ("end_winding_temperature", "motor.end_winding_sensor_temperature")]),
     ("set", "motor", [("motor_speed", "vehicle.motor_speed")]),
     ("get", "controller", ["allowed_torque_positive", "allowed_torque_negative", "normalised_torque_motor"]),
     ("set", "vehicle", [("allowed_torque_positive", "controller.allowed_torque_positive"), ("allowed_torque_negative", "controller.allowed_torque_negative")]),
     ("get", "vehicle", ["motor_torque"]),
     ("set", "motor", [("motor_torque", "vehicle.motor_torque")]),
-    ("get", "motor", ["end_winding_copper_loss", "heat_rotor"]),
-    ("set", "controller", [("end_winding_loss", "motor.end_winding_copper_loss"), ("rotor_loss", "motor.heat_rotor")]),
+    ("set", "controller", [("motor_torque", "vehicle.motor_torque")]),
+    ("get", "motor", ["end_winding_copper_loss"]),
 ]
 FILES = {"vehicle": "Vehicle.fmu", "controller": "DeratingController.fmu", "motor": "MotorThermal.fmu"}
 

@@ -36,19 +36,20 @@ def test_motor_thermal_torque_and_speed_step(fmus, core_reference, tmp_path):
          (60.0, (-120.0, 12000 * rad, 343.15)), (100.0, (-120.0, 12000 * rad, 343.15))],
         ["motor_torque", "motor_speed", "coolant_inlet_temperature"],
     )
-    outputs = ["end_winding_temperature", "stator_temperature", "rotor_temperature", "heat_end_winding", "heat_stator", "heat_rotor", "total_loss", "end_winding_copper_loss", "electrical_power"]
+    outputs = ["end_winding_temperature", "end_winding_sensor_temperature", "stator_temperature", "rotor_temperature", "heat_end_winding", "heat_stator", "heat_rotor", "total_loss", "end_winding_copper_loss", "electrical_power"]
     result = simulate_and_compare(fmus, core_reference, tmp_path, "MotorThermal", signals, ["motor_torque", "motor_speed", "coolant_inlet_temperature"], outputs, 100.0)
     assert result["end_winding_temperature"][-1] > 400.0, "the step heats the end windings"
 
 
 def test_derating_controller_temperature_ramp(fmus, core_reference, tmp_path):
     rad = np.pi / 30
-    # end windings ramp from 150 to 185 degC while the speed and loss swing
+    # the end-winding sensor ramps from 150 to 185 degC while the speed and torque swing
     times = np.arange(0.0, 120.0 + 1e-9, 5.0)
-    rows = [(t, (rad * (5000 + 3000 * np.sin(t / 7)), 273.15 + 150 + 35 * t / 120, 1500 + 1200 * np.cos(t / 3), 338.15)) for t in times]
-    signals = steps(rows, ["motor_speed", "end_winding_temperature", "end_winding_loss", "coolant_inlet_temperature"])
-    outputs = ["allowed_torque_positive", "allowed_torque_negative", "max_torque", "normalised_torque_motor", "normalised_torque_generator", "derating_active", "load_ratio", "learning_factor"]
-    result = simulate_and_compare(fmus, core_reference, tmp_path, "DeratingController", signals, ["motor_speed", "end_winding_temperature", "end_winding_loss", "coolant_inlet_temperature"], outputs, 120.0)
+    rows = [(t, (rad * (5000 + 3000 * np.sin(t / 7)), 273.15 + 150 + 35 * t / 120, 150 + 80 * np.cos(t / 3), 338.15)) for t in times]
+    inputs = ["motor_speed", "end_winding_temperature", "motor_torque", "coolant_inlet_temperature"]
+    signals = steps(rows, inputs)
+    outputs = ["allowed_torque_positive", "allowed_torque_negative", "max_torque", "normalised_torque_motor", "normalised_torque_generator", "derating_active", "load_ratio", "table_factor"]
+    result = simulate_and_compare(fmus, core_reference, tmp_path, "DeratingController", signals, inputs, outputs, 120.0)
     assert result["derating_active"][-1], "PLP latched active on the way to 185 degC"
     assert result["allowed_torque_positive"][-1] == 0.0, "the last resort stops the motor at the critical 180 degC and above"
 

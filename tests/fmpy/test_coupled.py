@@ -71,7 +71,7 @@ def test_fmpy_validates_and_simulates_the_lap_system_ssp(fmu_dir):
     path = str(fmu_dir / "LapSystem.ssp")
     ssd = read_ssd(path, validate=True)
     assert [c.name for c in ssd.system.elements] == ["vehicle", "controller", "motor"]
-    assert len(ssd.system.connections) == 9
+    assert len(ssd.system.connections) == 7
     parameters = read_ssv(path, resource="resources/controller.ssv").parameters
     assert [(p.name, p.type, p.value) for p in parameters] == [("strategy", "Enumeration", "plp")]
     result = simulate_ssp(path, stop_time=20.0, step_size=0.01)

@@ -9,6 +9,7 @@ pub mod metrics;
 pub mod motor;
 pub mod params;
 pub mod profile;
+pub mod sensor;
 pub mod sim;
 pub mod thermal;
 pub mod track;

@@ -111,11 +111,12 @@ impl Motor {
     pub fn torque_for_rotor_loss(&self, loss: f64, speed_rpm: f64) -> f64 {
         let at_zero = self.rotor_loss(0.0, speed_rpm);
         let slope = (self.rotor_loss(self.p.max_torque, speed_rpm) - at_zero) / self.p.max_torque;
-        if loss <= at_zero {
-            return 0.0;
-        }
+        // Checked first: at standstill the torque does not heat the rotor, whatever the loss.
         if slope <= 0.0 {
             return f64::INFINITY;
+        }
+        if loss <= at_zero {
+            return 0.0;
         }
         (loss - at_zero) / slope
     }

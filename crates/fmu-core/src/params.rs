@@ -163,30 +163,6 @@ impl Default for BasicParams {
     }
 }
 
-/// The learning factor of paper 3.3.5.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct LearningParams {
-    pub enabled: bool,
-    /// Time the prediction and the measurement are compared over (first-order filter) \[s\].
-    pub time_constant_s: f64,
-    /// Active derating must have lasted this long before the factor moves \[s\].
-    pub delay_s: f64,
-    /// How strongly a relative temperature-rise error moves the factor \[-\]: above 1 because
-    /// the iron loss's share of the rise cannot be controlled by the torque.
-    pub gain: f64,
-    /// Lower bound of the factor on the table's output \[-\].
-    pub min_factor: f64,
-    /// Upper bound \[-\].
-    pub max_factor: f64,
-}
-
-impl Default for LearningParams {
-    fn default() -> Self {
-        Self { enabled: true, time_constant_s: 30.0, delay_s: 10.0, gain: 1.25, min_factor: 0.6, max_factor: 1.1 }
-    }
-}
-
 /// Power-loss-prediction derating (paper 3.3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -209,7 +185,9 @@ pub struct PlpParams {
     pub table_inlet_min_c: f64,
     pub table_inlet_max_c: f64,
     pub table_inlet_step_c: f64,
-    pub learning: LearningParams,
+    /// A component's latch releases once its estimate has fallen this far below its
+    /// activation temperature, so a cooled motor derates no more \[K\].
+    pub release_hysteresis_k: f64,
     /// The settling loop on the peak temperatures (beyond the paper).
     pub settle: SettleParams,
     /// The predictive guard (beyond the paper).
@@ -245,9 +223,9 @@ impl Default for SettleParams {
     }
 }
 
-/// The predictive guard: the controller's own thermal model, started from the measured
-/// temperatures and corrected by a disturbance observer, is run forward over a short horizon
-/// at constant torque; the torque is capped so that the prediction stays below the critical
+/// The predictive guard: the controller's own thermal model, started from the estimated
+/// temperatures with the estimated heat mismatch, is run forward over a short horizon at
+/// constant torque; the torque is capped so that the prediction stays below the critical
 /// temperature by a margin.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -262,14 +240,11 @@ pub struct GuardParams {
     pub band_k: f64,
     /// The prediction stays this far below the critical temperature \[K\].
     pub margin_k: f64,
-    /// Time constant of the disturbance observer that learns the model's error as a heat
-    /// flow into the measured nodes \[s\].
-    pub observer_time_constant_s: f64,
 }
 
 impl Default for GuardParams {
     fn default() -> Self {
-        Self { enabled: true, horizon_s: 2.0, rotor_horizon_s: 60.0, band_k: 15.0, margin_k: 0.5, observer_time_constant_s: 5.0 }
+        Self { enabled: true, horizon_s: 2.0, rotor_horizon_s: 60.0, band_k: 15.0, margin_k: 0.5 }
     }
 }
 
@@ -302,11 +277,58 @@ impl Default for PlpParams {
             table_inlet_min_c: 40.0,
             table_inlet_max_c: 90.0,
             table_inlet_step_c: 5.0,
-            learning: LearningParams::default(),
+            release_hysteresis_k: 30.0,
             settle: SettleParams::default(),
             guard: GuardParams::default(),
             rotor: RotorLimitParams::default(),
         }
+    }
+}
+
+/// The end-winding temperature sensor: what the plant reports (MotorThermal) and what the
+/// controller knows of its sensor (its lag and noise, to weigh the readings).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorParams {
+    /// Time constant of the sensor's first-order lag \[s\] (0: no lag).
+    pub time_constant_s: f64,
+    /// Standard deviation of the Gaussian noise on each reading \[K\] (0: none).
+    pub noise_k: f64,
+    /// Seed of the noise: the same seed gives the same readings run to run.
+    pub seed: u32,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        // The paper's idealisation: the model's end-winding temperature is the sensor.
+        Self { time_constant_s: 0.0, noise_k: 0.0, seed: 1 }
+    }
+}
+
+/// The controller's state estimator: its own thermal model run on its own loss model
+/// (torque, speed, estimated copper temperatures), corrected by the end-winding sensor
+/// through a Kalman filter whose state also holds the sensor's lag and the heat the plant
+/// has beyond the model (the one estimate of the plant-model mismatch).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorParams {
+    /// Learn the heat mismatch (the paper's learning factor, 3.3.5, as a heat flow).
+    pub learn_mismatch: bool,
+    /// Random-walk intensity of the heat mismatch \[W^2/s\]: how fast it may drift.
+    pub mismatch_drift: f64,
+    /// Random-walk intensity of each node temperature: the model's own error \[K^2/s\].
+    pub model_drift: f64,
+    /// The motor has a rotor temperature sensor: the `rotor_temperature` input corrects the
+    /// estimate (off: the rotor is estimated only, as in production cars).
+    pub measured_rotor: bool,
+    /// The motor's end-winding and rotor losses are measured: the `end_winding_loss` and
+    /// `rotor_loss` inputs replace the loss model's (off: the loss model's).
+    pub measured_losses: bool,
+}
+
+impl Default for EstimatorParams {
+    fn default() -> Self {
+        Self { learn_mismatch: true, mismatch_drift: 900.0, model_drift: 1e-4, measured_rotor: false, measured_losses: false }
     }
 }
 
@@ -342,6 +364,8 @@ pub struct Params {
     pub thermal: ThermalParams,
     pub basic: BasicParams,
     pub plp: PlpParams,
+    pub sensor: SensorParams,
+    pub estimator: EstimatorParams,
     pub sim: SimParams,
 }
 
@@ -423,12 +447,6 @@ impl Params {
             return Err(crate::Error::InvalidParameter {
                 name: "plp.table_inlet_max_c".into(),
                 reason: "must not be below table_inlet_min_c".into(),
-            });
-        }
-        if self.plp.learning.min_factor > self.plp.learning.max_factor || self.plp.learning.min_factor <= 0.0 {
-            return Err(crate::Error::InvalidParameter {
-                name: "plp.learning.min_factor".into(),
-                reason: "must be positive and not above max_factor".into(),
             });
         }
         Ok(())
@@ -516,12 +534,7 @@ pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
     "plp.table_inlet_min_c", "degC", -50.0, 200.0, "Lowest inlet temperature of the table";
     "plp.table_inlet_max_c", "degC", -50.0, 200.0, "Highest inlet temperature of the table";
     "plp.table_inlet_step_c", "K", 0.1, 250.0, "Inlet-temperature grid spacing of the table (a difference)";
-    "plp.learning.enabled", "1", 0.0, 1.0, "Learning factor on (paper 3.3.5)";
-    "plp.learning.time_constant_s", "s", 0.01, 1000000.0, "Learning: filter time constant of the comparison";
-    "plp.learning.delay_s", "s", 0.0, 1000000.0, "Learning: active derating must last this long first";
-    "plp.learning.gain", "1", 0.0, 100.0, "Learning: gain on the relative temperature-rise error";
-    "plp.learning.min_factor", "1", 0.01, 10.0, "Learning: lower bound of the factor";
-    "plp.learning.max_factor", "1", 0.01, 10.0, "Learning: upper bound of the factor";
+    "plp.release_hysteresis_k", "K", 0.0, 1000.0, "A latch releases this far below its activation temperature";
     "plp.settle.enabled", "1", 0.0, 1.0, "Settling loop on the peak temperatures on";
     "plp.settle.margin_k", "K", 0.0, 100.0, "Settling: the target peak lies this far below the critical temperature";
     "plp.settle.window_s", "s", 0.01, 100000.0, "Settling: window of the peak temperature";
@@ -533,9 +546,16 @@ pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
     "plp.guard.rotor_horizon_s", "s", 0.001, 3600.0, "Guard: prediction horizon for the rotor";
     "plp.guard.band_k", "K", 0.0, 1000.0, "Guard: a component's guard runs this close to its critical temperature";
     "plp.guard.margin_k", "K", 0.0, 100.0, "Guard: the prediction stays this far below the critical temperature";
-    "plp.guard.observer_time_constant_s", "s", 0.001, 100000.0, "Guard: time constant of the disturbance observer";
     "plp.rotor.critical_c", "degC", 0.0, 1000.0, "Critical rotor (magnet) temperature";
     "plp.rotor.activation_c", "degC", -50.0, 1000.0, "PLP derates for the rotor from this rotor temperature";
+    "sensor.time_constant_s", "s", 0.0, 3600.0, "End-winding sensor: time constant of its first-order lag (0: none)";
+    "sensor.noise_k", "K", 0.0, 100.0, "End-winding sensor: standard deviation of its Gaussian noise (0: none)";
+    "sensor.seed", "1", 0.0, 2147483647.0, "End-winding sensor: seed of its noise (same seed, same readings)";
+    "estimator.learn_mismatch", "1", 0.0, 1.0, "Estimator: learn the heat the plant has beyond the model (paper 3.3.5's learning)";
+    "estimator.mismatch_drift", "W2/s", 0.0, 1e12, "Estimator: random-walk intensity of the heat mismatch";
+    "estimator.model_drift", "K2/s", 1e-12, 1e6, "Estimator: random-walk intensity of each node temperature (model error)";
+    "estimator.measured_rotor", "1", 0.0, 1.0, "Estimator: the rotor_temperature input is a real sensor and corrects the estimate";
+    "estimator.measured_losses", "1", 0.0, 1.0, "Estimator: the end_winding_loss and rotor_loss inputs are measured and replace the loss model";
     "sim.dt", "s", 0.0001, 10.0, "Time step";
     "sim.laps", "1", 1.0, 1000.0, "Laps to drive";
     "sim.coolant_inlet_c", "degC", -50.0, 200.0, "Coolant inlet temperature";

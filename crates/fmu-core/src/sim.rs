@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
-use crate::derating::{DeratingController, MeasuredLosses, Measurements, PlpTables, Strategy};
+use crate::derating::{Critical, DeratingController, MeasuredLosses, Measurements, PlpTables, StepInputs, Strategy};
 use crate::metrics::{MetricsRecorder, StepRecord, Summary};
 use crate::thermal::MotorThermal;
 use crate::track::Track;
@@ -36,7 +36,15 @@ pub struct Sample {
     /// The predictive guard or the last resort limits the motoring torque.
     pub safety_limiting: bool,
     pub load_ratio: f64,
-    pub learning_factor: f64,
+    /// The settling loop's factor on the end windings' table.
+    pub table_factor: f64,
+    /// Heat the controller estimates the plant's end windings get beyond its model \[W\].
+    pub mismatch_heat_w: f64,
+    /// What the end-winding sensor reads \[degC\].
+    pub sensor_end_winding_c: f64,
+    /// The controller's estimates \[degC\].
+    pub estimated_end_winding_c: f64,
+    pub estimated_rotor_c: f64,
     pub end_winding_c: f64,
     pub stator_c: f64,
     pub rotor_c: f64,
@@ -109,8 +117,12 @@ impl LapSystem {
         let time_s = self.time();
         let speed_rpm = self.vehicle.motor_speed_rpm();
         let temps = self.motor.temps;
-        let measured = Measurements { speed_rpm, end_winding_c: temps.end_winding_c, rotor_c: temps.rotor_c, inlet_c: self.inlet_c };
+        // The controller reads the sensor; a rotor sensor and measured losses are offered
+        // too and used only where the estimator's parameters say the motor has them.
+        let measured =
+            Measurements { speed_rpm, end_winding_c: self.motor.sensor.reading_c(), inlet_c: self.inlet_c, rotor_c: Some(temps.rotor_c) };
         let limits = self.controller.limits(&measured);
+        let estimate = self.controller.estimate(&measured);
         let plan = self.vehicle.plan(limits.positive, limits.negative, dt);
         let losses = self.motor.losses(plan.motor_torque, speed_rpm);
         let electrical_power_w = self.motor.motor.electrical_power(plan.motor_torque, speed_rpm, &losses);
@@ -129,7 +141,11 @@ impl LapSystem {
             derating_active: limits.derating_active,
             safety_limiting: limits.safety_limiting(),
             load_ratio: limits.load_ratio,
-            learning_factor: self.controller.learning_factor(),
+            table_factor: self.controller.settle_factor(Critical::EndWinding),
+            mismatch_heat_w: estimate.mismatch_w,
+            sensor_end_winding_c: measured.end_winding_c,
+            estimated_end_winding_c: estimate.temps.end_winding_c,
+            estimated_rotor_c: estimate.temps.rotor_c,
             end_winding_c: temps.end_winding_c,
             stator_c: temps.stator_c,
             rotor_c: temps.rotor_c,
@@ -139,8 +155,9 @@ impl LapSystem {
             fluctuation_motor: 0.0,
             fluctuation_generator: 0.0,
         };
-        self.controller.record(&measured, &MeasuredLosses { end_winding_w: losses.end_winding, rotor_w: losses.rotor }, dt);
-        self.motor.network.step(&mut self.motor.temps, &losses, speed_rpm, self.inlet_c, dt);
+        let measured_losses = MeasuredLosses { end_winding_w: losses.end_winding, rotor_w: losses.rotor };
+        self.controller.record(&measured, &StepInputs { torque_nm: plan.motor_torque, losses: Some(measured_losses) }, dt);
+        self.motor.advance(&losses, speed_rpm, self.inlet_c, dt);
         self.vehicle.apply(&plan);
         self.ticks += 1;
         sample

@@ -11,6 +11,7 @@ use nalgebra::{DefaultAllocator, DimName, Matrix3, OMatrix, OVector, Vector3};
 
 use crate::motor::{CopperTemps, Motor, NodeLosses};
 use crate::params::ThermalParams;
+use crate::sensor::EndWindingSensor;
 use crate::Error;
 
 /// Temperatures of the three dynamic nodes \[degC\].
@@ -188,12 +189,14 @@ fn losses_vector(l: &NodeLosses) -> Vector3<f64> {
     Vector3::new(l.end_winding, l.stator, l.rotor)
 }
 
-/// The motor as a thermal component: loss model + network + node temperatures.
+/// The motor as a thermal component: loss model + network + node temperatures, and the
+/// end-winding sensor a car reads them through.
 #[derive(Debug, Clone)]
 pub struct MotorThermal {
     pub motor: Motor,
     pub network: ThermalNetwork,
     pub temps: NodeTemps,
+    pub sensor: EndWindingSensor,
 }
 
 impl MotorThermal {
@@ -202,7 +205,15 @@ impl MotorThermal {
             motor: Motor::new(params.motor.clone()),
             network: ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm),
             temps: NodeTemps::uniform(params.sim.initial_temp_c),
+            sensor: EndWindingSensor::new(&params.sensor, params.sim.initial_temp_c),
         }
+    }
+
+    /// Advances the nodes by `h` with these losses held, and the sensor with them.
+    pub fn advance(&mut self, losses: &NodeLosses, speed_rpm: f64, inlet_c: f64, h: f64) {
+        let start_c = self.temps.end_winding_c;
+        self.network.step(&mut self.temps, losses, speed_rpm, inlet_c, h);
+        self.sensor.step(start_c, self.temps.end_winding_c, h);
     }
 
     /// Losses at the node temperatures now (the start of the step) \[W\].
@@ -213,7 +224,7 @@ impl MotorThermal {
     /// Advances the node temperatures by `h` with the operating point held.
     pub fn step(&mut self, torque: f64, speed_rpm: f64, inlet_c: f64, h: f64) {
         let losses = self.losses(torque, speed_rpm);
-        self.network.step(&mut self.temps, &losses, speed_rpm, inlet_c, h);
+        self.advance(&losses, speed_rpm, inlet_c, h);
     }
 }
 

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use fmu_core::derating::{ControllerState, DeratingController, MeasuredLosses, Measurements, Strategy};
+use fmu_core::derating::{Critical, ControllerState, DeratingController, MeasuredLosses, Measurements, StepInputs, Strategy};
 use fmu_core::params::rad_s_to_rpm;
 
 use super::{declare_variables, FmuModel, Values};
@@ -11,6 +11,7 @@ use crate::spec::{core_parameters, Conversion, Kind, ModelSpec, Variable};
 
 const K: Conversion = Conversion::CelsiusToKelvin;
 const LIMIT_INPUTS: &[&str] = &["motor_speed", "end_winding_temperature", "rotor_temperature", "coolant_inlet_temperature"];
+const READINGS: &[&str] = &["end_winding_temperature", "rotor_temperature"];
 pub const STRATEGY_ITEMS: &[(&str, &str)] = &[
     ("basic", "Linear temperature derating (paper 3.1)"),
     ("plp", "Power-Loss-Prediction with the basic curve as last resort (paper 3.3)"),
@@ -20,11 +21,12 @@ const STRATEGY: Kind = Kind::Enumeration("Strategy", STRATEGY_ITEMS);
 
 declare_variables!(V {
     MotorSpeed => Variable::input("motor_speed", "rad/s", 0.0, "Motor speed"),
-    EndWinding => Variable::input("end_winding_temperature", "K", K.to_fmu(65.0), "End-winding temperature (sensor or model)").with_min(0.0),
-    EndWindingLoss => Variable::input("end_winding_loss", "W", 0.0, "End-winding copper loss, recorded into the floating windows at each step"),
+    MotorTorque => Variable::input("motor_torque", "N.m", 0.0, "Motor torque over the coming step (actual or commanded): the controller's loss model works from it"),
+    EndWinding => Variable::input("end_winding_temperature", "K", K.to_fmu(65.0), "End-winding temperature sensor (its lag and noise are the sensor.* parameters)").with_min(0.0),
     CoolantInlet => Variable::input("coolant_inlet_temperature", "K", K.to_fmu(65.0), "Coolant inlet temperature").with_min(0.0),
-    Rotor => Variable::input("rotor_temperature", "K", K.to_fmu(65.0), "Rotor (magnet) temperature (sensor or model)").with_min(0.0),
-    RotorLoss => Variable::input("rotor_loss", "W", 0.0, "Heat into the rotor (iron share and magnet loss), recorded into the rotor's floating windows at each step"),
+    Rotor => Variable::input("rotor_temperature", "K", K.to_fmu(65.0), "Rotor temperature sensor, where the motor has one: used only with estimator.measured_rotor = true").with_min(0.0),
+    EndWindingLoss => Variable::input("end_winding_loss", "W", 0.0, "Measured end-winding copper loss over the coming step: used only with estimator.measured_losses = true"),
+    RotorLoss => Variable::input("rotor_loss", "W", 0.0, "Measured heat into the rotor over the coming step: used only with estimator.measured_losses = true"),
     AllowedPositive => Variable::output("allowed_torque_positive", "N.m", LIMIT_INPUTS, "Allowed motoring torque (>= 0)"),
     AllowedNegative => Variable::output("allowed_torque_negative", "N.m", LIMIT_INPUTS, "Allowed regenerating torque (<= 0)"),
     MaxTorque => Variable::output("max_torque", "N.m", &["motor_speed"], "Torque envelope T_max(n)"),
@@ -33,8 +35,10 @@ declare_variables!(V {
     DeratingActive => Variable::discrete_output("derating_active", Kind::Boolean, LIMIT_INPUTS, "Derating is active"),
     SafetyLimiting => Variable::discrete_output("safety_limiting", Kind::Boolean, LIMIT_INPUTS, "The predictive guard or the closed-loop last resort limits the motoring torque"),
     LoadRatio => Variable::output("load_ratio", "1", &[], "Load ratio tau of the floating windows (eq. 5)"),
-    LearningFactor => Variable::output("learning_factor", "1", &[], "Factor on the end windings' table: learning times settling (1 when both are off)"),
-    PredictedEndWinding => Variable::output("predicted_end_winding_temperature", "K", &[], "The nominal model's end-winding temperature (learning's prediction)"),
+    TableFactor => Variable::output("table_factor", "1", &[], "The settling loop's factor on the end windings' endurable-loss table (1 = as generated)"),
+    MismatchHeat => Variable::output("mismatch_heat", "W", READINGS, "Heat the plant's end windings get beyond the controller's model: the estimated plant-model mismatch"),
+    EstimatedEndWinding => Variable::output("estimated_end_winding_temperature", "K", READINGS, "The estimator's end-winding temperature"),
+    EstimatedRotor => Variable::output("estimated_rotor_temperature", "K", READINGS, "The estimator's rotor temperature"),
     StrategyParameter => Variable::parameter("strategy", STRATEGY, 2.0, "Derating strategy"),
 });
 
@@ -57,7 +61,7 @@ fn measurements(values: &Values) -> Measurements {
     Measurements {
         speed_rpm: rad_s_to_rpm(values.get(V::MotorSpeed)),
         end_winding_c: K.to_core(values.get(V::EndWinding)),
-        rotor_c: K.to_core(values.get(V::Rotor)),
+        rotor_c: Some(K.to_core(values.get(V::Rotor))),
         inlet_c: K.to_core(values.get(V::CoolantInlet)),
     }
 }
@@ -67,7 +71,16 @@ impl FmuModel for DeratingControllerFmu {
 
     fn spec() -> ModelSpec {
         let mut variables = V::declarations();
-        variables.extend(core_parameters(&["basic.", "plp.", "motor.", "thermal.", "sim.initial_temp_c"]));
+        variables.extend(core_parameters(&[
+            "basic.",
+            "plp.",
+            "motor.",
+            "thermal.",
+            "estimator.",
+            "sensor.time_constant_s",
+            "sensor.noise_k",
+            "sim.initial_temp_c",
+        ]));
         ModelSpec {
             identifier: "DeratingController",
             description: "Torque derating of an electric motor: Power-Loss-Prediction (PLP) with floating windows, negative power factor, last resort and learning factor, or the basic linear curve",
@@ -84,12 +97,16 @@ impl FmuModel for DeratingControllerFmu {
 
     fn state_outputs(&self, values: &mut Values) {
         values.set(V::LoadRatio, self.core.load_ratio());
-        values.set(V::LearningFactor, self.core.learning_factor());
-        values.set(V::PredictedEndWinding, K.to_fmu(self.core.predicted_end_winding_c()));
+        values.set(V::TableFactor, self.core.settle_factor(Critical::EndWinding));
     }
 
     fn feedthrough_outputs(&self, values: &mut Values) {
-        let limits = self.core.limits(&measurements(values));
+        let m = measurements(values);
+        let estimate = self.core.estimate(&m);
+        values.set(V::MismatchHeat, estimate.mismatch_w);
+        values.set(V::EstimatedEndWinding, K.to_fmu(estimate.temps.end_winding_c));
+        values.set(V::EstimatedRotor, K.to_fmu(estimate.temps.rotor_c));
+        let limits = self.core.limits(&m);
         values.set(V::AllowedPositive, limits.positive);
         values.set(V::AllowedNegative, limits.negative);
         values.set(V::MaxTorque, limits.envelope);
@@ -102,7 +119,7 @@ impl FmuModel for DeratingControllerFmu {
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
         let was_active = self.core.state.active_since_s.is_some();
         let losses = MeasuredLosses { end_winding_w: values.get(V::EndWindingLoss), rotor_w: values.get(V::RotorLoss) };
-        self.core.record(&measurements(values), &losses, h);
+        self.core.record(&measurements(values), &StepInputs { torque_nm: values.get(V::MotorTorque), losses: Some(losses) }, h);
         let became_active = !was_active && self.core.state.active_since_s.is_some();
         Ok(became_active.then(|| format!("{} derating became active at t = {time} s", self.core.strategy().name())))
     }

@@ -6,6 +6,7 @@ use fmu_core::params::rad_s_to_rpm;
 use std::cell::Cell;
 
 use fmu_core::motor::NodeLosses;
+use fmu_core::sensor::SensorState;
 use fmu_core::thermal::{MotorThermal, NodeTemps};
 
 use super::{declare_variables, FmuModel, Values};
@@ -20,7 +21,8 @@ declare_variables!(V {
     MotorTorque => Variable::input("motor_torque", "N.m", 0.0, "Motor torque").with_min(-1e5).with_max(1e5),
     MotorSpeed => Variable::input("motor_speed", "rad/s", 0.0, "Motor speed").with_min(-1e5).with_max(1e5),
     CoolantInlet => Variable::input("coolant_inlet_temperature", "K", K.to_fmu(65.0), "Coolant inlet temperature").with_min(0.0),
-    EndWinding => Variable::output("end_winding_temperature", "K", &[], "End-winding temperature"),
+    EndWinding => Variable::output("end_winding_temperature", "K", &[], "End-winding temperature (true)"),
+    EndWindingSensor => Variable::output("end_winding_sensor_temperature", "K", &[], "What the end-winding sensor reads: the true temperature through a first-order lag, with seeded Gaussian noise (sensor.* parameters)"),
     Stator => Variable::output("stator_temperature", "K", &[], "Stator (iron and slot copper) temperature"),
     Rotor => Variable::output("rotor_temperature", "K", &[], "Rotor (iron and magnets) temperature"),
     HeatEndWinding => Variable::output("heat_end_winding", "W", OPERATING_POINT, "Heat into the end windings: their copper loss"),
@@ -30,6 +32,13 @@ declare_variables!(V {
     EndWindingCopperLoss => Variable::output("end_winding_copper_loss", "W", OPERATING_POINT, "End-winding copper loss (the PLP controller's input)"),
     ElectricalPower => Variable::output("electrical_power", "W", OPERATING_POINT, "Electrical power: mechanical power plus all losses"),
 });
+
+/// What an FMU state of the motor holds: its nodes and its sensor.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct MotorState {
+    temps: NodeTemps,
+    sensor: SensorState,
+}
 
 #[derive(Clone)]
 pub struct MotorThermalFmu {
@@ -52,11 +61,11 @@ impl MotorThermalFmu {
 }
 
 impl FmuModel for MotorThermalFmu {
-    type State = NodeTemps;
+    type State = MotorState;
 
     fn spec() -> ModelSpec {
         let mut variables = V::declarations();
-        variables.extend(core_parameters(&["motor.", "thermal.", "sim.initial_temp_c"]));
+        variables.extend(core_parameters(&["motor.", "thermal.", "sensor.", "sim.initial_temp_c"]));
         ModelSpec {
             identifier: "MotorThermal",
             description: "Losses and 4-node lumped-parameter thermal network of a 206 kW PMSM (coolant, end windings, stator, rotor)",
@@ -73,6 +82,7 @@ impl FmuModel for MotorThermalFmu {
     fn state_outputs(&self, values: &mut Values) {
         let temps = self.core.temps;
         values.set(V::EndWinding, K.to_fmu(temps.end_winding_c));
+        values.set(V::EndWindingSensor, K.to_fmu(self.core.sensor.reading_c()));
         values.set(V::Stator, K.to_fmu(temps.stator_c));
         values.set(V::Rotor, K.to_fmu(temps.rotor_c));
     }
@@ -92,29 +102,32 @@ impl FmuModel for MotorThermalFmu {
     fn do_step(&mut self, values: &Values, _time: f64, h: f64) -> Result<Option<String>, String> {
         let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
         let losses = self.losses(values.get(V::MotorTorque), speed_rpm);
-        let mut temps = self.core.temps;
-        self.core.network.step(&mut temps, &losses, speed_rpm, K.to_core(values.get(V::CoolantInlet)), h);
+        let mut next = self.core.clone();
+        next.advance(&losses, speed_rpm, K.to_core(values.get(V::CoolantInlet)), h);
         // An operating point far outside the motor's (or a runaway) is refused, not stepped
         // into NaN: the state stays where it was.
-        let all = [temps.end_winding_c, temps.stator_c, temps.rotor_c];
+        let temps = next.temps;
+        let all = [temps.end_winding_c, temps.stator_c, temps.rotor_c, next.sensor.reading_c()];
         if !all.iter().all(|t| t.is_finite() && t.abs() < MAX_TEMPERATURE_C) {
             return Err(format!("the node temperatures would leave the model's range (|T| < {MAX_TEMPERATURE_C} degC): {all:?}"));
         }
-        self.core.temps = temps;
+        self.core = next;
         self.last_losses.set(None);
         Ok(None)
     }
 
-    fn state(&self) -> NodeTemps {
-        self.core.temps
+    fn state(&self) -> MotorState {
+        MotorState { temps: self.core.temps, sensor: self.core.sensor.state }
     }
 
-    fn set_state(&mut self, state: NodeTemps) -> Result<(), String> {
-        let all = [state.end_winding_c, state.stator_c, state.rotor_c];
+    fn set_state(&mut self, state: MotorState) -> Result<(), String> {
+        let t = state.temps;
+        let all = [t.end_winding_c, t.stator_c, t.rotor_c, state.sensor.lagged_c, state.sensor.noise_k];
         if !all.iter().all(|t| t.is_finite() && t.abs() < MAX_TEMPERATURE_C) {
-            return Err(format!("node temperatures {all:?} are outside the model's range"));
+            return Err(format!("node or sensor temperatures {all:?} are outside the model's range"));
         }
-        self.core.temps = state;
+        self.core.temps = state.temps;
+        self.core.sensor.state = state.sensor;
         self.last_losses.set(None);
         Ok(())
     }

@@ -1,0 +1,60 @@
+//! One critical component's PLP state: its floating windows (paper 3.3.2), its latch and its
+//! settling loop.
+
+use serde::{Deserialize, Serialize};
+
+use crate::params::{PlpParams, SettleParams};
+use crate::windows::{FloatingMax, LossWindows};
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ComponentState {
+    pub windows: LossWindows,
+    /// PLP derates for the component: set at its activation temperature, released once its
+    /// estimate has cooled `release_hysteresis_k` below it.
+    pub latched: bool,
+    /// Floating maximum of the estimated temperature over the settling window.
+    peak: FloatingMax,
+    /// The settling loop's factor on the table (1 = as generated).
+    pub settle_factor: f64,
+}
+
+/// What one step tells a component.
+pub struct ComponentStep {
+    pub temperature_c: f64,
+    pub loss_w: f64,
+    pub activation_c: f64,
+    pub critical_c: f64,
+}
+
+impl ComponentState {
+    pub fn new(plp: &PlpParams) -> Self {
+        Self {
+            windows: LossWindows::new(plp.window_long_s, plp.window_short_s),
+            latched: false,
+            peak: FloatingMax::new(plp.settle.window_s),
+            settle_factor: 1.0,
+        }
+    }
+
+    /// Takes a step in: the loss into the windows, the latch, the settling loop.
+    pub fn record(&mut self, step: &ComponentStep, release_hysteresis_k: f64, settle: &SettleParams, dt: f64) {
+        if step.temperature_c >= step.activation_c {
+            self.latched = true;
+        } else if step.temperature_c < step.activation_c - release_hysteresis_k {
+            self.latched = false;
+        }
+        self.windows.push(step.loss_w, dt);
+        self.peak.push(step.temperature_c, dt);
+        if settle.enabled && self.latched {
+            let target = step.critical_c - settle.margin_k;
+            // Down while the temperature itself is above the target (no hold, so no
+            // wind-up); up only while the whole window's peak stays below it.
+            let change = if step.temperature_c > target {
+                settle.rate_down * (target - step.temperature_c)
+            } else {
+                settle.rate_up * (target - self.peak.max()).max(0.0)
+            } * dt;
+            self.settle_factor = (self.settle_factor + change).clamp(settle.min_factor, 1.0);
+        }
+    }
+}

@@ -1,0 +1,314 @@
+//! The controller's state estimator: what an ECU knows of its motor's temperatures.
+//!
+//! A car measures the end windings through a lagging, noisy sensor and has no rotor sensor.
+//! The estimator runs the controller's own thermal network on its own loss model (the
+//! torque, the speed and the estimated copper temperatures) and corrects it with each
+//! reading through a Kalman filter. Its state is
+//!
+//! | index | what | unit |
+//! | --- | --- | --- |
+//! | 0, 1, 2 | end windings, stator, rotor | degC |
+//! | 3 | the sensor's own (lagged) temperature | degC |
+//! | 4 | the heat the plant's end windings get beyond the model: the mismatch | W |
+//!
+//! The mismatch is the one estimate of how the motor differs from the controller's model
+//! (an aged motor's weaker cooling, a different capacity): the table and the guard both use
+//! it. The mean is stepped exactly (the network's exact step, the sensor's exact lag); the
+//! covariance with the transition at the mid speed, recomputed when the step changes.
+//! With a noise-free sensor without lag the estimate of the end windings is the reading.
+
+use nalgebra::{SMatrix, SVector, U5};
+use serde::{Deserialize, Serialize};
+
+use crate::motor::{CopperTemps, Motor, NodeLosses};
+use crate::params::{EstimatorParams, SensorParams};
+use crate::sensor::first_order_lag;
+use crate::thermal::{exact_step, NodeTemps, ThermalNetwork};
+
+type Vector = SVector<f64, 5>;
+type Matrix = SMatrix<f64, 5, 5>;
+
+const END_WINDING: usize = 0;
+const STATOR: usize = 1;
+const ROTOR: usize = 2;
+const SENSOR: usize = 3;
+const MISMATCH: usize = 4;
+
+/// How uncertain the initial temperatures are: the motor is assumed soaked at its initial
+/// temperature, within a few kelvin \[K^2\].
+const INITIAL_VARIANCE_K2: f64 = 4.0;
+
+/// What the controller reads at an instant besides speed and coolant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Readings {
+    /// The end-winding sensor \[degC\].
+    pub end_winding_c: f64,
+    /// A rotor sensor, where the motor has one \[degC\].
+    pub rotor_c: Option<f64>,
+}
+
+/// The losses of a step, where the motor measures them \[W\].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasuredLosses {
+    pub end_winding_w: f64,
+    pub rotor_w: f64,
+}
+
+/// The estimate at an instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    pub temps: NodeTemps,
+    /// Heat the plant's end windings get beyond the model \[W\].
+    pub mismatch_w: f64,
+}
+
+/// The estimator's evolving part (what an FMU state captures): the prediction for the coming
+/// reading and its covariance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimatorState {
+    mean: [f64; 5],
+    covariance: [[f64; 5]; 5],
+}
+
+impl EstimatorState {
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = self.mean.iter().chain(self.covariance.iter().flatten()).all(|v| v.is_finite());
+        let variances = (0..5).all(|i| self.covariance[i][i] >= 0.0);
+        if !(finite && variances) {
+            return Err("the estimator's temperatures or covariance are not finite or not a covariance".into());
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    motor: Motor,
+    net: ThermalNetwork,
+    p: EstimatorParams,
+    sensor_tau_s: f64,
+    /// Variance of a reading \[K^2\].
+    reading_variance: f64,
+    initial_c: f64,
+    /// The covariance's transition and process noise for a step, and the step they are for.
+    transition: Option<(f64, Matrix, Matrix)>,
+}
+
+impl Estimator {
+    pub fn new(motor: &Motor, net: &ThermalNetwork, p: &EstimatorParams, sensor: &SensorParams, initial_c: f64) -> Self {
+        Self {
+            motor: motor.clone(),
+            net: net.clone(),
+            p: p.clone(),
+            sensor_tau_s: sensor.time_constant_s,
+            reading_variance: sensor.noise_k * sensor.noise_k,
+            initial_c,
+            transition: None,
+        }
+    }
+
+    /// The state before the first reading: the motor soaked at its initial temperature.
+    pub fn initial_state(&self) -> EstimatorState {
+        let t = self.initial_c;
+        let mut covariance = [[0.0; 5]; 5];
+        for (i, row) in covariance.iter_mut().enumerate().take(SENSOR + usize::from(self.sensor_tau_s > 0.0)) {
+            row[i] = INITIAL_VARIANCE_K2;
+        }
+        EstimatorState { mean: [t, t, t, t, 0.0], covariance }
+    }
+
+    /// The state the end-winding reading measures: the sensor's own temperature if it lags.
+    fn reading_index(&self) -> usize {
+        if self.sensor_tau_s > 0.0 {
+            SENSOR
+        } else {
+            END_WINDING
+        }
+    }
+
+    /// The readings' scalar updates in turn: (state index, reading, variance).
+    fn updates(&self, readings: &Readings) -> impl Iterator<Item = (usize, f64, f64)> {
+        let rotor = readings.rotor_c.filter(|_| self.p.measured_rotor).map(|r| (ROTOR, r, self.reading_variance));
+        std::iter::once((self.reading_index(), readings.end_winding_c, self.reading_variance)).chain(rotor)
+    }
+
+    /// The estimate corrected by the readings at this instant (the prediction is not changed).
+    pub fn estimate(&self, state: &EstimatorState, readings: &Readings) -> Estimate {
+        let (mean, _) = self.corrected(state, readings, false);
+        to_estimate(&mean)
+    }
+
+    /// The Kalman update of the prediction with the readings; the covariance only if asked.
+    fn corrected(&self, state: &EstimatorState, readings: &Readings, with_covariance: bool) -> (Vector, Matrix) {
+        let mut mean = Vector::from(state.mean);
+        let mut p = Matrix::from_fn(|i, j| state.covariance[i][j]);
+        for (index, reading, variance) in self.updates(readings) {
+            let innovation_variance = p[(index, index)] + variance;
+            if !(innovation_variance > 0.0 && reading.is_finite()) {
+                continue;
+            }
+            let gain: Vector = p.column(index) / innovation_variance;
+            mean += gain * (reading - mean[index]);
+            if variance == 0.0 {
+                // A reading without noise is the truth (and rounding must not say otherwise).
+                mean[index] = reading;
+            }
+            if with_covariance {
+                let row = p.row(index).into_owned();
+                p -= gain * row;
+                p = (p + p.transpose()) * 0.5;
+            }
+        }
+        if self.sensor_tau_s <= 0.0 {
+            mean[SENSOR] = mean[END_WINDING];
+        }
+        (mean, p)
+    }
+
+    /// Takes the readings in, then predicts the next instant over a step of `h` at `torque`
+    /// (the measured losses replace the loss model's where the motor has them). Returns the
+    /// corrected estimate now and the losses the step was predicted with.
+    #[allow(clippy::too_many_arguments)] // the step's inputs, each named
+    pub fn update(
+        &mut self,
+        state: &mut EstimatorState,
+        readings: &Readings,
+        torque: f64,
+        measured: Option<MeasuredLosses>,
+        speed_rpm: f64,
+        inlet_c: f64,
+        h: f64,
+    ) -> (Estimate, NodeLosses) {
+        let (mean, p) = self.corrected(state, readings, true);
+        let now = to_estimate(&mean);
+        let mut losses = self.motor.losses(torque, speed_rpm, CopperTemps { end_winding_c: mean[END_WINDING], stator_c: mean[STATOR] });
+        if let Some(m) = measured.filter(|_| self.p.measured_losses) {
+            losses.end_winding = m.end_winding_w;
+            losses.rotor = m.rotor_w;
+        }
+        let mut temps = now.temps;
+        let heat = NodeLosses { end_winding: losses.end_winding + now.mismatch_w, ..losses };
+        self.net.step(&mut temps, &heat, speed_rpm, inlet_c, h);
+        let sensor = first_order_lag(mean[SENSOR], mean[END_WINDING], temps.end_winding_c, h, self.sensor_tau_s);
+        state.mean = [temps.end_winding_c, temps.stator_c, temps.rotor_c, sensor, now.mismatch_w];
+        let (phi, noise) = self.transition_for(h);
+        let next = phi * p * phi.transpose() + noise;
+        for (i, row) in state.covariance.iter_mut().enumerate() {
+            for (j, value) in row.iter_mut().enumerate() {
+                *value = next[(i, j)];
+            }
+        }
+        (now, losses)
+    }
+
+    /// The covariance's transition exp(A h) and process noise over `h`, kept for the step.
+    fn transition_for(&mut self, h: f64) -> (Matrix, Matrix) {
+        if let Some((step, phi, noise)) = &self.transition {
+            if *step == h {
+                return (*phi, *noise);
+            }
+        }
+        let phi = self.transition_matrix(h);
+        let mut noise = Matrix::zeros();
+        for node in [END_WINDING, STATOR, ROTOR] {
+            noise[(node, node)] = self.p.model_drift * h;
+        }
+        if self.p.learn_mismatch {
+            noise[(MISMATCH, MISMATCH)] = self.p.mismatch_drift * h;
+        }
+        self.transition = Some((h, phi, noise));
+        (phi, noise)
+    }
+
+    /// x' = A x of the estimator's state, at the mid speed (the air gap only couples the
+    /// stator and the rotor; the covariance does not need it exactly), stepped exactly.
+    fn transition_matrix(&self, h: f64) -> Matrix {
+        let t = &self.net.p;
+        let (g12, g13, g23) = (1.0 / t.r12, 1.0 / t.r13, 1.0 / t.r23);
+        let g34 = 1.0 / self.net.r34(0.5 * self.motor.p.max_speed_rpm);
+        let mut minus_a = Matrix::zeros();
+        minus_a[(END_WINDING, END_WINDING)] = (g12 + g23) / t.c2;
+        minus_a[(END_WINDING, STATOR)] = -g23 / t.c2;
+        minus_a[(END_WINDING, MISMATCH)] = -1.0 / t.c2;
+        minus_a[(STATOR, END_WINDING)] = -g23 / t.c3;
+        minus_a[(STATOR, STATOR)] = (g13 + g23 + g34) / t.c3;
+        minus_a[(STATOR, ROTOR)] = -g34 / t.c3;
+        minus_a[(ROTOR, STATOR)] = -g34 / t.c4;
+        minus_a[(ROTOR, ROTOR)] = g34 / t.c4;
+        if self.sensor_tau_s > 0.0 {
+            minus_a[(SENSOR, END_WINDING)] = -1.0 / self.sensor_tau_s;
+            minus_a[(SENSOR, SENSOR)] = 1.0 / self.sensor_tau_s;
+        }
+        let ones = SVector::<f64, 5>::repeat(1.0);
+        let zero = SVector::<f64, 5>::zeros();
+        let mut phi = Matrix::zeros();
+        for j in 0..5 {
+            let mut column = SVector::<f64, 5>::zeros();
+            column[j] = 1.0;
+            exact_step::<U5>(&minus_a, &zero, &ones, &mut column, h);
+            phi.set_column(j, &column);
+        }
+        if self.sensor_tau_s <= 0.0 {
+            // Without lag the sensor state is the end windings' copy, not a state of its own.
+            phi.row_mut(SENSOR).fill(0.0);
+        }
+        phi
+    }
+}
+
+fn to_estimate(mean: &Vector) -> Estimate {
+    Estimate {
+        temps: NodeTemps { end_winding_c: mean[END_WINDING], stator_c: mean[STATOR], rotor_c: mean[ROTOR] },
+        mismatch_w: mean[MISMATCH],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+    use crate::thermal::MotorThermal;
+
+    /// The plant at full torque, 60 s on and 10 s off at 6000 rpm, read through its sensor.
+    fn run(sensor: SensorParams, plant_r12_factor: f64, seconds: usize) -> (f64, f64, f64) {
+        let mut params = Params::default();
+        params.sensor = sensor;
+        let motor = Motor::new(params.motor.clone());
+        let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
+        let mut estimator = Estimator::new(&motor, &net, &params.estimator, &params.sensor, 65.0);
+        let mut state = estimator.initial_state();
+        let mut plant_params = params.clone();
+        plant_params.thermal.r12 *= plant_r12_factor;
+        let mut plant = MotorThermal::new(&plant_params);
+        let (mut worst_ew, mut worst_rotor, mut mismatch) = (0.0f64, 0.0f64, 0.0);
+        for k in 0..seconds * 100 {
+            let torque = if k % 7000 < 6000 { 150.0 } else { 0.0 };
+            let readings = Readings { end_winding_c: plant.sensor.reading_c(), rotor_c: None };
+            let (estimate, _) = estimator.update(&mut state, &readings, torque, None, 6000.0, 65.0, 0.01);
+            if k > 30_000 {
+                worst_ew = worst_ew.max((estimate.temps.end_winding_c - plant.temps.end_winding_c).abs());
+                worst_rotor = worst_rotor.max((estimate.temps.rotor_c - plant.temps.rotor_c).abs());
+            }
+            mismatch = estimate.mismatch_w;
+            plant.step(torque, 6000.0, 65.0, 0.01);
+        }
+        (worst_ew, worst_rotor, mismatch)
+    }
+
+    #[test]
+    fn without_noise_or_lag_the_estimate_is_the_reading() {
+        let (ew, rotor, mismatch) = run(SensorParams::default(), 1.0, 600);
+        assert_eq!(ew, 0.0);
+        assert!(rotor < 0.05 && mismatch.abs() < 1.0, "rotor off by {rotor} K, mismatch {mismatch} W");
+    }
+
+    #[test]
+    fn a_noisy_lagging_sensor_on_an_aged_motor_is_seen_through() {
+        let sensor = SensorParams { time_constant_s: 4.0, noise_k: 1.0, seed: 3 };
+        let (ew, rotor, mismatch) = run(sensor, 1.5, 900);
+        // The plant's end windings shed less heat than the model's: a positive mismatch.
+        assert!(mismatch > 100.0, "mismatch {mismatch} W");
+        assert!(ew < 1.5, "end windings off by {ew} K");
+        assert!(rotor < 2.0, "rotor off by {rotor} K");
+    }
+}

@@ -1,0 +1,465 @@
+//! Derating strategies: the basic linear curve (paper 3.1) and Power-Loss-Prediction
+//! (paper 3.3), run on the signals an ECU has: motor speed and torque, the coolant inlet
+//! temperature and a lagging, noisy end-winding sensor.
+//!
+//! The parts, each in its module: `estimator` (the controller's thermal model corrected by
+//! the sensor: temperatures of every node and the one estimate of the plant-model
+//! mismatch), `table` (the endurable losses), `component` (floating windows, latch and
+//! settling of one critical component), `guard` (the predictive cap), `curves` (the basic
+//! strategy and the last resort). This module combines them.
+
+mod component;
+mod curves;
+mod estimator;
+mod guard;
+mod table;
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+pub use curves::linear_curve;
+pub use estimator::{Estimate, MeasuredLosses, Readings};
+pub use table::{EnduranceTable, PlpTables};
+
+use crate::motor::{CopperTemps, Motor, NodeLosses};
+use crate::params::{BasicParams, Params, PlpParams};
+use crate::thermal::{NodeTemps, ThermalNetwork};
+use component::{ComponentState, ComponentStep};
+use estimator::{Estimator, EstimatorState};
+use guard::Prediction;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Strategy {
+    /// No derating: the full envelope T_max(n) always.
+    None,
+    Basic,
+    Plp,
+}
+
+impl Strategy {
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::None => "none",
+            Strategy::Basic => "basic",
+            Strategy::Plp => "plp",
+        }
+    }
+}
+
+/// A critical component the controller derates for (paper 3.3.1: "end windings,
+/// rotor/magnets").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Critical {
+    EndWinding,
+    Rotor,
+}
+
+impl Critical {
+    pub fn temperature(self, temps: &NodeTemps) -> f64 {
+        match self {
+            Critical::EndWinding => temps.end_winding_c,
+            Critical::Rotor => temps.rotor_c,
+        }
+    }
+
+    pub fn loss(self, losses: &NodeLosses) -> f64 {
+        match self {
+            Critical::EndWinding => losses.end_winding,
+            Critical::Rotor => losses.rotor,
+        }
+    }
+
+    /// Its critical temperature \[degC\].
+    pub fn critical_c(self, plp: &PlpParams) -> f64 {
+        match self {
+            Critical::EndWinding => plp.critical_c,
+            Critical::Rotor => plp.rotor.critical_c,
+        }
+    }
+
+    fn activation_c(self, plp: &PlpParams) -> f64 {
+        match self {
+            Critical::EndWinding => plp.activation_c,
+            Critical::Rotor => plp.rotor.activation_c,
+        }
+    }
+}
+
+/// What limits the torque at an instant, from the outermost to the innermost limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Limiter {
+    /// Nothing: the full envelope T_max(n).
+    Envelope,
+    /// The strategy's own curve (basic) or table and windows (PLP).
+    Strategy,
+    /// The predictive guard.
+    Guard,
+    /// The closed-loop last resort.
+    LastResort,
+}
+
+/// What the controller allows at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueLimits {
+    /// Allowed motoring torque \[N*m\], >= 0.
+    pub positive: f64,
+    /// Allowed regenerating torque \[N*m\], <= 0.
+    pub negative: f64,
+    /// T_max(n) the limits are normalised by \[N*m\].
+    pub envelope: f64,
+    pub derating_active: bool,
+    /// Load ratio tau of the end windings' floating windows (1 for strategies without windows).
+    pub load_ratio: f64,
+    /// What limits the motoring torque.
+    pub limiter: Limiter,
+}
+
+impl TorqueLimits {
+    pub fn normalised_motor(&self) -> f64 {
+        self.positive / self.envelope
+    }
+    pub fn normalised_generator(&self) -> f64 {
+        -self.negative / self.envelope
+    }
+    /// The guard or the last resort overrules the strategy.
+    pub fn safety_limiting(&self) -> bool {
+        matches!(self.limiter, Limiter::Guard | Limiter::LastResort)
+    }
+}
+
+/// What the controller reads at an instant: its inputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurements {
+    pub speed_rpm: f64,
+    /// The end-winding sensor \[degC\].
+    pub end_winding_c: f64,
+    pub inlet_c: f64,
+    /// A rotor sensor's reading, used where `estimator.measured_rotor` says the motor has one.
+    pub rotor_c: Option<f64>,
+}
+
+impl Measurements {
+    fn readings(&self) -> Readings {
+        Readings { end_winding_c: self.end_winding_c, rotor_c: self.rotor_c }
+    }
+}
+
+/// What the motor did over the step that starts at a measurement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInputs {
+    /// The motor torque (actual, or the one commanded) \[N*m\].
+    pub torque_nm: f64,
+    /// Measured losses, used where `estimator.measured_losses` says the motor has them.
+    pub losses: Option<MeasuredLosses>,
+}
+
+/// The controller's state that evolves in time (what an FMU state must capture).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ControllerState {
+    end_winding: ComponentState,
+    rotor: ComponentState,
+    estimator: EstimatorState,
+    /// Time at which derating first became active \[s\], if it has.
+    pub active_since_s: Option<f64>,
+    time_s: f64,
+}
+
+impl ControllerState {
+    /// Whether a run could have reached this state: the check a deserialized state needs
+    /// (its shape is all serde checks).
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, c) in [("end winding", &self.end_winding), ("rotor", &self.rotor)] {
+            if !(c.settle_factor.is_finite() && c.settle_factor > 0.0 && c.settle_factor <= 1.0) {
+                return Err(format!("{name} settling factor {} is outside (0, 1]", c.settle_factor));
+            }
+        }
+        self.estimator.validate()?;
+        if !self.time_s.is_finite() {
+            return Err("the state's time is not finite".into());
+        }
+        Ok(())
+    }
+
+    fn component(&self, component: Critical) -> &ComponentState {
+        match component {
+            Critical::EndWinding => &self.end_winding,
+            Critical::Rotor => &self.rotor,
+        }
+    }
+}
+
+/// Below this share of the maximum speed the rotor's limits leave the torque free: a car
+/// passes it within a second, in which no torque moves the rotor (minutes of time
+/// constant) by a measurable amount, and a cap there would keep a hot car from pulling away.
+const ROTOR_FREE_SPEED_SHARE: f64 = 0.05;
+
+/// How many standard deviations of sensor noise the end-winding last resort allows for when
+/// it reads the sensor beside the estimate.
+const LAST_RESORT_NOISE_SIGMAS: f64 = 3.0;
+
+#[derive(Debug, Clone)]
+pub struct DeratingController {
+    strategy: Strategy,
+    motor: Motor,
+    net: ThermalNetwork,
+    basic: BasicParams,
+    plp: PlpParams,
+    sensor_noise_k: f64,
+    tables: Option<Arc<PlpTables>>,
+    estimator: Estimator,
+    pub state: ControllerState,
+}
+
+impl DeratingController {
+    /// Builds the controller; the PLP tables are generated here from the thermal parameters.
+    pub fn new(strategy: Strategy, params: &Params) -> Self {
+        Self::with_tables(strategy, params, None)
+    }
+
+    /// As `new`, reusing tables made for the same motor and thermal parameters (a PLP
+    /// controller without them generates its own).
+    pub fn with_tables(strategy: Strategy, params: &Params, tables: Option<Arc<PlpTables>>) -> Self {
+        let motor = Motor::new(params.motor.clone());
+        let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
+        let estimator = Estimator::new(&motor, &net, &params.estimator, &params.sensor, params.sim.initial_temp_c);
+        let state = ControllerState {
+            end_winding: ComponentState::new(&params.plp),
+            rotor: ComponentState::new(&params.plp),
+            estimator: estimator.initial_state(),
+            active_since_s: None,
+            time_s: 0.0,
+        };
+        let tables = match tables {
+            None if strategy == Strategy::Plp => Some(Arc::new(PlpTables::generate(params))),
+            given => given,
+        };
+        Self {
+            strategy,
+            motor,
+            net,
+            basic: params.basic.clone(),
+            plp: params.plp.clone(),
+            sensor_noise_k: params.sensor.noise_k,
+            tables,
+            estimator,
+            state,
+        }
+    }
+
+    pub fn strategy(&self) -> Strategy {
+        self.strategy
+    }
+
+    pub fn tables(&self) -> Option<&Arc<PlpTables>> {
+        self.tables.as_ref()
+    }
+
+    /// Load ratio tau of the end windings' floating windows (1 for strategies without windows).
+    pub fn load_ratio(&self) -> f64 {
+        if self.strategy == Strategy::Plp {
+            self.state.end_winding.windows.load_ratio()
+        } else {
+            1.0
+        }
+    }
+
+    /// The settling loop's factor on a component's table (1 = as generated).
+    pub fn settle_factor(&self, component: Critical) -> f64 {
+        self.state.component(component).settle_factor
+    }
+
+    /// Whether the rotor's limits leave the torque free at this speed.
+    fn rotor_free(&self, speed_rpm: f64) -> bool {
+        speed_rpm.abs() < ROTOR_FREE_SPEED_SHARE * self.motor.p.max_speed_rpm
+    }
+
+    /// The estimate at this instant from these measurements.
+    pub fn estimate(&self, m: &Measurements) -> Estimate {
+        self.estimator.estimate(&self.state.estimator, &m.readings())
+    }
+
+    /// The limits at this instant, from the measurements now and the torque recorded up to
+    /// the previous step (so the torque input is no direct feedthrough).
+    pub fn limits(&self, m: &Measurements) -> TorqueLimits {
+        let envelope = self.motor.max_torque(m.speed_rpm);
+        let mut limits = TorqueLimits {
+            positive: envelope,
+            negative: -envelope,
+            envelope,
+            derating_active: false,
+            load_ratio: 1.0,
+            limiter: Limiter::Envelope,
+        };
+        if self.strategy == Strategy::None {
+            return limits;
+        }
+        let estimate = self.estimate(m);
+        let temps = estimate.temps;
+        match self.strategy {
+            Strategy::None => {}
+            Strategy::Basic => {
+                let (factor, torque) = self.basic_limits(&estimate, m.speed_rpm);
+                limits.derating_active = factor < 1.0;
+                cap(&mut limits, torque, torque, Limiter::Strategy);
+            }
+            Strategy::Plp => {
+                limits.load_ratio = self.load_ratio();
+                for component in [Critical::EndWinding, Critical::Rotor] {
+                    if let Some((positive, negative)) = self.table_limits(component, &estimate, m, envelope) {
+                        limits.derating_active = true;
+                        cap(&mut limits, positive, negative, Limiter::Strategy);
+                    }
+                }
+                if self.plp.guard.enabled {
+                    let guard = self.guard_torque(&estimate, m, envelope);
+                    cap(&mut limits, guard, guard, Limiter::Guard);
+                }
+                // The end windings' last resort reads the sensor beside the estimate, so a
+                // model that is wrong cannot hide a hot winding (noise allowed for).
+                let sensor_floor = m.end_winding_c - LAST_RESORT_NOISE_SIGMAS * self.sensor_noise_k;
+                let last_resort = linear_curve(&self.plp.last_resort, temps.end_winding_c.max(sensor_floor)) * envelope;
+                cap(&mut limits, last_resort, last_resort, Limiter::LastResort);
+                let rotor = self.rotor_curve_torque(&self.plp.last_resort, &estimate, m.speed_rpm, envelope);
+                cap(&mut limits, rotor, rotor, Limiter::LastResort);
+            }
+        }
+        limits
+    }
+
+    /// The basic strategy's limit on both components: (the lower normalised torque, that
+    /// torque \[N*m\]).
+    fn basic_limits(&self, estimate: &Estimate, speed_rpm: f64) -> (f64, f64) {
+        let envelope = self.motor.max_torque(speed_rpm);
+        let end_winding = linear_curve(&self.basic, estimate.temps.end_winding_c) * envelope;
+        let torque = end_winding.min(self.rotor_curve_torque(&self.basic, estimate, speed_rpm, envelope));
+        (torque / envelope, torque)
+    }
+
+    /// The torque a linear curve (basic's or the last resort's, moved to the rotor's critical
+    /// temperature) allows for the rotor, as a loss budget (`curves::rotor_torque`).
+    fn rotor_curve_torque(&self, curve: &BasicParams, estimate: &Estimate, speed_rpm: f64, envelope: f64) -> f64 {
+        if self.rotor_free(speed_rpm) {
+            return envelope;
+        }
+        let factor = linear_curve(&curves::shifted(curve, self.plp.rotor.critical_c), estimate.temps.rotor_c);
+        curves::rotor_torque(&self.motor, &self.net, factor, &estimate.temps, speed_rpm, envelope)
+    }
+
+    /// PLP's limits for one component, if it is derating for it (paper Fig. 8): the
+    /// endurable mean loss (less the heat the plant gets beyond the model) over the load
+    /// ratio is the endurable amplitude, turned into a torque at the worst-case (critical)
+    /// copper temperature.
+    fn table_limits(&self, component: Critical, estimate: &Estimate, m: &Measurements, envelope: f64) -> Option<(f64, f64)> {
+        if component == Critical::Rotor && self.rotor_free(m.speed_rpm) {
+            return None;
+        }
+        let state = self.state.component(component);
+        if !(state.latched || component.temperature(&estimate.temps) >= component.activation_c(&self.plp)) {
+            return None;
+        }
+        let table = self.tables.as_ref().expect("PLP controllers carry their tables").of(component);
+        let table_loss = table.endurable_loss(m.speed_rpm, m.inlet_c) * state.settle_factor;
+        let endurable = match component {
+            // A cooler plant than the model may endure a little more, never much: the
+            // table's steady state is the model's.
+            Critical::EndWinding => (table_loss - estimate.mismatch_w.max(-0.1 * table_loss)).max(0.0),
+            Critical::Rotor => table_loss,
+        };
+        let amplitude = endurable / state.windows.load_ratio();
+        let torque_for = |loss: f64| {
+            let torque = match component {
+                Critical::EndWinding => self.motor.torque_for_end_winding_loss(loss, m.speed_rpm, self.plp.critical_c),
+                Critical::Rotor => self.motor.torque_for_rotor_loss(loss, m.speed_rpm),
+            };
+            torque.min(envelope)
+        };
+        Some((torque_for(amplitude), torque_for(self.plp.negative_power_factor * amplitude)))
+    }
+
+    /// The largest torque, held constant over each component's horizon, whose predicted
+    /// temperature stays `margin_k` below the critical one, from the estimate.
+    fn guard_torque(&self, estimate: &Estimate, m: &Measurements, envelope: f64) -> f64 {
+        let temps = estimate.temps;
+        let prediction = Prediction {
+            motor: &self.motor,
+            net: &self.net,
+            start: temps,
+            speed_rpm: m.speed_rpm,
+            inlet_c: m.inlet_c,
+            // The copper at the limit temperature over the horizon: the worst case.
+            copper: CopperTemps {
+                end_winding_c: self.plp.critical_c.max(temps.end_winding_c),
+                stator_c: temps.stator_c.max(temps.end_winding_c),
+            },
+            mismatch_w: estimate.mismatch_w,
+        };
+        let guard = &self.plp.guard;
+        [(Critical::EndWinding, guard.horizon_s), (Critical::Rotor, guard.rotor_horizon_s)]
+            .into_iter()
+            // Predictions cost a step each (the rotor's a scaled and squared one): a
+            // component's guard runs only within `band_k` of its critical temperature.
+            .filter(|&(component, _)| component.temperature(&temps) >= component.critical_c(&self.plp) - guard.band_k)
+            .filter(|&(component, _)| component == Critical::EndWinding || !self.rotor_free(m.speed_rpm))
+            .map(|(component, horizon)| {
+                let limit = component.critical_c(&self.plp) - guard.margin_k;
+                prediction.largest_torque_below(component, envelope, horizon, limit)
+            })
+            .fold(envelope, f64::min)
+    }
+
+    /// Takes one step's measurements and torque in after the step was computed: the
+    /// estimator corrects and predicts, the losses go into the floating windows, latches and
+    /// settling adapt.
+    pub fn record(&mut self, m: &Measurements, step: &StepInputs, dt: f64) {
+        if self.strategy != Strategy::None {
+            let (estimate, losses) =
+                self.estimator.update(&mut self.state.estimator, &m.readings(), step.torque_nm, step.losses, m.speed_rpm, m.inlet_c, dt);
+            let active_now = match self.strategy {
+                Strategy::Basic => self.basic_limits(&estimate, m.speed_rpm).0 < 1.0,
+                _ => self.record_components(&estimate, &losses, dt),
+            };
+            if active_now && self.state.active_since_s.is_none() {
+                self.state.active_since_s = Some(self.state.time_s);
+            }
+        }
+        self.state.time_s += dt;
+    }
+
+    /// PLP's components take the step in; whether any derates.
+    fn record_components(&mut self, estimate: &Estimate, losses: &NodeLosses, dt: f64) -> bool {
+        let mut any = false;
+        for component in [Critical::EndWinding, Critical::Rotor] {
+            let step = ComponentStep {
+                temperature_c: component.temperature(&estimate.temps),
+                loss_w: component.loss(losses),
+                activation_c: component.activation_c(&self.plp),
+                critical_c: component.critical_c(&self.plp),
+            };
+            let state = match component {
+                Critical::EndWinding => &mut self.state.end_winding,
+                Critical::Rotor => &mut self.state.rotor,
+            };
+            state.record(&step, self.plp.release_hysteresis_k, &self.plp.settle, dt);
+            any |= state.latched;
+        }
+        any
+    }
+}
+
+/// Lowers the limits to a cap (positive, and negative as a magnitude), noting who set it.
+fn cap(limits: &mut TorqueLimits, positive: f64, negative_magnitude: f64, by: Limiter) {
+    if positive < limits.positive {
+        limits.positive = positive;
+        limits.limiter = by;
+    }
+    if negative_magnitude < -limits.negative {
+        limits.negative = -negative_magnitude;
+    }
+}
+
+#[cfg(test)]
+mod tests;

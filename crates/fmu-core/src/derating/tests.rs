@@ -1,0 +1,142 @@
+use super::*;
+use crate::thermal::MotorThermal;
+
+#[test]
+fn basic_curve_is_linear_between_its_temperatures() {
+    let c = BasicParams::default();
+    assert_eq!(linear_curve(&c, 150.0), 1.0);
+    assert_eq!(linear_curve(&c, 176.0), 1.0);
+    assert!((linear_curve(&c, 178.0) - 0.5).abs() < 1e-12);
+    assert_eq!(linear_curve(&c, 181.0), 0.0);
+}
+
+fn measured(speed_rpm: f64, end_winding_c: f64) -> Measurements {
+    Measurements { speed_rpm, end_winding_c, inlet_c: 65.0, rotor_c: None }
+}
+
+fn step(torque_nm: f64) -> StepInputs {
+    StepInputs { torque_nm, losses: None }
+}
+
+#[test]
+fn plp_is_inactive_until_its_threshold_then_latched() {
+    let params = Params::default();
+    let mut c = DeratingController::new(Strategy::Plp, &params);
+    let cold = c.limits(&measured(5000.0, 150.0));
+    assert!(!cold.derating_active);
+    assert_eq!(cold.positive, 250.0);
+    assert_eq!(cold.limiter, Limiter::Envelope);
+    c.record(&measured(5000.0, 176.5), &step(150.0), 0.01);
+    let hot = c.limits(&measured(5000.0, 170.0));
+    assert!(hot.derating_active, "latched after reaching 176 degC");
+    assert!(hot.positive < 250.0 && hot.negative > -hot.positive);
+    // the last resort overrules: zero torque at the critical temperature
+    let limit = c.limits(&measured(5000.0, 180.0));
+    assert_eq!(limit.positive, 0.0);
+    assert_eq!(limit.negative, 0.0);
+    assert!(limit.safety_limiting());
+}
+
+#[test]
+fn a_latch_releases_once_the_motor_has_cooled() {
+    let params = Params::default();
+    let mut c = DeratingController::new(Strategy::Plp, &params);
+    c.record(&measured(5000.0, 177.0), &step(100.0), 0.01);
+    assert!(c.limits(&measured(5000.0, 170.0)).derating_active);
+    c.record(&measured(5000.0, 147.0), &step(100.0), 0.01);
+    assert!(c.limits(&measured(5000.0, 147.0)).derating_active, "within the hysteresis the latch holds");
+    c.record(&measured(5000.0, 145.0), &step(100.0), 0.01);
+    assert!(!c.limits(&measured(5000.0, 145.0)).derating_active, "30 K below activation it releases");
+}
+
+#[test]
+fn settling_lowers_the_factor_only_above_its_target_and_recovers_slowly() {
+    let params = Params::default();
+    let mut c = DeratingController::new(Strategy::Plp, &params);
+    for _ in 0..1000 {
+        c.record(&measured(5000.0, 177.0), &step(0.0), 0.01);
+    }
+    assert_eq!(c.settle_factor(Critical::EndWinding), 1.0, "below the target (178 degC) nothing moves");
+    for _ in 0..1000 {
+        c.record(&measured(5000.0, 179.0), &step(0.0), 0.01);
+    }
+    let lowered = c.settle_factor(Critical::EndWinding);
+    let expected = 1.0 - params.plp.settle.rate_down * 1.0 * 10.0;
+    assert!((lowered - expected).abs() < 1e-9, "{lowered} vs {expected}");
+    // back below the target, the window still holds the peak: no recovery yet
+    for _ in 0..100 {
+        c.record(&measured(5000.0, 170.0), &step(0.0), 0.01);
+    }
+    assert_eq!(c.settle_factor(Critical::EndWinding), lowered);
+    assert_eq!(c.settle_factor(Critical::Rotor), 1.0, "the rotor never came near its limit");
+}
+
+/// The rotor at its limit, the car at standstill: torque does not heat a standing rotor, so
+/// every strategy lets it pull away, and once it rolls the rotor's limits apply again.
+#[test]
+fn a_hot_rotor_never_keeps_the_car_from_pulling_away() {
+    let mut params = Params::default();
+    params.plp.rotor.critical_c = 140.0;
+    params.plp.rotor.activation_c = 136.0;
+    params.estimator.measured_rotor = true;
+    for strategy in [Strategy::Basic, Strategy::Plp] {
+        let mut c = DeratingController::new(strategy, &params);
+        let hot = |n: f64| Measurements { speed_rpm: n, end_winding_c: 120.0, inlet_c: 90.0, rotor_c: Some(141.0) };
+        for _ in 0..100 {
+            c.record(&hot(9000.0), &step(100.0), 0.01);
+        }
+        let standing = c.limits(&hot(0.0));
+        assert_eq!(standing.positive, standing.envelope, "{strategy:?} at standstill: {standing:?}");
+        assert_eq!(c.limits(&hot(300.0)).positive, c.limits(&hot(300.0)).envelope, "{strategy:?} creeping");
+    }
+}
+
+/// A long stop after a hot stint: the car starts again with the full envelope.
+#[test]
+fn after_a_long_stop_the_car_restarts_with_full_torque() {
+    let mut params = Params::default();
+    params.sim.coolant_inlet_c = 90.0;
+    params.plp.rotor.critical_c = 140.0;
+    params.plp.rotor.activation_c = 136.0;
+    let mut plant = MotorThermal::new(&params);
+    plant.temps = NodeTemps { end_winding_c: 179.0, stator_c: 150.0, rotor_c: 139.0 };
+    let mut c = DeratingController::new(Strategy::Plp, &params);
+    let at = |c: &mut DeratingController, plant: &mut MotorThermal, n: f64, seconds: f64| {
+        let mut last = None;
+        for _ in 0..(seconds * 100.0) as usize {
+            let m = Measurements { speed_rpm: n, end_winding_c: plant.sensor.reading_c(), inlet_c: 90.0, rotor_c: None };
+            let limits = c.limits(&m);
+            let torque = limits.positive.min(100.0);
+            c.record(&m, &step(torque), 0.01);
+            plant.step(torque, n, 90.0, 0.01);
+            last = Some(limits);
+        }
+        last.unwrap()
+    };
+    assert!(at(&mut c, &mut plant, 9000.0, 60.0).derating_active);
+    let restart = at(&mut c, &mut plant, 0.0, 3600.0);
+    assert_eq!(restart.positive, restart.envelope, "{restart:?}");
+    assert!(!restart.derating_active, "after an hour every latch has released");
+}
+
+#[test]
+fn the_guards_torque_puts_the_prediction_on_the_limit() {
+    let params = Params::default();
+    let c = DeratingController::new(Strategy::Plp, &params);
+    let n = 4000.0;
+    let envelope = c.motor.max_torque(n);
+    let start = NodeTemps { end_winding_c: 178.0, stator_c: 130.0, rotor_c: 100.0 };
+    let copper = CopperTemps { end_winding_c: 180.0, stator_c: 178.0 };
+    let prediction = |start| Prediction { motor: &c.motor, net: &c.net, start, speed_rpm: n, inlet_c: 65.0, copper, mismatch_w: 0.0 };
+    let limit = 179.5;
+    let torque = prediction(start).largest_torque_below(Critical::EndWinding, envelope, 2.0, limit);
+    assert!(torque > 0.0 && torque < envelope, "{torque}");
+    // the same prediction by hand at that torque lands on the limit
+    let mut temps = start;
+    c.net.step(&mut temps, &c.motor.losses(torque, n, copper), n, 65.0, 2.0);
+    assert!((temps.end_winding_c - limit).abs() < 1e-9, "{}", temps.end_winding_c);
+    // cold: the whole envelope; past the limit already even without torque: none
+    assert_eq!(prediction(NodeTemps::uniform(100.0)).largest_torque_below(Critical::EndWinding, envelope, 2.0, limit), envelope);
+    let hot = NodeTemps { end_winding_c: 183.0, stator_c: 183.0, rotor_c: 150.0 };
+    assert_eq!(prediction(hot).largest_torque_below(Critical::EndWinding, envelope, 2.0, limit), 0.0);
+}
