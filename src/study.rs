@@ -24,6 +24,12 @@ pub struct StudyCase {
     pub r12_factor: f64,
     /// The plant's C2 over the controller's \[-\].
     pub c2_factor: f64,
+    /// The end-winding sensor's noise (sigma) \[K\] and lag (time constant) \[s\]; the
+    /// controller knows its sensor's figures, as an ECU's calibration would.
+    pub sensor_noise_k: f64,
+    pub sensor_lag_s: f64,
+    /// Communication step \[s\] (None: the parameters').
+    pub dt_s: Option<f64>,
     pub strategy: Strategy,
 }
 
@@ -36,6 +42,9 @@ pub struct StudyRow {
     pub coolant_c: f64,
     pub r12_factor: f64,
     pub c2_factor: f64,
+    pub sensor_noise_k: f64,
+    pub sensor_lag_s: f64,
+    pub dt_s: f64,
     pub strategy: String,
     pub completed: bool,
     pub mean_lap_s: f64,
@@ -50,28 +59,71 @@ pub struct StudyRow {
     pub time_safety_limiting_s: f64,
 }
 
-/// Every combination, in the order circuit, coolant, R12, C2, strategy.
-pub fn cases(
-    tracks: &[Arc<Track>],
-    laps: u32,
-    coolants_c: &[f64],
-    r12_factors: &[f64],
-    c2_factors: &[f64],
-    strategies: &[Strategy],
-) -> Vec<StudyCase> {
-    let mut out = Vec::new();
-    for track in tracks {
-        for &coolant_c in coolants_c {
-            for &r12_factor in r12_factors {
-                for &c2_factor in c2_factors {
-                    for &strategy in strategies {
-                        out.push(StudyCase { track: track.clone(), laps, coolant_c, r12_factor, c2_factor, strategy });
+/// What a study varies: every combination of these is a case.
+#[derive(Debug, Clone)]
+pub struct Grid<'a> {
+    pub tracks: &'a [Arc<Track>],
+    pub laps: u32,
+    pub coolants_c: &'a [f64],
+    pub r12_factors: &'a [f64],
+    pub c2_factors: &'a [f64],
+    pub sensor_noise_k: &'a [f64],
+    pub sensor_lag_s: &'a [f64],
+    /// Communication steps \[s\]; empty: the parameters' step.
+    pub dt_s: &'a [f64],
+    pub strategies: &'a [Strategy],
+}
+
+impl<'a> Grid<'a> {
+    /// The circuits and stint with the nominal everything else: coolant 65 degC, the plant as
+    /// the controller knows it, an ideal sensor, the parameters' step.
+    pub fn new(tracks: &'a [Arc<Track>], laps: u32, strategies: &'a [Strategy]) -> Self {
+        Self {
+            tracks,
+            laps,
+            coolants_c: &[65.0],
+            r12_factors: &[1.0],
+            c2_factors: &[1.0],
+            sensor_noise_k: &[0.0],
+            sensor_lag_s: &[0.0],
+            dt_s: &[],
+            strategies,
+        }
+    }
+
+    /// Every combination, in the order circuit, coolant, R12, C2, noise, lag, step, strategy.
+    pub fn cases(&self) -> Vec<StudyCase> {
+        let steps: Vec<Option<f64>> = if self.dt_s.is_empty() { vec![None] } else { self.dt_s.iter().map(|&d| Some(d)).collect() };
+        let mut out = Vec::new();
+        for track in self.tracks {
+            for &coolant_c in self.coolants_c {
+                for &r12_factor in self.r12_factors {
+                    for &c2_factor in self.c2_factors {
+                        for &sensor_noise_k in self.sensor_noise_k {
+                            for &sensor_lag_s in self.sensor_lag_s {
+                                for &dt_s in &steps {
+                                    for &strategy in self.strategies {
+                                        out.push(StudyCase {
+                                            track: track.clone(),
+                                            laps: self.laps,
+                                            coolant_c,
+                                            r12_factor,
+                                            c2_factor,
+                                            sensor_noise_k,
+                                            sensor_lag_s,
+                                            dt_s,
+                                            strategy,
+                                        });
+                                    }
+                                }
+                            }
+                        }
                     }
                 }
             }
         }
+        out
     }
-    out
 }
 
 /// The controller's parameters of a case: `params` with its stint and coolant.
@@ -79,6 +131,11 @@ fn case_params(params: &Params, case: &StudyCase) -> Params {
     let mut p = params.clone();
     p.sim.laps = case.laps;
     p.sim.coolant_inlet_c = case.coolant_c;
+    p.sensor.noise_k = case.sensor_noise_k;
+    p.sensor.time_constant_s = case.sensor_lag_s;
+    if let Some(dt) = case.dt_s {
+        p.sim.dt = dt;
+    }
     p
 }
 
@@ -92,7 +149,18 @@ impl StudyCase {
                 return Err(format!("{name} {factor} is not a positive factor"));
             }
         }
-        Ok(())
+        // The aged plant must be a motor the model can mean too.
+        let mut plant = case_params(params, self);
+        plant.thermal = self.plant_thermal(params);
+        plant.validate().map_err(|e| format!("the aged plant (r12_factor {}, c2_factor {}): {e}", self.r12_factor, self.c2_factor))
+    }
+
+    /// The plant's thermal parameters: the controller's, aged by the case's factors.
+    fn plant_thermal(&self, params: &Params) -> fmu_core::params::ThermalParams {
+        let mut plant = params.thermal.clone();
+        plant.r12 *= self.r12_factor;
+        plant.c2 *= self.c2_factor;
+        plant
     }
 }
 
@@ -105,10 +173,7 @@ pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase) -> S
     options.record_every = 0;
     options.tables = Some(tables.clone());
     if case.r12_factor != 1.0 || case.c2_factor != 1.0 {
-        let mut plant = p.thermal.clone();
-        plant.r12 *= case.r12_factor;
-        plant.c2 *= case.c2_factor;
-        options.plant_thermal = Some(plant);
+        options.plant_thermal = Some(case.plant_thermal(&p));
     }
     let s = simulate(&p, &case.track, &options, &mut |_| {}).summary;
     let laps_done = s.lap_times_s.len().max(1) as f64;
@@ -119,6 +184,9 @@ pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase) -> S
         coolant_c: case.coolant_c,
         r12_factor: case.r12_factor,
         c2_factor: case.c2_factor,
+        sensor_noise_k: case.sensor_noise_k,
+        sensor_lag_s: case.sensor_lag_s,
+        dt_s: p.sim.dt,
         strategy: case.strategy.name().into(),
         completed: s.completed,
         mean_lap_s: s.lap_times_s.iter().sum::<f64>() / laps_done,
@@ -145,4 +213,60 @@ pub fn run_study(params: &Params, cases: &[StudyCase], progress: &(dyn Fn(usize)
             row
         })
         .collect()
+}
+
+/// How many cases break each promise of the controller (docs/controller.md): the true end
+/// windings or rotor more than `tolerance_k` above their limits, a stint not completed, and
+/// of the basic/PLP pairs of the same case, PLP not faster or, where basic derates (its
+/// motor fluctuation number above 100), less than 5x calmer.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PromiseBreaks {
+    pub cases: usize,
+    pub end_winding_above_limit: usize,
+    pub rotor_above_limit: usize,
+    pub not_completed: usize,
+    pub pairs: usize,
+    /// PLP's mean lap slower than basic's (equal where neither derates).
+    pub plp_not_faster: usize,
+    pub pairs_where_basic_derates: usize,
+    pub fluctuation_ratio_below_5: usize,
+    /// The smallest basic/PLP motor fluctuation ratio where basic derates.
+    pub worst_fluctuation_ratio: Option<f64>,
+}
+
+/// Cases whose figures put basic and PLP side by side: everything but the strategy equal.
+fn same_case(a: &StudyRow, b: &StudyRow) -> bool {
+    a.circuit == b.circuit
+        && a.laps == b.laps
+        && a.coolant_c == b.coolant_c
+        && a.r12_factor == b.r12_factor
+        && a.c2_factor == b.c2_factor
+        && a.sensor_noise_k == b.sensor_noise_k
+        && a.sensor_lag_s == b.sensor_lag_s
+        && a.dt_s == b.dt_s
+}
+
+/// A basic row's motor fluctuation above this means it derated.
+pub const BASIC_DERATES_ABOVE: f64 = 100.0;
+
+pub fn promise_breaks(rows: &[StudyRow], params: &Params, tolerance_k: f64) -> PromiseBreaks {
+    let mut breaks = PromiseBreaks { cases: rows.len(), ..PromiseBreaks::default() };
+    for r in rows {
+        breaks.end_winding_above_limit += usize::from(r.max_end_winding_c > params.plp.critical_c + tolerance_k);
+        breaks.rotor_above_limit += usize::from(r.max_rotor_c > params.plp.rotor.critical_c + tolerance_k);
+        breaks.not_completed += usize::from(!r.completed);
+    }
+    for plp in rows.iter().filter(|r| r.strategy == "plp") {
+        let Some(basic) = rows.iter().find(|b| b.strategy == "basic" && same_case(b, plp)) else { continue };
+        breaks.pairs += 1;
+        // Where neither derates both drive the same laps: slower is what breaks it.
+        breaks.plp_not_faster += usize::from(plp.mean_lap_s > basic.mean_lap_s * (1.0 + 1e-9));
+        if basic.fluctuation_motor > BASIC_DERATES_ABOVE {
+            breaks.pairs_where_basic_derates += 1;
+            let ratio = basic.fluctuation_motor / plp.fluctuation_motor;
+            breaks.fluctuation_ratio_below_5 += usize::from(ratio < 5.0);
+            breaks.worst_fluctuation_ratio = Some(breaks.worst_fluctuation_ratio.map_or(ratio, |w: f64| w.min(ratio)));
+        }
+    }
+    breaks
 }

@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 
-use derating::study::{cases, run_study, StudyRow};
+use derating::study::{promise_breaks, run_study, Grid, StudyRow};
 use fmu_core::derating::Strategy;
 use fmu_core::track::{Segment, Track};
 use fmu_core::Params;
@@ -33,12 +33,18 @@ fn tracks() -> Vec<Arc<Track>> {
 }
 
 fn describe(r: &StudyRow) -> String {
-    format!("{} {} laps, coolant {} degC, R12 x{}, C2 x{}, {}", r.circuit, r.laps, r.coolant_c, r.r12_factor, r.c2_factor, r.strategy)
+    format!(
+        "{} {} laps, coolant {} degC, R12 x{}, C2 x{}, sensor {} K / {} s, dt {} s, {}",
+        r.circuit, r.laps, r.coolant_c, r.r12_factor, r.c2_factor, r.sensor_noise_k, r.sensor_lag_s, r.dt_s, r.strategy
+    )
 }
+
+const BOTH: &[Strategy] = &[Strategy::Basic, Strategy::Plp];
 
 const TOLERANCE_K: f64 = 0.05;
 
-/// Every run finished its laps and kept the end windings within TOLERANCE_K of critical.
+/// Every run finished its laps and kept the true end windings and rotor within TOLERANCE_K
+/// of their limits.
 fn assert_finished_below_critical(rows: &[StudyRow], params: &Params, motor: &str) {
     for r in rows {
         assert!(r.completed, "{motor}, {}: did not finish", describe(r));
@@ -48,14 +54,21 @@ fn assert_finished_below_critical(rows: &[StudyRow], params: &Params, motor: &st
             describe(r),
             r.max_end_winding_c
         );
+        assert!(
+            r.max_rotor_c <= params.plp.rotor.critical_c + TOLERANCE_K,
+            "{motor}, {}: rotor at {:.3} degC",
+            describe(r),
+            r.max_rotor_c
+        );
     }
 }
 
 #[test]
 fn end_windings_stay_below_critical_on_any_circuit_coolant_and_aged_motor() {
     let params = Params::default();
-    let grid = cases(&tracks(), 8, &[40.0, 65.0, 90.0], &[1.0, 1.5, 2.0], &[1.0, 0.7], &[Strategy::Basic, Strategy::Plp]);
-    let rows = run_study(&params, &grid, &|_| {});
+    let tracks = tracks();
+    let grid = Grid { coolants_c: &[40.0, 65.0, 90.0], r12_factors: &[1.0, 1.5, 2.0], c2_factors: &[1.0, 0.7], ..Grid::new(&tracks, 8, BOTH) };
+    let rows = run_study(&params, &grid.cases(), &|_| {});
     assert_eq!(rows.len(), 4 * 3 * 3 * 2 * 2);
     assert_finished_below_critical(&rows, &params, "nominal motor");
 }
@@ -86,8 +99,9 @@ fn a_different_motor_that_both_know_stays_below_critical() {
         let mut params = Params::default();
         change(&mut params);
         params.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
-        let grid = cases(&tracks(), 8, &[65.0, 90.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]);
-        let rows = run_study(&params, &grid, &|_| {});
+        let tracks = tracks();
+        let grid = Grid { coolants_c: &[65.0, 90.0], ..Grid::new(&tracks, 8, BOTH) };
+        let rows = run_study(&params, &grid.cases(), &|_| {});
         assert_finished_below_critical(&rows, &params, name);
         // Where basic derates, PLP's torque curve is the calmer one (by 4.6x or more when this
         // test was written; a third is asked).
@@ -107,15 +121,9 @@ fn a_different_motor_that_both_know_stays_below_critical() {
 #[test]
 fn a_long_stint_on_an_aged_motor_stays_below_critical() {
     let params = Params::default();
-    let grid = cases(&[Arc::new(Track::default_circuit())], 30, &[65.0], &[1.0, 2.0], &[1.0, 0.7], &[Strategy::Basic, Strategy::Plp]);
-    for r in run_study(&params, &grid, &|_| {}) {
-        assert!(
-            r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K,
-            "{}: end windings at {:.3} degC",
-            describe(&r),
-            r.max_end_winding_c
-        );
-    }
+    let tracks = [Arc::new(Track::default_circuit())];
+    let grid = Grid { r12_factors: &[1.0, 2.0], c2_factors: &[1.0, 0.7], ..Grid::new(&tracks, 30, BOTH) };
+    assert_finished_below_critical(&run_study(&params, &grid.cases(), &|_| {}), &params, "aged motor");
 }
 
 #[test]
@@ -123,25 +131,64 @@ fn a_low_rotor_limit_binds_and_holds() {
     let mut params = Params::default();
     params.plp.rotor.critical_c = 110.0;
     params.plp.rotor.activation_c = 106.0;
-    let grid = cases(&tracks(), 8, &[80.0, 90.0], &[1.0], &[1.0], &[Strategy::Plp]);
+    let tracks = tracks();
+    let grid = Grid { coolants_c: &[80.0, 90.0], ..Grid::new(&tracks, 8, BOTH) }.cases();
     let unlimited = run_study(&Params::default(), &grid, &|_| {});
-    for (r, free) in run_study(&params, &grid, &|_| {}).iter().zip(&unlimited) {
+    let limited = run_study(&params, &grid, &|_| {});
+    for free in &unlimited {
         assert!(free.max_rotor_c > 112.0, "{}: the rotor limit would not bind ({:.1} degC)", describe(free), free.max_rotor_c);
-        assert!(r.max_rotor_c <= 110.0 + TOLERANCE_K, "{}: rotor at {:.3} degC", describe(r), r.max_rotor_c);
-        assert!(r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K, "{}", describe(r));
     }
+    // Both strategies keep both limits, and neither strands the car: every lap completes.
+    assert_finished_below_critical(&limited, &params, "rotor limit 110 degC");
+}
+
+/// The rotor limits of issue 18 (140 degC at 90 degC coolant stranded PLP for good): every
+/// stint completes, on every circuit, with both strategies.
+#[test]
+fn a_binding_rotor_limit_never_strands_the_car() {
+    for critical in [120.0, 140.0] {
+        let mut params = Params::default();
+        params.plp.rotor.critical_c = critical;
+        params.plp.rotor.activation_c = critical - 4.0;
+        let tracks = tracks();
+        let grid = Grid { coolants_c: &[90.0], ..Grid::new(&tracks, 10, BOTH) };
+        let rows = run_study(&params, &grid.cases(), &|_| {});
+        assert_finished_below_critical(&rows, &params, &format!("rotor limit {critical} degC"));
+    }
+}
+
+/// The ECU's view: a noisy (1 K) and lagging (4 s) end-winding sensor, no rotor sensor, the
+/// controller's own losses, communication steps of 10 and 100 ms, on aged motors. The true
+/// temperatures stay within the limits, every stint completes, PLP is faster than basic and
+/// calmer wherever basic derates.
+#[test]
+fn a_noisy_lagging_sensor_keeps_every_promise() {
+    let params = Params::default();
+    let tracks = tracks();
+    let grid = Grid {
+        coolants_c: &[65.0, 90.0],
+        r12_factors: &[1.0, 2.0],
+        c2_factors: &[0.7],
+        sensor_noise_k: &[1.0],
+        sensor_lag_s: &[4.0],
+        dt_s: &[0.01, 0.1],
+        ..Grid::new(&tracks, 8, BOTH)
+    };
+    let rows = run_study(&params, &grid.cases(), &|_| {});
+    assert_finished_below_critical(&rows, &params, "noisy sensor");
+    let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
+    assert_eq!(breaks.pairs, rows.len() / 2);
+    assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
+    assert_eq!(breaks.fluctuation_ratio_below_5, 0, "{breaks:?}");
 }
 
 #[test]
 fn plp_settles_faster_and_calmer_than_basic_over_long_stints() {
     let params = Params::default();
-    let mut rows = run_study(
-        &params,
-        &cases(&[Arc::new(Track::default_circuit())], 20, &[65.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]),
-        &|_| {},
-    );
+    let handling = [Arc::new(Track::default_circuit())];
+    let mut rows = run_study(&params, &Grid::new(&handling, 20, BOTH).cases(), &|_| {});
     let others = [Arc::new(Track::test_track()), Arc::new(hairpins())];
-    rows.extend(run_study(&params, &cases(&others, 10, &[65.0], &[1.0], &[1.0], &[Strategy::Basic, Strategy::Plp]), &|_| {}));
+    rows.extend(run_study(&params, &Grid::new(&others, 10, BOTH).cases(), &|_| {}));
     for pair in rows.chunks(2) {
         let (basic, plp) = (&pair[0], &pair[1]);
         assert!(plp.mean_lap_s < basic.mean_lap_s, "{}: PLP {:.2} s, basic {:.2} s a lap", describe(plp), plp.mean_lap_s, basic.mean_lap_s);

@@ -259,7 +259,7 @@ fn the_lap_study_through_fmus_agrees_with_the_in_process_run() {
     }
 }
 
-/// The lap system's plan: feedthrough resolved at the same point in five reads and five
+/// The lap system's plan: feedthrough resolved at the same point in four reads and five
 /// writes, each input set after its source's read and before the reads that depend on it.
 #[test]
 fn the_lap_plan_resolves_feedthrough_level_by_level() {
@@ -267,16 +267,17 @@ fn the_lap_plan_resolves_feedthrough_level_by_level() {
     let file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
     let system = System::new(&file, fmus.path(), 0.01, 0.0, memory_log()).unwrap();
     let plan = system.describe_plan();
-    assert_eq!(plan.iter().filter(|l| l.starts_with("get ")).count(), 5, "{plan:?}");
+    assert_eq!(plan.iter().filter(|l| l.starts_with("get ")).count(), 4, "{plan:?}");
     assert_eq!(plan.iter().filter(|l| l.starts_with("set ")).count(), 5, "{plan:?}");
     let position = |line: &str| plan.iter().position(|l| l == line).unwrap_or_else(|| panic!("{line} not in {plan:?}"));
-    let torque_in = position("set motor motor_torque<-vehicle.motor_torque");
-    assert!(position("get vehicle motor_torque") < torque_in && torque_in < position("get motor end_winding_copper_loss heat_rotor"));
-    let controller_inputs = "set controller motor_speed<-vehicle.motor_speed end_winding_temperature<-motor.end_winding_temperature rotor_temperature<-motor.rotor_temperature";
+    let torque_read = position("get vehicle motor_torque");
+    assert!(torque_read < position("set motor motor_torque<-vehicle.motor_torque"));
+    assert!(torque_read < position("set controller motor_torque<-vehicle.motor_torque"));
+    let controller_inputs = "set controller motor_speed<-vehicle.motor_speed end_winding_temperature<-motor.end_winding_sensor_temperature";
     assert!(position(controller_inputs) < position("get controller allowed_torque_positive allowed_torque_negative"));
     let limits_in = "set vehicle allowed_torque_positive<-controller.allowed_torque_positive allowed_torque_negative<-controller.allowed_torque_negative";
     assert!(position("get controller allowed_torque_positive allowed_torque_negative") < position(limits_in));
-    assert!(position(limits_in) < position("get vehicle motor_torque"));
+    assert!(position(limits_in) < torque_read);
 }
 
 #[test]

@@ -54,9 +54,11 @@ def simulate(params=None, track=None, laps=5, strategy="both", dt=0.01, record_e
 
 
 def study(cases, params=None, threads=None):
-    """One row per case (dicts with track, laps, coolant_c, r12_factor, c2_factor, strategy;
-    defaults: handling, 10, 65, 1, 1, "plp"), the figures of `derating study`, in the cases'
-    order. `threads`: worker threads (all cores if None). An aged motor (r12_factor,
+    """One row per case (dicts with track, laps, coolant_c, r12_factor, c2_factor,
+    sensor_noise_k, sensor_lag_s, dt_s, strategy; defaults: handling, 10, 65, 1, 1, 0, 0, the
+    parameters' step, "plp"), the figures of `derating study`, in the cases' order. The
+    end-winding sensor's noise (sigma, K) and lag (time constant, s) are known to the
+    controller, as an ECU's calibration would be. `threads`: worker threads (all cores if None). An aged motor (r12_factor,
     c2_factor) changes the plant only: the controller keeps the parameters it was given."""
     cases = [{k: (str(v) if k == "track" and v is not None else v) for k, v in dict(c).items()} for c in cases]
     return json.loads(_native.study(json.dumps(cases), _params_json(params), threads))

@@ -131,6 +131,12 @@ struct CaseIn {
     r12_factor: f64,
     #[serde(default = "one")]
     c2_factor: f64,
+    #[serde(default)]
+    sensor_noise_k: f64,
+    #[serde(default)]
+    sensor_lag_s: f64,
+    #[serde(default)]
+    dt_s: Option<f64>,
     #[serde(default = "default_strategy")]
     strategy: String,
 }
@@ -169,7 +175,17 @@ fn study(py: Python<'_>, cases_json: &str, params_json: Option<&str>, threads: O
         let [strategy] = strategies_from(&c.strategy)?[..] else {
             return Err(value_error(format!("case {i}: one strategy per case, not `{}`", c.strategy)));
         };
-        let case = StudyCase { track, laps: c.laps, coolant_c: c.coolant_c, r12_factor: c.r12_factor, c2_factor: c.c2_factor, strategy };
+        let case = StudyCase {
+            track,
+            laps: c.laps,
+            coolant_c: c.coolant_c,
+            r12_factor: c.r12_factor,
+            c2_factor: c.c2_factor,
+            sensor_noise_k: c.sensor_noise_k,
+            sensor_lag_s: c.sensor_lag_s,
+            dt_s: c.dt_s,
+            strategy,
+        };
         case.check(&params).map_err(|e| value_error(format!("case {i}: {e}")))?;
         cases.push(case);
     }

@@ -136,6 +136,15 @@ pub enum Command {
         /// Factors on the plant's C2.
         #[arg(long, value_delimiter = ',', default_value = "1")]
         c2_factor: Vec<f64>,
+        /// Noise of the end-winding sensor, its standard deviation [K].
+        #[arg(long, value_delimiter = ',', default_value = "0")]
+        sensor_noise: Vec<f64>,
+        /// Lag of the end-winding sensor, its first-order time constant [s].
+        #[arg(long, value_delimiter = ',', default_value = "0")]
+        sensor_lag: Vec<f64>,
+        /// Communication steps [s] (default: the parameters' sim.dt).
+        #[arg(long, value_delimiter = ',')]
+        dt: Vec<f64>,
         #[arg(long, value_enum, default_value = "both")]
         strategy: StrategyChoice,
         /// Parameter file (TOML or JSON) of the controller and the nominal motor.

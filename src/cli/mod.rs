@@ -80,13 +80,16 @@ fn run(session: &Session, cli: Cli) -> Result<()> {
         Command::Optimize { laps, population, generations, seed, tracks, out } => {
             optimize::optimize_command(session, &laps, &tracks, population, generations, seed, &out)
         }
-        Command::Study { tracks, laps, coolant, r12_factor, c2_factor, strategy, params, out, json } => {
+        Command::Study { tracks, laps, coolant, r12_factor, c2_factor, sensor_noise, sensor_lag, dt, strategy, params, out, json } => {
             let grid = study::StudyGrid {
                 tracks: &tracks,
                 laps,
                 coolants_c: &coolant,
                 r12_factors: &r12_factor,
                 c2_factors: &c2_factor,
+                sensor_noise_k: &sensor_noise,
+                sensor_lag_s: &sensor_lag,
+                dt_s: &dt,
                 strategy,
             };
             study::study_command(session, &grid, params.as_deref(), &out, json)

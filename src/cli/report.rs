@@ -73,13 +73,16 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
     let above = format!("s > {warning_c:.0} °C");
     let _ = writeln!(
         out,
-        "{:<18} {:>8} {:>4} {:>7} {:>5} {:>5} {:<6} {:>10} {:>8} {:>8} {:>9} {:>10} {:>10} {:>10} {:>10}",
+        "{:<18} {:>8} {:>4} {:>7} {:>5} {:>5} {:>5} {:>5} {:>5} {:<6} {:>10} {:>8} {:>8} {:>9} {:>10} {:>10} {:>10} {:>10}",
         "circuit",
         "length/m",
         "laps",
         "cool/°C",
         "R12x",
         "C2x",
+        "σ/K",
+        "lag/s",
+        "dt/s",
         "strat.",
         "mean lap/s",
         "fl.motor",
@@ -93,13 +96,16 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
     for r in rows {
         let _ = writeln!(
             out,
-            "{:<18} {:>8.0} {:>4} {:>7.0} {:>5.2} {:>5.2} {:<6} {:>10.2} {:>8.1} {:>8.1} {:>9.1} {:>11.2} {:>11.2} {:>10.1} {:>10.1}{}",
+            "{:<18} {:>8.0} {:>4} {:>7.0} {:>5.2} {:>5.2} {:>5.2} {:>5.1} {:>5.3} {:<6} {:>10.2} {:>8.1} {:>8.1} {:>9.1} {:>11.2} {:>11.2} {:>10.1} {:>10.1}{}",
             r.circuit,
             r.length_m,
             r.laps,
             r.coolant_c,
             r.r12_factor,
             r.c2_factor,
+            r.sensor_noise_k,
+            r.sensor_lag_s,
+            r.dt_s,
             r.strategy,
             r.mean_lap_s,
             r.fluctuation_motor,
@@ -113,4 +119,21 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
         );
     }
     out
+}
+
+/// The counts of cases that break each promise (`derating::study::promise_breaks`).
+pub fn promise_breaks(b: &derating::study::PromiseBreaks) -> String {
+    let worst = b.worst_fluctuation_ratio.map_or("-".to_string(), |r| format!("{r:.1}"));
+    format!(
+        "\npromises broken, of {} cases: end windings above critical + 0.05 K: {}; rotor above its limit + 0.05 K: {}; \
+         stint not completed: {}\nof {} basic/PLP pairs: PLP not faster: {}; of the {} where basic derates, fluctuation ratio below 5: {} (worst {worst})\n",
+        b.cases,
+        b.end_winding_above_limit,
+        b.rotor_above_limit,
+        b.not_completed,
+        b.pairs,
+        b.plp_not_faster,
+        b.pairs_where_basic_derates,
+        b.fluctuation_ratio_below_5
+    )
 }

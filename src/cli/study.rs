@@ -18,13 +18,31 @@ pub struct StudyGrid<'a> {
     pub coolants_c: &'a [f64],
     pub r12_factors: &'a [f64],
     pub c2_factors: &'a [f64],
+    pub sensor_noise_k: &'a [f64],
+    pub sensor_lag_s: &'a [f64],
+    pub dt_s: &'a [f64],
     pub strategy: StrategyChoice,
 }
+
+/// How far above a limit a temperature may go before the promise counts as broken \[K\].
+const PROMISE_TOLERANCE_K: f64 = 0.05;
 
 pub fn study_command(session: &Session, grid: &StudyGrid, params: Option<&Path>, out: &Path, json: bool) -> Result<()> {
     let params = files::load_params(params)?;
     let tracks: Vec<Arc<Track>> = load_tracks(grid.tracks)?.into_iter().map(Arc::new).collect();
-    let cases = derating::study::cases(&tracks, grid.laps, grid.coolants_c, grid.r12_factors, grid.c2_factors, &grid.strategy.strategies());
+    let strategies = grid.strategy.strategies();
+    let cases = derating::study::Grid {
+        tracks: &tracks,
+        laps: grid.laps,
+        coolants_c: grid.coolants_c,
+        r12_factors: grid.r12_factors,
+        c2_factors: grid.c2_factors,
+        sensor_noise_k: grid.sensor_noise_k,
+        sensor_lag_s: grid.sensor_lag_s,
+        dt_s: grid.dt_s,
+        strategies: &strategies,
+    }
+    .cases();
     for case in &cases {
         case.check(&params).map_err(|message| files::InputError { path: "command line".into(), message })?;
     }
@@ -41,6 +59,7 @@ pub fn study_command(session: &Session, grid: &StudyGrid, params: Option<&Path>,
         return Ok(());
     }
     emit(&report::study_table(&rows, params.plp.critical_c - 1.0))?;
+    emit(&report::promise_breaks(&derating::study::promise_breaks(&rows, &params, PROMISE_TOLERANCE_K)))?;
     emit(&format!("\nresults in {}/\n", out.display()))
 }
 

@@ -453,10 +453,10 @@ fn a_deserialized_state_no_run_could_reach_is_refused() {
         assert_eq!(fmi2SerializedFMUstateSize(fmu.c, state, &mut size), OK);
         let mut bytes = vec![0u8; size];
         assert_eq!(fmi2SerializeFMUstate(fmu.c, state, bytes.as_mut_ptr() as *mut c_char, size), OK);
-        // the learning bounds swapped: min_factor 0.6 -> 5.0, above max_factor 1.1
+        // a settling factor of 5: the loop keeps it in (0, 1]
         let text = String::from_utf8_lossy(&bytes).into_owned();
-        let forged = text.replacen("\"min_factor\":0.6", "\"min_factor\":5.0", 1);
-        assert_ne!(forged, text, "the serialized state holds the learning bounds");
+        let forged = text.replacen("\"settle_factor\":1.0", "\"settle_factor\":5.0", 1);
+        assert_ne!(forged, text, "the serialized state holds the settling factor");
         let mut restored: FmuState = null_mut();
         assert_eq!(fmi2DeSerializeFMUstate(fmu.c, forged.as_ptr() as *const c_char, forged.len(), &mut restored), OK, "its shape is fine");
         assert_eq!(fmi2SetFMUstate(fmu.c, restored), ERROR, "but no run reaches it");

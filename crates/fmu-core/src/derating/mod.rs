@@ -25,6 +25,7 @@ pub use table::{EnduranceTable, PlpTables};
 use crate::motor::{CopperTemps, Motor, NodeLosses};
 use crate::params::{BasicParams, Params, PlpParams};
 use crate::thermal::{NodeTemps, ThermalNetwork};
+use crate::windows::FloatingMean;
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
 use guard::Prediction;
@@ -163,6 +164,9 @@ pub struct ControllerState {
     end_winding: ComponentState,
     rotor: ComponentState,
     estimator: EstimatorState,
+    /// The estimated heat mismatch over the long window: what the table, a steady-state
+    /// quantity, is corrected by (the guard takes the estimate of the instant).
+    mismatch_mean: FloatingMean,
     /// Time at which derating first became active \[s\], if it has.
     pub active_since_s: Option<f64>,
     time_s: f64,
@@ -178,6 +182,9 @@ impl ControllerState {
             }
         }
         self.estimator.validate()?;
+        if !self.mismatch_mean.mean().is_finite() {
+            return Err("the mean heat mismatch is not finite".into());
+        }
         if !self.time_s.is_finite() {
             return Err("the state's time is not finite".into());
         }
@@ -230,6 +237,7 @@ impl DeratingController {
             end_winding: ComponentState::new(&params.plp),
             rotor: ComponentState::new(&params.plp),
             estimator: estimator.initial_state(),
+            mismatch_mean: FloatingMean::new(params.plp.window_long_s),
             active_since_s: None,
             time_s: 0.0,
         };
@@ -366,7 +374,10 @@ impl DeratingController {
         let endurable = match component {
             // A cooler plant than the model may endure a little more, never much: the
             // table's steady state is the model's.
-            Critical::EndWinding => (table_loss - estimate.mismatch_w.max(-0.1 * table_loss)).max(0.0),
+            Critical::EndWinding => {
+                let mismatch = if self.state.mismatch_mean.is_empty() { estimate.mismatch_w } else { self.state.mismatch_mean.mean() };
+                (table_loss - mismatch.max(-0.1 * table_loss)).max(0.0)
+            }
             Critical::Rotor => table_loss,
         };
         let amplitude = endurable / state.windows.load_ratio();
@@ -418,6 +429,7 @@ impl DeratingController {
         if self.strategy != Strategy::None {
             let (estimate, losses) =
                 self.estimator.update(&mut self.state.estimator, &m.readings(), step.torque_nm, step.losses, m.speed_rpm, m.inlet_c, dt);
+            self.state.mismatch_mean.push(estimate.mismatch_w, dt);
             let active_now = match self.strategy {
                 Strategy::Basic => self.basic_limits(&estimate, m.speed_rpm).0 < 1.0,
                 _ => self.record_components(&estimate, &losses, dt),
