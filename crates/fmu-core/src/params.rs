@@ -328,7 +328,7 @@ pub struct EstimatorParams {
 
 impl Default for EstimatorParams {
     fn default() -> Self {
-        Self { learn_mismatch: true, mismatch_drift: 5000.0, model_drift: 1e-3, measured_rotor: false, measured_losses: false }
+        Self { learn_mismatch: true, mismatch_drift: 2000.0, model_drift: 1e-4, measured_rotor: false, measured_losses: false }
     }
 }
 

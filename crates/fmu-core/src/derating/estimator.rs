@@ -60,6 +60,8 @@ pub struct Estimate {
     pub temps: NodeTemps,
     /// Heat the plant's end windings get beyond the model \[W\].
     pub mismatch_w: f64,
+    /// Standard deviation of the end windings' estimate \[K\]: how far the truth may be.
+    pub end_winding_sigma_k: f64,
 }
 
 /// The estimator's evolving part (what an FMU state captures): the prediction for the coming
@@ -135,7 +137,19 @@ impl Estimator {
     /// The estimate corrected by the readings at this instant (the prediction is not changed).
     pub fn estimate(&self, state: &EstimatorState, readings: &Readings) -> Estimate {
         let (mean, _) = self.corrected(state, readings, false);
-        to_estimate(&mean)
+        to_estimate(&mean, self.end_winding_variance(state))
+    }
+
+    /// The end windings' variance after the end-winding reading's update \[K^2\].
+    fn end_winding_variance(&self, state: &EstimatorState) -> f64 {
+        let p = &state.covariance;
+        let h = self.reading_index();
+        let innovation = p[h][h] + self.reading_variance;
+        if innovation > 0.0 {
+            (p[END_WINDING][END_WINDING] - p[END_WINDING][h] * p[END_WINDING][h] / innovation).max(0.0)
+        } else {
+            p[END_WINDING][END_WINDING]
+        }
     }
 
     /// The Kalman update of the prediction with the readings; the covariance only if asked.
@@ -180,7 +194,7 @@ impl Estimator {
         h: f64,
     ) -> (Estimate, NodeLosses) {
         let (mean, p) = self.corrected(state, readings, true);
-        let now = to_estimate(&mean);
+        let now = to_estimate(&mean, p[(END_WINDING, END_WINDING)].max(0.0));
         let mut losses = self.motor.losses(torque, speed_rpm, CopperTemps { end_winding_c: mean[END_WINDING], stator_c: mean[STATOR] });
         if let Some(m) = measured.filter(|_| self.p.measured_losses) {
             losses.end_winding = m.end_winding_w;
@@ -256,10 +270,11 @@ impl Estimator {
     }
 }
 
-fn to_estimate(mean: &Vector) -> Estimate {
+fn to_estimate(mean: &Vector, end_winding_variance: f64) -> Estimate {
     Estimate {
         temps: NodeTemps { end_winding_c: mean[END_WINDING], stator_c: mean[STATOR], rotor_c: mean[ROTOR] },
         mismatch_w: mean[MISMATCH],
+        end_winding_sigma_k: end_winding_variance.sqrt(),
     }
 }
 
@@ -271,8 +286,7 @@ mod tests {
 
     /// The plant at full torque, 60 s on and 10 s off at 6000 rpm, read through its sensor.
     fn run(sensor: SensorParams, plant_r12_factor: f64, seconds: usize) -> (f64, f64, f64) {
-        let mut params = Params::default();
-        params.sensor = sensor;
+        let params = Params { sensor, ..Params::default() };
         let motor = Motor::new(params.motor.clone());
         let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
         let mut estimator = Estimator::new(&motor, &net, &params.estimator, &params.sensor, 65.0);

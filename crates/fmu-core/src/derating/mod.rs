@@ -204,6 +204,15 @@ impl ControllerState {
 /// constant) by a measurable amount, and a cap there would keep a hot car from pulling away.
 const ROTOR_FREE_SPEED_SHARE: f64 = 0.05;
 
+/// Basic's rotor curve ends this far below the rotor's critical temperature: at speed the
+/// rotor keeps warming from its no-load loss after the torque is gone (up to 1.45 K above
+/// the curve's end when this was written, a 110 degC limit at 90 degC coolant), and basic
+/// has no prediction to see it coming (PLP's guard has) \[K\].
+const BASIC_ROTOR_MARGIN_K: f64 = 2.0;
+
+/// How many standard deviations of the end windings' estimate the guard keeps in reserve.
+const ESTIMATE_SIGMAS: f64 = 2.0;
+
 /// How many standard deviations of sensor noise the end-winding last resort allows for when
 /// it reads the sensor beside the estimate.
 const LAST_RESORT_NOISE_SIGMAS: f64 = 3.0;
@@ -331,7 +340,7 @@ impl DeratingController {
                 let sensor_floor = m.end_winding_c - LAST_RESORT_NOISE_SIGMAS * self.sensor_noise_k;
                 let last_resort = linear_curve(&self.plp.last_resort, temps.end_winding_c.max(sensor_floor)) * envelope;
                 cap(&mut limits, last_resort, last_resort, Limiter::LastResort);
-                let rotor = self.rotor_curve_torque(&self.plp.last_resort, &estimate, m.speed_rpm, envelope);
+                let rotor = self.rotor_curve_torque(&self.plp.last_resort, self.plp.rotor.critical_c, &estimate, m.speed_rpm, envelope);
                 cap(&mut limits, rotor, rotor, Limiter::LastResort);
             }
         }
@@ -343,17 +352,18 @@ impl DeratingController {
     fn basic_limits(&self, estimate: &Estimate, speed_rpm: f64) -> (f64, f64) {
         let envelope = self.motor.max_torque(speed_rpm);
         let end_winding = linear_curve(&self.basic, estimate.temps.end_winding_c) * envelope;
-        let torque = end_winding.min(self.rotor_curve_torque(&self.basic, estimate, speed_rpm, envelope));
+        let rotor_end_c = self.plp.rotor.critical_c - BASIC_ROTOR_MARGIN_K;
+        let torque = end_winding.min(self.rotor_curve_torque(&self.basic, rotor_end_c, estimate, speed_rpm, envelope));
         (torque / envelope, torque)
     }
 
-    /// The torque a linear curve (basic's or the last resort's, moved to the rotor's critical
-    /// temperature) allows for the rotor, as a loss budget (`curves::rotor_torque`).
-    fn rotor_curve_torque(&self, curve: &BasicParams, estimate: &Estimate, speed_rpm: f64, envelope: f64) -> f64 {
+    /// The torque a linear curve (basic's or the last resort's, moved to end at `end_c`)
+    /// allows for the rotor, as a loss budget (`curves::rotor_torque`).
+    fn rotor_curve_torque(&self, curve: &BasicParams, end_c: f64, estimate: &Estimate, speed_rpm: f64, envelope: f64) -> f64 {
         if self.rotor_free(speed_rpm) {
             return envelope;
         }
-        let factor = linear_curve(&curves::shifted(curve, self.plp.rotor.critical_c), estimate.temps.rotor_c);
+        let factor = linear_curve(&curves::shifted(curve, end_c), estimate.temps.rotor_c);
         curves::rotor_torque(&self.motor, &self.net, factor, &estimate.temps, speed_rpm, envelope)
     }
 
@@ -416,7 +426,10 @@ impl DeratingController {
             .filter(|&(component, _)| component.temperature(&temps) >= component.critical_c(&self.plp) - guard.band_k)
             .filter(|&(component, _)| component == Critical::EndWinding || !self.rotor_free(m.speed_rpm))
             .map(|(component, horizon)| {
-                let limit = component.critical_c(&self.plp) - guard.margin_k;
+                // The end windings' estimate is uncertain by its standard deviation: the
+                // guard keeps that much more room (nothing with a perfect sensor).
+                let uncertainty = if component == Critical::EndWinding { ESTIMATE_SIGMAS * estimate.end_winding_sigma_k } else { 0.0 };
+                let limit = component.critical_c(&self.plp) - guard.margin_k - uncertainty;
                 prediction.largest_torque_below(component, envelope, horizon, limit)
             })
             .fold(envelope, f64::min)

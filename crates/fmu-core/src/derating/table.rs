@@ -50,7 +50,9 @@ impl EnduranceTable {
                 .map(|&inlet| match critical_torque(component, motor, net, n, inlet, critical_c) {
                     // A rotor whose own loss the torque does not change (standstill) is heated
                     // through the stator only: its loss says nothing of what it endures.
-                    Some(torque) if component == Critical::Rotor && motor.torque_for_rotor_loss(1.0, n).is_infinite() => (f64::INFINITY, torque),
+                    Some(torque) if component == Critical::Rotor && motor.torque_for_rotor_loss(1.0, n).is_infinite() => {
+                        (f64::INFINITY, torque)
+                    }
                     Some(torque) => {
                         let loss = match component {
                             Critical::EndWinding => motor.end_winding_loss(torque, n, critical_c),
@@ -217,7 +219,6 @@ fn critical_torque(component: Critical, motor: &Motor, net: &ThermalNetwork, spe
     }
     Some(0.5 * (lo + hi))
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use fmu_core::derating::{Critical, ControllerState, DeratingController, MeasuredLosses, Measurements, StepInputs, Strategy};
+use fmu_core::derating::{ControllerState, Critical, DeratingController, MeasuredLosses, Measurements, StepInputs, Strategy};
 use fmu_core::params::rad_s_to_rpm;
 
 use super::{declare_variables, FmuModel, Values};
