@@ -76,7 +76,7 @@ fn five_laps(c: &mut Criterion) {
         b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s))
     });
     group.finish();
-    c.bench_function("plp_tables_generate", |b| b.iter(|| black_box(PlpTables::generate(&params).rotor().loss_w[0][0])));
+    c.bench_function("plp_tables_generate", |b| b.iter(|| black_box(PlpTables::generate(&params).end_winding.loss_w[0][0])));
     c.bench_function("endurance_table_generate", |b| {
         b.iter(|| black_box(EnduranceTable::generate(&motor, &net, &params.plp).loss_w[0][0]))
     });

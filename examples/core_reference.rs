@@ -8,7 +8,7 @@
 
 use std::error::Error;
 
-use fmu_core::derating::{Critical, DeratingController, MeasuredLosses, Measurements, StepInputs, Strategy};
+use fmu_core::derating::{DeratingController, MeasuredLosses, Measurements, StepInputs, Strategy};
 use fmu_core::metrics::LapCounter;
 use fmu_core::params::{rad_s_to_rpm, rpm_to_rad_s};
 use fmu_core::thermal::MotorThermal;
@@ -108,7 +108,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                     l.normalised_generator(),
                     l.derating_active as u8 as f64,
                     l.load_ratio,
-                    controller.settle_factor(Critical::EndWinding),
+                    controller.settle_factor(),
                 ];
                 writer.write_record(values.iter().map(|v| format!("{v:e}")))?;
             }

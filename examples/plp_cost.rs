@@ -26,7 +26,7 @@ fn median_ms(mut f: impl FnMut()) -> f64 {
 fn main() {
     let track = Track::default_circuit();
     let params = Params::default();
-    println!("tables (end windings + rotor): {:.2} ms", median_ms(|| drop(PlpTables::generate(&params))));
+    println!("tables (end windings): {:.2} ms", median_ms(|| drop(PlpTables::generate(&params))));
     let tables = Arc::new(PlpTables::generate(&params));
     let variants: [Variant; 5] = [
         ("basic", |_| {}),

@@ -139,7 +139,7 @@ fn a_low_rotor_limit_binds_and_holds() {
 }
 
 /// The rotor limits of issue 18 (140 degC at 90 degC coolant stranded PLP for good): every
-/// stint completes, on every circuit, with both strategies.
+/// stint completes, on every circuit, with both strategies, and PLP is not the slower one.
 #[test]
 fn a_binding_rotor_limit_never_strands_the_car() {
     for critical in [120.0, 140.0] {
@@ -150,6 +150,8 @@ fn a_binding_rotor_limit_never_strands_the_car() {
         let grid = Grid { coolants_c: &[90.0], ..Grid::new(&tracks, 10, BOTH) };
         let rows = run_study(&params, &grid.cases(), &|_| {});
         assert_finished_below_critical(&rows, &params, &format!("rotor limit {critical} degC"));
+        let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
+        assert_eq!(breaks.plp_not_faster, 0, "rotor limit {critical} degC: {breaks:?}");
     }
 }
 

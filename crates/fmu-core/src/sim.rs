@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
-use crate::derating::{Critical, DeratingController, MeasuredLosses, Measurements, PlpTables, StepInputs, Strategy};
+use crate::derating::{DeratingController, MeasuredLosses, Measurements, PlpTables, StepInputs, Strategy};
 use crate::metrics::{MetricsRecorder, StepRecord, Summary};
 use crate::thermal::MotorThermal;
 use crate::track::Track;
@@ -141,7 +141,7 @@ impl LapSystem {
             derating_active: limits.derating_active,
             safety_limiting: limits.safety_limiting(),
             load_ratio: limits.load_ratio,
-            table_factor: self.controller.settle_factor(Critical::EndWinding),
+            table_factor: self.controller.settle_factor(),
             mismatch_heat_w: estimate.mismatch_w,
             sensor_end_winding_c: measured.end_winding_c,
             estimated_end_winding_c: estimate.temps.end_winding_c,

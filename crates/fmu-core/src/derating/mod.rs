@@ -66,25 +66,11 @@ impl Critical {
         }
     }
 
-    pub fn loss(self, losses: &NodeLosses) -> f64 {
-        match self {
-            Critical::EndWinding => losses.end_winding,
-            Critical::Rotor => losses.rotor,
-        }
-    }
-
     /// Its critical temperature \[degC\].
     pub fn critical_c(self, plp: &PlpParams) -> f64 {
         match self {
             Critical::EndWinding => plp.critical_c,
             Critical::Rotor => plp.rotor.critical_c,
-        }
-    }
-
-    fn activation_c(self, plp: &PlpParams) -> f64 {
-        match self {
-            Critical::EndWinding => plp.activation_c,
-            Critical::Rotor => plp.rotor.activation_c,
         }
     }
 }
@@ -162,7 +148,6 @@ pub struct StepInputs {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ControllerState {
     end_winding: ComponentState,
-    rotor: ComponentState,
     estimator: EstimatorState,
     /// The estimated heat mismatch over the long window: what the table, a steady-state
     /// quantity, is corrected by (the guard takes the estimate of the instant).
@@ -176,10 +161,9 @@ impl ControllerState {
     /// Whether a run could have reached this state: the check a deserialized state needs
     /// (its shape is all serde checks).
     pub fn validate(&self) -> Result<(), String> {
-        for (name, c) in [("end winding", &self.end_winding), ("rotor", &self.rotor)] {
-            if !(c.settle_factor.is_finite() && c.settle_factor > 0.0 && c.settle_factor <= 1.0) {
-                return Err(format!("{name} settling factor {} is outside (0, 1]", c.settle_factor));
-            }
+        let settle = self.end_winding.settle_factor;
+        if !(settle.is_finite() && settle > 0.0 && settle <= 1.0) {
+            return Err(format!("the settling factor {settle} is outside (0, 1]"));
         }
         self.estimator.validate()?;
         if !self.mismatch_mean.mean().is_finite() {
@@ -189,13 +173,6 @@ impl ControllerState {
             return Err("the state's time is not finite".into());
         }
         Ok(())
-    }
-
-    fn component(&self, component: Critical) -> &ComponentState {
-        match component {
-            Critical::EndWinding => &self.end_winding,
-            Critical::Rotor => &self.rotor,
-        }
     }
 }
 
@@ -244,7 +221,6 @@ impl DeratingController {
         let estimator = Estimator::new(&motor, &net, &params.estimator, &params.sensor, params.sim.initial_temp_c);
         let state = ControllerState {
             end_winding: ComponentState::new(&params.plp),
-            rotor: ComponentState::new(&params.plp),
             estimator: estimator.initial_state(),
             mismatch_mean: FloatingMean::new(params.plp.window_long_s),
             active_since_s: None,
@@ -284,9 +260,9 @@ impl DeratingController {
         }
     }
 
-    /// The settling loop's factor on a component's table (1 = as generated).
-    pub fn settle_factor(&self, component: Critical) -> f64 {
-        self.state.component(component).settle_factor
+    /// The settling loop's factor on the end windings' table (1 = as generated).
+    pub fn settle_factor(&self) -> f64 {
+        self.state.end_winding.settle_factor
     }
 
     /// Whether the rotor's limits leave the torque free at this speed.
@@ -325,11 +301,9 @@ impl DeratingController {
             }
             Strategy::Plp => {
                 limits.load_ratio = self.load_ratio();
-                for component in [Critical::EndWinding, Critical::Rotor] {
-                    if let Some((positive, negative)) = self.table_limits(component, &estimate, m, envelope) {
-                        limits.derating_active = true;
-                        cap(&mut limits, positive, negative, Limiter::Strategy);
-                    }
+                if let Some((positive, negative)) = self.table_limits(&estimate, m, envelope) {
+                    limits.derating_active = true;
+                    cap(&mut limits, positive, negative, Limiter::Strategy);
                 }
                 if self.plp.guard.enabled {
                     let guard = self.guard_torque(&estimate, m, envelope);
@@ -342,6 +316,7 @@ impl DeratingController {
                 cap(&mut limits, last_resort, last_resort, Limiter::LastResort);
                 let rotor = self.rotor_curve_torque(&self.plp.last_resort, self.plp.rotor.critical_c, &estimate, m.speed_rpm, envelope);
                 cap(&mut limits, rotor, rotor, Limiter::LastResort);
+                limits.derating_active |= temps.rotor_c >= self.plp.rotor.activation_c || limits.positive < envelope;
             }
         }
         limits
@@ -367,37 +342,26 @@ impl DeratingController {
         curves::rotor_torque(&self.motor, &self.net, factor, &estimate.temps, speed_rpm, envelope)
     }
 
-    /// PLP's limits for one component, if it is derating for it (paper Fig. 8): the
-    /// endurable mean loss (less the heat the plant gets beyond the model) over the load
+    /// PLP's limits from the end windings' table, once it derates for them (paper Fig. 8):
+    /// the endurable mean loss (less the heat the plant gets beyond the model) over the load
     /// ratio is the endurable amplitude, turned into a torque at the worst-case (critical)
-    /// copper temperature.
-    fn table_limits(&self, component: Critical, estimate: &Estimate, m: &Measurements, envelope: f64) -> Option<(f64, f64)> {
-        if component == Critical::Rotor && self.rotor_free(m.speed_rpm) {
+    /// copper temperature. The rotor has no table: its own loss is a poor measure of what
+    /// heats it (the copper loss, through the stator), and a table of it allowed next to no
+    /// torque at speed; the guard's prediction of the whole network and its last resort hold
+    /// the rotor instead (docs/controller.md).
+    fn table_limits(&self, estimate: &Estimate, m: &Measurements, envelope: f64) -> Option<(f64, f64)> {
+        let state = &self.state.end_winding;
+        if !(state.latched || estimate.temps.end_winding_c >= self.plp.activation_c) {
             return None;
         }
-        let state = self.state.component(component);
-        if !(state.latched || component.temperature(&estimate.temps) >= component.activation_c(&self.plp)) {
-            return None;
-        }
-        let table = self.tables.as_ref().expect("PLP controllers carry their tables").of(component);
+        let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let table_loss = table.endurable_loss(m.speed_rpm, m.inlet_c) * state.settle_factor;
-        let endurable = match component {
-            // A cooler plant than the model may endure a little more, never much: the
-            // table's steady state is the model's.
-            Critical::EndWinding => {
-                let mismatch = if self.state.mismatch_mean.is_empty() { estimate.mismatch_w } else { self.state.mismatch_mean.mean() };
-                (table_loss - mismatch.max(-0.1 * table_loss)).max(0.0)
-            }
-            Critical::Rotor => table_loss,
-        };
+        let mismatch = if self.state.mismatch_mean.is_empty() { estimate.mismatch_w } else { self.state.mismatch_mean.mean() };
+        // A cooler plant than the model may endure a little more, never much: the table's
+        // steady state is the model's.
+        let endurable = (table_loss - mismatch.max(-0.1 * table_loss)).max(0.0);
         let amplitude = endurable / state.windows.load_ratio();
-        let torque_for = |loss: f64| {
-            let torque = match component {
-                Critical::EndWinding => self.motor.torque_for_end_winding_loss(loss, m.speed_rpm, self.plp.critical_c),
-                Critical::Rotor => self.motor.torque_for_rotor_loss(loss, m.speed_rpm),
-            };
-            torque.min(envelope)
-        };
+        let torque_for = |loss: f64| self.motor.torque_for_end_winding_loss(loss, m.speed_rpm, self.plp.critical_c).min(envelope);
         Some((torque_for(amplitude), torque_for(self.plp.negative_power_factor * amplitude)))
     }
 
@@ -454,24 +418,16 @@ impl DeratingController {
         self.state.time_s += dt;
     }
 
-    /// PLP's components take the step in; whether any derates.
+    /// PLP's end windings take the step in; whether PLP derates (for them or the rotor).
     fn record_components(&mut self, estimate: &Estimate, losses: &NodeLosses, dt: f64) -> bool {
-        let mut any = false;
-        for component in [Critical::EndWinding, Critical::Rotor] {
-            let step = ComponentStep {
-                temperature_c: component.temperature(&estimate.temps),
-                loss_w: component.loss(losses),
-                activation_c: component.activation_c(&self.plp),
-                critical_c: component.critical_c(&self.plp),
-            };
-            let state = match component {
-                Critical::EndWinding => &mut self.state.end_winding,
-                Critical::Rotor => &mut self.state.rotor,
-            };
-            state.record(&step, self.plp.release_hysteresis_k, &self.plp.settle, dt);
-            any |= state.latched;
-        }
-        any
+        let step = ComponentStep {
+            temperature_c: estimate.temps.end_winding_c,
+            loss_w: losses.end_winding,
+            activation_c: self.plp.activation_c,
+            critical_c: self.plp.critical_c,
+        };
+        self.state.end_winding.record(&step, self.plp.release_hysteresis_k, &self.plp.settle, dt);
+        self.state.end_winding.latched || estimate.temps.rotor_c >= self.plp.rotor.activation_c
     }
 }
 

@@ -84,35 +84,19 @@ impl EnduranceTable {
     }
 }
 
-/// Both components' tables, made once per motor and thermal parameters. The rotor's is
-/// made when first needed: most stints never bring the rotor near its limit, and making it
-/// costs as much as the end windings' table.
+/// The tables PLP derates with, made once per motor and thermal parameters: the end
+/// windings' (the rotor is held by the guard and its last resort; `EnduranceTable::
+/// generate_for` still makes a rotor table, for inspection).
 #[derive(Debug)]
 pub struct PlpTables {
     pub end_winding: EnduranceTable,
-    rotor: std::sync::OnceLock<EnduranceTable>,
-    motor: Motor,
-    net: ThermalNetwork,
-    plp: PlpParams,
 }
 
 impl PlpTables {
     pub fn generate(params: &Params) -> Self {
         let motor = Motor::new(params.motor.clone());
         let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
-        let end_winding = EnduranceTable::generate_for(Critical::EndWinding, &motor, &net, &params.plp);
-        Self { end_winding, rotor: std::sync::OnceLock::new(), motor, net, plp: params.plp.clone() }
-    }
-
-    pub fn rotor(&self) -> &EnduranceTable {
-        self.rotor.get_or_init(|| EnduranceTable::generate_for(Critical::Rotor, &self.motor, &self.net, &self.plp))
-    }
-
-    pub(super) fn of(&self, component: Critical) -> &EnduranceTable {
-        match component {
-            Critical::EndWinding => &self.end_winding,
-            Critical::Rotor => self.rotor(),
-        }
+        Self { end_winding: EnduranceTable::generate_for(Critical::EndWinding, &motor, &net, &params.plp) }
     }
 }
 
@@ -261,10 +245,9 @@ mod tests {
     fn rotor_table_points_reach_the_rotor_critical_temperature() {
         let mut params = Params::default();
         params.plp.rotor.critical_c = 130.0;
-        let tables = PlpTables::generate(&params);
         let motor = Motor::new(params.motor.clone());
         let net = ThermalNetwork::new(params.thermal.clone(), 15_000.0);
-        let t = tables.rotor();
+        let t = &EnduranceTable::generate_for(Critical::Rotor, &motor, &net, &params.plp);
         assert_eq!(t.component, Critical::Rotor);
         for i in [8, 30, 60] {
             let ss = steady_state(&motor, &net, t.torque_nm[i][0], t.speeds_rpm[i], t.inlets_c[0]).unwrap();

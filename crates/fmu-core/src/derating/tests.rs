@@ -56,19 +56,18 @@ fn settling_lowers_the_factor_only_above_its_target_and_recovers_slowly() {
     for _ in 0..1000 {
         c.record(&measured(5000.0, 177.0), &step(0.0), 0.01);
     }
-    assert_eq!(c.settle_factor(Critical::EndWinding), 1.0, "below the target (178 degC) nothing moves");
+    assert_eq!(c.settle_factor(), 1.0, "below the target (178 degC) nothing moves");
     for _ in 0..1000 {
         c.record(&measured(5000.0, 179.0), &step(0.0), 0.01);
     }
-    let lowered = c.settle_factor(Critical::EndWinding);
+    let lowered = c.settle_factor();
     let expected = 1.0 - params.plp.settle.rate_down * 1.0 * 10.0;
     assert!((lowered - expected).abs() < 1e-9, "{lowered} vs {expected}");
     // back below the target, the window still holds the peak: no recovery yet
     for _ in 0..100 {
         c.record(&measured(5000.0, 170.0), &step(0.0), 0.01);
     }
-    assert_eq!(c.settle_factor(Critical::EndWinding), lowered);
-    assert_eq!(c.settle_factor(Critical::Rotor), 1.0, "the rotor never came near its limit");
+    assert_eq!(c.settle_factor(), lowered);
 }
 
 /// The rotor at its limit, the car at standstill: torque does not heat a standing rotor, so

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use fmu_core::derating::{ControllerState, Critical, DeratingController, MeasuredLosses, Measurements, StepInputs, Strategy};
+use fmu_core::derating::{ControllerState, DeratingController, MeasuredLosses, Measurements, StepInputs, Strategy};
 use fmu_core::params::rad_s_to_rpm;
 
 use super::{declare_variables, FmuModel, Values};
@@ -97,7 +97,7 @@ impl FmuModel for DeratingControllerFmu {
 
     fn state_outputs(&self, values: &mut Values) {
         values.set(V::LoadRatio, self.core.load_ratio());
-        values.set(V::TableFactor, self.core.settle_factor(Critical::EndWinding));
+        values.set(V::TableFactor, self.core.settle_factor());
     }
 
     fn feedthrough_outputs(&self, values: &mut Values) {
