@@ -152,25 +152,44 @@ impl Estimator {
         }
     }
 
-    /// The Kalman update of the prediction with the readings; the covariance only if asked.
-    fn corrected(&self, state: &EstimatorState, readings: &Readings, with_covariance: bool) -> (Vector, Matrix) {
+    /// The Kalman update of the prediction with the readings: the mean, and the covariance
+    /// if asked (the limits of an instant need the mean only, and ask often).
+    fn corrected(&self, state: &EstimatorState, readings: &Readings, with_covariance: bool) -> (Vector, Option<Matrix>) {
         let mut mean = Vector::from(state.mean);
-        let mut p = Matrix::from_fn(|i, j| state.covariance[i][j]);
+        let mut p = with_covariance.then(|| Matrix::from_fn(|i, j| state.covariance[i][j]));
+        // Without the covariance, the rotor reading's update needs the end-winding reading's
+        // effect on the column it reads: kept here, O(5).
+        let column_of = |index: usize, p: &Option<Matrix>, previous: &Option<(Vector, usize)>| -> Vector {
+            match p {
+                Some(p) => p.column(index).into_owned(),
+                None => {
+                    let mut column = Vector::from_fn(|i, _| state.covariance[i][index]);
+                    if let Some((gain, read)) = previous {
+                        column -= gain * state.covariance[*read][index];
+                    }
+                    column
+                }
+            }
+        };
+        let mut previous: Option<(Vector, usize)> = None;
         for (index, reading, variance) in self.updates(readings) {
-            let innovation_variance = p[(index, index)] + variance;
+            let column = column_of(index, &p, &previous);
+            let innovation_variance = column[index] + variance;
             if !(innovation_variance > 0.0 && reading.is_finite()) {
                 continue;
             }
-            let gain: Vector = p.column(index) / innovation_variance;
+            let gain: Vector = column / innovation_variance;
             mean += gain * (reading - mean[index]);
             if variance == 0.0 {
                 // A reading without noise is the truth (and rounding must not say otherwise).
                 mean[index] = reading;
             }
-            if with_covariance {
+            if let Some(p) = p.as_mut() {
                 let row = p.row(index).into_owned();
-                p -= gain * row;
-                p = (p + p.transpose()) * 0.5;
+                *p -= gain * row;
+                *p = (*p + p.transpose()) * 0.5;
+            } else {
+                previous = Some((gain, index));
             }
         }
         if self.sensor_tau_s <= 0.0 {
@@ -194,6 +213,7 @@ impl Estimator {
         h: f64,
     ) -> (Estimate, NodeLosses) {
         let (mean, p) = self.corrected(state, readings, true);
+        let p = p.expect("asked for");
         let now = to_estimate(&mean, p[(END_WINDING, END_WINDING)].max(0.0));
         let mut losses = self.motor.losses(torque, speed_rpm, CopperTemps { end_winding_c: mean[END_WINDING], stator_c: mean[STATOR] });
         if let Some(m) = measured.filter(|_| self.p.measured_losses) {
