@@ -81,18 +81,16 @@ fn run(session: &Session, cli: Cli) -> Result<()> {
             optimize::optimize_command(session, &laps, &tracks, population, generations, seed, &out)
         }
         Command::Study { tracks, laps, coolant, r12_factor, c2_factor, sensor_noise, sensor_lag, dt, strategy, params, out, json } => {
-            let grid = study::StudyGrid {
-                tracks: &tracks,
-                laps,
+            let grid = derating::study::Grid {
                 coolants_c: &coolant,
                 r12_factors: &r12_factor,
                 c2_factors: &c2_factor,
                 sensor_noise_k: &sensor_noise,
                 sensor_lag_s: &sensor_lag,
                 dt_s: &dt,
-                strategy,
+                ..derating::study::Grid::new(&[], laps, &[])
             };
-            study::study_command(session, &grid, params.as_deref(), &out, json)
+            study::study_command(session, &tracks, strategy, grid, params.as_deref(), &out, json)
         }
         Command::Params => session::emit(&toml::to_string_pretty(&fmu_core::Params::default())?),
     }

@@ -11,38 +11,24 @@ use super::args::StrategyChoice;
 use super::session::{emit, Session};
 use super::{files, plots, report};
 
-/// What `derating study` varies.
-pub struct StudyGrid<'a> {
-    pub tracks: &'a [PathBuf],
-    pub laps: u32,
-    pub coolants_c: &'a [f64],
-    pub r12_factors: &'a [f64],
-    pub c2_factors: &'a [f64],
-    pub sensor_noise_k: &'a [f64],
-    pub sensor_lag_s: &'a [f64],
-    pub dt_s: &'a [f64],
-    pub strategy: StrategyChoice,
-}
-
 /// How far above a limit a temperature may go before the promise counts as broken \[K\].
 const PROMISE_TOLERANCE_K: f64 = 0.05;
 
-pub fn study_command(session: &Session, grid: &StudyGrid, params: Option<&Path>, out: &Path, json: bool) -> Result<()> {
+/// Runs `grid` (its tracks and strategies left empty) over the circuits `track_paths` name
+/// with the strategies `strategy` stands for.
+pub fn study_command(
+    session: &Session,
+    track_paths: &[PathBuf],
+    strategy: StrategyChoice,
+    grid: derating::study::Grid,
+    params: Option<&Path>,
+    out: &Path,
+    json: bool,
+) -> Result<()> {
     let params = files::load_params(params)?;
-    let tracks: Vec<Arc<Track>> = load_tracks(grid.tracks)?.into_iter().map(Arc::new).collect();
-    let strategies = grid.strategy.strategies();
-    let cases = derating::study::Grid {
-        tracks: &tracks,
-        laps: grid.laps,
-        coolants_c: grid.coolants_c,
-        r12_factors: grid.r12_factors,
-        c2_factors: grid.c2_factors,
-        sensor_noise_k: grid.sensor_noise_k,
-        sensor_lag_s: grid.sensor_lag_s,
-        dt_s: grid.dt_s,
-        strategies: &strategies,
-    }
-    .cases();
+    let tracks: Vec<Arc<Track>> = load_tracks(track_paths)?.into_iter().map(Arc::new).collect();
+    let strategies = strategy.strategies();
+    let cases = derating::study::Grid { tracks: &tracks, strategies: &strategies, ..grid }.cases();
     for case in &cases {
         case.check(&params).map_err(|message| files::InputError { path: "command line".into(), message })?;
     }

@@ -12,6 +12,7 @@ mod component;
 mod curves;
 mod estimator;
 mod guard;
+mod limits;
 mod table;
 
 use std::sync::Arc;
@@ -20,6 +21,7 @@ use serde::{Deserialize, Serialize};
 
 pub use curves::linear_curve;
 pub use estimator::{Estimate, MeasuredLosses, Readings};
+pub use limits::{Limiter, TorqueLimits};
 pub use table::{EnduranceTable, PlpTables};
 
 use crate::motor::{CopperTemps, Motor, NodeLosses};
@@ -29,6 +31,7 @@ use crate::windows::FloatingMean;
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
 use guard::Prediction;
+use limits::cap;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -72,49 +75,6 @@ impl Critical {
             Critical::EndWinding => plp.critical_c,
             Critical::Rotor => plp.rotor.critical_c,
         }
-    }
-}
-
-/// What limits the torque at an instant, from the outermost to the innermost limit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Limiter {
-    /// Nothing: the full envelope T_max(n).
-    Envelope,
-    /// The strategy's own curve (basic) or table and windows (PLP).
-    Strategy,
-    /// The predictive guard.
-    Guard,
-    /// The closed-loop last resort.
-    LastResort,
-}
-
-/// What the controller allows at one instant.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TorqueLimits {
-    /// Allowed motoring torque \[N*m\], >= 0.
-    pub positive: f64,
-    /// Allowed regenerating torque \[N*m\], <= 0.
-    pub negative: f64,
-    /// T_max(n) the limits are normalised by \[N*m\].
-    pub envelope: f64,
-    pub derating_active: bool,
-    /// Load ratio tau of the end windings' floating windows (1 for strategies without windows).
-    pub load_ratio: f64,
-    /// What limits the motoring torque.
-    pub limiter: Limiter,
-}
-
-impl TorqueLimits {
-    pub fn normalised_motor(&self) -> f64 {
-        self.positive / self.envelope
-    }
-    pub fn normalised_generator(&self) -> f64 {
-        -self.negative / self.envelope
-    }
-    /// The guard or the last resort overrules the strategy.
-    pub fn safety_limiting(&self) -> bool {
-        matches!(self.limiter, Limiter::Guard | Limiter::LastResort)
     }
 }
 
@@ -428,17 +388,6 @@ impl DeratingController {
         };
         self.state.end_winding.record(&step, self.plp.release_hysteresis_k, &self.plp.settle, dt);
         self.state.end_winding.latched || estimate.temps.rotor_c >= self.plp.rotor.activation_c
-    }
-}
-
-/// Lowers the limits to a cap (positive, and negative as a magnitude), noting who set it.
-fn cap(limits: &mut TorqueLimits, positive: f64, negative_magnitude: f64, by: Limiter) {
-    if positive < limits.positive {
-        limits.positive = positive;
-        limits.limiter = by;
-    }
-    if negative_magnitude < -limits.negative {
-        limits.negative = -negative_magnitude;
     }
 }
 
