@@ -167,6 +167,8 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
                     .enumeration_value("Strategy", strategy.name())
                     .ok_or_else(|| MasterError::System(format!("{}: no strategy `{}`", fmu.path.display(), strategy.name())))?;
                 starts.push(("strategy".into(), toml::Value::Integer(value.into())));
+                // The lap system names the strategy by its code, which overrides the enumeration.
+                starts.push(("strategy_code".into(), toml::Value::Integer(value.into())));
                 starts.push(("coolant_inlet_temperature".into(), inlet()?));
             }
             "motor" => starts.push(("coolant_inlet_temperature".into(), inlet()?)),

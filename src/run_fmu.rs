@@ -169,7 +169,7 @@ fn simulate(
     (header, outputs): (&[String], &[ScalarVariable]),
     options: &RunFmuOptions,
     sink: &mut dyn RowSink,
-    reached: &mut Option<f64>,
+    reached_time: &mut Option<f64>,
 ) -> Result<Option<String>> {
     for (name, value) in &options.starts {
         set_start(instance, fmu, name, value)?;
@@ -187,7 +187,7 @@ fn simulate(
     let mut stopped = None;
     let mut t = 0.0;
     for k in 0..=steps {
-        *reached = Some(t);
+        *reached_time = Some(t);
         if let Some(inputs) = inputs {
             inputs.apply(instance, t)?;
         }
@@ -204,7 +204,18 @@ fn simulate(
         }
         let h = if k < full { options.step } else { last.unwrap_or(options.step) };
         if instance.do_step(t, h)? == StepStatus::Discarded {
-            stopped = Some(instance.discard_reason(t));
+            // FMI 2.0 lets the outputs be read after a discarded step, at the last successful
+            // time: where the FMU got past t, the rows end there, with its values.
+            let reached = instance.reached_time(t, h);
+            if reached > t {
+                *reached_time = Some(reached);
+                row[0] = reached;
+                for (value, v) in row[1..].iter_mut().zip(outputs) {
+                    *value = instance.get_number(v)?;
+                }
+                sink.row(&row)?;
+            }
+            stopped = Some(instance.discard_reason(t, h));
             break;
         }
         // Points on the grid, not a running sum; the last one is the stop time itself.

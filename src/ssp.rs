@@ -24,6 +24,9 @@ use crate::master::{ComponentFile, ConnectionFile, MasterError, Result, SystemFi
 const ANNOTATION_TYPE: &str = "org.derating.master";
 
 const NAMESPACES: &str = r#"xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues""#;
+/// The tools' own annotations' namespaces, declared on the root where those tools look
+/// (libcosim's parser matches the `osp:` prefix literally).
+const TOOL_NAMESPACES: &str = r#"xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd""#;
 
 fn bad(message: impl Into<String>) -> MasterError {
     MasterError::System(message.into())
@@ -81,10 +84,11 @@ fn unit_xml(unit: &Unit) -> String {
 }
 
 /// Writes `out` (an .ssp): the system's components with their FMUs from `fmu_dir`, their
-/// connectors and connections, units, enumerations, the default experiment and a parameter
-/// set per component that has start values. (Long: one document written in the order of
-/// the SSD schema's elements, which reads best as one piece.)
-pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, stop_time: f64) -> Result<()> {
+/// connectors and connections, units, enumerations, the default experiment (stop time and
+/// communication step, also as the fixed-step masters of libcosim and OMSimulator read
+/// them) and a parameter set per component that has start values. (Long: one document
+/// written in the order of the SSD schema's elements, which reads best as one piece.)
+pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, stop_time: f64, step: f64) -> Result<()> {
     let descriptions: Vec<ModelDescription> =
         system.components.iter().map(|c| read_model_description(&fmu_dir.join(&c.fmu))).collect::<std::result::Result<_, _>>()?;
     let connected = |component: &str, variable: &str| system.connections.iter().any(|k| k.to == format!("{component}.{variable}"));
@@ -170,11 +174,12 @@ pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, st
             escape(to_v)
         );
     }
-    let mut ssd = format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssd:SystemStructureDescription {NAMESPACES} version=\"1.0\" name=\"{}\" generationTool=\"derating {}\">\n", escape(name), env!("CARGO_PKG_VERSION"));
-    // The master's algorithm travels as a tool annotation: SSP itself names none.
+    let mut ssd = format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssd:SystemStructureDescription {NAMESPACES} {TOOL_NAMESPACES} version=\"1.0\" name=\"{}\" generationTool=\"derating {}\">\n", escape(name), env!("CARGO_PKG_VERSION"));
+    // The master's algorithm travels as a tool annotation: SSP itself names none. OMSimulator
+    // needs its own annotation, and as the system's first.
     let _ = writeln!(
         ssd,
-        "  <ssd:System name=\"{}\">\n    <ssd:Elements>\n{elements}    </ssd:Elements>\n    <ssd:Connections>\n{connections}    </ssd:Connections>\n    <ssd:Annotations>\n      <ssc:Annotation type=\"{ANNOTATION_TYPE}\"><derating:Master xmlns:derating=\"urn:derating\" algorithm=\"{}\"/></ssc:Annotation>\n    </ssd:Annotations>\n  </ssd:System>",
+        "  <ssd:System name=\"{}\">\n    <ssd:Elements>\n{elements}    </ssd:Elements>\n    <ssd:Connections>\n{connections}    </ssd:Connections>\n    <ssd:Annotations>\n      <ssc:Annotation type=\"org.openmodelica\"><oms:Annotations><oms:SimulationInformation><oms:FixedStepMaster description=\"oms-ma\" stepSize=\"{step:?}\"/></oms:SimulationInformation></oms:Annotations></ssc:Annotation>\n      <ssc:Annotation type=\"{ANNOTATION_TYPE}\"><derating:Master xmlns:derating=\"urn:derating\" algorithm=\"{}\"/></ssc:Annotation>\n    </ssd:Annotations>\n  </ssd:System>",
         escape(name),
         system.algorithm.name()
     );
@@ -184,7 +189,11 @@ pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, st
     if !units.is_empty() {
         let _ = writeln!(ssd, "  <ssd:Units>\n{}  </ssd:Units>", units.into_values().collect::<String>());
     }
-    let _ = writeln!(ssd, "  <ssd:DefaultExperiment startTime=\"0\" stopTime=\"{stop_time:?}\"/>\n</ssd:SystemStructureDescription>");
+    let _ = writeln!(
+        ssd,
+        "  <ssd:DefaultExperiment startTime=\"0\" stopTime=\"{stop_time:?}\">\n    <ssd:Annotations>\n      <ssc:Annotation type=\"com.opensimulationplatform\"><osp:Algorithm><osp:FixedStepAlgorithm baseStepSize=\"{step:?}\"/></osp:Algorithm></ssc:Annotation>\n      <ssc:Annotation type=\"org.openmodelica\"><oms:Annotations><oms:SimulationInformation resultFile=\"{}_res.mat\" loggingInterval=\"0\" bufferSize=\"10\"/></oms:Annotations></ssc:Annotation>\n    </ssd:Annotations>\n  </ssd:DefaultExperiment>\n</ssd:SystemStructureDescription>",
+        escape(name)
+    );
     let file = std::fs::File::create(out).map_err(|e| bad(format!("{}: {e}", out.display())))?;
     let mut zip = zip::ZipWriter::new(file);
     let options = zip::write::SimpleFileOptions::default();

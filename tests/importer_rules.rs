@@ -105,15 +105,35 @@ fn an_fmu_that_asks_to_terminate_ends_the_run_with_its_rows() {
     assert_eq!(*column(&result, "time").last().unwrap(), 9.0);
     assert_eq!(std::fs::read_to_string(&out).unwrap().lines().count(), 1 + 10, "header and t = 0..9");
 
+    // As fmpy records the Reference FMU Stair at 0.2 s steps: the step from 8.8 s reaches
+    // 9 s, then the FMU asks to terminate; the rows end at its last successful time, with
+    // its values there (x = 2 t).
+    let stair = RunFmuOptions {
+        fmu: fmu.clone(),
+        stop_time: 20.0,
+        step: 0.4,
+        input: None,
+        log: LogTarget::Memory(Default::default()),
+        starts: vec![("u".into(), toml::Value::Float(2.0))],
+        interrupt: None,
+    };
+    let result = run_fmu(&stair).unwrap();
+    assert!(result.stopped.as_deref().is_some_and(|r| r.contains("asked to terminate at t = 9 s")), "{:?}", result.stopped);
+    let times = column(&result, "time");
+    assert_eq!(&times[times.len() - 2..], &[8.8, 9.0]);
+    assert!((column(&result, "x").last().unwrap() - 18.0).abs() < 1e-12);
+
     // the master too: run-system keeps its rows and says why it stopped
     std::fs::copy(&fmu, dir.path().join("r.fmu")).unwrap();
     let file = SystemFile::parse("[[components]]\nname = \"r\"\nfmu = \"r.fmu\"\nstart = { u = 2.0 }\n").unwrap();
     let mut system = System::new(&file, dir.path(), 0.5, 0.0, LogTarget::Memory(Default::default())).unwrap();
     let run = system.run(20.0, &["r.x".to_string()], 1).unwrap();
     assert!(run.stopped.as_deref().is_some_and(|r| r.contains("asked to terminate at t = 9 s")), "{:?}", run.stopped);
+    // The master's rows end at the last point every component completed (8.5 s): after a
+    // discarded step it reads nothing more.
     let last = run.rows.last().unwrap();
-    assert_eq!(last[0], 9.0);
-    assert!((last[1] - 18.0).abs() < 1e-12, "x = 2 t up to 9 s: {last:?}");
+    assert_eq!(last[0], 8.5);
+    assert!((last[1] - 17.0).abs() < 1e-12, "x = 2 t up to 8.5 s: {last:?}");
     system.terminate().unwrap();
 }
 

@@ -426,13 +426,14 @@ fn jacobi_reads_watched_feedthrough_after_the_sets() {
 }
 
 /// The lap system as SSP: run-system on the .ssp (and on its unpacked .ssd) gives what it
-/// gives on the TOML system file, to 1e-12; the parameter set carries the strategy by name.
+/// gives on the TOML system file, to 1e-12; the parameter set carries the strategy as its
+/// Integer code (every SSP tool sets Integers), and an Enumeration by item name still works.
 #[test]
 fn the_lap_system_as_ssp_runs_as_the_toml_does() {
     let fmus = exported_fmus();
     let file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
     let ssp = fmus.path().join("LapSystem.ssp");
-    derating::ssp::write_ssp("LapSystem", &file, fmus.path(), &ssp, 430.0).unwrap();
+    derating::ssp::write_ssp("LapSystem", &file, fmus.path(), &ssp, 430.0, 0.01).unwrap();
     let ports: Vec<String> =
         ["vehicle.distance", "motor.end_winding_temperature", "controller.allowed_torque_positive", "motor.rotor_temperature"]
             .map(String::from)
@@ -444,7 +445,7 @@ fn the_lap_system_as_ssp_runs_as_the_toml_does() {
     assert_eq!(opened.file.components.len(), 3);
     assert_eq!(opened.file.connections.len(), file.connections.len());
     assert_eq!(opened.file.algorithm, file.algorithm);
-    assert_eq!(opened.file.components[1].start.get("strategy"), Some(&toml::Value::String("plp".into())));
+    assert_eq!(opened.file.components[1].start.get("strategy_code"), Some(&toml::Value::Integer(2)));
     let from_ssp = run(&opened.file, &opened.base);
     let unpacked = tempfile::tempdir().unwrap();
     derating::importer::unpack_archive(&ssp, unpacked.path()).unwrap();
@@ -458,12 +459,20 @@ fn the_lap_system_as_ssp_runs_as_the_toml_does() {
             }
         }
     }
-    // the strategy travels by name: basic in the parameter set is basic in the run
-    let mut basic = file.clone();
-    basic.components[1].start.insert("strategy".into(), toml::Value::String("basic".into()));
-    derating::ssp::write_ssp("LapSystem", &basic, fmus.path(), &ssp, 430.0).unwrap();
-    let opened = derating::ssp::open_system(&ssp).unwrap();
-    assert_ne!(run(&opened.file, &opened.base).last(), reference.last(), "basic derates otherwise than PLP");
+    // basic in the parameter set is basic in the run, by code or by the enumeration's name
+    let mut by_code = file.clone();
+    by_code.components[1].start.insert("strategy_code".into(), toml::Value::Integer(1));
+    let mut by_name = file.clone();
+    by_name.components[1].start.remove("strategy_code");
+    by_name.components[1].start.insert("strategy".into(), toml::Value::String("basic".into()));
+    let mut basic_runs = Vec::new();
+    for basic in [by_code, by_name] {
+        derating::ssp::write_ssp("LapSystem", &basic, fmus.path(), &ssp, 430.0, 0.01).unwrap();
+        let opened = derating::ssp::open_system(&ssp).unwrap();
+        basic_runs.push(run(&opened.file, &opened.base));
+    }
+    assert_ne!(basic_runs[0].last(), reference.last(), "basic derates otherwise than PLP");
+    assert_eq!(basic_runs[0], basic_runs[1]);
 }
 
 /// An FMU that does not declare canHandleVariableCommunicationStepSize="true" takes steps of

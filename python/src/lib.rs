@@ -237,7 +237,7 @@ fn export(py: Python<'_>, out: PathBuf, binary: PathBuf) -> PyResult<Vec<String>
         let mut written = fmu_export::package::export_all(&binary, &out).map_err(|e| e.to_string())?;
         let file = derating::master::SystemFile::parse(derating::master::LAP_SYSTEM_TOML).map_err(|e| e.to_string())?;
         let ssp = out.join("LapSystem.ssp");
-        derating::ssp::write_ssp("LapSystem", &file, &out, &ssp, 430.0).map_err(|e| e.to_string())?;
+        derating::ssp::write_ssp("LapSystem", &file, &out, &ssp, 430.0, fmu_core::Params::default().sim.dt).map_err(|e| e.to_string())?;
         written.push(ssp);
         Ok(written.iter().map(|p| p.display().to_string()).collect())
     })

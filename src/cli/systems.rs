@@ -127,6 +127,7 @@ pub fn export_command(out: &Path, binary: Option<&Path>) -> Result<()> {
     }
     // The lap system as one SSP file, the FMUs just written inside it.
     let ssp = out.join("LapSystem.ssp");
-    derating::ssp::write_ssp("LapSystem", &SystemFile::parse(LAP_SYSTEM_TOML)?, out, &ssp, LAP_SYSTEM_STOP_TIME_S)?;
+    let step = fmu_core::Params::default().sim.dt;
+    derating::ssp::write_ssp("LapSystem", &SystemFile::parse(LAP_SYSTEM_TOML)?, out, &ssp, LAP_SYSTEM_STOP_TIME_S, step)?;
     say!("{}", ssp.display())
 }

@@ -326,11 +326,22 @@ impl Instance {
         fail(&self.fmu.path, format!("fmi2DoStep on `{}` at t = {time} s returned {}", self.name, status_name(status)))
     }
 
-    /// Why a discarded step ended the run, in words: the FMU asked to terminate, or the
-    /// last time it reached.
-    pub fn discard_reason(&mut self, time: f64) -> String {
+    /// How far a discarded step from `from` over `h` got: fmi2LastSuccessfulTime where the
+    /// FMU reports one within the step (the Reference FMU Stair completes its last step and
+    /// then asks to terminate), else `from`.
+    pub fn reached_time(&mut self, from: f64, h: f64) -> f64 {
+        match self.last_successful_time() {
+            Ok(last) if last > from && last <= from + h * (1.0 + 1e-9) => last,
+            _ => from,
+        }
+    }
+
+    /// Why a discarded step from `time` over `h` ended the run, in words: the FMU asked to
+    /// terminate (at the time it reached), or the last time it reached.
+    pub fn discard_reason(&mut self, time: f64, h: f64) -> String {
+        let reached = self.reached_time(time, h);
         match self.terminated() {
-            Ok(true) => format!("`{}` asked to terminate at t = {time} s (fmi2Discard, fmi2Terminated)", self.name),
+            Ok(true) => format!("`{}` asked to terminate at t = {reached} s (fmi2Discard, fmi2Terminated)", self.name),
             _ => match self.last_successful_time() {
                 Ok(last) => format!("`{}` discarded the step from t = {time} s (fmi2Discard; last successful time {last} s)", self.name),
                 Err(_) => format!("`{}` discarded the step from t = {time} s (fmi2Discard)", self.name),

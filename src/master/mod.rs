@@ -449,7 +449,7 @@ impl System {
             }
             let component = &mut self.components[c];
             if component.instance.do_step(t, h)? == StepStatus::Discarded {
-                return Err(MasterError::Discarded(component.instance.discard_reason(t)));
+                return Err(MasterError::Discarded(component.instance.discard_reason(t, h)));
             }
         }
         if h == self.step {

@@ -73,7 +73,7 @@ def test_fmpy_validates_and_simulates_the_lap_system_ssp(fmu_dir):
     assert [c.name for c in ssd.system.elements] == ["vehicle", "controller", "motor"]
     assert len(ssd.system.connections) == 7
     parameters = read_ssv(path, resource="resources/controller.ssv").parameters
-    assert [(p.name, p.type, p.value) for p in parameters] == [("strategy", "Enumeration", "plp")]
+    assert [(p.name, p.type, p.value) for p in parameters] == [("strategy_code", "Integer", "2")]
     result = simulate_ssp(path, stop_time=20.0, step_size=0.01)
     # fmpy's own master (a Jacobi step, all connectors 0 before the first): the car drives off
     assert result["vehicle.distance"][-1] > 100.0

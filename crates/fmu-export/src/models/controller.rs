@@ -40,6 +40,7 @@ declare_variables!(V {
     EstimatedEndWinding => Variable::output("estimated_end_winding_temperature", "K", READINGS, "The estimator's end-winding temperature"),
     EstimatedRotor => Variable::output("estimated_rotor_temperature", "K", READINGS, "The estimator's rotor temperature"),
     StrategyParameter => Variable::parameter("strategy", STRATEGY, 2.0, "Derating strategy"),
+    StrategyCode => Variable::parameter("strategy_code", Kind::Integer, 0.0, "The strategy as an Integer, for tools that cannot set Enumerations (libcosim): 0 takes `strategy`; 1 basic, 2 plp, 3 none override it").with_min(0.0).with_max(3.0),
 });
 
 #[derive(Clone)]
@@ -92,7 +93,10 @@ impl FmuModel for DeratingControllerFmu {
 
     fn build(spec: &ModelSpec, values: &Values, _resources: Option<&Path>) -> Result<Self, String> {
         let params = values.params(spec)?;
-        Ok(Self { core: DeratingController::new(strategy_from(values.get(V::StrategyParameter))?, &params) })
+        // The Integer alternative, where a tool set it, overrides the enumeration.
+        let code = values.get(V::StrategyCode);
+        let strategy = strategy_from(if code != 0.0 { code } else { values.get(V::StrategyParameter) })?;
+        Ok(Self { core: DeratingController::new(strategy, &params) })
     }
 
     fn state_outputs(&self, values: &mut Values) {
