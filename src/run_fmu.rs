@@ -142,7 +142,7 @@ pub fn run_fmu_into(options: &RunFmuOptions, sink: &mut dyn RowSink) -> Result<O
     if !(options.step.is_finite() && options.step > 0.0 && options.stop_time.is_finite() && options.stop_time >= 0.0) {
         return Err(MasterError::System(format!("step {} and stop time {} must be positive", options.step, options.stop_time)));
     }
-    let (full, last) = step_plan(options.stop_time, options.step);
+    let (full, last) = step_plan(options.stop_time, options.step)?;
     check_work(full + last.is_some() as u64, 1)?;
     let fmu = Fmu::load(&options.fmu)?;
     if last.is_some() && fmu.fixed_step_only() {
@@ -181,7 +181,7 @@ fn simulate(
     }
     instance.exit_initialization_mode()?;
     sink.header(header)?;
-    let (full, last) = step_plan(options.stop_time, options.step);
+    let (full, last) = step_plan(options.stop_time, options.step)?;
     let steps = full + last.is_some() as u64;
     let mut row = vec![0.0; outputs.len() + 1];
     let mut stopped = None;

@@ -208,6 +208,14 @@ pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, st
     Ok(())
 }
 
+/// A value as a message shows it: at most 60 characters (a 50 MB name is not echoed whole).
+pub fn clip(text: &str) -> String {
+    match text.char_indices().nth(60) {
+        Some((at, _)) => format!("{}...", &text[..at]),
+        None => text.to_string(),
+    }
+}
+
 fn attributes(e: &BytesStart) -> Result<BTreeMap<String, String>> {
     let mut out = BTreeMap::new();
     for a in e.attributes() {
@@ -327,7 +335,12 @@ fn read_ssv(text: &str, source: &str) -> Result<Vec<(String, toml::Value)>> {
             "Integer" => toml::Value::Integer(
                 value()?.parse().map_err(|_| bad(format!("{source}: `{}` is not an integer", value().unwrap_or_default())))?,
             ),
-            "Boolean" => toml::Value::Boolean(matches!(value()?.as_str(), "true" | "1")),
+            // xs:boolean: true, false, 1 or 0; anything else is no Boolean.
+            "Boolean" => toml::Value::Boolean(match value()?.as_str() {
+                "true" | "1" => true,
+                "false" | "0" => false,
+                other => return Err(bad(format!("{source}: `{}` is not a Boolean (true, false, 1, 0)", clip(other)))),
+            }),
             "String" | "Enumeration" => toml::Value::String(value()?),
             _ => continue,
         };

@@ -201,3 +201,26 @@ fn results_are_replaced_whole_or_not_at_all() {
     // (A killed run may leave its hidden staging folder beside the results: no handler runs
     // on SIGKILL. The results folder itself is never broken.)
 }
+
+/// Runs of more steps than a run may take are refused with exit 2 and a readable count, at
+/// any size: 1e20 steps once saturated the step count and wrapped to a run of one row.
+#[test]
+fn runs_beyond_the_step_limit_are_refused_at_any_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = dir.path().join("fmus");
+    assert!(derating().args(["export", "--out"]).arg(&fmus).output().unwrap().status.success());
+    let system = fmus.join("LapSystem.ssp");
+    let fmu = fmus.join("MotorThermal.fmu");
+    for (stop, step) in [("1e20", "1"), ("1e300", "0.1"), ("1", "5e-324"), ("1.9e19", "1"), ("1", "1e-320")] {
+        for args in [
+            vec!["run-system", system.to_str().unwrap(), "--stop-time", stop, "--step", step],
+            vec!["run-fmu", fmu.to_str().unwrap(), "--stop-time", stop, "--step", step],
+        ] {
+            let output = derating().args(&args).output().unwrap();
+            let stderr = String::from_utf8_lossy(&output.stderr);
+            assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+            assert!(stderr.contains("more than 100000000") && stderr.len() < 300, "{args:?}: {stderr}");
+            assert!(output.stdout.is_empty(), "{args:?}: no rows");
+        }
+    }
+}

@@ -513,3 +513,41 @@ fn fixed_step_fmus_get_fixed_steps_and_execution_tools_are_refused() {
     let error = Fmu::load(&tool).err().unwrap().to_string();
     assert!(error.contains("needsExecutionTool"), "{error}");
 }
+
+/// Start values must be of their variable's type (issue 20): a Boolean for the strategy
+/// enumeration, a number for a Boolean, text for a Real are refused naming both types, in
+/// system files and SSP parameter sets alike; an SSP Boolean is true, false, 1 or 0 only.
+#[test]
+fn start_values_of_the_wrong_type_are_refused() {
+    let fmus = exported_fmus();
+    for (variable, value, kinds) in [
+        ("strategy", toml::Value::Boolean(true), "is an Enumeration, and its start value is of type boolean"),
+        ("plp.guard.enabled", toml::Value::Integer(1), "is a Boolean, and its start value is of type integer"),
+        ("plp.critical", toml::Value::String("hot".into()), "is a Real, and its start value is of type string"),
+    ] {
+        let mut file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
+        file.components[1].start.insert(variable.into(), value);
+        let error = System::new(&file, fmus.path(), 0.01, 0.0, memory_log()).err().expect("refused").to_string();
+        assert!(error.contains(variable) && error.contains(kinds), "{error}");
+    }
+    let file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
+    let ssp = fmus.path().join("Typed.ssp");
+    derating::ssp::write_ssp("LapSystem", &file, fmus.path(), &ssp, 430.0, 0.01).unwrap();
+    let unpacked = tempfile::tempdir().unwrap();
+    derating::importer::unpack_archive(&ssp, unpacked.path()).unwrap();
+    let ssv = unpacked.path().join("resources/controller.ssv");
+    let text = std::fs::read_to_string(&ssv).unwrap().replace("<ssv:Integer value=\"2\"/>", "<ssv:Boolean value=\"yes\"/>");
+    std::fs::write(&ssv, text).unwrap();
+    let error = derating::ssp::open_system(&unpacked.path().join("SystemStructure.ssd")).err().expect("refused").to_string();
+    assert!(error.contains("`yes` is not a Boolean"), "{error}");
+}
+
+/// A system file with no components, or two of one name, is refused (as an SSD is).
+#[test]
+fn systems_without_components_or_with_a_name_twice_are_refused() {
+    let empty = SystemFile::parse("algorithm = \"jacobi\"\ncomponents = []\n").err().expect("refused").to_string();
+    assert!(empty.contains("no components"), "{empty}");
+    let twice = "[[components]]\nname = \"m\"\nfmu = \"MotorThermal.fmu\"\n[[components]]\nname = \"m\"\nfmu = \"Vehicle.fmu\"\n";
+    let error = SystemFile::parse(twice).err().expect("refused").to_string();
+    assert!(error.contains("two components are named `m`"), "{error}");
+}

@@ -124,8 +124,9 @@ fn judge(case: &Case, code: Option<i32>, stderr: &str, out: &Path) -> Option<Str
             let bad = text.lines().skip(1).flat_map(|l| l.split(',')).find(|v| !v.parse::<f64>().is_ok_and(f64::is_finite));
             bad.map(|v| format!("{what}: output `{v}` is not a finite number"))
         }
-        Some(1) if !said_why => Some(format!("{what}: exit 1 without a message")),
-        Some(1) => None,
+        // 1: the FMU refused it; 2: the importer refused it as given (a wrong type, say).
+        Some(code @ (1 | 2)) if !said_why => Some(format!("{what}: exit {code} without a message")),
+        Some(1 | 2) => None,
         Some(other) => Some(format!("{what}: exit code {other}; {stderr}")),
     }
 }
@@ -168,7 +169,7 @@ fn every_parameter_at_and_beyond_its_range_is_run_or_refused_never_crashes() {
                     let stderr = String::from_utf8_lossy(&std::fs::read(err_of(i)).unwrap_or_default()).into_owned();
                     match status.code() {
                         Some(0) => ran += 1,
-                        Some(1) => refused += 1,
+                        Some(1 | 2) => refused += 1,
                         _ => {}
                     }
                     failures.extend(judge(&cases[i], status.code(), &stderr, &out_of(i)));

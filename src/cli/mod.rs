@@ -24,8 +24,9 @@ use args::{Cli, Command};
 use laps::Engine;
 use session::{log_target, tell, Interrupted, Session, INTERRUPTED_EXIT_CODE};
 
-/// Failures in what the user gave us exit with 2, a run the user interrupted with 130,
-/// everything else with 1.
+/// Failures in what the user gave us (a file or value refused, a system file that does not
+/// hold, a run too large) exit with 2, a run the user interrupted with 130, everything else
+/// (an FMU that fails, a disk that is full) with 1.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let session = Session::start();
@@ -39,7 +40,9 @@ pub fn main() -> ExitCode {
         }
         Ok(Err(error)) => {
             tell!("error: {error:#}");
-            if error.downcast_ref::<files::InputError>().is_some() {
+            let user_input = error.downcast_ref::<files::InputError>().is_some()
+                || matches!(error.downcast_ref::<MasterError>(), Some(MasterError::System(_) | MasterError::TooLarge(_)));
+            if user_input {
                 ExitCode::from(2)
             } else {
                 ExitCode::FAILURE

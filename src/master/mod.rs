@@ -23,6 +23,9 @@ pub enum MasterError {
     Import(#[from] ImportError),
     #[error("system file: {0}")]
     System(String),
+    /// A run asked for is beyond what a run may take (steps, rows): refused before it starts.
+    #[error("{0}")]
+    TooLarge(String),
     #[error("algebraic loop through {0}")]
     AlgebraicLoop(String),
     /// A component returned fmi2Discard from fmi2DoStep: the run ends there.
@@ -144,7 +147,23 @@ pub struct ConnectionFile {
 
 impl SystemFile {
     pub fn parse(text: &str) -> Result<Self> {
-        toml::from_str(text).map_err(|e| MasterError::System(e.message().to_string()))
+        let file: SystemFile = toml::from_str(text).map_err(|e| MasterError::System(e.message().to_string()))?;
+        file.check()?;
+        Ok(file)
+    }
+
+    /// What every system must be, whatever file it came from: at least one component, each
+    /// name once (a second `motor` was stepped and never connected).
+    pub fn check(&self) -> Result<()> {
+        if self.components.is_empty() {
+            return Err(MasterError::System("the system has no components".into()));
+        }
+        for (i, c) in self.components.iter().enumerate() {
+            if self.components[..i].iter().any(|other| other.name == c.name) {
+                return Err(MasterError::System(format!("two components are named `{}`", crate::ssp::clip(&c.name))));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -200,6 +219,7 @@ impl System {
         if !(step.is_finite() && step > 0.0) {
             return Err(MasterError::System(format!("step {step} must be positive")));
         }
+        file.check()?;
         let mut components = Vec::new();
         let mut loaded: Vec<(PathBuf, bool)> = Vec::new();
         for def in &file.components {
@@ -567,7 +587,7 @@ impl System {
                 self.start_time
             )));
         }
-        let (full, last) = step_plan(stop_time - self.start_time, self.step);
+        let (full, last) = step_plan(stop_time - self.start_time, self.step)?;
         if let (Some(_), Some(fixed)) = (last, self.components.iter().find(|c| c.instance.fmu().fixed_step_only())) {
             return Err(fixed_step_refusal(stop_time - self.start_time, self.step, &fixed.name, fixed.instance.fmu()));
         }
@@ -642,12 +662,12 @@ pub const MAX_ROWS: u64 = 10_000_000;
 /// Refuses a run of `steps` steps recording every `interval`-th before it starts.
 pub fn check_work(steps: u64, interval: u64) -> Result<()> {
     if steps > MAX_STEPS {
-        return Err(MasterError::System(format!(
+        return Err(MasterError::TooLarge(format!(
             "{steps} communication steps is more than {MAX_STEPS}: use a larger step or a shorter stop time"
         )));
     }
     if steps / interval.max(1) > MAX_ROWS {
-        return Err(MasterError::System(format!(
+        return Err(MasterError::TooLarge(format!(
             "{} rows is more than {MAX_ROWS}: record every n-th step (--interval)",
             steps / interval.max(1)
         )));
@@ -712,17 +732,50 @@ pub fn fixed_step_refusal(span: f64, step: f64, component: &str, fmu: &Fmu) -> M
 }
 
 /// Full steps of `step` in `span`, and the shorter last step that lands on its end, if one
-/// is needed (a remainder below 1e-9 steps is rounding, not a step).
-pub fn step_plan(span: f64, step: f64) -> (u64, Option<f64>) {
+/// is needed (a remainder below 1e-9 steps is rounding, not a step). More than `MAX_STEPS`
+/// steps is refused here, before any count is made an integer (1e20 steps saturated u64 and
+/// wrapped to a run of one row).
+pub fn step_plan(span: f64, step: f64) -> Result<(u64, Option<f64>)> {
     let ratio = span / step;
-    let full = (ratio + 1e-9).floor().max(0.0) as u64;
+    if !(ratio.is_finite() && ratio >= 0.0 && step > 0.0) || ratio > MAX_STEPS as f64 {
+        return Err(MasterError::TooLarge(format!(
+            "{} communication steps of {} s in {} s is more than {MAX_STEPS}: use a larger step or a shorter stop time",
+            shortest(ratio.ceil()),
+            shortest(step),
+            shortest(span)
+        )));
+    }
+    let full = (ratio + 1e-9).floor() as u64;
     let rest = span - full as f64 * step;
-    (full, (rest > 1e-9 * step).then_some(rest))
+    Ok((full, (rest > 1e-9 * step).then_some(rest)))
 }
 
+/// A number as a person reads it: as written between 1e-4 and 1e15 (and 0), else in
+/// exponent form (no 300-digit decimals in a message).
+pub fn shortest(x: f64) -> String {
+    if x == 0.0 || (x.is_finite() && (1e-4..1e15).contains(&x.abs())) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// Sets a start value of the variable's own type: a Real from a number, an Integer from an
+/// integer, an Enumeration from an integer or an item's name, a Boolean from a Boolean, a
+/// String from a string; anything else is refused, naming the types (a Boolean once went
+/// silently into the strategy enumeration).
 pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::Value) -> Result<()> {
     let variable = fmu.variable(name)?.clone();
-    let bad = || MasterError::System(format!("{}: start value of `{name}` has the wrong type", fmu.path.display()));
+    let kind_name = match &variable.kind {
+        VariableKind::Real(_) => "a Real",
+        VariableKind::Integer(_) => "an Integer",
+        VariableKind::Enumeration(_) => "an Enumeration",
+        VariableKind::Boolean(_) => "a Boolean",
+        VariableKind::String(_) => "a String",
+    };
+    let bad = || {
+        MasterError::System(format!("{}: `{name}` is {kind_name}, and its start value is of type {}", fmu.path.display(), value.type_str()))
+    };
     match (&variable.kind, value) {
         (VariableKind::String(_), toml::Value::String(s)) => instance.set_string(&[variable.value_reference], &[s])?,
         // An enumeration by its item's name (as SSP parameter sets give it).
@@ -732,9 +785,13 @@ pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &to
             })?;
             instance.set_number(&variable, value as f64)?
         }
-        (_, toml::Value::Float(f)) => instance.set_number(&variable, *f)?,
-        (_, toml::Value::Integer(i)) => instance.set_number(&variable, *i as f64)?,
-        (_, toml::Value::Boolean(b)) => instance.set_number(&variable, *b as u8 as f64)?,
+        (VariableKind::Real(_) | VariableKind::Integer(_) | VariableKind::Enumeration(_), toml::Value::Float(f)) => {
+            instance.set_number(&variable, *f)?
+        }
+        (VariableKind::Real(_) | VariableKind::Integer(_) | VariableKind::Enumeration(_), toml::Value::Integer(i)) => {
+            instance.set_number(&variable, *i as f64)?
+        }
+        (VariableKind::Boolean(_), toml::Value::Boolean(b)) => instance.set_number(&variable, *b as u8 as f64)?,
         _ => return Err(bad()),
     }
     Ok(())

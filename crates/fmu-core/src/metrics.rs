@@ -80,10 +80,15 @@ impl LapCounter {
         Self { lap_length, crossings_s: Vec::new() }
     }
 
-    /// A step from `time_s` to `time_s + dt` that drove from `start_m` to `end_m`.
+    /// A step from `time_s` to `time_s + dt` that drove from `start_m` to `end_m`: every
+    /// line it crossed counts (a long step may cross several), each at its time by linear
+    /// interpolation within the step.
     pub fn record(&mut self, time_s: f64, dt: f64, start_m: f64, end_m: f64) {
-        let next_line = (self.crossings_s.len() + 1) as f64 * self.lap_length;
-        if start_m < next_line && end_m >= next_line {
+        loop {
+            let next_line = (self.crossings_s.len() + 1) as f64 * self.lap_length;
+            if !(start_m < next_line && end_m >= next_line) {
+                break;
+            }
             let fraction = (next_line - start_m) / (end_m - start_m);
             self.crossings_s.push(time_s + fraction * dt);
         }
@@ -229,6 +234,14 @@ impl MetricsRecorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_step_across_several_lines_counts_each() {
+        let mut laps = LapCounter::new(100.0);
+        laps.record(0.0, 100.0, 0.0, 750.0);
+        assert_eq!(laps.completed(), 7);
+        assert!((laps.crossings()[6] - 700.0 / 7.5).abs() < 1e-12);
+    }
 
     #[test]
     fn fluctuation_number_on_a_hand_made_sequence() {
