@@ -545,9 +545,9 @@ fn start_values_of_the_wrong_type_are_refused() {
 /// A system file with no components, or two of one name, is refused (as an SSD is).
 #[test]
 fn systems_without_components_or_with_a_name_twice_are_refused() {
-    let empty = SystemFile::parse("algorithm = \"jacobi\"\ncomponents = []\n").err().expect("refused").to_string();
+    let empty = SystemFile::parse("algorithm = \"jacobi\"\ncomponents = []\n").expect_err("refused").to_string();
     assert!(empty.contains("no components"), "{empty}");
     let twice = "[[components]]\nname = \"m\"\nfmu = \"MotorThermal.fmu\"\n[[components]]\nname = \"m\"\nfmu = \"Vehicle.fmu\"\n";
-    let error = SystemFile::parse(twice).err().expect("refused").to_string();
+    let error = SystemFile::parse(twice).expect_err("refused").to_string();
     assert!(error.contains("two components are named `m`"), "{error}");
 }
