@@ -10,3 +10,4 @@ pub mod run_fmu;
 pub mod scratch;
 pub mod ssp;
 pub mod study;
+pub mod text_file;

@@ -208,6 +208,37 @@ pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, st
     Ok(())
 }
 
+/// `reference` (an FMU's or a parameter set's `source`) as a path inside `base`: relative,
+/// and not leaving it through `..` or a link. An SSD names files of its own archive (or, on
+/// disk, of its own folder), never `/etc/passwd` or an FMU elsewhere to be loaded.
+fn inside(base: &Path, reference: &str) -> Result<PathBuf> {
+    let refused = |why: &str| bad(format!("SystemStructure.ssd: the reference `{}` {why}", clip(reference)));
+    let relative = Path::new(reference);
+    if relative.is_absolute() || reference.contains(':') {
+        return Err(refused("is not a path inside the system's archive or folder"));
+    }
+    let mut depth = 0i32;
+    for part in relative.components() {
+        match part {
+            std::path::Component::ParentDir => depth -= 1,
+            std::path::Component::Normal(_) => depth += 1,
+            std::path::Component::CurDir => {}
+            _ => return Err(refused("is not a path inside the system's archive or folder")),
+        }
+        if depth < 0 {
+            return Err(refused("leaves the system's archive or folder"));
+        }
+    }
+    let path = base.join(relative);
+    // A link inside may still point out: where the file exists, its real place must be inside.
+    if let (Ok(real), Ok(real_base)) = (std::fs::canonicalize(&path), std::fs::canonicalize(base)) {
+        if !real.starts_with(&real_base) {
+            return Err(refused("leaves the system's archive or folder through a link"));
+        }
+    }
+    Ok(path)
+}
+
 /// A value as a message shows it: at most 60 characters (a 50 MB name is not echoed whole).
 pub fn clip(text: &str) -> String {
     match text.char_indices().nth(60) {
@@ -269,6 +300,7 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
                 }
                 let component = a.get("name").ok_or_else(|| bad("SystemStructure.ssd: <ssd:Component> without a name"))?;
                 let source = a.get("source").ok_or_else(|| bad(format!("SystemStructure.ssd: component `{component}` has no source")))?;
+                inside(base, source)?;
                 components.push(ComponentFile { name: component.clone(), fmu: PathBuf::from(source), start: BTreeMap::new() });
             }
             "ParameterBinding" => {
@@ -279,7 +311,7 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
                 let source = a
                     .get("source")
                     .ok_or_else(|| bad("SystemStructure.ssd: <ssd:ParameterBinding> without a source (inline values are not supported)"))?;
-                let ssv = std::fs::read_to_string(base.join(source)).map_err(|e| bad(format!("{source}: {e}")))?;
+                let ssv = crate::text_file::read_text(&inside(base, source)?).map_err(|e| bad(format!("{}: {e}", clip(source))))?;
                 component.start.extend(read_ssv(&ssv, source)?);
             }
             "Connection" => {
@@ -362,7 +394,7 @@ pub struct OpenedSystem {
 /// Opens a system file by its extension: `.ssp`, `.ssd`, anything else as TOML.
 pub fn open_system(path: &Path) -> Result<OpenedSystem> {
     let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let read = |p: &Path| std::fs::read_to_string(p).map_err(|e| bad(format!("{}: {e}", p.display())));
+    let read = |p: &Path| crate::text_file::read_text(p).map_err(|e| bad(format!("{}: {e}", p.display())));
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
     match extension.as_deref() {
         Some("ssp") => {

@@ -224,3 +224,18 @@ fn runs_beyond_the_step_limit_are_refused_at_any_size() {
         }
     }
 }
+
+/// Files the user names are regular files of bounded size: `/dev/zero` as parameters or
+/// track is refused at once, exit 2 (it once read until the memory ran out).
+#[test]
+fn devices_as_parameter_or_track_files_are_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    for args in [vec!["lut", "--params", "/dev/zero"], vec!["simulate", "--track", "/dev/zero", "--in-process", "--no-plots", "--out", out]]
+    {
+        let output = derating().args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("not a regular file"), "{args:?}: {stderr}");
+    }
+}

@@ -551,3 +551,32 @@ fn systems_without_components_or_with_a_name_twice_are_refused() {
     let error = SystemFile::parse(twice).expect_err("refused").to_string();
     assert!(error.contains("two components are named `m`"), "{error}");
 }
+
+/// An SSD names files of its own archive or folder only (issue 20): an absolute path, a way
+/// up through `..` or a link out is refused naming the reference, for FMUs and parameter
+/// sets alike; nothing is read or loaded from there.
+#[test]
+fn ssd_references_outside_the_system_are_refused() {
+    let fmus = exported_fmus();
+    let file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
+    let ssp = fmus.path().join("Refs.ssp");
+    derating::ssp::write_ssp("LapSystem", &file, fmus.path(), &ssp, 430.0, 0.01).unwrap();
+    let unpacked = tempfile::tempdir().unwrap();
+    derating::importer::unpack_archive(&ssp, unpacked.path()).unwrap();
+    let ssd_path = unpacked.path().join("SystemStructure.ssd");
+    let original = std::fs::read_to_string(&ssd_path).unwrap();
+    std::os::unix::fs::symlink("/etc", unpacked.path().join("resources/out")).unwrap();
+    for (from, to) in [
+        ("source=\"resources/Vehicle.fmu\"", "source=\"/tmp/Vehicle.fmu\""),
+        ("source=\"resources/Vehicle.fmu\"", "source=\"../../../../tmp/Vehicle.fmu\""),
+        ("source=\"resources/controller.ssv\"", "source=\"/etc/passwd\""),
+        ("source=\"resources/controller.ssv\"", "source=\"resources/../../controller.ssv\""),
+        ("source=\"resources/controller.ssv\"", "source=\"resources/out/passwd\""),
+    ] {
+        assert!(original.contains(from));
+        std::fs::write(&ssd_path, original.replacen(from, to, 1)).unwrap();
+        let error = derating::ssp::open_system(&ssd_path).err().expect("refused").to_string();
+        let reference = to.trim_start_matches("source=\"").trim_end_matches('"');
+        assert!(error.contains(&format!("the reference `{reference}`")), "{to}: {error}");
+    }
+}

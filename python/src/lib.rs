@@ -66,7 +66,7 @@ fn track_from(name: Option<&str>) -> PyResult<Track> {
         None | Some("handling") => Ok(Track::default_circuit()),
         Some("test-track") => Ok(Track::test_track()),
         Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| value_error(format!("{path}: {e}")))?;
+            let text = derating::text_file::read_text(std::path::Path::new(path)).map_err(|e| value_error(format!("{path}: {e}")))?;
             Track::from_file_text(path, &text).map_err(|e| value_error(format!("{path}: {e}")))
         }
     }

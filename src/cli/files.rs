@@ -18,7 +18,7 @@ fn input_error(path: &Path, message: impl Into<String>) -> InputError {
 }
 
 fn read(path: &Path) -> Result<String, InputError> {
-    std::fs::read_to_string(path).map_err(|e| input_error(path, e.to_string()))
+    derating::text_file::read_text(path).map_err(|e| input_error(path, e))
 }
 
 /// Line and column (1-based) of a byte offset, for messages like a compiler's.

@@ -44,6 +44,9 @@ pub struct VehicleFmu {
     last_plan: Cell<Option<(f64, f64, StepPlan)>>,
 }
 
+/// The largest track file the FMU reads \[bytes\].
+const MAX_TRACK_FILE_BYTES: u64 = 64 << 20;
+
 fn load_track(file: &str, resources: Option<&Path>) -> Result<Track, String> {
     if file.is_empty() {
         return Ok(Track::default_circuit());
@@ -54,6 +57,12 @@ fn load_track(file: &str, resources: Option<&Path>) -> Result<Track, String> {
     } else {
         resources.ok_or_else(|| format!("track_file `{file}` is relative but the FMU got no resource location"))?.join(path)
     };
+    // A regular file of at most 64 MiB (as the importer's text files): a device or a FIFO
+    // would fill the memory or block the importer's thread for ever.
+    let meta = std::fs::metadata(&path).map_err(|e| format!("track_file {}: {e}", path.display()))?;
+    if !meta.is_file() || meta.len() > MAX_TRACK_FILE_BYTES {
+        return Err(format!("track_file {}: not a regular file of at most {MAX_TRACK_FILE_BYTES} bytes", path.display()));
+    }
     let text = std::fs::read_to_string(&path).map_err(|e| format!("track_file {}: {e}", path.display()))?;
     Track::from_file_text(&path.to_string_lossy(), &text).map_err(|e| format!("track_file {}: {e}", path.display()))
 }
