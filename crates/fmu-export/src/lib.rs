@@ -34,3 +34,39 @@ const fn build_marker() -> [u8; 36] {
     }
     out
 }
+
+/// The fingerprint's computation, as build.rs runs it (tested here).
+#[cfg(test)]
+mod fingerprint_of;
+
+#[cfg(test)]
+mod fingerprint_tests {
+    use super::fingerprint_of::{fingerprint, FINGERPRINTED};
+    use std::path::Path;
+
+    fn copy(from: &Path, to: &Path) {
+        if from.is_file() {
+            std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+            std::fs::copy(from, to).unwrap();
+            return;
+        }
+        for entry in std::fs::read_dir(from).unwrap().flatten() {
+            copy(&entry.path(), &to.join(entry.file_name()));
+        }
+    }
+
+    /// The same sources in another folder give the same fingerprint (an export from a second
+    /// checkout of one commit was refused as stale), and a changed source another.
+    #[test]
+    fn the_fingerprint_depends_on_the_sources_not_their_folder() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().parent().unwrap();
+        let elsewhere = tempfile::tempdir().unwrap();
+        for dir in FINGERPRINTED {
+            copy(&root.join(dir), &elsewhere.path().join(dir));
+        }
+        assert_eq!(fingerprint(root), fingerprint(elsewhere.path()));
+        assert_eq!(fingerprint(root), crate::FINGERPRINT);
+        std::fs::write(elsewhere.path().join("assets/lap-system.toml"), "changed").unwrap();
+        assert_ne!(fingerprint(root), fingerprint(elsewhere.path()));
+    }
+}
