@@ -7,6 +7,7 @@ while Rust runs, so Python threads run in parallel.
 """
 
 import json
+import math
 import os
 from pathlib import Path
 
@@ -22,7 +23,44 @@ def _params_json(params):
         return None
     if not isinstance(params, dict):
         raise ValueError("params must be a dict of dicts, as `derating params` prints them")
+
+    def check(node, path):
+        for key, value in node.items():
+            name = f"{path}.{key}" if path else str(key)
+            if isinstance(value, dict):
+                check(value, name)
+            elif isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"parameter `{name}` must be a finite number, got {value}")
+
+    check(params, "")
     return json.dumps(params)
+
+
+def _count(name, value, low, high):
+    """An integer argument in [low, high], or ValueError naming it (not OverflowError)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if not low <= value <= high:
+        raise ValueError(f"{name} must lie in [{low}, {high}], got {value}")
+    return value
+
+
+def _number(name, value):
+    """A finite float argument, or ValueError naming it (10**400 is no float)."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return number
+
+
+def _threads(threads):
+    """Worker threads: at most a few per core (20,000 threads hung the machine)."""
+    if threads is None:
+        return None
+    return _count("threads", threads, 1, 4 * (os.cpu_count() or 1))
 
 
 def _frame(columns):
@@ -45,6 +83,9 @@ def simulate(params=None, track=None, laps=5, strategy="both", dt=0.01, record_e
     file). Returns {"summaries": {strategy: summary dict}, "series": {strategy: columns}},
     the summaries as `derating simulate --json` prints them, the series one NumPy array per
     column (a pandas DataFrame if pandas is installed)."""
+    laps = _count("laps", laps, 1, 1000)
+    record_every = _count("record_every", record_every, 0, 2**31 - 1)
+    dt = _number("dt", dt)
     out = json.loads(_native.simulate(_params_json(params), None if track is None else str(track), laps, strategy, dt, record_every))
     series = {}
     for name, rows in out["series"].items():
@@ -61,13 +102,17 @@ def study(cases, params=None, threads=None):
     controller, as an ECU's calibration would be. `threads`: worker threads (all cores if None). An aged motor (r12_factor,
     c2_factor) changes the plant only: the controller keeps the parameters it was given."""
     cases = [{k: (str(v) if k == "track" and v is not None else v) for k, v in dict(c).items()} for c in cases]
-    return json.loads(_native.study(json.dumps(cases), _params_json(params), threads))
+    for i, case in enumerate(cases):
+        if "laps" in case:
+            _count(f"case {i}: laps", case["laps"], 1, 1000)
+    return json.loads(_native.study(json.dumps(cases), _params_json(params), _threads(threads)))
 
 
 def run_system(path, stop_time, step, record=None, fmu_dir=None):
     """The Rust master on a system file (TOML), an .ssd or an .ssp: {"time": array,
     "component.variable": array, ...} and, if the run ended early, "stopped": the reason."""
-    out = json.loads(_native.run_system(str(path), float(stop_time), float(step), record, None if fmu_dir is None else str(fmu_dir)))
+    stop_time, step = _number("stop_time", stop_time), _number("step", step)
+    out = json.loads(_native.run_system(str(path), stop_time, step, record, None if fmu_dir is None else str(fmu_dir)))
     rows = np.array(out["rows"], dtype=float).reshape(-1, len(out["header"]))
     result = {name: rows[:, i] for i, name in enumerate(out["header"])}
     if out["stopped"]:
@@ -91,6 +136,8 @@ def export(out, binary=None):
     repository this package was installed from). A library built from other sources than
     this package is refused."""
     binary = binary or os.environ.get("DERATING_FMU_BINARY") or _built_binary()
+    if out is None or not str(out):
+        raise ValueError("export needs the folder to write the FMUs into (out)")
     if not binary:
         raise ValueError("export needs the FMU library: pass binary= or set DERATING_FMU_BINARY (cargo build --release: target/release/libfmu_export.so)")
     Path(out).mkdir(parents=True, exist_ok=True)

@@ -157,3 +157,25 @@ def test_export_writes_the_fmus_and_the_ssp_that_fmpy_validates(tmp_path):
     assert names == ["DeratingController.fmu", "LapSystem.ssp", "MotorThermal.fmu", "Vehicle.fmu"]
     for fmu in ("MotorThermal", "DeratingController", "Vehicle"):
         assert validate_fmu(str(tmp_path / f"{fmu}.fmu")) == []
+
+
+@pytest.mark.parametrize(
+    "call, names",
+    [
+        (lambda: derating.simulate(laps=-1), "laps"),
+        (lambda: derating.simulate(laps=2**70), "laps"),
+        (lambda: derating.simulate(record_every=-1), "record_every"),
+        (lambda: derating.simulate(dt=10**400), "dt"),
+        (lambda: derating.study([{"laps": 1}], threads=-1), "threads"),
+        (lambda: derating.study([{"laps": 1}], threads=20000), "threads"),
+        (lambda: derating.study([{"laps": -3}]), "laps"),
+        (lambda: derating.run_system("x.toml", 10**400, 0.01), "stop_time"),
+        (lambda: derating.simulate(params={"plp": {"critical_c": float("nan")}}), "plp.critical_c"),
+        (lambda: derating.export(None), "folder"),
+    ],
+)
+def test_bad_arguments_raise_value_errors_that_name_them(call, names):
+    """Issue 20: OverflowError, a hang on 20,000 threads and a message naming no field were
+    what these gave."""
+    with pytest.raises(ValueError, match=names):
+        call()
