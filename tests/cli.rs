@@ -239,3 +239,15 @@ fn devices_as_parameter_or_track_files_are_refused_at_once() {
         assert!(stderr.contains("not a regular file"), "{args:?}: {stderr}");
     }
 }
+
+/// A run whose series would not fit the memory is refused before it starts, with the figure
+/// (1000 laps at 0.1 ms, both within their ranges, once aborted allocating 160 GB).
+#[test]
+fn a_series_too_large_for_memory_is_refused_with_its_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = ["simulate", "--laps", "1000", "--dt", "0.0001", "--in-process", "--no-plots", "--out", dir.path().to_str().unwrap()];
+    let output = derating().args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("rows, more than 2e7"), "{stderr}");
+}

@@ -99,6 +99,7 @@ fn simulate(
     params.sim.dt = dt;
     params.validate().map_err(value_error)?;
     let track = track_from(track)?;
+    fmu_core::sim::check_series_size(&params, &track, record_every).map_err(value_error)?;
     let strategies = strategies_from(strategy)?;
     let text = py.detach(move || {
         let results: Vec<_> = strategies

@@ -31,6 +31,9 @@ pub fn load(args: &LapArgs) -> Result<(Params, Track)> {
     }
     params.validate().map_err(|e| files::InputError { path: "command line".into(), message: e.to_string() })?;
     let track = files::load_track(args.track.as_deref())?;
+    // Every command on laps records the series (one row a step).
+    fmu_core::sim::check_series_size(&params, &track, 1)
+        .map_err(|e| files::InputError { path: "command line".into(), message: e.to_string() })?;
     Ok((params, track))
 }
 

@@ -172,6 +172,7 @@ def test_export_writes_the_fmus_and_the_ssp_that_fmpy_validates(tmp_path):
         (lambda: derating.run_system("x.toml", 10**400, 0.01), "stop_time"),
         (lambda: derating.simulate(params={"plp": {"critical_c": float("nan")}}), "plp.critical_c"),
         (lambda: derating.export(None), "folder"),
+        (lambda: derating.simulate(laps=1000, dt=1e-4), "rows"),
     ],
 )
 def test_bad_arguments_raise_value_errors_that_name_them(call, names):

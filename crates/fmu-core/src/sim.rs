@@ -181,6 +181,32 @@ pub fn step_record(row: &Sample, dt: f64, distance_end_m: f64) -> StepRecord {
     }
 }
 
+/// The most rows a lap run's time series may keep (at 184 bytes a row, about 3.7 GB: 1000
+/// laps of the handling circuit at 10 ms still fit).
+pub const MAX_SERIES_ROWS: f64 = 2e7;
+
+/// Refuses, before it starts, a run whose series would keep more than `MAX_SERIES_ROWS`
+/// rows: `laps` of about 1.2 times the profile car's lap time (a derating car is slower)
+/// at `dt`, every `record_every`-th step (0 keeps none). The message says the figure and
+/// what to change (1000 laps at 0.1 ms once tried to allocate 160 GB).
+pub fn check_series_size(params: &Params, track: &Track, record_every: usize) -> Result<(), crate::Error> {
+    if record_every == 0 {
+        return Ok(());
+    }
+    let profile = crate::profile::SpeedProfile::new(track, &params.profile, &params.vehicle);
+    let rows = 1.2 * profile.lap_time() * params.sim.laps as f64 / params.sim.dt / record_every as f64;
+    if rows > MAX_SERIES_ROWS {
+        return Err(crate::Error::InvalidParameter {
+            name: "sim.laps".into(),
+            reason: format!(
+                "with sim.dt = {} s this run would record about {rows:.2e} rows, more than {MAX_SERIES_ROWS:e}: fewer laps, a larger step or recording every n-th step",
+                params.sim.dt
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// Longest a run may take before it is called incomplete: ten times the profile car's laps.
 pub fn time_limit_s(vehicle: &Vehicle, laps: u32) -> f64 {
     10.0 * vehicle.profile().lap_time() * laps as f64
