@@ -17,6 +17,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
 use crate::fsm::{Function, State};
+use std::cell::UnsafeCell;
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use crate::instance::{FmiError, FmiResult, Instance, LogSink, Snapshot, Status};
 use crate::models::{ModelKind, TypeCode};
 
@@ -25,6 +28,7 @@ pub use fmi2::{Boolean as FmiBoolean, CallbackFunctions, Component, FmuState, Va
 
 /// The importer's logger. The importer owns the environment pointer and calls an instance
 /// from one thread at a time, so handing the sink to that thread is sound.
+#[derive(Clone)]
 struct CallbackSink {
     logger: Option<LoggerFn>,
     environment: *mut c_void,
@@ -48,6 +52,25 @@ impl LogSink for CallbackSink {
             // SAFETY: the importer gave us this logger with its environment for exactly this.
             unsafe { logger(self.environment, self.instance_name.as_ptr(), status as c_int, category.as_ptr(), message.as_ptr()) };
         }
+    }
+}
+
+/// What an fmi2Component points to: the instance behind a flag that one call at a time
+/// holds. The standard forbids calling one instance from two threads at once, but a careless
+/// importer does it (and corrupted the heap): the second caller gets fmi2Error and a message
+/// through `alarm`, a copy of the importer's logger, instead of a second `&mut` to the handle.
+struct Guarded {
+    busy: AtomicBool,
+    alarm: CallbackSink,
+    handle: UnsafeCell<Handle>,
+}
+
+/// Gives the flag back when a call ends, however it ends.
+struct Release<'a>(&'a AtomicBool);
+
+impl Drop for Release<'_> {
+    fn drop(&mut self) {
+        self.0.store(false, Ordering::Release);
     }
 }
 
@@ -156,8 +179,18 @@ unsafe fn dispatch(c: Component, function: Function, body: impl FnOnce(&mut Hand
     if c.is_null() {
         return Status::Error as c_int;
     }
-    // SAFETY: non-null components come from fmi2Instantiate and stay valid until freed.
-    let handle = unsafe { &mut *(c as *mut Handle) };
+    // SAFETY: non-null components come from fmi2Instantiate and stay valid until freed; of
+    // the guard only shared references are made (its flag is atomic, its handle in a cell).
+    let guarded = unsafe { &*(c as *const Guarded) };
+    if guarded.busy.swap(true, Ordering::Acquire) {
+        let message = format!("{}: another call into this instance is running (from another thread): refused", function.name());
+        guarded.alarm.log(Status::Error, "logStatusError", &message);
+        return Status::Error as c_int;
+    }
+    let _release = Release(&guarded.busy);
+    // SAFETY: the flag is this call's until `_release` drops, so this is the only reference
+    // to the handle meanwhile.
+    let handle = unsafe { &mut *guarded.handle.get() };
     if !function.allowed_in(handle.instance.state) {
         let message = format!("{} is not allowed in state {:?}", function.name(), handle.instance.state);
         handle.instance.log(Status::Error, "logStatusError", &message);
@@ -330,8 +363,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
             }
             Err(_) => None,
         };
+        let alarm = sink.clone();
         let instance = Instance::new(registered, &name, resources, logging_on != 0, Box::new(sink));
-        Box::into_raw(Box::new(Handle { instance, strings: Vec::new(), states: StateTable::new() })) as Component
+        let handle = Handle { instance, strings: Vec::new(), states: StateTable::new() };
+        Box::into_raw(Box::new(Guarded { busy: AtomicBool::new(false), alarm, handle: UnsafeCell::new(handle) })) as Component
     });
     result.unwrap_or(std::ptr::null_mut())
 }
@@ -350,7 +385,7 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
     };
     if allowed {
         // SAFETY: the component came from Box::into_raw in fmi2Instantiate and is freed once.
-        drop(unsafe { Box::from_raw(c as *mut Handle) });
+        drop(unsafe { Box::from_raw(c as *mut Guarded) });
     }
 }
 

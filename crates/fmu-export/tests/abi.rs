@@ -465,3 +465,54 @@ fn a_deserialized_state_no_run_could_reach_is_refused() {
         assert_eq!(fmi2FreeFMUstate(fmu.c, &mut state), OK);
     }
 }
+
+/// Two threads calling one instance at once (the standard forbids it; a careless importer
+/// does it, and once corrupted the heap): the second caller of a moment gets fmi2Error, no
+/// call sees a torn state, and the instance goes on afterwards as if called in turn.
+#[test]
+fn two_threads_in_one_instance_get_an_error_not_a_corrupt_heap() {
+    let kind = ModelKind::MotorThermal;
+    let fmu = Fmu::new(kind);
+    fmu.initialize();
+    let torque = Fmu::vr(kind, "motor_torque");
+    let speed = Fmu::vr(kind, "motor_speed");
+    let temperature = Fmu::vr(kind, "end_winding_temperature");
+    assert_eq!(fmu.set(torque, 200.0), OK);
+    assert_eq!(fmu.set(speed, 600.0), OK);
+    struct Shared(Component);
+    // SAFETY: the pointer is only handed to the FMU's functions, which guard themselves.
+    unsafe impl Send for Shared {}
+    // SAFETY: as for Send: the threads share nothing but calls into the guarded instance.
+    unsafe impl Sync for Shared {}
+    let shared = Shared(fmu.c);
+    let refused = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for worker in 0..2 {
+            let (shared, refused) = (&shared, &refused);
+            scope.spawn(move || {
+                for k in 0..20_000 {
+                    let mut value = 0.0;
+                    // SAFETY: a live component; the buffers are this thread's, valid for the call.
+                    let status = unsafe {
+                        if (k + worker) % 2 == 0 {
+                            fmi2GetReal(shared.0, &temperature, 1, &mut value)
+                        } else {
+                            fmi2SetReal(shared.0, &speed, 1, &600.0)
+                        }
+                    };
+                    assert!(status == OK || status == ERROR, "{status}");
+                    if status == ERROR {
+                        refused.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    } else if (k + worker) % 2 == 0 {
+                        assert!(value.is_finite() && value > 300.0, "{value}");
+                    }
+                }
+            });
+        }
+    });
+    // In turn again, everything works (the refusals left no flag behind).
+    // SAFETY: a live component of the test.
+    assert_eq!(unsafe { fmi2DoStep(fmu.c, 0.0, 1.0, 1) }, OK);
+    assert!(fmu.get(temperature) > 338.15);
+    eprintln!("{} of 40,000 concurrent calls refused", refused.into_inner());
+}
