@@ -251,3 +251,19 @@ fn a_series_too_large_for_memory_is_refused_with_its_size() {
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("rows, more than 2e7"), "{stderr}");
 }
+
+/// Plant factors that take R12 or C2 out of their ranges are refused naming them (issue 20:
+/// 1e-300 printed an energy of NaN).
+#[test]
+fn plant_factors_beyond_the_parameter_ranges_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for factor in ["--r12-factor", "--c2-factor"] {
+        let output = derating().args(["study", "--laps", "1", factor, "1e-300", "--out", dir.path().to_str().unwrap()]).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{factor}: {stderr}");
+        assert!(
+            stderr.contains("aged plant") && stderr.contains(if factor == "--r12-factor" { "thermal.r12" } else { "thermal.c2" }),
+            "{stderr}"
+        );
+    }
+}
