@@ -267,3 +267,21 @@ fn plant_factors_beyond_the_parameter_ranges_are_refused() {
         );
     }
 }
+
+/// In-range but extreme parameters that drive the nodes out of the model's range stop the
+/// in-process run with an error naming it, as the MotorThermal FMU refuses such a step
+/// (issue 20: 2e64 degC was reported, exit 0).
+#[test]
+fn an_in_process_run_that_leaves_the_models_range_stops_with_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("extreme.toml");
+    std::fs::write(&params, "[motor]\nfield_weakening_current = 100000\ntorque_constant = 1e-4\n").unwrap();
+    let out = dir.path().join("out");
+    let args =
+        ["simulate", "--in-process", "--no-plots", "--laps", "1", "--params", params.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let output = derating().args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("left the model's range") && stderr.contains("end windings"), "{stderr}");
+    assert!(!out.join("summary.json").exists(), "no results from a run that left the model");
+}

@@ -110,12 +110,15 @@ fn simulate(
                 simulate_laps(&params, &track, &options, &mut |_| {})
             })
             .collect();
+        if let Some(why) = results.iter().find_map(|r| r.summary.stopped.as_ref().map(|w| format!("{}: {w}", r.summary.strategy))) {
+            return Err(why);
+        }
         let summaries: Vec<_> = results.iter().map(|r| &r.summary).collect();
         let series: serde_json::Map<String, serde_json::Value> =
             results.iter().map(|r| (r.summary.strategy.clone(), serde_json::to_value(&r.series).unwrap_or_default())).collect();
-        serde_json::to_string(&serde_json::json!({ "summaries": summaries, "series": series }))
+        serde_json::to_string(&serde_json::json!({ "summaries": summaries, "series": series })).map_err(|e| e.to_string())
     });
-    text.map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    text.map_err(PyRuntimeError::new_err)
 }
 
 /// One study case as Python gives it.

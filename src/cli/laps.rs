@@ -97,6 +97,9 @@ pub fn simulate_command(
         };
         bar.finish_and_clear();
         let name = strategy.name();
+        if let Some(why) = &result.summary.stopped {
+            anyhow::bail!("{name}: {why}");
+        }
         report::write_series_csv(&written.join(format!("{name}.csv")), &result.series)?;
         if !no_plots {
             // Lap ends: the cumulative lap times.

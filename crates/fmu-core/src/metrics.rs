@@ -66,6 +66,10 @@ pub struct Summary {
     pub time_safety_limiting_s: f64,
     /// False if the run stopped at its time limit before finishing its laps.
     pub completed: bool,
+    /// Why the run stopped before its laps, if the model left its range (see
+    /// `thermal::MAX_TEMPERATURE_C`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<String>,
 }
 
 /// Start-line crossings of a closed lap, interpolated linearly in distance inside a step.
@@ -227,6 +231,7 @@ impl MetricsRecorder {
             time_above_warning_s: self.above_warning_s,
             time_safety_limiting_s: self.safety_limiting_s,
             completed,
+            stopped: None,
         }
     }
 }

@@ -274,9 +274,21 @@ pub fn simulate(params: &Params, track: &Track, options: &RunOptions, progress: 
     let mut system = LapSystem::new(params, track, options);
     let limit = time_limit_s(&system.vehicle, params.sim.laps);
     let mut recorder = LapRecorder::new(params, system.vehicle.lap_length(), limit, options.record_every, progress);
+    let mut stopped = None;
     while recorder.running(system.time()) {
         let row = system.step();
         recorder.record(row, system.vehicle.state().distance);
+        // The rule the MotorThermal FMU applies to a step: a run that leaves the model's
+        // range stops there and says so (it once reported 2e64 degC and exit 0).
+        if let Some(why) = system.motor.temps.out_of_range() {
+            stopped = Some(format!("stopped at t = {} s: {why}", system.time()));
+            break;
+        }
     }
-    recorder.finish(options.strategy, &system.motor.temps)
+    let mut result = recorder.finish(options.strategy, &system.motor.temps);
+    if stopped.is_some() {
+        result.summary.completed = false;
+        result.summary.stopped = stopped;
+    }
+    result
 }

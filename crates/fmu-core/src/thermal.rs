@@ -189,6 +189,23 @@ fn losses_vector(l: &NodeLosses) -> Vector3<f64> {
     Vector3::new(l.end_winding, l.stator, l.rotor)
 }
 
+/// Temperatures a lumped network of a motor can mean (copper melts at 1085 degC): a run
+/// whose nodes leave them has left the model, in-process or through the FMU alike \[degC\].
+pub const MAX_TEMPERATURE_C: f64 = 1e4;
+
+impl NodeTemps {
+    /// Why these temperatures are outside the model's range, if they are.
+    pub fn out_of_range(&self) -> Option<String> {
+        let all = [self.end_winding_c, self.stator_c, self.rotor_c];
+        (!all.iter().all(|t| t.is_finite() && t.abs() < MAX_TEMPERATURE_C)).then(|| {
+            format!(
+                "the node temperatures left the model's range (|T| < {MAX_TEMPERATURE_C:e} degC): end windings {:e}, stator {:e}, rotor {:e} degC",
+                self.end_winding_c, self.stator_c, self.rotor_c
+            )
+        })
+    }
+}
+
 /// The motor as a thermal component: loss model + network + node temperatures, and the
 /// end-winding sensor a car reads them through.
 #[derive(Debug, Clone)]

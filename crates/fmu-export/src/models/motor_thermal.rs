@@ -13,8 +13,7 @@ use super::{declare_variables, FmuModel, Values};
 use crate::spec::{core_parameters, Conversion, ModelSpec, Variable};
 
 const K: Conversion = Conversion::CelsiusToKelvin;
-/// Temperatures a lumped network of a motor can mean (copper melts at 1085 degC).
-const MAX_TEMPERATURE_C: f64 = 1e4;
+use fmu_core::thermal::MAX_TEMPERATURE_C;
 const OPERATING_POINT: &[&str] = &["motor_torque", "motor_speed"];
 
 declare_variables!(V {
