@@ -70,6 +70,8 @@ impl Values {
     }
 
     /// The core's parameter tree: defaults overwritten by every parameter the FMU exposes.
+    /// A value that is a bound of its range in the FMU's unit is that bound in the core's (the
+    /// degC/K and rpm/rad/s round trip is not exact in f64: 1000 degC came back 1e-13 above).
     pub fn params(&self, spec: &ModelSpec) -> Result<Params, String> {
         let mut tree = serde_json::to_value(Params::default()).map_err(|e| e.to_string())?;
         for (i, v) in spec.variables.iter().enumerate() {
@@ -79,13 +81,20 @@ impl Values {
             *leaf = match v.kind {
                 Kind::Boolean => serde_json::Value::Bool(value != 0.0),
                 Kind::Integer => serde_json::Value::from(value as i64),
-                _ => serde_json::Value::from(conversion.to_core(value)),
+                _ => serde_json::Value::from(at_bound(path, conversion.to_core(value))),
             };
         }
         let params: Params = serde_json::from_value(tree).map_err(|e| e.to_string())?;
         params.validate().map_err(|e| e.to_string())?;
         Ok(params)
     }
+}
+
+/// `value` (in the core's unit), snapped onto its parameter's bound where it lies within the
+/// rounding of a unit conversion of it.
+fn at_bound(path: &str, value: f64) -> f64 {
+    let Some(info) = fmu_core::params::parameter_info(path) else { return value };
+    [info.min, info.max].into_iter().find(|&bound| (value - bound).abs() <= 1e-12 * bound.abs().max(1.0)).unwrap_or(value)
 }
 
 /// Outputs are computed in two groups, each only when read after something it depends on
@@ -276,6 +285,38 @@ impl ModelKind {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A parameter at a bound of its declared range (in the FMU's unit) is in range for the
+    /// core too (issue 20: `basic.end` at 1273.15 K came back as 1000.0000000000001 degC and
+    /// was refused); the motor's inputs take every speed and torque an in-range motor has.
+    #[test]
+    fn parameters_at_their_declared_bounds_are_accepted_and_ranges_agree() {
+        for kind in ModelKind::ALL {
+            let spec = &kind.registered().spec;
+            for (i, v) in spec.variables.iter().enumerate() {
+                let Some((path, _)) = v.core_path else { continue };
+                for bound in [v.min, v.max].into_iter().flatten() {
+                    let mut values = Values::start(spec);
+                    values.numbers[i] = bound;
+                    if let Err(e) = values.params(spec) {
+                        // Bounds that break a rule between parameters (an end below its start)
+                        // are refused for that rule, never for the bound itself.
+                        assert!(!e.contains(&format!("`{path}` must lie in")), "{path} at {bound}: {e}");
+                    }
+                }
+            }
+        }
+        let speed = spec_variable(ModelKind::MotorThermal, "motor_speed");
+        let fastest = fmu_core::params::rpm_to_rad_s(fmu_core::params::parameter_info("motor.max_speed_rpm").unwrap().max);
+        assert!(speed.max.unwrap() >= fastest * (1.0 - 1e-15) && speed.min.unwrap() <= -fastest * (1.0 - 1e-15));
+        let torque = spec_variable(ModelKind::MotorThermal, "motor_torque");
+        assert!(torque.max.unwrap() >= fmu_core::params::parameter_info("motor.max_torque").unwrap().max);
+    }
+
+    fn spec_variable(kind: ModelKind, name: &str) -> crate::spec::Variable {
+        let spec = &kind.registered().spec;
+        spec.variables[spec.index_of(name).unwrap()].clone()
+    }
 
     /// Each output group writes exactly its outputs, so lazy refreshing can never serve a
     /// value that was not computed.

@@ -15,10 +15,14 @@ use crate::spec::{core_parameters, Conversion, ModelSpec, Variable};
 const K: Conversion = Conversion::CelsiusToKelvin;
 use fmu_core::thermal::MAX_TEMPERATURE_C;
 const OPERATING_POINT: &[&str] = &["motor_torque", "motor_speed"];
+/// The inputs' ranges are the largest motor's the parameters allow (`motor.max_torque` and
+/// `motor.max_speed_rpm` at their maxima), so that no in-range motor drives them past theirs.
+const MAX_TORQUE_NM: f64 = 1e5;
+const MAX_SPEED_RAD_S: f64 = 1e6 * std::f64::consts::PI / 30.0;
 
 declare_variables!(V {
-    MotorTorque => Variable::input("motor_torque", "N.m", 0.0, "Motor torque").with_min(-1e5).with_max(1e5),
-    MotorSpeed => Variable::input("motor_speed", "rad/s", 0.0, "Motor speed").with_min(-1e5).with_max(1e5),
+    MotorTorque => Variable::input("motor_torque", "N.m", 0.0, "Motor torque").with_min(-MAX_TORQUE_NM).with_max(MAX_TORQUE_NM),
+    MotorSpeed => Variable::input("motor_speed", "rad/s", 0.0, "Motor speed").with_min(-MAX_SPEED_RAD_S).with_max(MAX_SPEED_RAD_S),
     CoolantInlet => Variable::input("coolant_inlet_temperature", "K", K.to_fmu(65.0), "Coolant inlet temperature").with_min(0.0),
     EndWinding => Variable::output("end_winding_temperature", "K", &[], "End-winding temperature (true)"),
     EndWindingSensor => Variable::output("end_winding_sensor_temperature", "K", &[], "What the end-winding sensor reads: the true temperature through a first-order lag, with seeded Gaussian noise (sensor.* parameters)"),
