@@ -580,3 +580,28 @@ fn ssd_references_outside_the_system_are_refused() {
         assert!(error.contains(&format!("the reference `{reference}`")), "{to}: {error}");
     }
 }
+
+/// One FMU file in several components is unpacked and loaded once (a small .ssp naming a
+/// 2 GiB FMU in 300 components once wrote 6 GB); each component keeps an instance of its
+/// own, and they run apart.
+#[test]
+fn one_fmu_file_in_many_components_is_unpacked_once() {
+    let fmus = exported_fmus();
+    let mut text = String::new();
+    for i in 0..5 {
+        text += &format!(
+            "[[components]]\nname = \"m{i}\"\nfmu = \"MotorThermal.fmu\"\nstart = {{ motor_torque = {}.0, motor_speed = 600.0 }}\n",
+            50 * i
+        );
+    }
+    let file = SystemFile::parse(&text).unwrap();
+    let mut system = System::new(&file, fmus.path(), 0.5, 0.0, memory_log()).unwrap();
+    let first = std::sync::Arc::as_ptr(system.component("m0").unwrap().fmu());
+    for i in 1..5 {
+        assert!(std::ptr::eq(first, std::sync::Arc::as_ptr(system.component(&format!("m{i}")).unwrap().fmu())), "m{i}");
+    }
+    let ports: Vec<String> = (0..5).map(|i| format!("m{i}.end_winding_temperature")).collect();
+    let rows = system.run(30.0, &ports, 60).unwrap().rows;
+    let last = rows.last().unwrap();
+    assert!(last[1..].windows(2).all(|w| w[0] < w[1]), "more torque, hotter windings, each instance its own: {last:?}");
+}

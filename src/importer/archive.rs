@@ -9,7 +9,7 @@ use model_description::ModelDescription;
 use super::{fail, Result};
 
 /// Refuses archives that would unpack to more than this (zip bombs).
-const MAX_UNPACKED_BYTES: u64 = 2 << 30;
+pub(super) const MAX_UNPACKED_BYTES: u64 = 2 << 30;
 const MAX_ENTRIES: usize = 100_000;
 
 /// An opened .fmu whose every entry was checked before anything is read or written: none
@@ -20,6 +20,8 @@ pub(super) struct Archive<'a> {
     zip: zip::ZipArchive<std::fs::File>,
     /// (index, path inside the FMU, is a folder) of every entry.
     entries: Vec<(usize, PathBuf, bool)>,
+    /// What the entries unpack to, as their headers declare (checked again while writing).
+    unpacked_bytes: u64,
 }
 
 /// An entry's name for messages (zip decodes names, and a name may not decode).
@@ -52,7 +54,11 @@ impl<'a> Archive<'a> {
             }
             entries.push((i, relative, entry.is_dir()));
         }
-        Ok(Self { path, zip, entries })
+        Ok(Self { path, zip, entries, unpacked_bytes: total })
+    }
+
+    pub(super) fn unpacked_bytes(&self) -> u64 {
+        self.unpacked_bytes
     }
 
     /// The index of the file entry at `relative`.

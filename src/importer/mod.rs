@@ -53,7 +53,16 @@ pub struct Fmu {
     directory: tempfile::TempDir,
 }
 
+/// What all FMUs of one system may unpack to together \[bytes\]: a small .ssp naming one
+/// large FMU in many components once wrote 6 GB to the temporary folder.
+pub const MAX_SYSTEM_UNPACKED_BYTES: u64 = 2 * archive::MAX_UNPACKED_BYTES;
+
 impl Fmu {
+    /// What the FMU at `path` unpacks to, from its archive's headers, without unpacking it.
+    pub fn unpacked_size(path: &Path) -> Result<u64> {
+        Ok(Archive::open(path)?.unpacked_bytes())
+    }
+
     /// Unpacks the FMU into a temporary folder of its own and loads its binary. Every FMU
     /// loaded is a library of its own (one `dlopen` of its own copy), also the same archive
     /// twice.

@@ -221,20 +221,37 @@ impl System {
         }
         file.check()?;
         let mut components = Vec::new();
-        let mut loaded: Vec<(PathBuf, bool)> = Vec::new();
+        // One FMU file used by several components is unpacked and loaded once, its instances
+        // apart (FMI 2.0 lets one library hold many); what the system unpacks is bounded.
+        let mut loaded: Vec<(PathBuf, Arc<Fmu>)> = Vec::new();
+        let mut unpacked = 0u64;
         for def in &file.components {
             let path = base.join(&def.fmu);
-            let fmu = Fmu::load(&path)?;
-            // The same archive twice is two libraries; one that may be instantiated only once
-            // per process is refused the second time, as the standard asks.
             let canonical = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
-            if loaded.iter().any(|(p, once)| *once && *p == canonical) {
-                return Err(MasterError::System(format!(
-                    "{}: the FMU can be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess) and is in the system twice",
-                    path.display()
-                )));
-            }
-            loaded.push((canonical, fmu.once_per_process()));
+            let fmu = match loaded.iter().find(|(p, _)| *p == canonical) {
+                // One that may be instantiated only once per process is refused the second
+                // time, as the standard asks.
+                Some((_, fmu)) if fmu.once_per_process() => {
+                    return Err(MasterError::System(format!(
+                        "{}: the FMU can be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess) and is in the system twice",
+                        path.display()
+                    )))
+                }
+                Some((_, fmu)) => fmu.clone(),
+                None => {
+                    unpacked = unpacked.saturating_add(Fmu::unpacked_size(&path)?);
+                    if unpacked > crate::importer::MAX_SYSTEM_UNPACKED_BYTES {
+                        return Err(MasterError::TooLarge(format!(
+                            "{}: the system's FMUs would unpack to more than {} bytes together",
+                            path.display(),
+                            crate::importer::MAX_SYSTEM_UNPACKED_BYTES
+                        )));
+                    }
+                    let fmu = Fmu::load(&path)?;
+                    loaded.push((canonical, fmu.clone()));
+                    fmu
+                }
+            };
             let mut instance = Instance::new(&fmu, &def.name, false, log.clone())?;
             instance.setup_experiment(start_time, None)?;
             for (name, value) in def.start.iter().map(|(n, v)| (n.clone(), v.clone())).chain(starts(&def.name, &fmu)?) {
