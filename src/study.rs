@@ -203,16 +203,44 @@ pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase) -> S
 /// Runs the cases in parallel; rows come back in the cases' order. `progress` is told the
 /// number of finished cases after each one (from any thread).
 pub fn run_study(params: &Params, cases: &[StudyCase], progress: &(dyn Fn(usize) + Sync)) -> Vec<StudyRow> {
+    run_study_until(params, cases, progress, &|| false).expect("never stopped")
+}
+
+/// As `run_study`, but a case not started once `stop` says so is skipped, and then None is
+/// returned: an interrupted study ends within one case's time (it once ran every queued case
+/// first, 12 s after Ctrl-C).
+pub fn run_study_until(
+    params: &Params,
+    cases: &[StudyCase],
+    progress: &(dyn Fn(usize) + Sync),
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Option<Vec<StudyRow>> {
     let tables = Arc::new(PlpTables::generate(params));
     let done = AtomicUsize::new(0);
-    cases
+    let rows: Vec<Option<StudyRow>> = cases
         .par_iter()
         .map(|case| {
+            if stop() {
+                return None;
+            }
             let row = run_case(params, &tables, case);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);
-            row
+            Some(row)
         })
-        .collect()
+        .collect();
+    rows.into_iter().collect()
+}
+
+/// The most cases a study runs unless asked for more (`derating study --max-cases`): a
+/// 1000 x 1000 grid (2e6 runs, about 20 hours) once started without a word.
+pub const DEFAULT_MAX_CASES: usize = 10_000;
+
+/// A rough wall-time estimate of a study \[s\]: about 3 ms a lap of a few kilometres at 10 ms
+/// steps on one core of this project's 2-core machine, scaled by step and circuit length.
+pub fn estimate_s(cases: &[StudyCase], params: &Params, threads: usize) -> f64 {
+    let lap_s: f64 =
+        cases.iter().map(|c| 3e-3 * f64::from(c.laps) * (c.track.length() / 3000.0) * (0.01 / c.dt_s.unwrap_or(params.sim.dt))).sum();
+    lap_s / threads.max(1) as f64
 }
 
 /// How many cases break each promise of the controller (docs/controller.md): the true end

@@ -285,3 +285,26 @@ fn an_in_process_run_that_leaves_the_models_range_stops_with_an_error() {
     assert!(stderr.contains("left the model's range") && stderr.contains("end windings"), "{stderr}");
     assert!(!out.join("summary.json").exists(), "no results from a run that left the model");
 }
+
+/// A grid above the case limit is refused with its count and an estimate of its time, unless
+/// `--max-cases` raises the limit.
+#[test]
+fn a_study_above_the_case_limit_is_refused_with_its_size() {
+    let coolants: Vec<String> = (0..200).map(|i| format!("{}", 40.0 + 0.25 * f64::from(i))).collect();
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "study",
+        "--laps",
+        "1",
+        "--coolant",
+        &coolants.join(","),
+        "--r12-factor",
+        &coolants[..60].iter().map(|_| "1").collect::<Vec<_>>().join(","),
+        "--out",
+        dir.path().to_str().unwrap(),
+    ];
+    let output = derating().args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("24000 cases (about") && stderr.contains("--max-cases 10000"), "{stderr}");
+}

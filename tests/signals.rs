@@ -166,3 +166,26 @@ fn what_a_killed_run_left_in_tmpdir_is_removed_by_the_next_run() {
     assert!(derating(tmp.path()).arg("params").status().unwrap().success());
     assert_eq!(entries(tmp.path()), Vec::<String>::new(), "the next run removed them");
 }
+
+/// An interrupted study skips the cases it has not started (it once ran every queued case
+/// first, 12 s after Ctrl-C, and a SIGTERM did not stop a 20-hour grid): exit 130 well
+/// within the time its queue would take (5 s here against about 12 s).
+#[test]
+fn an_interrupted_study_stops_without_running_its_queue() {
+    let tmp = tempfile::tempdir().unwrap();
+    let coolants: Vec<String> = (0..400).map(|i| format!("{}", 40.0 + 0.1 * f64::from(i))).collect();
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        let out = tmp.path().join("study");
+        let child = derating(tmp.path())
+            .args(["study", "--laps", "10", "--coolant", &coolants.join(","), "--out", out.to_str().unwrap()])
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(1500));
+        signal(&child, sig);
+        let sent = Instant::now();
+        let (code, stderr) = finish(child);
+        assert_eq!(code, Some(130), "{stderr}");
+        assert!(sent.elapsed() < Duration::from_secs(5), "{:?} after the signal", sent.elapsed());
+        assert!(!out.join("study.csv").exists(), "an interrupted study writes no results");
+    }
+}

@@ -145,6 +145,10 @@ pub enum Command {
         /// Communication steps [s] (default: the parameters' sim.dt).
         #[arg(long, value_delimiter = ',')]
         dt: Vec<f64>,
+        /// The most cases to run: a larger grid is refused (with its case count and an
+        /// estimate of its time) unless this is raised.
+        #[arg(long, default_value_t = derating::study::DEFAULT_MAX_CASES)]
+        max_cases: usize,
         #[arg(long, value_enum, default_value = "both")]
         strategy: StrategyChoice,
         /// Parameter file (TOML or JSON) of the controller and the nominal motor.

@@ -83,7 +83,21 @@ fn run(session: &Session, cli: Cli) -> Result<()> {
         Command::Optimize { laps, population, generations, seed, tracks, out } => {
             optimize::optimize_command(session, &laps, &tracks, population, generations, seed, &out)
         }
-        Command::Study { tracks, laps, coolant, r12_factor, c2_factor, sensor_noise, sensor_lag, dt, strategy, params, out, json } => {
+        Command::Study {
+            tracks,
+            laps,
+            coolant,
+            r12_factor,
+            c2_factor,
+            sensor_noise,
+            sensor_lag,
+            dt,
+            max_cases,
+            strategy,
+            params,
+            out,
+            json,
+        } => {
             let grid = derating::study::Grid {
                 coolants_c: &coolant,
                 r12_factors: &r12_factor,
@@ -93,7 +107,7 @@ fn run(session: &Session, cli: Cli) -> Result<()> {
                 dt_s: &dt,
                 ..derating::study::Grid::new(&[], laps, &[])
             };
-            study::study_command(session, &tracks, strategy, grid, params.as_deref(), &out, json)
+            study::study_command(session, &tracks, strategy, grid, params.as_deref(), &out, json, max_cases)
         }
         Command::Params => session::emit(&toml::to_string_pretty(&fmu_core::Params::default())?),
     }

@@ -85,6 +85,11 @@ impl Bar {
         self.bar.set_length(length);
     }
 
+    /// Shows `position`, whatever the user asked (for work that stops on its own).
+    pub fn show_position(&self, position: u64) {
+        self.bar.set_position(position);
+    }
+
     /// Shows `position`, or unwinds with `Interrupted` if the user asked the run to stop.
     pub fn set_position(&self, position: u64) {
         if self.interrupt.is_raised() {

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use fmu_core::track::Track;
 
 use super::args::StrategyChoice;
-use super::session::{emit, Session};
+use super::session::{emit, tell, Session};
 use super::{files, plots, report};
 
 /// How far above a limit a temperature may go before the promise counts as broken \[K\].
@@ -24,6 +24,7 @@ pub fn study_command(
     params: Option<&Path>,
     out: &Path,
     json: bool,
+    max_cases: usize,
 ) -> Result<()> {
     let params = files::load_params(params)?;
     let tracks: Vec<Arc<Track>> = load_tracks(track_paths)?.into_iter().map(Arc::new).collect();
@@ -32,10 +33,31 @@ pub fn study_command(
     for case in &cases {
         case.check(&params).map_err(|message| files::InputError { path: "command line".into(), message })?;
     }
+    if cases.len() > max_cases {
+        return Err(files::InputError {
+            path: "command line".into(),
+            message: format!(
+                "{} cases (about {}) is more than --max-cases {max_cases}: raise it to run them",
+                cases.len(),
+                duration_words(derating::study::estimate_s(&cases, &params, rayon::current_num_threads()))
+            ),
+        }
+        .into());
+    }
+    if !json {
+        tell!(
+            "{} cases, about {}",
+            cases.len(),
+            duration_words(derating::study::estimate_s(&cases, &params, rayon::current_num_threads()))
+        );
+    }
     let bar = session.bar(json, "cases");
     bar.set_length(cases.len() as u64);
-    let rows = derating::study::run_study(&params, &cases, &|done| bar.set_position(done as u64));
+    let stop = || session.interrupt.is_raised();
+    let rows = derating::study::run_study_until(&params, &cases, &|done| bar.show_position(done as u64), &stop);
     bar.finish_and_clear();
+    // Cases not started when Ctrl-C came were skipped: the run ends as interrupted runs do.
+    let Some(rows) = rows else { std::panic::resume_unwind(Box::new(super::session::Interrupted)) };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     report::write_rows_csv(&out.join("study.csv"), &rows)?;
     plots::register_font();
@@ -47,6 +69,15 @@ pub fn study_command(
     emit(&report::study_table(&rows, params.plp.critical_c - 1.0))?;
     emit(&report::promise_breaks(&derating::study::promise_breaks(&rows, &params, PROMISE_TOLERANCE_K)))?;
     emit(&format!("\nresults in {}/\n", out.display()))
+}
+
+/// A duration as a person says it: seconds, minutes or hours.
+fn duration_words(seconds: f64) -> String {
+    match seconds {
+        s if s < 120.0 => format!("{s:.0} s"),
+        s if s < 7200.0 => format!("{:.0} min", s / 60.0),
+        s => format!("{:.1} h", s / 3600.0),
+    }
 }
 
 /// The tracks `--tracks` names, in order (a folder's files in name order).
