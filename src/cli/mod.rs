@@ -107,7 +107,8 @@ fn run(session: &Session, cli: Cli) -> Result<()> {
                 dt_s: &dt,
                 ..derating::study::Grid::new(&[], laps, &[])
             };
-            study::study_command(session, &tracks, strategy, grid, params.as_deref(), &out, json, max_cases)
+            let request = study::StudyRequest { track_paths: &tracks, strategy, params: params.as_deref(), out: &out, json, max_cases };
+            study::study_command(session, &request, grid)
         }
         Command::Params => session::emit(&toml::to_string_pretty(&fmu_core::Params::default())?),
     }

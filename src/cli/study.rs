@@ -14,18 +14,20 @@ use super::{files, plots, report};
 /// How far above a limit a temperature may go before the promise counts as broken \[K\].
 const PROMISE_TOLERANCE_K: f64 = 0.05;
 
-/// Runs `grid` (its tracks and strategies left empty) over the circuits `track_paths` name
-/// with the strategies `strategy` stands for.
-pub fn study_command(
-    session: &Session,
-    track_paths: &[PathBuf],
-    strategy: StrategyChoice,
-    grid: derating::study::Grid,
-    params: Option<&Path>,
-    out: &Path,
-    json: bool,
-    max_cases: usize,
-) -> Result<()> {
+/// What `derating study` is asked besides the grid's axes.
+pub struct StudyRequest<'a> {
+    pub track_paths: &'a [PathBuf],
+    pub strategy: StrategyChoice,
+    pub params: Option<&'a Path>,
+    pub out: &'a Path,
+    pub json: bool,
+    pub max_cases: usize,
+}
+
+/// Runs `grid` (its tracks and strategies left empty) over the circuits the request names
+/// with the strategies it stands for.
+pub fn study_command(session: &Session, request: &StudyRequest, grid: derating::study::Grid) -> Result<()> {
+    let StudyRequest { track_paths, strategy, params, out, json, max_cases } = *request;
     let params = files::load_params(params)?;
     let tracks: Vec<Arc<Track>> = load_tracks(track_paths)?.into_iter().map(Arc::new).collect();
     let strategies = strategy.strategies();
