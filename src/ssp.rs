@@ -391,6 +391,15 @@ pub struct OpenedSystem {
     _unpacked: Option<tempfile::TempDir>,
 }
 
+/// A system-file error named after the file it is in, once (it read "x.ssp: system file:
+/// x.ssp: system file: ..." when each layer added both).
+fn in_file(path: &Path) -> impl Fn(MasterError) -> MasterError + '_ {
+    move |e| match e {
+        MasterError::System(message) => MasterError::System(format!("{}: {message}", path.display())),
+        other => other,
+    }
+}
+
 /// Opens a system file by its extension: `.ssp`, `.ssd`, anything else as TOML.
 pub fn open_system(path: &Path) -> Result<OpenedSystem> {
     let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
@@ -403,19 +412,10 @@ pub fn open_system(path: &Path) -> Result<OpenedSystem> {
                 .tempdir()
                 .map_err(|e| bad(format!("cannot create a temporary folder: {e}")))?;
             crate::importer::unpack_archive(path, unpacked.path())?;
-            let file = read_ssd(&read(&unpacked.path().join("SystemStructure.ssd"))?, unpacked.path())
-                .map_err(|e| bad(format!("{}: {e}", path.display())))?;
+            let file = read_ssd(&read(&unpacked.path().join("SystemStructure.ssd"))?, unpacked.path()).map_err(in_file(path))?;
             Ok(OpenedSystem { file, base: unpacked.path().to_path_buf(), _unpacked: Some(unpacked) })
         }
-        Some("ssd") => Ok(OpenedSystem {
-            file: read_ssd(&read(path)?, &folder).map_err(|e| bad(format!("{}: {e}", path.display())))?,
-            base: folder,
-            _unpacked: None,
-        }),
-        _ => Ok(OpenedSystem {
-            file: SystemFile::parse(&read(path)?).map_err(|e| bad(format!("{}: {e}", path.display())))?,
-            base: folder,
-            _unpacked: None,
-        }),
+        Some("ssd") => Ok(OpenedSystem { file: read_ssd(&read(path)?, &folder).map_err(in_file(path))?, base: folder, _unpacked: None }),
+        _ => Ok(OpenedSystem { file: SystemFile::parse(&read(path)?).map_err(in_file(path))?, base: folder, _unpacked: None }),
     }
 }

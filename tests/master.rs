@@ -578,6 +578,7 @@ fn ssd_references_outside_the_system_are_refused() {
         let error = derating::ssp::open_system(&ssd_path).err().expect("refused").to_string();
         let reference = to.trim_start_matches("source=\"").trim_end_matches('"');
         assert!(error.contains(&format!("the reference `{reference}`")), "{to}: {error}");
+        assert_eq!(error.matches("system file:").count(), 1, "named once: {error}");
     }
 }
 

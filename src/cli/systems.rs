@@ -10,7 +10,6 @@ use anyhow::{Context, Result};
 use derating::master::{MasterError, System, SystemFile, LAP_SYSTEM_TOML};
 use derating::run_fmu::{run_fmu_into, CsvRows, RunFmuOptions};
 
-use super::files;
 use super::laps::export_fmus;
 use super::session::{log_target, say, tell, Session};
 
@@ -83,8 +82,7 @@ pub struct RunSystemArgs {
 }
 
 pub fn run_system_command(session: &Session, args: RunSystemArgs) -> Result<()> {
-    let opened =
-        derating::ssp::open_system(&args.system).map_err(|e| files::InputError { path: args.system.clone(), message: e.to_string() })?;
+    let opened = derating::ssp::open_system(&args.system)?;
     let base = args.fmus.unwrap_or_else(|| opened.base.clone());
     let mut master = System::new(&opened.file, &base, args.step.unwrap_or(1.0), 0.0, log_target(args.log.as_deref())?)?;
     master.set_interrupt(session.interrupt.clone());
