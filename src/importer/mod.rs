@@ -126,7 +126,9 @@ impl Fmu {
     }
 
     pub fn variable(&self, name: &str) -> Result<&ScalarVariable> {
-        self.description.variable(name).ok_or_else(|| ImportError { path: self.path.clone(), message: format!("no variable `{name}`") })
+        self.description
+            .variable(name)
+            .ok_or_else(|| ImportError { path: self.path.clone(), message: format!("no variable `{}`", crate::ssp::clip(name)) })
     }
 
     pub fn outputs(&self) -> impl Iterator<Item = &ScalarVariable> {

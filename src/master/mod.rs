@@ -194,9 +194,13 @@ pub struct System {
 
 /// (component index, variable name) of `component.variable`.
 fn split_port<'a>(port: &'a str, names: &[String]) -> Result<(usize, &'a str)> {
-    let (component, variable) = port.split_once('.').ok_or_else(|| MasterError::System(format!("`{port}` is not `component.variable`")))?;
-    let index =
-        names.iter().position(|n| n == component).ok_or_else(|| MasterError::System(format!("`{port}`: no component `{component}`")))?;
+    let shown = crate::ssp::clip(port);
+    let (component, variable) =
+        port.split_once('.').ok_or_else(|| MasterError::System(format!("`{shown}` is not `component.variable`")))?;
+    let index = names
+        .iter()
+        .position(|n| n == component)
+        .ok_or_else(|| MasterError::System(format!("`{shown}`: no component `{}`", crate::ssp::clip(component))))?;
     Ok((index, variable))
 }
 
