@@ -72,6 +72,9 @@ pub struct Summary {
     pub stopped: Option<String>,
 }
 
+/// The most start lines one step may cross (a run of ordinary steps crosses one at most).
+pub const MAX_LAPS_PER_STEP: usize = 10_000;
+
 /// Start-line crossings of a closed lap, interpolated linearly in distance inside a step.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct LapCounter {
@@ -86,9 +89,10 @@ impl LapCounter {
 
     /// A step from `time_s` to `time_s + dt` that drove from `start_m` to `end_m`: every
     /// line it crossed counts (a long step may cross several), each at its time by linear
-    /// interpolation within the step.
+    /// interpolation within the step, up to `MAX_LAPS_PER_STEP` (a step of 1e300 s must not
+    /// try to store 1e299 crossings; `lines_in` lets a caller refuse such a step first).
     pub fn record(&mut self, time_s: f64, dt: f64, start_m: f64, end_m: f64) {
-        loop {
+        for _ in 0..MAX_LAPS_PER_STEP {
             let next_line = (self.crossings_s.len() + 1) as f64 * self.lap_length;
             if !(start_m < next_line && end_m >= next_line) {
                 break;
@@ -96,6 +100,11 @@ impl LapCounter {
             let fraction = (next_line - start_m) / (end_m - start_m);
             self.crossings_s.push(time_s + fraction * dt);
         }
+    }
+
+    /// How many start lines a drive from `start_m` to `end_m` crosses.
+    pub fn lines_in(&self, start_m: f64, end_m: f64) -> f64 {
+        ((end_m / self.lap_length).floor() - (start_m / self.lap_length).floor()).max(0.0)
     }
 
     pub fn completed(&self) -> usize {

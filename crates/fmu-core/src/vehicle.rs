@@ -136,8 +136,13 @@ impl Vehicle {
 
     /// Carries a plan out: trapezoidal distance update.
     pub fn apply(&mut self, plan: &StepPlan) {
-        let distance = self.state.distance + 0.5 * (self.state.speed + plan.end_speed) * plan.dt;
+        let distance = self.distance_after(plan);
         self.set_state(VehicleState { distance, speed: plan.end_speed });
+    }
+
+    /// Where the car is once `plan` is applied \[m\].
+    pub fn distance_after(&self, plan: &StepPlan) -> f64 {
+        self.state.distance + 0.5 * (self.state.speed + plan.end_speed) * plan.dt
     }
 }
 

@@ -120,9 +120,15 @@ impl FmuModel for VehicleFmu {
     }
 
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
-        self.planned_step = h;
+        let planned_before = std::mem::replace(&mut self.planned_step, h);
         let plan = self.plan(values);
         let start = self.vehicle.state().distance;
+        let lines = self.laps.lines_in(start, self.vehicle.distance_after(&plan));
+        if lines > fmu_core::metrics::MAX_LAPS_PER_STEP as f64 {
+            // Refused, and nothing changed (the standard's state stays as it was).
+            self.planned_step = planned_before;
+            return Err(format!("a step of {h:e} s would drive {lines:e} laps, more than {} a step", fmu_core::metrics::MAX_LAPS_PER_STEP));
+        }
         self.vehicle.apply(&plan);
         self.last_plan.set(None);
         let laps_before = self.laps.completed();
