@@ -255,6 +255,11 @@ mod tests {
         laps.record(0.0, 100.0, 0.0, 750.0);
         assert_eq!(laps.completed(), 7);
         assert!((laps.crossings()[6] - 700.0 / 7.5).abs() < 1e-12);
+        // an absurd step is bounded, not an allocation of 1e299 crossings
+        let mut absurd = LapCounter::new(100.0);
+        absurd.record(0.0, 1e300, 0.0, 1e302);
+        assert_eq!(absurd.completed(), MAX_LAPS_PER_STEP);
+        assert_eq!(absurd.lines_in(0.0, 1e302), 1e300);
     }
 
     #[test]
