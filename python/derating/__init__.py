@@ -83,7 +83,7 @@ def simulate(params=None, track=None, laps=5, strategy="both", dt=0.01, record_e
     file). Returns {"summaries": {strategy: summary dict}, "series": {strategy: columns}},
     the summaries as `derating simulate --json` prints them, the series one NumPy array per
     column (a pandas DataFrame if pandas is installed)."""
-    laps = _count("laps", laps, 1, 1000)
+    laps = _count("laps (sim.laps)", laps, 1, 1000)
     record_every = _count("record_every", record_every, 0, 2**31 - 1)
     dt = _number("dt", dt)
     out = json.loads(_native.simulate(_params_json(params), None if track is None else str(track), laps, strategy, dt, record_every))
