@@ -1,11 +1,13 @@
-//! The controller's promise, as issue 10 states it: whatever the circuit, stint, coolant
-//! inlet temperature (40-90 degC) or ageing of the motor (R12 up to x2, C2 down to x0.7,
-//! which the controller does not know) or motor (which both know), neither strategy lets the
-//! end windings pass their critical temperature by more than 0.05 K, and with a low rotor limit PLP keeps the
-//! rotor below it too; and over long stints PLP is faster than basic with a fluctuation
-//! number at most a fifth of basic's. The circuits are the embedded ones, an oval of long
-//! straights at full power and a circuit of full-torque accelerations out of hairpins: not
-//! the example circuits the strategies were looked at on.
+//! The controller's promise (issues 10 and 18): whatever the circuit, stint, coolant inlet
+//! temperature (40-90 degC), ageing of the motor (R12 up to x2, C2 down to x0.7, which the
+//! controller does not know), motor (which both know), end-winding sensor (1 K noise, 4 s
+//! lag) or communication step (10 and 100 ms), neither strategy lets the true end windings
+//! or the rotor pass their limits by more than 0.05 K, and every stint completes, also
+//! with a rotor limit that binds; on the known motor PLP is faster and calmer than basic,
+//! and a noisy sensor does not make its torque chatter. The circuits are the embedded ones,
+//! an oval of long straights at full power and a circuit of full-torque accelerations out
+//! of hairpins: not the example circuits the strategies were looked at on. Where the
+//! fluctuation promise does not hold is in docs/controller.md.
 
 use std::sync::Arc;
 
