@@ -4,7 +4,7 @@
         (after scripts/test-all.sh, or cargo build --release --bin derating --example master_loop)
 
 Both sides load the same FMUs and make the same FMI calls per communication point (the
-master's plan, checked by tests/fmpy/test_coupled.py: 5 fmi2GetReal, 4 fmi2SetReal, 3
+master's plan, checked by tests/fmpy/test_coupled.py: 5 fmi2GetReal, 5 fmi2SetReal, 3
 fmi2DoStep), recording the same eight outputs in memory every step. Setup (unpack,
 load, instantiate, initialise) and stepping are timed apart, each the median of REPEATS;
 the whole `derating simulate` process is timed too, for what a user waits for."""
