@@ -121,8 +121,8 @@ impl LapSystem {
         // too and used only where the estimator's parameters say the motor has them.
         let measured =
             Measurements { speed_rpm, end_winding_c: self.motor.sensor.reading_c(), inlet_c: self.inlet_c, rotor_c: Some(temps.rotor_c) };
-        let limits = self.controller.limits(&measured);
         let estimate = self.controller.estimate(&measured);
+        let limits = self.controller.limits_from(&measured, &estimate);
         let plan = self.vehicle.plan(limits.positive, limits.negative, dt);
         let losses = self.motor.losses(plan.motor_torque, speed_rpm);
         let electrical_power_w = self.motor.motor.electrical_power(plan.motor_torque, speed_rpm, &losses);

@@ -238,6 +238,12 @@ impl DeratingController {
     /// The limits at this instant, from the measurements now and the torque recorded up to
     /// the previous step (so the torque input is no direct feedthrough).
     pub fn limits(&self, m: &Measurements) -> TorqueLimits {
+        self.limits_from(m, &self.estimate(m))
+    }
+
+    /// As `limits`, from the estimate of these measurements made beforehand (a caller that
+    /// also shows the estimate corrects it once, not twice).
+    pub fn limits_from(&self, m: &Measurements, estimate: &Estimate) -> TorqueLimits {
         let envelope = self.motor.max_torque(m.speed_rpm);
         let mut limits = TorqueLimits {
             positive: envelope,
@@ -250,23 +256,22 @@ impl DeratingController {
         if self.strategy == Strategy::None {
             return limits;
         }
-        let estimate = self.estimate(m);
         let temps = estimate.temps;
         match self.strategy {
             Strategy::None => {}
             Strategy::Basic => {
-                let (factor, torque) = self.basic_limits(&estimate, m.speed_rpm);
+                let (factor, torque) = self.basic_limits(estimate, m.speed_rpm);
                 limits.derating_active = factor < 1.0;
                 cap(&mut limits, torque, torque, Limiter::Strategy);
             }
             Strategy::Plp => {
                 limits.load_ratio = self.load_ratio();
-                if let Some((positive, negative)) = self.table_limits(&estimate, m, envelope) {
+                if let Some((positive, negative)) = self.table_limits(estimate, m, envelope) {
                     limits.derating_active = true;
                     cap(&mut limits, positive, negative, Limiter::Strategy);
                 }
                 if self.plp.guard.enabled {
-                    let guard = self.guard_torque(&estimate, m, envelope);
+                    let guard = self.guard_torque(estimate, m, envelope);
                     cap(&mut limits, guard, guard, Limiter::Guard);
                 }
                 // The end windings' last resort reads the sensor beside the estimate, so a
@@ -274,7 +279,7 @@ impl DeratingController {
                 let sensor_floor = m.end_winding_c - LAST_RESORT_NOISE_SIGMAS * self.sensor_noise_k;
                 let last_resort = linear_curve(&self.plp.last_resort, temps.end_winding_c.max(sensor_floor)) * envelope;
                 cap(&mut limits, last_resort, last_resort, Limiter::LastResort);
-                let rotor = self.rotor_curve_torque(&self.plp.last_resort, self.plp.rotor.critical_c, &estimate, m.speed_rpm, envelope);
+                let rotor = self.rotor_curve_torque(&self.plp.last_resort, self.plp.rotor.critical_c, estimate, m.speed_rpm, envelope);
                 cap(&mut limits, rotor, rotor, Limiter::LastResort);
                 limits.derating_active |= temps.rotor_c >= self.plp.rotor.activation_c || limits.positive < envelope;
             }

@@ -110,7 +110,7 @@ impl FmuModel for DeratingControllerFmu {
         values.set(V::MismatchHeat, estimate.mismatch_w);
         values.set(V::EstimatedEndWinding, K.to_fmu(estimate.temps.end_winding_c));
         values.set(V::EstimatedRotor, K.to_fmu(estimate.temps.rotor_c));
-        let limits = self.core.limits(&m);
+        let limits = self.core.limits_from(&m, &estimate);
         values.set(V::AllowedPositive, limits.positive);
         values.set(V::AllowedNegative, limits.negative);
         values.set(V::MaxTorque, limits.envelope);
