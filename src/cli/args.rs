@@ -253,13 +253,31 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         log: Option<PathBuf>,
     },
-    /// Write MotorThermal.fmu, DeratingController.fmu and Vehicle.fmu (FMI 2.0 Co-Simulation).
+    /// Write MotorThermal.fmu, DeratingController.fmu and Vehicle.fmu as FMI 2.0 (in OUT) and
+    /// FMI 3.0 (in OUT/fmi3) Co-Simulation FMUs, and the lap system of the FMI 2.0 ones as
+    /// OUT/LapSystem.ssp.
     Export {
         /// Output folder.
         #[arg(long, default_value = "fmus")]
         out: PathBuf,
+        /// Which FMI versions to write.
+        #[arg(long, value_enum, default_value_t = FmiChoice::Both)]
+        fmi: FmiChoice,
         /// The shared library to package [default: libfmu_export.so built beside this program].
         #[arg(long, value_name = "FILE")]
         binary: Option<PathBuf>,
     },
+}
+
+/// FMI versions of `derating export`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FmiChoice {
+    /// FMI 2.0 only (OUT/*.fmu and OUT/LapSystem.ssp).
+    #[value(name = "2")]
+    V2,
+    /// FMI 3.0 only (OUT/fmi3/*.fmu).
+    #[value(name = "3")]
+    V3,
+    /// Both.
+    Both,
 }

@@ -1,6 +1,7 @@
 //! The lap commands: `simulate` (the main job: both strategies, a table, CSVs and plots) and
 //! `aging` (PLP on a motor whose plant aged while the controller kept its parameters).
 
+use fmu_export::package::FmiVersion;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
@@ -37,13 +38,18 @@ pub fn load(args: &LapArgs) -> Result<(Params, Track)> {
     Ok((params, track))
 }
 
-/// Exports the three FMUs; the binary must come from the same sources as this program.
+/// Exports the three FMI 2.0 FMUs; the binary must come from the same sources as this program.
 pub fn export_fmus(out: &Path, binary: Option<&Path>) -> Result<Vec<PathBuf>> {
+    export_fmus_of(out, FmiVersion::V2, binary)
+}
+
+/// Exports the three FMUs of one FMI version.
+pub fn export_fmus_of(out: &Path, version: FmiVersion, binary: Option<&Path>) -> Result<Vec<PathBuf>> {
     let binary = match binary {
         Some(path) => path.to_path_buf(),
         None => fmu_export::package::locate_binary(&std::env::current_exe()?)?,
     };
-    Ok(fmu_export::package::export_all(&binary, out)?)
+    Ok(fmu_export::package::export_all_of(&binary, version, out)?)
 }
 
 /// How the laps are driven.

@@ -70,7 +70,7 @@ fn run(session: &Session, cli: Cli) -> Result<()> {
         Command::RunFmu { fmu, stop_time, step, input, start, out, log } => {
             systems::run_fmu_command(session, systems::RunFmuArgs { fmu, stop_time, step, input, starts: start, out, log })
         }
-        Command::Export { out, binary } => systems::export_command(&out, binary.as_deref()),
+        Command::Export { out, fmi, binary } => systems::export_command(&out, fmi, binary.as_deref()),
         Command::SteadyState { speed, torque, coolant, params, json } => {
             thermal::steady_state_command(speed, torque, coolant, params.as_deref(), json)
         }

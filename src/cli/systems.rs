@@ -10,8 +10,10 @@ use anyhow::{Context, Result};
 use derating::master::{MasterError, System, SystemFile, LAP_SYSTEM_TOML};
 use derating::run_fmu::{run_fmu_into, CsvRows, RunFmuOptions};
 
-use super::laps::export_fmus;
+use super::args::FmiChoice;
+use super::laps::{export_fmus, export_fmus_of};
 use super::session::{log_target, say, tell, Session};
+use fmu_export::package::FmiVersion;
 
 /// The default experiment of the exported lap system: about five laps of the handling circuit.
 const LAP_SYSTEM_STOP_TIME_S: f64 = 430.0;
@@ -119,7 +121,15 @@ pub fn run_fmu_command(session: &Session, args: RunFmuArgs) -> Result<()> {
     finish_rows(rows, outcome)
 }
 
-pub fn export_command(out: &Path, binary: Option<&Path>) -> Result<()> {
+pub fn export_command(out: &Path, fmi: FmiChoice, binary: Option<&Path>) -> Result<()> {
+    if fmi != FmiChoice::V2 {
+        for path in export_fmus_of(&out.join("fmi3"), FmiVersion::V3, binary)? {
+            say!("{}", path.display())?;
+        }
+    }
+    if fmi == FmiChoice::V3 {
+        return Ok(());
+    }
     for path in export_fmus(out, binary)? {
         say!("{}", path.display())?;
     }

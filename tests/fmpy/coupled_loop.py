@@ -1,10 +1,12 @@
-"""The three FMUs coupled by fmpy's FMU2Slave, in the Rust master's jacobi-feedthrough order."""
+"""The three FMUs coupled by fmpy's FMU2Slave (FMI 2.0) or FMU3Slave (FMI 3.0), in the Rust
+master's jacobi-feedthrough order."""
 
 import math
 from pathlib import Path
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 KELVIN = 273.15
 # The Rust master's plan for assets/lap-system.toml with the outputs this loop records:
@@ -27,49 +29,62 @@ FILES = {"vehicle": "Vehicle.fmu", "controller": "DeratingController.fmu", "moto
 
 
 class Coupled:
-    def __init__(self, fmu_dir, workdir, strategy="plp", dt=0.01):
+    """`fmu_dir` holds the FMUs of FMI version `fmi` (2 or 3)."""
+
+    def __init__(self, fmu_dir, workdir, strategy="plp", dt=0.01, fmi=2):
         self.slaves, self.vrs = {}, {}
         for name, file in FILES.items():
             path = str(Path(fmu_dir) / file)
             md = read_model_description(path)
             unzipdir = extract(path, unzipdir=str(Path(workdir) / name))
-            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+            kind = FMU2Slave if fmi == 2 else FMU3Slave
+            slave = kind(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
             slave.instantiate()
-            slave.setupExperiment(startTime=0.0)
-            self.slaves[name] = slave
+            if fmi == 2:
+                slave.setupExperiment(startTime=0.0)
+                get, set_real, set_enumeration = slave.getReal, slave.setReal, slave.setInteger
+            else:
+                # FMI 3.0: Float64 for Real, Int64 for Enumerations
+                get, set_real, set_enumeration = slave.getFloat64, slave.setFloat64, slave.setInt64
+            self.slaves[name] = (slave, get, set_real)
             self.vrs[name] = {v.name: v.valueReference for v in md.modelVariables}
             if name == "controller":
                 items = [t for t in md.typeDefinitions if t.name == "Strategy"][0].items
-                slave.setInteger([self.vrs[name]["strategy"]], [int(next(i.value for i in items if i.name == strategy))])
+                set_enumeration([self.vrs[name]["strategy"]], [int(next(i.value for i in items if i.name == strategy))])
             if name == "vehicle":
-                slave.setReal([self.vrs[name]["nominal_step"]], [dt])
+                set_real([self.vrs[name]["nominal_step"]], [dt])
+        self.fmi = fmi
         self.dt, self.ticks = dt, 0
         self.values = {}
         self.actions = []
         for action, component, names in PLAN:
-            slave, vrs = self.slaves[component], self.vrs[component]
+            _, get, set_real = self.slaves[component]
+            vrs = self.vrs[component]
             if action == "get":
-                self.actions.append((True, slave, [vrs[n] for n in names], [f"{component}.{n}" for n in names]))
+                self.actions.append((True, get, [vrs[n] for n in names], [f"{component}.{n}" for n in names]))
             else:
-                self.actions.append((False, slave, [vrs[n] for n, _ in names], [source for _, source in names]))
-        for slave in self.slaves.values():
-            slave.enterInitializationMode()
+                self.actions.append((False, set_real, [vrs[n] for n, _ in names], [source for _, source in names]))
+        for slave, _, _ in self.slaves.values():
+            slave.enterInitializationMode(startTime=0.0) if fmi == 3 else slave.enterInitializationMode()
         self.propagate()
-        for slave in self.slaves.values():
+        for slave, _, _ in self.slaves.values():
             slave.exitInitializationMode()
 
     def propagate(self):
         values = self.values
-        for is_get, slave, vrs, ports in self.actions:
+        for is_get, call, vrs, ports in self.actions:
             if is_get:
-                values.update(zip(ports, slave.getReal(vrs)))
+                values.update(zip(ports, call(vrs)))
             else:
-                slave.setReal(vrs, [values[p] for p in ports])
+                call(vrs, [values[p] for p in ports])
 
     def advance(self):
         t = self.ticks * self.dt
-        for slave in self.slaves.values():
-            slave.doStep(currentCommunicationPoint=t, communicationStepSize=self.dt)
+        for slave, _, _ in self.slaves.values():
+            result = slave.doStep(currentCommunicationPoint=t, communicationStepSize=self.dt)
+            if self.fmi == 3:
+                event, terminate, early, last = result
+                assert not (event or terminate or early) and last == t + self.dt, result
         self.ticks += 1
 
     def run(self, steps, record_every=1):
@@ -89,6 +104,6 @@ class Coupled:
         return rows
 
     def close(self):
-        for slave in self.slaves.values():
+        for slave, _, _ in self.slaves.values():
             slave.terminate()
             slave.freeInstance()

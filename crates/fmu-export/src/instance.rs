@@ -303,6 +303,16 @@ impl Instance {
         }
     }
 
+    /// FMI 3.0's value reference of the independent variable `time` (after the declared ones).
+    pub fn time_value_reference(&self) -> u32 {
+        self.registered.spec.time_value_reference()
+    }
+
+    /// A declared variable and its slot, if `vr` names one.
+    pub fn slot_of(&self, vr: u32) -> Option<(&Variable, &Slot)> {
+        Some((self.variables().get(vr as usize)?, self.registered.slots.get(vr as usize)?))
+    }
+
     /// Values of numeric variables (Real, Integer/Enumeration, Boolean) by reference, each
     /// converted by `convert` into `out`.
     #[inline]

@@ -1,6 +1,7 @@
-//! Writing `.fmu` archives: modelDescription.xml generated from the model's declaration,
-//! the shared library under `binaries/linux64/<modelIdentifier>.so`, documentation/index.html
-//! and resources/.
+//! Writing `.fmu` archives of either FMI version: modelDescription.xml generated from the
+//! model's declaration, the shared library (one binary serves both versions) under
+//! `binaries/linux64/` (FMI 2.0) or `binaries/x86_64-linux/` (FMI 3.0) as
+//! `<modelIdentifier>.so`, documentation/index.html and resources/.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -61,8 +62,42 @@ pub fn locate_binary(executable: &Path) -> Result<PathBuf, PackageError> {
     fresh.or(found.first()).cloned().ok_or_else(|| PackageError::BinaryNotFound { searched: dir.to_path_buf() })
 }
 
+/// The FMI version of an archive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FmiVersion {
+    V2,
+    V3,
+}
+
+impl FmiVersion {
+    pub const ALL: [FmiVersion; 2] = [FmiVersion::V2, FmiVersion::V3];
+
+    /// The platform folder under binaries/ the standard names for 64-bit Linux.
+    fn platform(self) -> &'static str {
+        match self {
+            FmiVersion::V2 => "linux64",
+            FmiVersion::V3 => "x86_64-linux",
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            FmiVersion::V2 => "2.0",
+            FmiVersion::V3 => "3.0",
+        }
+    }
+}
+
 pub fn model_description_xml(kind: ModelKind) -> Result<String, PackageError> {
-    Ok(kind.registered().spec.model_description().to_xml()?)
+    model_description_xml_of(kind, FmiVersion::V2)
+}
+
+pub fn model_description_xml_of(kind: ModelKind, version: FmiVersion) -> Result<String, PackageError> {
+    let spec = &kind.registered().spec;
+    Ok(match version {
+        FmiVersion::V2 => spec.model_description().to_xml()?,
+        FmiVersion::V3 => spec.model_description3().to_xml()?,
+    })
 }
 
 fn html_escape(text: &str) -> String {
@@ -71,6 +106,10 @@ fn html_escape(text: &str) -> String {
 
 /// documentation/index.html: what the FMU models, its variables, where the method is from.
 pub fn documentation_html(kind: ModelKind) -> String {
+    documentation_html_of(kind, FmiVersion::V2)
+}
+
+pub fn documentation_html_of(kind: ModelKind, version: FmiVersion) -> String {
     let registered = kind.registered();
     let spec = &registered.spec;
     let mut rows = String::new();
@@ -101,13 +140,20 @@ pub fn documentation_html(kind: ModelKind) -> String {
         ModelKind::DeratingController => "The PLP table of endurable end-winding losses is generated at initialisation from this FMU's own thermal and loss parameters, so it always fits them (about 10 ms). The end-winding loss input is recorded into the floating windows at each doStep; the allowed torques depend on speed, end-winding and coolant temperature at the same instant (direct feedthrough), not on the loss.",
         ModelKind::Vehicle => "The motor-torque output is the torque of the coming step, planned with the last doStep's size (the nominal_step parameter before the first step); a doStep of another size replans. The track is the embedded handling circuit unless track_file names a JSON segment file or a TUMFTM CSV (relative paths from resources/).",
     };
+    let interface = match version {
+        FmiVersion::V2 => format!("FMI 2.0 Co-Simulation, GUID <code>{}</code>", registered.guid),
+        FmiVersion::V3 => format!(
+            "FMI 3.0 Co-Simulation (no event mode, clocks or arrays; Real variables as Float64, Integer as Int32, the independent variable <code>time</code> has value reference {}), instantiation token <code>{}</code>",
+            spec.time_value_reference(),
+            registered.guid
+        ),
+    };
     let inputs = spec.variables.iter().filter(|v| v.causality == Causality::Input).count();
     let outputs = spec.variables.iter().filter(|v| v.causality == Causality::Output).count();
     format!(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title>\n<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}}td,th{{border-bottom:1px solid #ccc;padding:2px 6px;text-align:left}}</style></head><body>\n<h1>{id}</h1>\n<p>{desc}</p>\n<p>FMI 2.0 Co-Simulation, GUID <code>{guid}</code>; {inputs} inputs, {outputs} outputs. Units are SI (temperatures in K, speeds in rad/s); display units degC and rpm are declared.</p>\n<p>{notes}</p>\n<h2>Where the method comes from</h2>\n<p>S. Oechslen et al., <i>Derating Strategies for Electric Sports Cars</i>: a forward-backward vehicle model, a 4-node lumped-parameter thermal network of the motor, a basic linear temperature derating and the Power-Loss-Prediction (PLP) derating with floating windows, load ratio, negative power factor, closed-loop last resort and learning factor.</p>\n<h2>Variables</h2>\n<table><tr><th>vr</th><th>name</th><th>causality</th><th>variability</th><th>type</th><th>unit</th><th>start</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title>\n<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}}td,th{{border-bottom:1px solid #ccc;padding:2px 6px;text-align:left}}</style></head><body>\n<h1>{id}</h1>\n<p>{desc}</p>\n<p>{interface}; {inputs} inputs, {outputs} outputs. Units are SI (temperatures in K, speeds in rad/s); display units degC and rpm are declared.</p>\n<p>{notes}</p>\n<h2>Where the method comes from</h2>\n<p>S. Oechslen et al., <i>Derating Strategies for Electric Sports Cars</i>: a forward-backward vehicle model, a 4-node lumped-parameter thermal network of the motor, a basic linear temperature derating and the Power-Loss-Prediction (PLP) derating with floating windows, load ratio, negative power factor, closed-loop last resort and learning factor.</p>\n<h2>Variables</h2>\n<table><tr><th>vr</th><th>name</th><th>causality</th><th>variability</th><th>type</th><th>unit</th><th>start</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
         id = spec.identifier,
         desc = html_escape(spec.description),
-        guid = registered.guid,
     )
 }
 
@@ -119,8 +165,13 @@ fn resources(kind: ModelKind) -> Vec<(&'static str, &'static [u8])> {
     }
 }
 
-/// Writes `<out_dir>/<modelIdentifier>.fmu` with the given shared library.
+/// Writes `<out_dir>/<modelIdentifier>.fmu` (FMI 2.0) with the given shared library.
 pub fn write_fmu(kind: ModelKind, binary: &[u8], out_dir: &Path) -> Result<PathBuf, PackageError> {
+    write_fmu_of(kind, FmiVersion::V2, binary, out_dir)
+}
+
+/// Writes `<out_dir>/<modelIdentifier>.fmu` of the given FMI version.
+pub fn write_fmu_of(kind: ModelKind, version: FmiVersion, binary: &[u8], out_dir: &Path) -> Result<PathBuf, PackageError> {
     let identifier = kind.registered().spec.identifier;
     std::fs::create_dir_all(out_dir).map_err(io(out_dir))?;
     let path = out_dir.join(format!("{identifier}.fmu"));
@@ -131,9 +182,9 @@ pub fn write_fmu(kind: ModelKind, binary: &[u8], out_dir: &Path) -> Result<PathB
     let zip_err = |source| PackageError::Zip { path: partial.clone(), source };
     let options = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated).unix_permissions(0o644);
     let mut entries: Vec<(String, Vec<u8>)> = vec![
-        ("modelDescription.xml".into(), model_description_xml(kind)?.into_bytes()),
-        (format!("binaries/linux64/{identifier}.so"), binary.to_vec()),
-        ("documentation/index.html".into(), documentation_html(kind).into_bytes()),
+        ("modelDescription.xml".into(), model_description_xml_of(kind, version)?.into_bytes()),
+        (format!("binaries/{}/{identifier}.so", version.platform()), binary.to_vec()),
+        ("documentation/index.html".into(), documentation_html_of(kind, version).into_bytes()),
     ];
     entries.extend(resources(kind).into_iter().map(|(name, bytes)| (name.to_string(), bytes.to_vec())));
     for (name, bytes) in &entries {
@@ -155,7 +206,12 @@ pub fn write_fmu(kind: ModelKind, binary: &[u8], out_dir: &Path) -> Result<PathB
 /// Exports all three FMUs with the shared library at `binary_path`, after checking that it
 /// was built from the same sources as this exporter.
 pub fn export_all(binary_path: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, PackageError> {
+    export_all_of(binary_path, FmiVersion::V2, out_dir)
+}
+
+/// Exports all three FMUs of one FMI version, as `export_all`.
+pub fn export_all_of(binary_path: &Path, version: FmiVersion, out_dir: &Path) -> Result<Vec<PathBuf>, PackageError> {
     let binary = std::fs::read(binary_path).map_err(io(binary_path))?;
     check_binary(binary_path, &binary)?;
-    ModelKind::ALL.iter().map(|&kind| write_fmu(kind, &binary, out_dir)).collect()
+    ModelKind::ALL.iter().map(|&kind| write_fmu_of(kind, version, &binary, out_dir)).collect()
 }

@@ -417,6 +417,175 @@ impl ModelSpec {
         format!("{{{}}}", uuid::Uuid::new_v5(&uuid::Uuid::NAMESPACE_OID, interface.as_bytes()))
     }
 
+    /// The value reference of FMI 3.0's independent variable `time`: after the declared
+    /// variables, so that theirs are the same in both versions. (FMI 2.0 has no time variable.)
+    pub fn time_value_reference(&self) -> u32 {
+        self.variables.len() as u32
+    }
+
+    /// The FMI 3.0 description of the same declaration: the same variables with the same
+    /// value references (Real as Float64, Integer as Int32), plus the independent `time`,
+    /// and the GUID as instantiation token (the interface is the same).
+    pub fn model_description3(&self) -> md::fmi3::ModelDescription {
+        use md::fmi3;
+        let v2 = self.model_description();
+        let causality = |c: Causality| match c {
+            Causality::Parameter => fmi3::Causality::Parameter,
+            Causality::CalculatedParameter => fmi3::Causality::CalculatedParameter,
+            Causality::Input => fmi3::Causality::Input,
+            Causality::Output => fmi3::Causality::Output,
+            Causality::Local => fmi3::Causality::Local,
+            Causality::Independent => fmi3::Causality::Independent,
+        };
+        let mut variables: Vec<fmi3::Variable> = v2
+            .model_variables
+            .variables
+            .iter()
+            .map(|sv| {
+                let (name, value_reference, description) = (sv.name.clone(), sv.value_reference, sv.description.clone());
+                let (causality, variability, initial) = (sv.causality.map(causality), sv.variability, sv.initial);
+                match &sv.kind {
+                    md::VariableKind::Real(r) => fmi3::Variable::Float64(fmi3::FloatVariable {
+                        name,
+                        value_reference,
+                        description,
+                        causality,
+                        variability,
+                        initial,
+                        unit: r.unit.clone(),
+                        display_unit: r.display_unit.clone(),
+                        relative_quantity: r.relative_quantity,
+                        min: r.min,
+                        max: r.max,
+                        start: r.start,
+                        ..Default::default()
+                    }),
+                    md::VariableKind::Integer(i) => fmi3::Variable::Int32(fmi3::IntVariable {
+                        name,
+                        value_reference,
+                        description,
+                        causality,
+                        variability,
+                        initial,
+                        min: i.min.map(i64::from),
+                        max: i.max.map(i64::from),
+                        start: i.start.map(i64::from),
+                        ..Default::default()
+                    }),
+                    md::VariableKind::Boolean(b) => fmi3::Variable::Boolean(fmi3::BooleanVariable {
+                        name,
+                        value_reference,
+                        description,
+                        causality,
+                        variability,
+                        initial,
+                        start: b.start,
+                        ..Default::default()
+                    }),
+                    md::VariableKind::String(t) => fmi3::Variable::String(fmi3::StringVariable {
+                        name,
+                        value_reference,
+                        description,
+                        causality,
+                        variability,
+                        initial,
+                        start: t.start.iter().map(|value| fmi3::Start { value: value.clone() }).collect(),
+                        ..Default::default()
+                    }),
+                    md::VariableKind::Enumeration(e) => fmi3::Variable::Enumeration(fmi3::EnumerationVariable {
+                        name,
+                        value_reference,
+                        description,
+                        causality,
+                        variability,
+                        initial,
+                        declared_type: Some(e.declared_type.clone()),
+                        start: e.start.map(i64::from),
+                        ..Default::default()
+                    }),
+                }
+            })
+            .collect();
+        variables.push(fmi3::Variable::Float64(fmi3::FloatVariable {
+            name: "time".into(),
+            value_reference: self.time_value_reference(),
+            description: Some("Simulation time".into()),
+            causality: Some(fmi3::Causality::Independent),
+            variability: Some(Variability::Continuous),
+            unit: Some("s".into()),
+            ..Default::default()
+        }));
+        // FMI 2.0 lists unknowns by 1-based index; with value references 0, 1, ... in
+        // declaration order, an index is the value reference + 1.
+        let by_reference = |unknowns: Option<md::Unknowns>| -> Vec<fmi3::Unknown> {
+            unknowns
+                .map(|u| u.unknowns)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|u| fmi3::Unknown {
+                    value_reference: u.index - 1,
+                    dependencies: u.dependencies.map(|deps| deps.into_iter().map(|i| i - 1).collect()),
+                })
+                .collect()
+        };
+        let mut units = v2.unit_definitions.unwrap_or_default();
+        if !units.units.iter().any(|u| u.name == "s") {
+            units.units.push(unit_definition("s"));
+            units.units.sort_by(|a, b| a.name.cmp(&b.name));
+        }
+        let enumerations = v2.type_definitions.map(|t| fmi3::TypeDefinitions {
+            types: t
+                .simple_types
+                .into_iter()
+                .filter_map(|st| match st.kind {
+                    md::SimpleTypeKind::Enumeration(e) => {
+                        Some(fmi3::TypeDefinition::EnumerationType(fmi3::EnumerationType { name: st.name, items: e.items }))
+                    }
+                    _ => None,
+                })
+                .collect(),
+        });
+        fmi3::ModelDescription {
+            fmi_version: "3.0".into(),
+            model_name: v2.model_name,
+            instantiation_token: v2.guid,
+            description: v2.description,
+            author: None,
+            version: v2.version,
+            generation_tool: v2.generation_tool,
+            variable_naming_convention: v2.variable_naming_convention,
+            model_exchange: None,
+            co_simulation: Some(fmi3::CoSimulation {
+                model_identifier: self.identifier.into(),
+                needs_execution_tool: Some(false),
+                can_be_instantiated_only_once_per_process: Some(false),
+                can_get_and_set_fmu_state: Some(true),
+                can_serialize_fmu_state: Some(true),
+                provides_directional_derivatives: Some(false),
+                provides_adjoint_derivatives: Some(false),
+                provides_per_element_dependencies: Some(false),
+                can_handle_variable_communication_step_size: Some(true),
+                max_output_derivative_order: Some(0),
+                provides_intermediate_update: Some(false),
+                might_return_early_from_do_step: Some(false),
+                can_return_early_after_intermediate_update: Some(false),
+                has_event_mode: Some(false),
+                ..Default::default()
+            }),
+            scheduled_execution: None,
+            unit_definitions: Some(units),
+            type_definitions: enumerations,
+            log_categories: v2.log_categories,
+            default_experiment: v2.default_experiment,
+            model_variables: fmi3::ModelVariables { variables },
+            model_structure: fmi3::ModelStructure {
+                outputs: by_reference(v2.model_structure.outputs),
+                initial_unknowns: by_reference(v2.model_structure.initial_unknowns),
+                ..Default::default()
+            },
+        }
+    }
+
     pub fn model_description(&self) -> md::ModelDescription {
         let mut description = self.description_without_guid();
         description.guid = self.guid();

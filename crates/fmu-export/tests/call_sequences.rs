@@ -10,7 +10,7 @@ use std::ffi::{c_char, c_int, CString};
 use std::ptr::{null, null_mut};
 
 use fmu_export::abi::*;
-use fmu_export::fsm::{Function, State};
+use fmu_export::fsm::{Function, Rule, State};
 use fmu_export::models::ModelKind;
 
 const SEQUENCES: u64 = 10_000;

@@ -1,10 +1,12 @@
 //! The FMI 2.0 modelDescription.xml schema (Co-Simulation subset plus what every FMU
-//! carries) as serde types, written and read with quick-xml. The exporter writes it, the
+//! carries) as serde types, written and read with quick-xml; FMI 3.0's in [`fmi3`]. The exporter writes it, the
 //! importer reads it: one schema, so a round trip is a test.
 //!
 //! Attributes are the fields renamed with a leading `@`; child elements keep their FMI names.
 
 use serde::{Deserialize, Serialize};
+
+pub mod fmi3;
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -421,7 +423,7 @@ pub struct Unknown {
     pub dependencies: Option<Vec<u32>>,
 }
 
-mod index_list {
+pub(crate) mod index_list {
     use serde::{Deserialize, Deserializer, Serializer};
 
     pub fn serialize<S: Serializer>(value: &Option<Vec<u32>>, s: S) -> Result<S::Ok, S::Error> {
@@ -437,6 +439,34 @@ mod index_list {
     }
 }
 
+/// modelDescription.xml text of either FMI version (UTF-8, with declaration, indented).
+pub(crate) fn write_xml(description: &impl Serialize) -> Result<String, Error> {
+    let mut body = String::new();
+    let mut serializer = quick_xml::se::Serializer::new(&mut body);
+    serializer.indent(' ', 2);
+    description.serialize(serializer)?;
+    Ok(format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n"))
+}
+
+/// A unit (and display unit) that `place` names is defined in `units`.
+pub(crate) fn check_unit(place: &str, units: &[Unit], unit: &Option<String>, display: &Option<String>) -> Result<(), Error> {
+    let Some(unit) = unit else {
+        return match display {
+            Some(d) => Err(Error::Invalid(format!("{place}: displayUnit `{d}` without a unit"))),
+            None => Ok(()),
+        };
+    };
+    let Some(definition) = units.iter().find(|u| &u.name == unit) else {
+        return Err(Error::Invalid(format!("{place}: unit `{unit}` is not defined in <UnitDefinitions>")));
+    };
+    match display {
+        Some(d) if !definition.display_units.iter().any(|du| &du.name == d) => {
+            Err(Error::Invalid(format!("{place}: displayUnit `{d}` is not defined for unit `{unit}`")))
+        }
+        _ => Ok(()),
+    }
+}
+
 impl ModelDescription {
     /// Parses modelDescription.xml text.
     pub fn from_xml(xml: &str) -> Result<Self, Error> {
@@ -447,11 +477,7 @@ impl ModelDescription {
 
     /// Writes modelDescription.xml text (UTF-8, with declaration, indented).
     pub fn to_xml(&self) -> Result<String, Error> {
-        let mut body = String::new();
-        let mut serializer = quick_xml::se::Serializer::new(&mut body);
-        serializer.indent(' ', 2);
-        self.serialize(serializer)?;
-        Ok(format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n"))
+        write_xml(self)
     }
 
     /// Structural checks an importer relies on: unique names, ModelStructure indices in range.
@@ -479,32 +505,14 @@ impl ModelDescription {
     /// display unit it names (FMI 2.0, 2.2.2).
     fn check_units(&self) -> Result<(), Error> {
         let units = self.unit_definitions.as_ref().map_or(&[][..], |u| u.units.as_slice());
-        let defined = |unit: &str| units.iter().find(|u| u.name == unit);
-        let check = |place: &str, unit: &Option<String>, display: &Option<String>| -> Result<(), Error> {
-            let Some(unit) = unit else {
-                return match display {
-                    Some(d) => Err(Error::Invalid(format!("{place}: displayUnit `{d}` without a unit"))),
-                    None => Ok(()),
-                };
-            };
-            let Some(definition) = defined(unit) else {
-                return Err(Error::Invalid(format!("{place}: unit `{unit}` is not defined in <UnitDefinitions>")));
-            };
-            match display {
-                Some(d) if !definition.display_units.iter().any(|du| &du.name == d) => {
-                    Err(Error::Invalid(format!("{place}: displayUnit `{d}` is not defined for unit `{unit}`")))
-                }
-                _ => Ok(()),
-            }
-        };
         for t in self.type_definitions.iter().flat_map(|t| &t.simple_types) {
             if let SimpleTypeKind::Real(r) = &t.kind {
-                check(&format!("<SimpleType name=\"{}\">", t.name), &r.unit, &r.display_unit)?;
+                check_unit(&format!("<SimpleType name=\"{}\">", t.name), units, &r.unit, &r.display_unit)?;
             }
         }
         for v in &self.model_variables.variables {
             if let VariableKind::Real(r) = &v.kind {
-                check(&format!("<ScalarVariable name=\"{}\">", v.name), &r.unit, &r.display_unit)?;
+                check_unit(&format!("<ScalarVariable name=\"{}\">", v.name), units, &r.unit, &r.display_unit)?;
             }
         }
         Ok(())
