@@ -1,11 +1,14 @@
 /* Drives the FMU library through whole life cycles, for valgrind's memcheck: every model
  * instantiated, initialised, stepped, its state saved, serialized, restored and freed, reset,
- * terminated and freed; in "reload" mode the library is also dlopen-ed and dlclose-d each
- * cycle, so anything a load leaves behind shows up as lost.
+ * terminated and freed, through the FMI 2.0 functions and then through the FMI 3.0 ones (one
+ * library exports both); in "reload" mode the library is also dlopen-ed and dlclose-d each
+ * cycle, so anything a load leaves behind shows up as lost. FMI 3.0 gets the resources as a
+ * path: the URI's part after "file://".
  *
  * usage: cycles (same|reload) LIBRARY CYCLES GUID RESOURCE_URI [GUID RESOURCE_URI ...]
  * Exit 0 when every call a valid life cycle makes returned fmi2OK. */
 #include <dlfcn.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -105,6 +108,94 @@ static void life_cycle(void *library, const char *guid, const char *resources) {
     free_instance(c);
 }
 
+/* The FMI 3.0 types these calls need (fmi3PlatformTypes.h: fmi3Boolean is C's bool, one byte). */
+typedef void *fmi3Instance;
+typedef uint32_t fmi3ValueReference;
+typedef unsigned char fmi3Boolean;
+typedef int fmi3Status;
+typedef void (*LogMessage3)(void *, fmi3Status, const char *, const char *);
+typedef fmi3Instance (*Instantiate3)(const char *, const char *, const char *, fmi3Boolean, fmi3Boolean, fmi3Boolean,
+                                     fmi3Boolean, const fmi3ValueReference *, size_t, void *, LogMessage3, void *);
+typedef fmi3Status (*EnterInit3)(fmi3Instance, fmi3Boolean, double, double, fmi3Boolean, double);
+typedef fmi3Status (*OneArg3)(fmi3Instance);
+typedef void (*FreeInstance3)(fmi3Instance);
+typedef fmi3Status (*DoStep3)(fmi3Instance, double, double, fmi3Boolean, fmi3Boolean *, fmi3Boolean *, fmi3Boolean *,
+                              double *);
+typedef fmi3Status (*GetFloat64)(fmi3Instance, const fmi3ValueReference *, size_t, double *, size_t);
+typedef fmi3Status (*GetString3)(fmi3Instance, const fmi3ValueReference *, size_t, const char **, size_t);
+typedef fmi3Status (*StateOp3)(fmi3Instance, void **);
+typedef fmi3Status (*SetState3)(fmi3Instance, void *);
+typedef fmi3Status (*SizeOp3)(fmi3Instance, void *, size_t *);
+typedef fmi3Status (*Serialize3)(fmi3Instance, void *, unsigned char *, size_t);
+typedef fmi3Status (*Deserialize3)(fmi3Instance, const unsigned char *, size_t, void **);
+
+static void quiet_log_message(void *env, fmi3Status status, const char *category, const char *message) {
+    (void)env, (void)status, (void)category, (void)message;
+}
+
+static void life_cycle3(void *library, const char *token, const char *resource_uri) {
+    Instantiate3 instantiate = (Instantiate3)symbol(library, "fmi3InstantiateCoSimulation");
+    EnterInit3 enter = (EnterInit3)symbol(library, "fmi3EnterInitializationMode");
+    OneArg3 exit_init = (OneArg3)symbol(library, "fmi3ExitInitializationMode");
+    OneArg3 terminate = (OneArg3)symbol(library, "fmi3Terminate");
+    OneArg3 reset = (OneArg3)symbol(library, "fmi3Reset");
+    OneArg3 enter_event_mode = (OneArg3)symbol(library, "fmi3EnterEventMode");
+    FreeInstance3 free_instance = (FreeInstance3)symbol(library, "fmi3FreeInstance");
+    DoStep3 do_step = (DoStep3)symbol(library, "fmi3DoStep");
+    GetFloat64 get_float64 = (GetFloat64)symbol(library, "fmi3GetFloat64");
+    GetString3 get_string = (GetString3)symbol(library, "fmi3GetString");
+    StateOp3 get_state = (StateOp3)symbol(library, "fmi3GetFMUState");
+    SetState3 set_state = (SetState3)symbol(library, "fmi3SetFMUState");
+    StateOp3 free_state = (StateOp3)symbol(library, "fmi3FreeFMUState");
+    SizeOp3 serialized_size = (SizeOp3)symbol(library, "fmi3SerializedFMUStateSize");
+    Serialize3 serialize = (Serialize3)symbol(library, "fmi3SerializeFMUState");
+    Deserialize3 deserialize = (Deserialize3)symbol(library, "fmi3DeserializeFMUState");
+
+    char resources[4096];
+    const char *path = strncmp(resource_uri, "file://", 7) == 0 ? resource_uri + 7 : resource_uri;
+    snprintf(resources, sizeof resources, "%s/", path);
+    fmi3Instance c = instantiate("valgrind3", token, resources, 0, 0, 0, 0, NULL, 0, NULL, quiet_log_message, NULL);
+    if (!c) {
+        fprintf(stderr, "fmi3InstantiateCoSimulation refused %s\n", token);
+        failures++;
+        return;
+    }
+    for (int round = 0; round < 2; round++) {
+        expect_ok(enter(c, 0, 0.0, 0.0, 1, 20.0), "fmi3EnterInitializationMode");
+        expect_ok(exit_init(c), "fmi3ExitInitializationMode");
+        double t = 0.0, last = 0.0;
+        fmi3Boolean event, stop, early;
+        for (int i = 0; i < 50; i++, t += 0.01) expect_ok(do_step(c, t, 0.01, 1, &event, &stop, &early, &last), "fmi3DoStep");
+
+        /* Every value reference up to 200 as Float64 and as String, known or not: the wrong
+         * and unknown ones exercise the error paths (and their messages) as well. */
+        for (fmi3ValueReference vr = 0; vr < 200; vr++) {
+            double value;
+            const char *text;
+            (void)get_float64(c, &vr, 1, &value, 1);
+            (void)get_string(c, &vr, 1, &text, 1);
+        }
+        (void)enter_event_mode(c); /* refused: no event mode */
+
+        void *state = NULL, *restored = NULL;
+        size_t size = 0;
+        expect_ok(get_state(c, &state), "fmi3GetFMUState");
+        expect_ok(serialized_size(c, state, &size), "fmi3SerializedFMUStateSize");
+        unsigned char *bytes = malloc(size);
+        expect_ok(serialize(c, state, bytes, size), "fmi3SerializeFMUState");
+        expect_ok(deserialize(c, bytes, size, &restored), "fmi3DeserializeFMUState");
+        free(bytes);
+        for (int i = 0; i < 10; i++, t += 0.01) expect_ok(do_step(c, t, 0.01, 1, &event, &stop, &early, &last), "fmi3DoStep");
+        expect_ok(set_state(c, restored), "fmi3SetFMUState");
+        expect_ok(free_state(c, &restored), "fmi3FreeFMUState");
+        /* One state is left for fmi3FreeInstance to free. */
+        (void)state;
+        expect_ok(terminate(c), "fmi3Terminate");
+        if (round == 0) expect_ok(reset(c), "fmi3Reset");
+    }
+    free_instance(c);
+}
+
 int main(int argc, char **argv) {
     if (argc < 6 || (argc - 4) % 2 != 0 || (strcmp(argv[1], "same") && strcmp(argv[1], "reload"))) {
         fprintf(stderr, "usage: %s (same|reload) LIBRARY CYCLES GUID RESOURCE_URI [GUID RESOURCE_URI ...]\n", argv[0]);
@@ -119,13 +210,16 @@ int main(int argc, char **argv) {
             fprintf(stderr, "dlopen: %s\n", dlerror());
             return 2;
         }
-        for (int m = 4; m + 1 < argc; m += 2) life_cycle(library, argv[m], argv[m + 1]);
+        for (int m = 4; m + 1 < argc; m += 2) {
+            life_cycle(library, argv[m], argv[m + 1]);
+            life_cycle3(library, argv[m], argv[m + 1]);
+        }
         if (reload) {
             dlclose(library);
             library = NULL;
         }
     }
     if (library) dlclose(library);
-    printf("%d cycles (%s) of %d models: %d failed calls\n", cycles, argv[1], (argc - 4) / 2, failures);
+    printf("%d cycles (%s) of %d models, FMI 2.0 and 3.0: %d failed calls\n", cycles, argv[1], (argc - 4) / 2, failures);
     return failures ? 1 : 0;
 }
