@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use model_description::ModelDescription;
 
-use super::{fail, Result};
+use super::{fail, Described, Result};
 
 /// Refuses archives that would unpack to more than this (zip bombs).
 pub(super) const MAX_UNPACKED_BYTES: u64 = 2 << 30;
@@ -86,12 +86,18 @@ impl<'a> Archive<'a> {
         Ok(bytes)
     }
 
-    /// Its modelDescription.xml, read and checked.
-    pub(super) fn model_description(&mut self) -> Result<ModelDescription> {
+    /// Its modelDescription.xml, read and checked; an FMI 3.0 one as the importer's view.
+    pub(super) fn model_description(&mut self) -> Result<Described> {
         let path = self.path;
         let Some(i) = self.find(Path::new("modelDescription.xml")) else { return fail(path, "no modelDescription.xml") };
         let xml = String::from_utf8(self.read(i)?).or_else(|_| fail(path, "modelDescription.xml is not UTF-8"))?;
-        ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))
+        let version = model_description::fmi_version(&xml).or_else(|e| fail(path, e.to_string()))?;
+        if version.starts_with("3.") {
+            let d3 = model_description::fmi3::ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))?;
+            let view = super::view::view(d3);
+            return Ok(Described { description: view.description, fmi3: Some((view.types, view.unusable)) });
+        }
+        Ok(Described { description: ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))?, fmi3: None })
     }
 
     /// Writes every entry below `into`.

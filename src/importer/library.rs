@@ -1,21 +1,23 @@
-//! A binary of an FMU loaded with `dlopen` (through libc) and its 34 FMI 2.0 functions
-//! resolved with `dlsym`.
+//! A binary of an FMU loaded with `dlopen` (through libc) and its functions resolved with
+//! `dlsym`: the 34 of FMI 2.0 Co-Simulation, or the FMI 3.0 ones a Co-Simulation importer
+//! calls.
 
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::path::Path;
 
 use fmi2::{CallbackFunctions, Component, FmuState as FmuStatePtr, Status};
+use fmi3::Boolean as Boolean3;
 
 use super::{fail, Result};
 
 macro_rules! fmi_functions {
-    ($($field:ident = $name:literal : $ty:ty,)*) => {
-        /// All 34 functions of the FMI 2.0 Co-Simulation API, resolved from the binary: all
-        /// are required to load, not all are called (hence the allowance).
+    ($(#[$doc:meta])* $struct:ident: $($field:ident = $name:literal : $ty:ty,)*) => {
+        $(#[$doc])*
         #[allow(dead_code)]
-        pub(super) struct Functions { $(pub(super) $field: $ty,)* }
+        pub(super) struct $struct { $(pub(super) $field: $ty,)* }
 
-        impl Functions {
+        impl $struct {
+            #[allow(dead_code)]
             pub(super) const NAMES: &'static [&'static str] = &[$($name,)*];
 
             /// # Safety
@@ -37,6 +39,9 @@ macro_rules! fmi_functions {
 }
 
 fmi_functions! {
+    /// All 34 functions of the FMI 2.0 Co-Simulation API, resolved from the binary: all
+    /// are required to load, not all are called (hence the allowance).
+    Functions:
     get_types_platform = "fmi2GetTypesPlatform": unsafe extern "C" fn() -> *const c_char,
     get_version = "fmi2GetVersion": unsafe extern "C" fn() -> *const c_char,
     set_debug_logging = "fmi2SetDebugLogging": unsafe extern "C" fn(Component, c_int, usize, *const *const c_char) -> Status,
@@ -73,11 +78,59 @@ fmi_functions! {
     get_string_status = "fmi2GetStringStatus": unsafe extern "C" fn(Component, c_int, *mut *const c_char) -> Status,
 }
 
-/// A loaded binary: the dlopen handle and its 34 functions, closed when its FMU (and with it
+fmi_functions! {
+    /// The FMI 3.0 functions a Co-Simulation importer without event mode calls: every FMI 3.0
+    /// binary exports them (they are common or Co-Simulation functions), so all are required.
+    Functions3:
+    get_version = "fmi3GetVersion": fmi3::GetVersionFn,
+    set_debug_logging = "fmi3SetDebugLogging": fmi3::SetDebugLoggingFn,
+    instantiate = "fmi3InstantiateCoSimulation": fmi3::InstantiateCoSimulationFn,
+    free_instance = "fmi3FreeInstance": fmi3::FreeInstanceFn,
+    enter_initialization_mode = "fmi3EnterInitializationMode": fmi3::EnterInitializationModeFn,
+    exit_initialization_mode = "fmi3ExitInitializationMode": fmi3::InstanceFn,
+    terminate = "fmi3Terminate": fmi3::InstanceFn,
+    reset = "fmi3Reset": fmi3::InstanceFn,
+    get_float32 = "fmi3GetFloat32": fmi3::GetFn<f32>,
+    get_float64 = "fmi3GetFloat64": fmi3::GetFn<f64>,
+    get_int8 = "fmi3GetInt8": fmi3::GetFn<i8>,
+    get_uint8 = "fmi3GetUInt8": fmi3::GetFn<u8>,
+    get_int16 = "fmi3GetInt16": fmi3::GetFn<i16>,
+    get_uint16 = "fmi3GetUInt16": fmi3::GetFn<u16>,
+    get_int32 = "fmi3GetInt32": fmi3::GetFn<i32>,
+    get_uint32 = "fmi3GetUInt32": fmi3::GetFn<u32>,
+    get_int64 = "fmi3GetInt64": fmi3::GetFn<i64>,
+    get_uint64 = "fmi3GetUInt64": fmi3::GetFn<u64>,
+    get_boolean = "fmi3GetBoolean": fmi3::GetFn<Boolean3>,
+    get_string = "fmi3GetString": fmi3::GetFn<*const c_char>,
+    set_float32 = "fmi3SetFloat32": fmi3::SetFn<f32>,
+    set_float64 = "fmi3SetFloat64": fmi3::SetFn<f64>,
+    set_int8 = "fmi3SetInt8": fmi3::SetFn<i8>,
+    set_uint8 = "fmi3SetUInt8": fmi3::SetFn<u8>,
+    set_int16 = "fmi3SetInt16": fmi3::SetFn<i16>,
+    set_uint16 = "fmi3SetUInt16": fmi3::SetFn<u16>,
+    set_int32 = "fmi3SetInt32": fmi3::SetFn<i32>,
+    set_uint32 = "fmi3SetUInt32": fmi3::SetFn<u32>,
+    set_int64 = "fmi3SetInt64": fmi3::SetFn<i64>,
+    set_uint64 = "fmi3SetUInt64": fmi3::SetFn<u64>,
+    set_boolean = "fmi3SetBoolean": fmi3::SetFn<Boolean3>,
+    set_string = "fmi3SetString": fmi3::SetFn<*const c_char>,
+    get_fmu_state = "fmi3GetFMUState": fmi3::GetFmuStateFn,
+    set_fmu_state = "fmi3SetFMUState": fmi3::SetFmuStateFn,
+    free_fmu_state = "fmi3FreeFMUState": fmi3::GetFmuStateFn,
+    do_step = "fmi3DoStep": fmi3::DoStepFn,
+}
+
+/// One FMI version's functions.
+pub(super) enum Api {
+    V2(Functions),
+    V3(Functions3),
+}
+
+/// A loaded binary: the dlopen handle and its functions, closed when its FMU (and with it
 /// the last instance) is dropped.
 pub(super) struct Library {
     handle: *mut c_void,
-    pub(super) functions: Functions,
+    pub(super) api: Api,
 }
 
 // SAFETY: the library handle and function pointers are immutable after loading; FMI
@@ -94,17 +147,25 @@ impl Drop for Library {
 }
 
 impl Library {
-    /// dlopens `binary` (of the FMU at `path`) and resolves every function.
-    pub(super) fn open(path: &Path, binary: &Path, identifier: &str) -> Result<Library> {
+    /// dlopens `binary` (`relative` in the FMU at `path`) and resolves every function of
+    /// FMI version 2 or 3 (`fmi3`).
+    pub(super) fn open(path: &Path, binary: &Path, relative: &Path, fmi3: bool) -> Result<Library> {
         let c_binary = CString::new(binary.as_os_str().as_encoded_bytes()).or_else(|_| fail(path, "binary path contains NUL"))?;
         // SAFETY: loading a shared library runs its initialisers: that is what importing an FMU is.
         let handle = unsafe { libc::dlopen(c_binary.as_ptr(), libc::RTLD_NOW | libc::RTLD_LOCAL) };
         if handle.is_null() {
-            return fail(path, format!("cannot load binaries/linux64/{identifier}.so: {}", dl_error()));
+            return fail(path, format!("cannot load {}: {}", relative.display(), dl_error()));
         }
         // SAFETY: `handle` was just returned by dlopen.
-        let functions = match unsafe { Functions::resolve(handle, path) } {
-            Ok(f) => f,
+        let resolved = unsafe {
+            if fmi3 {
+                Functions3::resolve(handle, path).map(Api::V3)
+            } else {
+                Functions::resolve(handle, path).map(Api::V2)
+            }
+        };
+        let api = match resolved {
+            Ok(api) => api,
             Err(e) => {
                 // SAFETY: `handle` came from dlopen above and is closed once, on this error path; nothing of
                 // it was handed out.
@@ -112,22 +173,27 @@ impl Library {
                 return Err(e);
             }
         };
-        // SAFETY: fmi2GetVersion takes nothing and returns a static string (or, from a
-        // broken binary, null, which is checked before it is read).
-        let version_ptr = unsafe { (functions.get_version)() };
+        let (get_version, expected) = match &api {
+            Api::V2(f) => (f.get_version, "2.0"),
+            Api::V3(f) => (f.get_version, "3."),
+        };
+        // SAFETY: fmi2GetVersion and fmi3GetVersion take nothing and return a static string
+        // (or, from a broken binary, null, which is checked before it is read).
+        let version_ptr = unsafe { get_version() };
         let version = if version_ptr.is_null() {
             "none (NULL)".to_string()
         } else {
             // SAFETY: non-null (checked), and fmi2GetVersion returns a NUL-terminated static string.
             unsafe { CStr::from_ptr(version_ptr) }.to_string_lossy().into_owned()
         };
-        if version != "2.0" {
+        // FMI 2.0 binaries report "2.0"; FMI 3.0 ones the version of the standard, 3.x.
+        if !version.starts_with(expected) || (expected == "2.0" && version != expected) {
             // SAFETY: `handle` came from dlopen above and is closed once, on this error path; nothing of it
             // was handed out.
             unsafe { libc::dlclose(handle) };
-            return fail(path, format!("the binary reports FMI version {version}"));
+            return fail(path, format!("the binary reports FMI version {version}, its modelDescription.xml {expected}"));
         }
-        Ok(Library { handle, functions })
+        Ok(Library { handle, api })
     }
 }
 

@@ -1,11 +1,15 @@
-//! Importing FMI 2.0 Co-Simulation FMUs like any importer: unzip into a private temporary
-//! directory (`archive`: every entry checked first), read modelDescription.xml with the
-//! modelDescription crate, `dlopen` the binary through libc and resolve all 34 functions
-//! (`library`), and wrap an instance in a safe API (`instance`).
+//! Importing FMI 2.0 and FMI 3.0 Co-Simulation FMUs like any importer: unzip into a private
+//! temporary directory (`archive`: every entry checked first), read modelDescription.xml with
+//! the modelDescription crate (FMI 3.0's seen through `view` as the FMI 2.0 schema's types,
+//! with each variable's FMI 3.0 type beside), `dlopen` the binary through libc and resolve its
+//! functions (`library`), and wrap an instance in a safe API of either version (`instance`).
 
 mod archive;
 mod instance;
 mod library;
+mod view;
+
+use std::collections::HashMap;
 
 use std::ffi::c_int;
 use std::path::{Path, PathBuf};
@@ -16,7 +20,15 @@ use model_description::{Causality, ModelDescription, ScalarVariable};
 
 use archive::Archive;
 pub use instance::{Instance, StepStatus};
-use library::Library;
+use library::{Api, Library};
+pub use view::Type3;
+
+/// A modelDescription.xml as read: the importer's view, and for FMI 3.0 each variable's
+/// type by value reference and the variables left out of the view (name, why).
+pub(crate) struct Described {
+    pub description: ModelDescription,
+    pub fmi3: Option<(HashMap<u32, Type3>, Vec<(String, &'static str)>)>,
+}
 
 /// Everything that can go wrong, naming the FMU file and the cause.
 #[derive(Debug, thiserror::Error)]
@@ -35,7 +47,7 @@ fn fail<T>(path: &Path, message: impl Into<String>) -> Result<T> {
 /// The modelDescription.xml of an .fmu, read from the archive (checked as for loading)
 /// without unpacking or loading anything.
 pub fn read_model_description(path: &Path) -> Result<ModelDescription> {
-    Archive::open(path)?.model_description()
+    Ok(Archive::open(path)?.model_description()?.description)
 }
 
 /// Unpacks an archive (an .ssp) into `into`, with the checks FMUs get: nothing outside the
@@ -47,7 +59,14 @@ pub fn unpack_archive(path: &Path, into: &Path) -> Result<()> {
 /// An FMU unpacked and loaded; instances keep it alive.
 pub struct Fmu {
     pub path: PathBuf,
+    /// For an FMI 3.0 FMU, its view (see `view`): `fmi_version` tells which.
     pub description: ModelDescription,
+    /// FMI 3.0: each usable variable's type by value reference (empty for FMI 2.0).
+    types3: HashMap<u32, Type3>,
+    /// FMI 3.0: whether any Real is a Float32 (the Float64 calls then go one by one).
+    has_float32: bool,
+    /// FMI 3.0: variables the importer cannot use, and why.
+    unusable: Vec<(String, &'static str)>,
     // Dropped in this order: the library is closed before its folder is removed.
     library: Library,
     directory: tempfile::TempDir,
@@ -68,9 +87,9 @@ impl Fmu {
     /// twice.
     pub fn load(path: &Path) -> Result<Arc<Fmu>> {
         let mut archive = Archive::open(path)?;
-        let description = archive.model_description()?;
-        if description.fmi_version != "2.0" {
-            return fail(path, format!("fmiVersion {} is not 2.0", description.fmi_version));
+        let Described { description, fmi3 } = archive.model_description()?;
+        if fmi3.is_none() && description.fmi_version != "2.0" {
+            return fail(path, format!("fmiVersion {} is neither 2.0 nor 3.x", crate::ssp::clip(&description.fmi_version)));
         }
         let Some(cs) = &description.co_simulation else { return fail(path, "the FMU does not support Co-Simulation") };
         if cs.needs_execution_tool == Some(true) {
@@ -80,7 +99,9 @@ impl Fmu {
         if identifier.is_empty() || identifier.contains(['/', '\\']) || identifier.contains("..") {
             return fail(path, format!("modelIdentifier `{identifier}` is not a plain file name"));
         }
-        let relative = Path::new("binaries/linux64").join(format!("{identifier}.so"));
+        // The platform folder each standard names for 64-bit Linux.
+        let platform = if fmi3.is_some() { "binaries/x86_64-linux" } else { "binaries/linux64" };
+        let relative = Path::new(platform).join(format!("{identifier}.so"));
         if archive.find(&relative).is_none() {
             return fail(path, format!("no binary {}", relative.display()));
         }
@@ -89,8 +110,23 @@ impl Fmu {
             .tempdir()
             .or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
         archive.unpack(directory.path())?;
-        let library = Library::open(path, &directory.path().join(&relative), identifier)?;
-        Ok(Arc::new(Fmu { path: path.to_path_buf(), description, library, directory }))
+        let library = Library::open(path, &directory.path().join(&relative), &relative, fmi3.is_some())?;
+        let (types3, unusable) = fmi3.unwrap_or_default();
+        let has_float32 = types3.values().any(|t| *t == Type3::Float32);
+        Ok(Arc::new(Fmu { path: path.to_path_buf(), description, types3, has_float32, unusable, library, directory }))
+    }
+
+    /// The FMI version's major number: 2 or 3.
+    pub fn fmi_major(&self) -> u8 {
+        match self.library.api {
+            Api::V2(_) => 2,
+            Api::V3(_) => 3,
+        }
+    }
+
+    /// FMI 3.0: a variable's type by value reference.
+    pub fn type3(&self, vr: u32) -> Option<Type3> {
+        self.types3.get(&vr).copied()
     }
 
     /// Whether the FMU takes only steps of one size: canHandleVariableCommunicationStepSize
@@ -104,12 +140,18 @@ impl Fmu {
         self.description.co_simulation.as_ref().and_then(|c| c.can_be_instantiated_only_once_per_process) == Some(true)
     }
 
-    fn functions(&self) -> &library::Functions {
-        &self.library.functions
+    fn api(&self) -> &Api {
+        &self.library.api
     }
 
     pub fn function_names() -> &'static [&'static str] {
         library::Functions::NAMES
+    }
+
+    /// FMI 3.0's resourcePath: the unpacked resources/ folder as a native path, with the
+    /// trailing separator the standard asks for.
+    pub fn resources_path(&self) -> String {
+        format!("{}/", self.directory.path().join("resources").display())
     }
 
     pub fn resources_uri(&self) -> String {
@@ -126,9 +168,13 @@ impl Fmu {
     }
 
     pub fn variable(&self, name: &str) -> Result<&ScalarVariable> {
-        self.description
-            .variable(name)
-            .ok_or_else(|| ImportError { path: self.path.clone(), message: format!("no variable `{}`", crate::ssp::clip(name)) })
+        self.description.variable(name).ok_or_else(|| {
+            let message = match self.unusable.iter().find(|(n, _)| n == name) {
+                Some((_, why)) => format!("`{}` is {why}", crate::ssp::clip(name)),
+                None => format!("no variable `{}`", crate::ssp::clip(name)),
+            };
+            ImportError { path: self.path.clone(), message }
+        })
     }
 
     pub fn outputs(&self) -> impl Iterator<Item = &ScalarVariable> {
@@ -145,10 +191,16 @@ pub enum LogTarget {
     Memory(Arc<Mutex<Vec<String>>>),
 }
 
-/// `fmi2OK`, `fmi2Discard`, ...: a status as the standard names it.
+/// `fmi2OK`, `fmi2Discard`, ...: a status as the FMI 2.0 standard names it.
 pub fn status_name(status: c_int) -> String {
-    match STATUS_NAMES.get(status as usize) {
-        Some(name) => format!("fmi2{name}"),
+    status_name_of(2, status)
+}
+
+/// `fmi2OK` or `fmi3OK`, ...: a status as the standard of FMI version `major` names it.
+pub fn status_name_of(major: u8, status: c_int) -> String {
+    let names: &[&str] = if major == 3 { &fmi3::STATUS_NAMES } else { &STATUS_NAMES };
+    match names.get(status as usize) {
+        Some(name) => format!("fmi{major}{name}"),
         None => format!("an unknown status ({status})"),
     }
 }

@@ -439,6 +439,17 @@ pub(crate) mod index_list {
     }
 }
 
+/// The `fmiVersion` of modelDescription.xml text, read before the text is parsed as one
+/// version's schema.
+pub fn fmi_version(xml: &str) -> Result<String, Error> {
+    #[derive(Deserialize)]
+    struct Root {
+        #[serde(rename = "@fmiVersion")]
+        fmi_version: String,
+    }
+    Ok(quick_xml::de::from_str::<Root>(xml)?.fmi_version)
+}
+
 /// modelDescription.xml text of either FMI version (UTF-8, with declaration, indented).
 pub(crate) fn write_xml(description: &impl Serialize) -> Result<String, Error> {
     let mut body = String::new();
