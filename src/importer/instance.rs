@@ -114,21 +114,21 @@ unsafe impl Send for Instance {}
 
 /// What the master's FMI 2.0-shaped calls become for an FMI 3.0 FMU: a call per type.
 macro_rules! get3 {
-    ($self:ident, $f:ident, $getter:ident, $ty:ty, $vr:expr) => {{
+    ($self:ident, $f:ident, $getter:ident, $name:literal, $ty:ty, $vr:expr) => {{
         let mut value: [$ty; 1] = Default::default();
         // SAFETY: a live instance, one value reference and a buffer of one value.
         let status = unsafe { ($f.$getter)($self.component, $vr.as_ptr(), 1, value.as_mut_ptr(), 1) };
-        $self.check(concat!("fmi3", stringify!($getter)), status)?;
+        $self.check($name, status)?;
         value[0]
     }};
 }
 
 macro_rules! set3 {
-    ($self:ident, $f:ident, $setter:ident, $value:expr, $vr:expr) => {{
+    ($self:ident, $f:ident, $setter:ident, $name:literal, $value:expr, $vr:expr) => {{
         let value = [$value];
         // SAFETY: a live instance, one value reference and a buffer of one value.
         let status = unsafe { ($f.$setter)($self.component, $vr.as_ptr(), 1, value.as_ptr(), 1) };
-        $self.check(concat!("fmi3", stringify!($setter)), status)
+        $self.check($name, status)
     }};
 }
 
@@ -153,7 +153,15 @@ impl Instance {
                 let resources = CString::new(fmu.resources_uri()).or_else(|_| fail(&fmu.path, "resource path contains NUL"))?;
                 // SAFETY: all pointers are valid NUL-terminated strings or our boxed callbacks, which outlive the instance.
                 let component = unsafe {
-                    (f.instantiate)(c_name.as_ptr(), fmi2::CO_SIMULATION, guid.as_ptr(), resources.as_ptr(), &*callbacks, 0, logging_on as c_int)
+                    (f.instantiate)(
+                        c_name.as_ptr(),
+                        fmi2::CO_SIMULATION,
+                        guid.as_ptr(),
+                        resources.as_ptr(),
+                        &*callbacks,
+                        0,
+                        logging_on as c_int,
+                    )
                 };
                 (component, Some(callbacks), "fmi2Instantiate")
             }
@@ -254,7 +262,8 @@ impl Instance {
             }
         };
         // SAFETY: a live component (here and in every method below).
-        let status = unsafe { (f.setup_experiment)(self.component, 0, 0.0, start_time, stop_time.is_some() as c_int, stop_time.unwrap_or(0.0)) };
+        let status =
+            unsafe { (f.setup_experiment)(self.component, 0, 0.0, start_time, stop_time.is_some() as c_int, stop_time.unwrap_or(0.0)) };
         self.check("fmi2SetupExperiment", status)
     }
 
@@ -265,26 +274,31 @@ impl Instance {
             Api::V3(f) => {
                 let (start, stop) = self.experiment;
                 // SAFETY: a live instance of this FMU's library (freed only when the Instance drops).
-                let status = unsafe { (f.enter_initialization_mode)(self.component, 0, 0.0, start, stop.is_some() as u8, stop.unwrap_or(0.0)) };
+                let status =
+                    unsafe { (f.enter_initialization_mode)(self.component, 0, 0.0, start, stop.is_some() as u8, stop.unwrap_or(0.0)) };
                 self.check("fmi3EnterInitializationMode", status)
             }
         }
     }
 
     pub fn exit_initialization_mode(&mut self) -> Result<()> {
-        // SAFETY: a live component of this FMU's library (freed only when the Instance drops).
-        match self.fmu.api() {
-            Api::V2(f) => self.check("fmi2ExitInitializationMode", unsafe { (f.exit_initialization_mode)(self.component) }),
-            Api::V3(f) => self.check("fmi3ExitInitializationMode", unsafe { (f.exit_initialization_mode)(self.component) }),
-        }
+        let (function, status) = match self.fmu.api() {
+            // SAFETY: a live component of this FMU's library (freed only when the Instance drops).
+            Api::V2(f) => ("fmi2ExitInitializationMode", unsafe { (f.exit_initialization_mode)(self.component) }),
+            // SAFETY: as above.
+            Api::V3(f) => ("fmi3ExitInitializationMode", unsafe { (f.exit_initialization_mode)(self.component) }),
+        };
+        self.check(function, status)
     }
 
     pub fn terminate(&mut self) -> Result<()> {
-        // SAFETY: a live component of this FMU's library (freed only when the Instance drops).
-        match self.fmu.api() {
-            Api::V2(f) => self.check("fmi2Terminate", unsafe { (f.terminate)(self.component) }),
-            Api::V3(f) => self.check("fmi3Terminate", unsafe { (f.terminate)(self.component) }),
-        }
+        let (function, status) = match self.fmu.api() {
+            // SAFETY: a live component of this FMU's library (freed only when the Instance drops).
+            Api::V2(f) => ("fmi2Terminate", unsafe { (f.terminate)(self.component) }),
+            // SAFETY: as above.
+            Api::V3(f) => ("fmi3Terminate", unsafe { (f.terminate)(self.component) }),
+        };
+        self.check(function, status)
     }
 
     #[inline]
@@ -443,7 +457,10 @@ impl Instance {
     }
 
     fn type3(&self, vr: u32) -> Result<Type3> {
-        self.fmu.type3(vr).ok_or_else(|| super::ImportError { path: self.fmu.path.clone(), message: format!("no usable variable has value reference {vr}") })
+        self.fmu.type3(vr).ok_or_else(|| super::ImportError {
+            path: self.fmu.path.clone(),
+            message: format!("no usable variable has value reference {vr}"),
+        })
     }
 
     fn functions3(&self) -> &Functions3 {
@@ -458,17 +475,17 @@ impl Instance {
         let f = self.functions3();
         let vr = [vr];
         Ok(match self.type3(vr[0])? {
-            Type3::Float64 => get3!(self, f, get_float64, f64, vr),
-            Type3::Float32 => f64::from(get3!(self, f, get_float32, f32, vr)),
-            Type3::Int8 => f64::from(get3!(self, f, get_int8, i8, vr)),
-            Type3::UInt8 => f64::from(get3!(self, f, get_uint8, u8, vr)),
-            Type3::Int16 => f64::from(get3!(self, f, get_int16, i16, vr)),
-            Type3::UInt16 => f64::from(get3!(self, f, get_uint16, u16, vr)),
-            Type3::Int32 => f64::from(get3!(self, f, get_int32, i32, vr)),
-            Type3::UInt32 => f64::from(get3!(self, f, get_uint32, u32, vr)),
-            Type3::Int64 | Type3::Enumeration => get3!(self, f, get_int64, i64, vr) as f64,
-            Type3::UInt64 => get3!(self, f, get_uint64, u64, vr) as f64,
-            Type3::Boolean => f64::from(get3!(self, f, get_boolean, u8, vr) != 0),
+            Type3::Float64 => get3!(self, f, get_float64, "fmi3GetFloat64", f64, vr),
+            Type3::Float32 => f64::from(get3!(self, f, get_float32, "fmi3GetFloat32", f32, vr)),
+            Type3::Int8 => f64::from(get3!(self, f, get_int8, "fmi3GetInt8", i8, vr)),
+            Type3::UInt8 => f64::from(get3!(self, f, get_uint8, "fmi3GetUInt8", u8, vr)),
+            Type3::Int16 => f64::from(get3!(self, f, get_int16, "fmi3GetInt16", i16, vr)),
+            Type3::UInt16 => f64::from(get3!(self, f, get_uint16, "fmi3GetUInt16", u16, vr)),
+            Type3::Int32 => f64::from(get3!(self, f, get_int32, "fmi3GetInt32", i32, vr)),
+            Type3::UInt32 => f64::from(get3!(self, f, get_uint32, "fmi3GetUInt32", u32, vr)),
+            Type3::Int64 | Type3::Enumeration => get3!(self, f, get_int64, "fmi3GetInt64", i64, vr) as f64,
+            Type3::UInt64 => get3!(self, f, get_uint64, "fmi3GetUInt64", u64, vr) as f64,
+            Type3::Boolean => f64::from(get3!(self, f, get_boolean, "fmi3GetBoolean", u8, vr) != 0),
             Type3::String => return fail(&self.fmu.path, format!("value reference {} is a String", vr[0])),
         })
     }
@@ -487,18 +504,18 @@ impl Instance {
             }
         }
         match type3 {
-            Type3::Float64 => set3!(self, f, set_float64, value, vr),
+            Type3::Float64 => set3!(self, f, set_float64, "fmi3SetFloat64", value, vr),
             // FMI 3.0 lets the importer round to the variable's type.
-            Type3::Float32 => set3!(self, f, set_float32, value as f32, vr),
-            Type3::Int8 => set3!(self, f, set_int8, value as i8, vr),
-            Type3::UInt8 => set3!(self, f, set_uint8, value as u8, vr),
-            Type3::Int16 => set3!(self, f, set_int16, value as i16, vr),
-            Type3::UInt16 => set3!(self, f, set_uint16, value as u16, vr),
-            Type3::Int32 => set3!(self, f, set_int32, value as i32, vr),
-            Type3::UInt32 => set3!(self, f, set_uint32, value as u32, vr),
-            Type3::Int64 | Type3::Enumeration => set3!(self, f, set_int64, value as i64, vr),
-            Type3::UInt64 => set3!(self, f, set_uint64, value as u64, vr),
-            Type3::Boolean => set3!(self, f, set_boolean, u8::from(value != 0.0), vr),
+            Type3::Float32 => set3!(self, f, set_float32, "fmi3SetFloat32", value as f32, vr),
+            Type3::Int8 => set3!(self, f, set_int8, "fmi3SetInt8", value as i8, vr),
+            Type3::UInt8 => set3!(self, f, set_uint8, "fmi3SetUInt8", value as u8, vr),
+            Type3::Int16 => set3!(self, f, set_int16, "fmi3SetInt16", value as i16, vr),
+            Type3::UInt16 => set3!(self, f, set_uint16, "fmi3SetUInt16", value as u16, vr),
+            Type3::Int32 => set3!(self, f, set_int32, "fmi3SetInt32", value as i32, vr),
+            Type3::UInt32 => set3!(self, f, set_uint32, "fmi3SetUInt32", value as u32, vr),
+            Type3::Int64 | Type3::Enumeration => set3!(self, f, set_int64, "fmi3SetInt64", value as i64, vr),
+            Type3::UInt64 => set3!(self, f, set_uint64, "fmi3SetUInt64", value as u64, vr),
+            Type3::Boolean => set3!(self, f, set_boolean, "fmi3SetBoolean", u8::from(value != 0.0), vr),
             Type3::String => fail(&self.fmu.path, format!("value reference {} is a String", vr[0])),
         }
     }
@@ -628,9 +645,10 @@ impl Drop for Instance {
             // After Fatal the standard allows no call at all: the instance is left as it is.
             return;
         }
-        // SAFETY: the component is live and freed exactly once, here.
         match self.fmu.api() {
+            // SAFETY: the component is live and freed exactly once, here.
             Api::V2(f) => unsafe { (f.free_instance)(self.component) },
+            // SAFETY: as above.
             Api::V3(f) => unsafe { (f.free_instance)(self.component) },
         }
     }

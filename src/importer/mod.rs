@@ -23,11 +23,14 @@ pub use instance::{Instance, StepStatus};
 use library::{Api, Library};
 pub use view::Type3;
 
+/// Variables an FMI 3.0 view leaves out: name and why.
+type Unusable = Vec<(String, &'static str)>;
+
 /// A modelDescription.xml as read: the importer's view, and for FMI 3.0 each variable's
-/// type by value reference and the variables left out of the view (name, why).
+/// type by value reference and the variables left out of the view.
 pub(crate) struct Described {
     pub description: ModelDescription,
-    pub fmi3: Option<(HashMap<u32, Type3>, Vec<(String, &'static str)>)>,
+    pub fmi3: Option<(HashMap<u32, Type3>, Unusable)>,
 }
 
 /// Everything that can go wrong, naming the FMU file and the cause.
@@ -66,7 +69,7 @@ pub struct Fmu {
     /// FMI 3.0: whether any Real is a Float32 (the Float64 calls then go one by one).
     has_float32: bool,
     /// FMI 3.0: variables the importer cannot use, and why.
-    unusable: Vec<(String, &'static str)>,
+    unusable: Unusable,
     // Dropped in this order: the library is closed before its folder is removed.
     library: Library,
     directory: tempfile::TempDir,

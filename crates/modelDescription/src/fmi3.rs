@@ -232,20 +232,29 @@ variable_types! {
         unit: String = "@unit",
         display_unit: String = "@displayUnit",
         relative_quantity: bool = "@relativeQuantity",
+        #[serde(with = "scalar")]
         min: f64 = "@min",
+        #[serde(with = "scalar")]
         max: f64 = "@max",
+        #[serde(with = "scalar")]
         start: f64 = "@start",
         derivative: u32 = "@derivative",
     }
     /// Int8 .. Int64 and UInt8 .. UInt32 (every value fits an i64).
     IntVariable {
+        #[serde(with = "scalar")]
         min: i64 = "@min",
+        #[serde(with = "scalar")]
         max: i64 = "@max",
+        #[serde(with = "scalar")]
         start: i64 = "@start",
     }
     UInt64Variable {
+        #[serde(with = "scalar")]
         min: u64 = "@min",
+        #[serde(with = "scalar")]
         max: u64 = "@max",
+        #[serde(with = "scalar")]
         start: u64 = "@start",
     }
     BooleanVariable {
@@ -253,8 +262,11 @@ variable_types! {
     }
     /// Enumerations are accessed with fmi3GetInt64 / fmi3SetInt64.
     EnumerationVariable {
+        #[serde(with = "scalar")]
         min: i64 = "@min",
+        #[serde(with = "scalar")]
         max: i64 = "@max",
+        #[serde(with = "scalar")]
         start: i64 = "@start",
     }
     /// Clocks (refused by the importer; read so that the rest of a description is).
@@ -284,6 +296,30 @@ pub struct StringVariable {
     pub dimensions: Vec<Dimension>,
     #[serde(rename = "Start", default, skip_serializing_if = "Vec::is_empty")]
     pub start: Vec<Start>,
+}
+
+/// A numeric attribute that is one value for a scalar and a list for an array (whose start,
+/// min and max the importer does not read: an array is refused by name, not by a parse error).
+mod scalar {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer, T: Serialize>(value: &Option<T>, s: S) -> Result<S::Ok, S::Error> {
+        match value {
+            Some(v) => v.serialize(s),
+            None => s.serialize_none(),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>, T: std::str::FromStr>(d: D) -> Result<Option<T>, D::Error>
+    where
+        T::Err: std::fmt::Display,
+    {
+        let Some(text) = Option::<String>::deserialize(d)? else { return Ok(None) };
+        if text.split_whitespace().nth(1).is_some() {
+            return Ok(None);
+        }
+        text.trim().parse().map(Some).map_err(serde::de::Error::custom)
+    }
 }
 
 /// A variable, by its element name.
