@@ -1,4 +1,4 @@
-//! `derating run-fmu`: simulates any FMI 2.0 Co-Simulation FMU with fixed steps (a shorter
+//! `derating run-fmu`: simulates any FMI 2.0 or 3.0 Co-Simulation FMU with fixed steps (a shorter
 //! last one lands on the stop time), inputs from a CSV and outputs to a CSV (cross-check
 //! style: a header of names, one row per communication point, feedthrough seeing that
 //! point's inputs). Real inputs are linear between rows; Integer, Boolean, Enumeration and

@@ -233,7 +233,7 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         log: Option<PathBuf>,
     },
-    /// Simulate any FMI 2.0 Co-Simulation FMU with fixed steps.
+    /// Simulate any FMI 2.0 or 3.0 Co-Simulation FMU with fixed steps.
     RunFmu {
         fmu: PathBuf,
         #[arg(long)]

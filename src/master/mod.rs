@@ -1,4 +1,4 @@
-//! A co-simulation master for FMI 2.0 CS FMUs: a system of components and connections,
+//! A co-simulation master for FMI 2.0 and 3.0 CS FMUs: a system of components and connections,
 //! fixed communication steps in integer ticks (a shorter last one lands on the stop time),
 //! three algorithms (see `Algorithm`), algebraic loops reported with their variables.
 

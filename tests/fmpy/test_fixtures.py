@@ -77,3 +77,39 @@ def test_both_importers_end_where_the_fmu_asks_to_terminate(rules_fmu, derating_
     assert "asked to terminate at t = 9 s" in stderr
     theirs = simulate_fmu(str(rules_fmu), stop_time=20.0, step_size=1.0, output_interval=1.0, output=["x"])
     assert ours["time"][-1] == theirs["time"][-1] == 9.0
+
+
+FIXTURE3 = ROOT / "tests" / "fixtures" / "widths3"
+
+
+@pytest.fixture(scope="module")
+def widths3_fmu(tmp_path_factory):
+    work = tmp_path_factory.mktemp("widths3")
+    so = work / "widths3.so"
+    subprocess.run(["cc", "-shared", "-fPIC", "-O2", "-o", str(so), str(FIXTURE3 / "widths3.c")], check=True)
+    fmu = work / "widths3.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.write(FIXTURE3 / "modelDescription.xml", "modelDescription.xml")
+        z.write(so, "binaries/x86_64-linux/widths3.so")
+    return fmu
+
+
+def test_both_importers_agree_on_an_fmi3_fmu_of_every_type(widths3_fmu, derating_binary, tmp_path):
+    assert validate_fmu(str(widths3_fmu)) == []
+    starts = {"f": 0.3, "i8": -100, "u16": 60000, "i64": 2**40, "mode": 3, "b": True, "s": "hello"}
+    out = tmp_path / "out.csv"
+    toml = {"f": "0.3", "i8": "-100", "u16": "60000", "i64": str(2**40), "mode": "3", "b": "true", "s": '"hello"'}
+    args = [str(derating_binary), "run-fmu", str(widths3_fmu), "--stop-time", "20", "--step", "0.5", "--out", str(out)]
+    for name, value in toml.items():
+        args += ["--start", f"{name}={value}"]
+    done = subprocess.run(args, check=True, capture_output=True, text=True)
+    assert "asked to terminate at t = 9 s" in done.stderr
+    with open(out) as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        ours = np.array([[float(v) for v in row] for row in reader])
+    theirs = simulate_fmu(str(widths3_fmu), stop_time=20.0, output_interval=0.5, start_values=starts)
+    assert "v" not in header, "the array output is left out"
+    assert len(ours) == len(theirs) and theirs["time"][-1] == 9.0
+    for i, name in enumerate(header):
+        np.testing.assert_array_equal(ours[:, i], theirs[name].astype(float), err_msg=name)
