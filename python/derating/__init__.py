@@ -1,5 +1,6 @@
-"""derating: lap studies of derating strategies for an electric sports car, the FMI 2.0
+"""derating: lap studies of derating strategies for an electric sports car, the FMI 2.0/3.0
 master, and studies over a Dask cluster, on the project's Rust code (`derating._native`).
+Results come back as NumPy arrays made in Rust (no text in between) and dicts.
 
 Parameters are nested dicts with the names `derating params` prints; fields left out keep
 their defaults. A wrong name or value raises ValueError naming the field. The GIL is released
@@ -11,7 +12,6 @@ import math
 import os
 from pathlib import Path
 
-import numpy as np
 
 from . import _native
 
@@ -64,12 +64,25 @@ def _threads(threads):
 
 
 def _frame(columns):
-    """A pandas DataFrame if pandas is installed, else the dict of NumPy arrays."""
+    """A pandas DataFrame over the same arrays if pandas is installed (copy=False: pandas
+    keeps them as they are where it can), else the dict of NumPy arrays."""
     try:
         import pandas
     except ImportError:
         return columns
-    return pandas.DataFrame(columns)
+    return pandas.DataFrame(columns, copy=False)
+
+
+def _available_memory_bytes():
+    """What the machine has free now (MemAvailable), or None where /proc/meminfo is not."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
 
 
 def default_params():
@@ -86,12 +99,8 @@ def simulate(params=None, track=None, laps=5, strategy="both", dt=0.01, record_e
     laps = _count("laps (sim.laps)", laps, 1, 1000)
     record_every = _count("record_every", record_every, 0, 2**31 - 1)
     dt = _number("dt", dt)
-    out = json.loads(_native.simulate(_params_json(params), None if track is None else str(track), laps, strategy, dt, record_every))
-    series = {}
-    for name, rows in out["series"].items():
-        keys = list(rows[0].keys()) if rows else []
-        series[name] = _frame({k: np.array([r[k] for r in rows]) for k in keys})
-    return {"summaries": {s["strategy"]: s for s in out["summaries"]}, "series": series}
+    out = _native.simulate(_params_json(params), None if track is None else str(track), laps, strategy, dt, record_every)
+    return {"summaries": out["summaries"], "series": {name: _frame(columns) for name, columns in out["series"].items()}}
 
 
 def study(cases, params=None, threads=None):
@@ -105,19 +114,28 @@ def study(cases, params=None, threads=None):
     for i, case in enumerate(cases):
         if "laps" in case:
             _count(f"case {i}: laps", case["laps"], 1, 1000)
-    return json.loads(_native.study(json.dumps(cases), _params_json(params), _threads(threads)))
+    return _native.study(json.dumps(cases), _params_json(params), _threads(threads))
 
 
-def run_system(path, stop_time, step, record=None, fmu_dir=None):
-    """The Rust master on a system file (TOML), an .ssd or an .ssp: {"time": array,
-    "component.variable": array, ...} and, if the run ended early, "stopped": the reason."""
+def run_system(path, stop_time, step, record=None, fmu_dir=None, interval=1, out=None, max_memory_bytes=None):
+    """The Rust master on a system file (TOML), an .ssd or an .ssp, recording every
+    `interval`-th point: {"time": array, "component.variable": array, ...} and, if the run
+    ended early, "stopped": the reason.
+
+    With `out` (a path) the rows are streamed to that CSV file as `derating run-system --out`
+    writes it, and the result holds only "stopped" (if it stopped) and "out". Without it the
+    arrays must fit `max_memory_bytes` (default: half the memory the machine has available):
+    a run that would not is refused before it starts, with a ValueError saying how to stream."""
     stop_time, step = _number("stop_time", stop_time), _number("step", step)
-    out = json.loads(_native.run_system(str(path), stop_time, step, record, None if fmu_dir is None else str(fmu_dir)))
-    rows = np.array(out["rows"], dtype=float).reshape(-1, len(out["header"]))
-    result = {name: rows[:, i] for i, name in enumerate(out["header"])}
-    if out["stopped"]:
-        result["stopped"] = out["stopped"]
-    return result
+    interval = _count("interval", interval, 1, 2**63 - 1)
+    if max_memory_bytes is None:
+        available = _available_memory_bytes()
+        max_memory_bytes = None if available is None else available // 2
+    else:
+        max_memory_bytes = _count("max_memory_bytes", max_memory_bytes, 0, 2**64 - 1)
+    return _native.run_system(
+        str(path), stop_time, step, record, None if fmu_dir is None else str(fmu_dir), interval, None if out is None else str(out), max_memory_bytes
+    )
 
 
 def _built_binary():

@@ -1,21 +1,25 @@
-//! `derating._native`: the Rust lap studies and master for Python. Arguments and results
-//! cross as JSON text (parameters as the nested tree `derating params` prints, results as
-//! `derating simulate --json` and `derating study --json` write them); the Python package
-//! (`derating/__init__.py`) turns them into dicts and NumPy arrays. No model logic here:
-//! every figure comes from fmu-core and the derating crate. The GIL is released while Rust
-//! runs, so Python threads run studies in parallel.
+//! `derating._native`: the Rust lap studies and master for Python. Parameters and study
+//! cases come in as JSON text (the nested tree `derating params` prints); results go out as
+//! Python objects built here: time series as NumPy arrays that own the vectors Rust computed
+//! (no copy, no text), summaries and study rows as dicts (pythonize, from the same serde
+//! types `--json` writes). No model logic here: every figure comes from fmu-core and the
+//! derating crate. The GIL is released while Rust runs, so Python threads run studies in
+//! parallel.
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use derating::master::Interrupt;
+use derating::columns::{columns, Column};
+use derating::master::{Interrupt, RowSink};
 use derating::study::{run_case, StudyCase};
 use fmu_core::derating::{PlpTables, Strategy};
 use fmu_core::sim::{simulate as simulate_laps, RunOptions};
 use fmu_core::track::Track;
 use fmu_core::Params;
+use numpy::IntoPyArray;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 /// Runs `work` on a thread of its own while the calling thread (Python's main thread, as a
@@ -82,18 +86,31 @@ fn strategies_from(name: &str) -> PyResult<Vec<Strategy>> {
     }
 }
 
-/// Laps with each strategy, in parallel: `{"summaries": [...], "series": {strategy: [rows]}}`.
+/// A series as {column: NumPy array}, each array owning its column's vector.
+fn series_dict<'py>(py: Python<'py>, series: Vec<(&'static str, Column)>) -> PyResult<Bound<'py, PyDict>> {
+    let dict = PyDict::new(py);
+    for (name, column) in series {
+        match column {
+            Column::Numbers(values) => dict.set_item(name, values.into_pyarray(py))?,
+            Column::Flags(values) => dict.set_item(name, values.into_pyarray(py))?,
+        }
+    }
+    Ok(dict)
+}
+
+/// Laps with each strategy, in parallel: `{"summaries": {strategy: dict}, "series":
+/// {strategy: {column: array}}}`.
 #[pyfunction]
 #[pyo3(signature = (params_json=None, track=None, laps=5, strategy="both", dt=0.01, record_every=1))]
-fn simulate(
-    py: Python<'_>,
+fn simulate<'py>(
+    py: Python<'py>,
     params_json: Option<&str>,
     track: Option<&str>,
     laps: u32,
     strategy: &str,
     dt: f64,
     record_every: usize,
-) -> PyResult<String> {
+) -> PyResult<Bound<'py, PyDict>> {
     let mut params = params_from(params_json)?;
     params.sim.laps = laps;
     params.sim.dt = dt;
@@ -101,7 +118,7 @@ fn simulate(
     let track = track_from(track)?;
     fmu_core::sim::check_series_size(&params, &track, record_every).map_err(value_error)?;
     let strategies = strategies_from(strategy)?;
-    let text = py.detach(move || {
+    let results = py.detach(move || {
         let results: Vec<_> = strategies
             .par_iter()
             .map(|&s| {
@@ -113,12 +130,19 @@ fn simulate(
         if let Some(why) = results.iter().find_map(|r| r.summary.stopped.as_ref().map(|w| format!("{}: {w}", r.summary.strategy))) {
             return Err(why);
         }
-        let summaries: Vec<_> = results.iter().map(|r| &r.summary).collect();
-        let series: serde_json::Map<String, serde_json::Value> =
-            results.iter().map(|r| (r.summary.strategy.clone(), serde_json::to_value(&r.series).unwrap_or_default())).collect();
-        serde_json::to_string(&serde_json::json!({ "summaries": summaries, "series": series })).map_err(|e| e.to_string())
+        // The columns are made here, without the GIL; only the arrays' wrappers need it.
+        results.into_iter().map(|r| Ok((r.summary, columns(&r.series).map_err(|e| e.to_string())?))).collect::<Result<Vec<_>, String>>()
     });
-    text.map_err(PyRuntimeError::new_err)
+    let results = results.map_err(PyRuntimeError::new_err)?;
+    let (summaries, series) = (PyDict::new(py), PyDict::new(py));
+    for (summary, columns) in results {
+        summaries.set_item(&summary.strategy, pythonize::pythonize(py, &summary).map_err(|e| PyRuntimeError::new_err(e.to_string()))?)?;
+        series.set_item(&summary.strategy, series_dict(py, columns)?)?;
+    }
+    let out = PyDict::new(py);
+    out.set_item("summaries", summaries)?;
+    out.set_item("series", series)?;
+    Ok(out)
 }
 
 /// One study case as Python gives it.
@@ -158,11 +182,11 @@ fn default_strategy() -> String {
     "plp".into()
 }
 
-/// The cases of a study, one row each in the cases' order (`derating study`'s figures);
-/// `threads` workers (all cores if None).
+/// The cases of a study, one row (a dict, None for a case skipped by Ctrl-C) each in the
+/// cases' order (`derating study`'s figures); `threads` workers (all cores if None).
 #[pyfunction]
 #[pyo3(signature = (cases_json, params_json=None, threads=None))]
-fn study(py: Python<'_>, cases_json: &str, params_json: Option<&str>, threads: Option<usize>) -> PyResult<String> {
+fn study<'py>(py: Python<'py>, cases_json: &str, params_json: Option<&str>, threads: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
     let params = params_from(params_json)?;
     let given: Vec<CaseIn> = serde_json::from_str(cases_json).map_err(|e| value_error(format!("cases: {e}")))?;
     let mut cases = Vec::with_capacity(given.len());
@@ -195,42 +219,100 @@ fn study(py: Python<'_>, cases_json: &str, params_json: Option<&str>, threads: O
     }
     let threads = threads.unwrap_or(0);
     let interrupt = Interrupt::default();
-    let text = interruptible(py, &interrupt, || -> Result<String, String> {
+    let rows = interruptible(py, &interrupt, || -> Result<Vec<_>, String> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
         let tables = Arc::new(PlpTables::generate(&params));
         // Cases not started when Ctrl-C comes are skipped; the interrupt is what returns.
-        let rows: Vec<_> =
-            pool.install(|| cases.par_iter().map(|case| (!interrupt.is_raised()).then(|| run_case(&params, &tables, case))).collect());
-        serde_json::to_string(&rows).map_err(|e| e.to_string())
+        Ok(pool.install(|| cases.par_iter().map(|case| (!interrupt.is_raised()).then(|| run_case(&params, &tables, case))).collect()))
     })?;
-    text.map_err(PyRuntimeError::new_err)
+    let rows = rows.map_err(PyRuntimeError::new_err)?;
+    pythonize::pythonize(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
-/// The master on a system file (TOML, .ssd or .ssp): `{"header", "rows", "stopped"}`.
+/// Rows kept as columns: a vector per column, reserved for the rows the run plans, so that
+/// the arrays handed to Python are these vectors, never a copy.
+struct ColumnRows {
+    columns: Vec<Vec<f64>>,
+}
+
+impl RowSink for ColumnRows {
+    fn row(&mut self, row: &[f64]) -> derating::master::Result<()> {
+        for (column, &value) in self.columns.iter_mut().zip(row) {
+            column.push(value);
+        }
+        Ok(())
+    }
+}
+
+/// What a run keeps, as the Python wrapper receives it: (header, columns or None when
+/// streamed to a file, why it stopped early).
+type SystemRun = (Vec<String>, Option<Vec<Vec<f64>>>, Option<String>);
+
+/// The master on a system file (TOML, .ssd or .ssp): {"time": array, "component.variable":
+/// array, ...}, or {"out": path} when the rows were streamed to `out`, and "stopped": why the
+/// run ended early, if it did. A run whose columns would take more than `max_bytes` is
+/// refused before it starts (nothing written).
 #[pyfunction]
-#[pyo3(signature = (path, stop_time, step, record=None, fmu_dir=None))]
-fn run_system(
-    py: Python<'_>,
+#[pyo3(signature = (path, stop_time, step, record=None, fmu_dir=None, interval=1, out=None, max_bytes=None))]
+#[allow(clippy::too_many_arguments)]
+fn run_system<'py>(
+    py: Python<'py>,
     path: PathBuf,
     stop_time: f64,
     step: f64,
     record: Option<Vec<String>>,
     fmu_dir: Option<PathBuf>,
-) -> PyResult<String> {
+    interval: u64,
+    out: Option<PathBuf>,
+    max_bytes: Option<u64>,
+) -> PyResult<Bound<'py, PyDict>> {
     let interrupt = Interrupt::default();
-    let text = interruptible(py, &interrupt, || -> Result<String, String> {
-        let opened = derating::ssp::open_system(&path).map_err(|e| e.to_string())?;
+    let out_path = out.as_ref().map(|p| p.display().to_string());
+    let run = interruptible(py, &interrupt, || -> Result<SystemRun, PyErr> {
+        let opened = derating::ssp::open_system(&path).map_err(value_error)?;
         let base = fmu_dir.unwrap_or_else(|| opened.base.clone());
         let log = derating::importer::LogTarget::Memory(Default::default());
-        let mut system = derating::master::System::new(&opened.file, &base, step, 0.0, log).map_err(|e| e.to_string())?;
+        let mut system = derating::master::System::new(&opened.file, &base, step, 0.0, log).map_err(value_error)?;
         system.set_interrupt(interrupt.clone());
         let ports = record.unwrap_or_else(|| system.evaluation_order());
-        let run = system.run(stop_time, &ports, 1).map_err(|e| e.to_string())?;
-        system.terminate().map_err(|e| e.to_string())?;
-        let header: Vec<String> = std::iter::once("time".to_string()).chain(ports).collect();
-        serde_json::to_string(&serde_json::json!({ "header": header, "rows": run.rows, "stopped": run.stopped })).map_err(|e| e.to_string())
+        let header: Vec<String> = std::iter::once("time".to_string()).chain(ports.iter().cloned()).collect();
+        let rows = system.planned_rows(stop_time, interval).map_err(value_error)?;
+        let failed = |e: derating::master::MasterError| PyRuntimeError::new_err(e.to_string());
+        if let Some(out) = out {
+            let file = std::fs::File::create(&out).map_err(|e| value_error(format!("{}: {e}", out.display())))?;
+            let mut csv = derating::run_fmu::CsvRows::new(std::io::BufWriter::new(file));
+            let stopped = system.run_into(stop_time, &ports, interval, &mut csv).map_err(failed)?;
+            csv.flush().map_err(failed)?;
+            system.terminate().map_err(failed)?;
+            return Ok((header, None, stopped));
+        }
+        let bytes = rows.saturating_mul(header.len() as u64).saturating_mul(8);
+        if let Some(limit) = max_bytes.filter(|&limit| bytes > limit) {
+            return Err(value_error(format!(
+                "the rows of this run would take {} MB, more than the {} MB it may use: pass out=\"rows.csv\" to stream them to a file, record fewer variables, or a larger interval",
+                bytes / 1_000_000,
+                limit / 1_000_000
+            )));
+        }
+        let mut sink = ColumnRows { columns: (0..header.len()).map(|_| Vec::with_capacity(rows as usize)).collect() };
+        let stopped = system.run_into(stop_time, &ports, interval, &mut sink).map_err(failed)?;
+        system.terminate().map_err(failed)?;
+        Ok((header, Some(sink.columns), stopped))
     })?;
-    text.map_err(value_error)
+    let (header, columns, stopped) = run?;
+    let result = PyDict::new(py);
+    match columns {
+        Some(columns) => {
+            for (name, column) in header.iter().zip(columns) {
+                result.set_item(name, column.into_pyarray(py))?;
+            }
+        }
+        None => result.set_item("out", out_path)?,
+    }
+    if let Some(why) = stopped {
+        result.set_item("stopped", why)?;
+    }
+    Ok(result)
 }
 
 /// Writes the three FMUs and LapSystem.ssp into `out`, with `binary` (the exporter's shared

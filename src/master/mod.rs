@@ -598,16 +598,33 @@ impl System {
         Ok(Run { rows, stopped })
     }
 
-    /// `run`, each row handed to `sink` as it is computed; returns why the run ended early,
-    /// if a component discarded a step. An error part way is `Stopped` with its time, the
-    /// rows before it delivered.
-    pub fn run_into(&mut self, stop_time: f64, ports: &[String], interval: u64, sink: &mut dyn RowSink) -> Result<Option<String>> {
+    fn check_stop_time(&self, stop_time: f64) -> Result<()> {
         if !(stop_time.is_finite() && stop_time >= self.start_time) {
             return Err(MasterError::System(format!(
                 "stop time {stop_time} must be a number not before the start time {}",
                 self.start_time
             )));
         }
+        Ok(())
+    }
+
+    /// How many rows `run` to `stop_time` recording every `interval`-th step writes at most
+    /// (the first and the last point included, and one more should a component end the run
+    /// by discarding a step), for a caller that reserves them up front.
+    pub fn planned_rows(&self, stop_time: f64, interval: u64) -> Result<u64> {
+        self.check_stop_time(stop_time)?;
+        let (full, last) = step_plan(stop_time - self.start_time, self.step)?;
+        let steps = full + last.is_some() as u64;
+        let interval = interval.max(1);
+        check_work(steps, interval)?;
+        Ok(steps / interval + 2)
+    }
+
+    /// `run`, each row handed to `sink` as it is computed; returns why the run ended early,
+    /// if a component discarded a step. An error part way is `Stopped` with its time, the
+    /// rows before it delivered.
+    pub fn run_into(&mut self, stop_time: f64, ports: &[String], interval: u64, sink: &mut dyn RowSink) -> Result<Option<String>> {
+        self.check_stop_time(stop_time)?;
         let (full, last) = step_plan(stop_time - self.start_time, self.step)?;
         if let (Some(_), Some(fixed)) = (last, self.components.iter().find(|c| c.instance.fmu().fixed_step_only())) {
             return Err(fixed_step_refusal(stop_time - self.start_time, self.step, &fixed.name, fixed.instance.fmu()));

@@ -2,6 +2,7 @@
 refusing bad parameters with ValueError, and studies over a dask.distributed LocalCluster
 equal to the local run, also when a worker is killed part way."""
 
+import csv
 import json
 import os
 import signal
@@ -69,6 +70,82 @@ def test_run_system_takes_the_ssp_and_the_toml_alike():
     ssp = derating.run_system(fmus / "LapSystem.ssp", 5.0, 0.01, record=["vehicle.distance"])
     assert toml["time"][-1] == 5.0
     np.testing.assert_allclose(toml["vehicle.distance"], ssp["vehicle.distance"], rtol=1e-12, atol=0)
+
+
+def _csv_columns(path):
+    with open(path) as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = [row for row in reader]
+    return {name: [row[i] for row in rows] for i, name in enumerate(header)}
+
+
+def test_the_arrays_equal_the_cli_csv_columns(tmp_path):
+    """simulate's series and run_system's columns are the numbers the CLI writes, to 1e-12,
+    as NumPy arrays made in Rust (booleans as bool arrays)."""
+    ours = derating.simulate(laps=2)
+    subprocess.run([str(CLI), "simulate", "--in-process", "--laps", "2", "--no-plots", "--out", str(tmp_path / "sim")], check=True, capture_output=True)
+    for strategy in ("basic", "plp"):
+        cli = _csv_columns(tmp_path / "sim" / f"{strategy}.csv")
+        series = ours["series"][strategy]
+        assert list(series.keys()) == list(cli.keys())
+        for name, values in cli.items():
+            column = np.asarray(series[name])
+            if column.dtype == bool:
+                assert [str(v).lower() for v in column] == values, name
+            else:
+                assert column.dtype == np.float64, name
+                np.testing.assert_allclose(column, np.array(values, dtype=float), rtol=1e-12, atol=1e-12, err_msg=f"{strategy}.{name}")
+    fmus = Path(os.environ.get("DERATING_FMU_DIR", ROOT / "target" / "fmus"))
+    record = ["vehicle.distance", "controller.allowed_torque_positive", "motor.end_winding_temperature"]
+    system = derating.run_system(ROOT / "assets" / "lap-system.toml", 60.0, 0.01, record=record, fmu_dir=fmus, interval=7)
+    out = tmp_path / "system.csv"
+    subprocess.run([str(CLI), "run-system", str(ROOT / "assets" / "lap-system.toml"), "--fmus", str(fmus), "--stop-time", "60", "--step", "0.01",
+                    "--record", ",".join(record), "--interval", "7", "--out", str(out)], check=True)
+    cli = _csv_columns(out)
+    assert list(system.keys()) == list(cli.keys()) == ["time", *record]
+    for name, values in cli.items():
+        np.testing.assert_allclose(system[name], np.array(values, dtype=float), rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_the_pandas_frame_is_over_the_same_arrays():
+    pandas = pytest.importorskip("pandas")
+    columns = {"a": np.arange(5.0), "flag": np.array([True, False, True, False, True])}
+    frame = derating._frame(columns)
+    assert isinstance(frame, pandas.DataFrame)
+    assert all(np.shares_memory(frame[name].to_numpy(), array) for name, array in columns.items()), "no copy"
+    series = derating.simulate(laps=1, strategy="plp")["series"]["plp"]
+    assert isinstance(series, pandas.DataFrame) and series["derating_active"].dtype == bool
+
+
+def test_a_long_run_streams_every_row_to_a_file(tmp_path):
+    fmus = Path(os.environ.get("DERATING_FMU_DIR", ROOT / "target" / "fmus"))
+    out = tmp_path / "rows.csv"
+    result = derating.run_system(ROOT / "assets" / "lap-system.toml", 10_000.0, 0.01, record=["vehicle.distance"], fmu_dir=fmus, out=out)
+    assert result == {"out": str(out)}
+    with open(out) as f:
+        lines = f.read().splitlines()
+    assert lines[0] == '"time","vehicle.distance"'
+    assert len(lines) == 1 + 1_000_001, "every row, t = 0 to 10,000 s"
+    assert lines[-1].startswith("10000.0,")
+    distance = np.array([float(line.split(",")[1]) for line in lines[1:]])
+    assert np.all(np.diff(distance) >= 0) and distance[-1] > 100_000.0
+
+
+def test_an_oversized_run_is_refused_up_front_and_writes_nothing(tmp_path):
+    fmus = Path(os.environ.get("DERATING_FMU_DIR", ROOT / "target" / "fmus"))
+    system = ROOT / "assets" / "lap-system.toml"
+    # 10,001 rows of 2 columns are 160 kB: more than it may use, so out= is the way
+    with pytest.raises(ValueError, match='out="rows.csv"'):
+        derating.run_system(system, 100.0, 0.01, record=["vehicle.distance"], fmu_dir=fmus, max_memory_bytes=100_000)
+    assert list(tmp_path.iterdir()) == []
+    # a run beyond what the master takes at all is refused before the file is created
+    out = tmp_path / "rows.csv"
+    with pytest.raises(ValueError, match="communication steps"):
+        derating.run_system(system, 2e6, 0.01, record=["vehicle.distance"], fmu_dir=fmus, out=out)
+    assert not out.exists()
+    small = derating.run_system(system, 1.0, 0.01, record=["vehicle.distance"], fmu_dir=fmus, max_memory_bytes=100_000)
+    assert len(small["time"]) == 101
 
 
 INTERRUPTED = """
