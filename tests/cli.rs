@@ -58,7 +58,15 @@ fn steady_state_json_balances_heat() {
     let output = derating().args(["steady-state", "--speed", "6000", "--torque", "150", "--json"]).output().unwrap();
     assert!(output.status.success());
     let v: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
-    assert!(v["temperature_c"]["end_winding"].as_f64().unwrap() > 65.0);
+    // At the steady state every watt of loss leaves through the two paths to the coolant
+    // (end windings and stator, paper Fig. 3): the sum of the flows equals the losses.
+    let thermal = fmu_core::Params::default().thermal;
+    let (t, coolant) = (&v["temperature_c"], v["coolant_c"].as_f64().unwrap());
+    let to_coolant = (t["end_winding"].as_f64().unwrap() - coolant) / thermal.r12 + (t["stator"].as_f64().unwrap() - coolant) / thermal.r13;
+    let losses: f64 = ["end_winding", "stator", "rotor"].iter().map(|node| v["loss_w"][node].as_f64().unwrap()).sum();
+    assert!(losses > 1000.0, "{losses} W at 150 N*m and 6000 rpm");
+    assert!((to_coolant - losses).abs() <= 1e-6 * losses, "{to_coolant} W to the coolant, {losses} W of losses");
+    assert!(t["rotor"].as_f64().unwrap() > t["stator"].as_f64().unwrap(), "the rotor's heat leaves through the stator");
 }
 
 #[test]

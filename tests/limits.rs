@@ -103,7 +103,9 @@ fn a_different_motor_that_both_know_stays_below_critical() {
         assert_finished_below_critical(&rows, &params, name);
         // Where basic derates, PLP's torque curve is the calmer one (by 4.6x or more when this
         // test was written; a third is asked).
-        for basic in rows.iter().filter(|r| r.strategy == "basic" && r.fluctuation_motor > 100.0) {
+        let derating_basic: Vec<_> = rows.iter().filter(|r| r.strategy == "basic" && r.fluctuation_motor > 100.0).collect();
+        assert!(!derating_basic.is_empty(), "{name}: basic never derates, so the comparison below would check nothing");
+        for basic in derating_basic {
             let plp = rows.iter().find(|r| r.strategy == "plp" && r.circuit == basic.circuit && r.coolant_c == basic.coolant_c).unwrap();
             assert!(
                 plp.fluctuation_motor * 3.0 < basic.fluctuation_motor,

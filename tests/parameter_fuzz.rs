@@ -21,6 +21,8 @@ struct Case {
     value: String,
     /// Whether the value lies outside what the modelDescription declares.
     out_of_range: bool,
+    /// The declared start value: it must run.
+    must_run: bool,
 }
 
 fn real_values(min: Option<f64>, max: Option<f64>) -> Vec<(f64, bool)> {
@@ -57,15 +59,35 @@ fn toml_number(v: f64) -> String {
 }
 
 fn cases_of(fmu: &Path, variable: &ScalarVariable, scratch: &Path) -> Vec<Case> {
-    let case = |value: String, out_of_range: bool| Case { fmu: fmu.to_path_buf(), name: variable.name.clone(), value, out_of_range };
-    match &variable.kind {
-        VariableKind::Real(r) => real_values(r.min, r.max).into_iter().map(|(v, out)| case(toml_number(v), out)).collect(),
-        VariableKind::Integer(i) => integer_values(i.min, i.max).into_iter().map(|(v, out)| case(toml_number(v), out)).collect(),
+    let case = |value: String, out_of_range: bool| Case {
+        fmu: fmu.to_path_buf(),
+        name: variable.name.clone(),
+        value,
+        out_of_range,
+        must_run: false,
+    };
+    // The declared start value must run: an FMU that refused every value would pass the rest.
+    let start = match &variable.kind {
+        VariableKind::Real(r) => r.start.map(toml_number),
+        VariableKind::Integer(i) => i.start.map(|v| toml_number(v.into())),
+        VariableKind::Enumeration(e) => e.start.map(|v| toml_number(v.into())),
+        VariableKind::Boolean(b) => b.start.map(|v| v.to_string()),
+        VariableKind::String(s) => s.start.as_ref().map(|v| format!("{v:?}")),
+    };
+    let declared = start.map(|value| Case { must_run: true, ..case(value, false) });
+    let mut cases: Vec<Case> = declared.into_iter().collect();
+    cases.extend(match &variable.kind {
+        VariableKind::Real(r) => real_values(r.min, r.max).into_iter().map(|(v, out)| case(toml_number(v), out)).collect::<Vec<_>>(),
+        VariableKind::Integer(i) => integer_values(i.min, i.max).into_iter().map(|(v, out)| case(toml_number(v), out)).collect::<Vec<_>>(),
         VariableKind::Enumeration(_) => {
             // Items are 1..=n (as declared); the FMU's own bounds decide the rest.
-            integer_values(None, None).into_iter().chain([(1.0, false), (2.0, false)]).map(|(v, _)| case(toml_number(v), false)).collect()
+            integer_values(None, None)
+                .into_iter()
+                .chain([(1.0, false), (2.0, false)])
+                .map(|(v, _)| case(toml_number(v), false))
+                .collect::<Vec<_>>()
         }
-        VariableKind::Boolean(_) => ["true", "false", "2", "-1"].into_iter().map(|v| case(v.into(), false)).collect(),
+        VariableKind::Boolean(_) => ["true", "false", "2", "-1"].into_iter().map(|v| case(v.into(), false)).collect::<Vec<_>>(),
         VariableKind::String(_) => {
             let garbage = scratch.join("garbage.csv");
             std::fs::write(&garbage, b"x,y\n\xff\xfe,1e999\n\n,,,\n").unwrap();
@@ -82,9 +104,10 @@ fn cases_of(fmu: &Path, variable: &ScalarVariable, scratch: &Path) -> Vec<Case> 
             ]
             .into_iter()
             .map(|v| case(format!("{v:?}"), false))
-            .collect()
+            .collect::<Vec<_>>()
         }
-    }
+    });
+    cases
 }
 
 impl Case {
@@ -119,6 +142,7 @@ fn judge(case: &Case, code: Option<i32>, stderr: &str, out: &Path) -> Option<Str
         None => Some(format!("{what}: ended by a signal; {stderr}")),
         Some(_) if stderr.contains("panicked") => Some(format!("{what}: panicked; {stderr}")),
         Some(0) if case.out_of_range => Some(format!("{what}: a value outside the declared range was accepted")),
+        Some(_) if case.must_run && code != Some(0) => Some(format!("{what}: its declared start value was refused; {stderr}")),
         Some(0) => {
             let text = std::fs::read_to_string(out).unwrap_or_default();
             let bad = text.lines().skip(1).flat_map(|l| l.split(',')).find(|v| !v.parse::<f64>().is_ok_and(f64::is_finite));
@@ -187,4 +211,7 @@ fn every_parameter_at_and_beyond_its_range_is_run_or_refused_never_crashes() {
     }
     eprintln!("{} cases over {parameters} parameters: {ran} ran, {refused} refused", cases.len());
     assert!(failures.is_empty(), "{} of {} cases failed:\n{}", failures.len(), cases.len(), failures.join("\n"));
+    // Every case ended (ran or refused with a message), every parameter's start value among those that ran.
+    assert_eq!(ran + refused, cases.len(), "{ran} ran and {refused} refused of {} cases", cases.len());
+    assert!(ran >= parameters, "{ran} cases ran, fewer than the {parameters} declared start values");
 }

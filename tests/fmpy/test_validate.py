@@ -3,6 +3,7 @@
 import zipfile
 from xml.etree import ElementTree
 
+import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
@@ -58,7 +59,7 @@ def test_differences_are_relative_and_times_have_seconds(fmus):
     step = next(v for v in root.iter("ScalarVariable") if v.get("name") == "plp.table_inlet_step").find("Real")
     assert step.get("unit") == "K" and step.get("relativeQuantity") == "true" and step.get("displayUnit") is None
     assert float(step.get("start")) == 5.0
-    result = simulate_fmu(fmus["DeratingController"], stop_time=0.1, start_values={"plp.table_inlet_step": 10.0})
-    assert len(result) > 0
+    result = simulate_fmu(fmus["DeratingController"], stop_time=0.1, start_values={"plp.table_inlet_step": 10.0}, output=["plp.table_inlet_step"])
+    assert len(result) > 0 and np.all(result["plp.table_inlet_step"] == 10.0), "the start value took effect"
     nominal = next(v for v in read_model_description(fmus["Vehicle"]).modelVariables if v.name == "nominal_step")
     assert nominal.unit == "s"

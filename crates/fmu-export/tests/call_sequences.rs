@@ -1,17 +1,22 @@
 //! Seeded random call sequences through the C ABI, wild values included (NaN, infinities,
 //! huge and negative numbers, unknown value references, null pointers, steps out of order).
 //! Each status is checked against the standard's state table (FMI 2.0, 4.2.4, written again
-//! in this file, not taken from the FMU's): a call the table forbids in the state the sequence has reached returns fmi2Error and changes no
-//! state; an allowed one returns OK, Warning, Discard or Error, never Fatal or Pending; the
-//! state follows the standard's transitions. The generator is a plain xorshift, seeded, so a
-//! failure names its sequence and can be replayed.
+//! in this file, not taken from the FMU's): a call the table forbids in the state the
+//! sequence has reached returns fmi2Error and changes no state; an allowed one returns OK,
+//! Warning, Discard or Error, never Fatal or Pending, and OK where it is valid by
+//! construction (a known Real, an input set within its range, a buffer); the state follows
+//! the standard's transitions. After an allowed call fails, a probe (an empty fmi2SetReal,
+//! which the Error state forbids) tells whether the instance went to the Error state; there
+//! the sequence goes on or resets, and the table's refusals are checked in the Error state as
+//! in any other. The generator is a plain xorshift, seeded, so a failure names its sequence
+//! and can be replayed.
 
 use std::ffi::{c_char, c_int, CString};
 use std::ptr::{null, null_mut};
 
 use fmu_export::abi::*;
 use fmu_export::fsm::{Function, Rule, State};
-use fmu_export::models::ModelKind;
+use fmu_export::models::{ModelKind, Registered, Settable, TypeCode};
 
 const SEQUENCES: u64 = 10_000;
 const CALLS_PER_SEQUENCE: usize = 24;
@@ -39,17 +44,23 @@ impl Rng {
     }
 }
 
-/// One call of the sequence and what the standard's table says of it.
-fn call(rng: &mut Rng, c: Component, n_vars: u32, time: &mut f64) -> (Function, c_int) {
+/// One call of the sequence, whether it is valid by construction (so an allowed one must
+/// return OK), and its status.
+fn call(rng: &mut Rng, c: Component, registered: &Registered, time: &mut f64) -> (Function, bool, c_int) {
+    let n_vars = registered.spec.variables.len() as u32;
     let vr = if rng.below(5) == 0 { 10_000 + rng.below(10) as u32 } else { rng.below(n_vars as u64) as u32 };
+    let slot = registered.slots.get(vr as usize);
     let mut real = [rng.wild()];
     let mut int = [rng.below(7) as c_int - 2];
     let null_buffer = rng.below(10) == 0;
+    let known_real = !null_buffer && slot.is_some_and(|s| s.type_code == TypeCode::Real);
+    let input = slot.filter(|s| s.type_code == TypeCode::Real && s.settable == Settable::Input);
+    let input_in_range = !null_buffer && input.is_some_and(|s| real[0].is_finite() && real[0] >= s.min && real[0] <= s.max);
     // SAFETY: `c` is a live component of the sequence; every pointer is a live local buffer of
     // the length passed, or null on purpose (the FMU must refuse it).
     unsafe {
         let (real_ptr, int_ptr) = if null_buffer { (null_mut(), null_mut()) } else { (real.as_mut_ptr(), int.as_mut_ptr()) };
-        match rng.below(20) {
+        let (function, status) = match rng.below(20) {
             0 => (Function::SetupExperiment, fmi2SetupExperiment(c, 0, 0.0, 0.0, rng.below(2) as c_int, rng.wild().abs())),
             1 => (Function::EnterInitializationMode, fmi2EnterInitializationMode(c)),
             2 => (Function::ExitInitializationMode, fmi2ExitInitializationMode(c)),
@@ -62,10 +73,10 @@ fn call(rng: &mut Rng, c: Component, n_vars: u32, time: &mut f64) -> (Function, 
                 }
                 (Function::DoStep, status)
             }
-            6 => (Function::Terminate, fmi2Terminate(c)),
-            7 => (Function::Reset, fmi2Reset(c)),
-            8 | 9 => (Function::GetReal, fmi2GetReal(c, &vr, 1, real_ptr)),
-            10 | 11 => (Function::SetReal, fmi2SetReal(c, &vr, 1, real_ptr)),
+            6 => return (Function::Terminate, true, fmi2Terminate(c)),
+            7 => return (Function::Reset, true, fmi2Reset(c)),
+            8 | 9 => return (Function::GetReal, known_real, fmi2GetReal(c, &vr, 1, real_ptr)),
+            10 | 11 => return (Function::SetReal, input_in_range, fmi2SetReal(c, &vr, 1, real_ptr)),
             12 => (Function::GetInteger, fmi2GetInteger(c, &vr, 1, int_ptr)),
             13 => (Function::SetInteger, fmi2SetInteger(c, &vr, 1, int_ptr)),
             14 => {
@@ -85,7 +96,7 @@ fn call(rng: &mut Rng, c: Component, n_vars: u32, time: &mut f64) -> (Function, 
                     assert_eq!(fmi2SetFMUstate(c, state), OK);
                     assert_eq!(fmi2FreeFMUstate(c, &mut state), OK);
                 }
-                (Function::GetFMUstate, got)
+                return (Function::GetFMUstate, true, got);
             }
             17 => (Function::SetFMUstate, fmi2SetFMUstate(c, (1 + rng.below(3) as usize) as FmuState)),
             18 => {
@@ -93,8 +104,16 @@ fn call(rng: &mut Rng, c: Component, n_vars: u32, time: &mut f64) -> (Function, 
                 (Function::GetStatus, fmi2GetStatus(c, rng.below(4) as c_int, &mut v))
             }
             _ => (Function::CancelStep, fmi2CancelStep(c)),
-        }
+        };
+        (function, false, status)
     }
+}
+
+/// Whether the instance is in the Error state: an empty fmi2SetReal is allowed in every
+/// other state the sequences reach but Terminated.
+fn in_error_state(c: Component) -> bool {
+    // SAFETY: a live component; no value is read or written.
+    unsafe { fmi2SetReal(c, null(), 0, null()) == ERROR }
 }
 
 /// The standard's table (FMI 2.0, 4.2.4), written here again from the standard, so that the
@@ -122,7 +141,7 @@ fn standard_allows(function: Function, state: State) -> bool {
 fn next_state(state: State, function: Function, status: c_int) -> State {
     if status > 1 {
         // fmi2Error (and Discard) leave the state as it was for usage errors; a failed model
-        // call may move to Error, which the sequence resolves by a reset (below).
+        // call may move to Error, which the caller's probe finds out.
         return state;
     }
     match function {
@@ -136,7 +155,7 @@ fn next_state(state: State, function: Function, status: c_int) -> State {
 
 #[test]
 fn ten_thousand_random_call_sequences_keep_the_state_table() {
-    let mut calls = 0usize;
+    let (mut oks, mut refused, mut error_states) = (0usize, 0usize, 0usize);
     let declared = ModelKind::ALL.map(ModelKind::registered);
     for sequence in 0..SEQUENCES {
         let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (sequence + 1).wrapping_mul(0x2545_F491_4F6C_DD1D));
@@ -148,7 +167,6 @@ fn ten_thousand_random_call_sequences_keep_the_state_table() {
         };
         let name = CString::new("fuzz").unwrap();
         let registered = &declared[kind as usize];
-        let n_vars = registered.spec.variables.len() as u32;
         let guid = CString::new(registered.guid.clone()).unwrap();
         let resources = CString::new("file:///nonexistent/resources").unwrap();
         let callbacks = CallbackFunctions {
@@ -164,29 +182,43 @@ fn ten_thousand_random_call_sequences_keep_the_state_table() {
         let mut state = State::Instantiated;
         let mut time = 0.0;
         for step in 0..CALLS_PER_SEQUENCE {
-            let (function, status) = call(&mut rng, c, n_vars, &mut time);
-            calls += 1;
+            let (function, valid, status) = call(&mut rng, c, registered, &mut time);
             let at = format!("sequence {sequence}, call {step}: {} in {state:?} returned {status}", function.name());
             assert!((0..=3).contains(&status), "{at}: never fmi2Fatal or fmi2Pending");
             if !standard_allows(function, state) {
                 assert_eq!(status, ERROR, "{at}: the table forbids it");
+                refused += 1;
                 continue;
             }
-            if status == ERROR {
-                // Whatever the error, a reset must bring the instance back.
-                // SAFETY: a live component.
-                assert_eq!(unsafe { fmi2Reset(c) }, OK, "{at}: reset after an error");
-                state = State::Instantiated;
-                time = 0.0;
+            if valid {
+                assert_eq!(status, OK, "{at}: a valid call");
+            }
+            if status <= 1 {
+                oks += 1;
+                state = next_state(state, function, status);
+                if function == Function::Reset {
+                    time = 0.0;
+                }
                 continue;
             }
-            state = next_state(state, function, status);
-            if function == Function::Reset {
-                time = 0.0;
+            if status == ERROR && !matches!(state, State::Error | State::Terminated) && in_error_state(c) {
+                // The model failed (a step, or building it from the parameters).
+                error_states += 1;
+                state = State::Error;
+                if rng.below(2) == 0 {
+                    // SAFETY: a live component.
+                    assert_eq!(unsafe { fmi2Reset(c) }, OK, "{at}: reset from the Error state");
+                    state = State::Instantiated;
+                    time = 0.0;
+                }
             }
         }
         // SAFETY: freed once, at the end of its sequence.
         unsafe { fmi2FreeInstance(c) };
     }
-    assert!(calls >= SEQUENCES as usize * CALLS_PER_SEQUENCE);
+    let calls = SEQUENCES as usize * CALLS_PER_SEQUENCE;
+    eprintln!("{calls} calls: {oks} OK, {refused} refused by the table, {error_states} Error states entered");
+    // The sequences reach what they check: many allowed calls succeed, many are refused by
+    // the table, and the Error state is entered.
+    assert!(oks > calls / 8 && refused > calls / 4 && error_states >= 5, "{oks} OK, {refused} refused, {error_states} Error states");
 }
