@@ -63,7 +63,6 @@ fn parameter_starts(description: &ModelDescription, params: &Params) -> Result<V
     Ok(starts)
 }
 
-/// The enumeration value of `item` in the type `type_name`, from the description.
 pub struct FmuRunOptions<'a> {
     pub fmu_dir: &'a Path,
     /// The track file the vehicle FMU should read (None: its embedded circuit).
@@ -72,34 +71,46 @@ pub struct FmuRunOptions<'a> {
     pub log: LogTarget,
 }
 
-/// The outputs a lap study reads at each communication point, in the order of `row`, with
-/// the unit `Sample` has them in (converted from the unit each FMU declares).
-const WATCHED: [(&str, &str); 24] = [
-    ("vehicle.distance", "m"),
-    ("vehicle.vehicle_speed", "km/h"),
-    ("vehicle.desired_speed", "km/h"),
-    ("vehicle.motor_speed", "rpm"),
-    ("vehicle.motor_torque", "N.m"),
-    ("controller.max_torque", "N.m"),
-    ("controller.allowed_torque_positive", "N.m"),
-    ("controller.allowed_torque_negative", "N.m"),
-    ("controller.normalised_torque_motor", "1"),
-    ("controller.normalised_torque_generator", "1"),
-    ("controller.derating_active", "1"),
-    ("controller.load_ratio", "1"),
-    ("controller.table_factor", "1"),
-    ("motor.end_winding_temperature", "degC"),
-    ("motor.stator_temperature", "degC"),
-    ("motor.rotor_temperature", "degC"),
-    ("motor.end_winding_copper_loss", "W"),
-    ("motor.total_loss", "W"),
-    ("motor.electrical_power", "W"),
-    ("controller.safety_limiting", "1"),
-    ("controller.mismatch_heat", "W"),
-    ("motor.end_winding_sensor_temperature", "degC"),
-    ("controller.estimated_end_winding_temperature", "degC"),
-    ("controller.estimated_rotor_temperature", "degC"),
-];
+/// Names the outputs a lap study reads at each communication point: `W::X` is the index
+/// of output X in `WATCHED` and in the array `row` reads.
+macro_rules! watched {
+    ($($index:ident = $port:literal in $unit:literal,)*) => {
+        #[derive(Clone, Copy)]
+        enum W { $($index,)* }
+
+        /// Each output with the unit `Sample` has it in (converted from the unit each FMU
+        /// declares), in the order of `W`.
+        const WATCHED: &[(&str, &str)] = &[$(($port, $unit),)*];
+        const N_WATCHED: usize = [$(W::$index,)*].len();
+    };
+}
+
+watched! {
+    Distance = "vehicle.distance" in "m",
+    VehicleSpeed = "vehicle.vehicle_speed" in "km/h",
+    DesiredSpeed = "vehicle.desired_speed" in "km/h",
+    MotorSpeed = "vehicle.motor_speed" in "rpm",
+    MotorTorque = "vehicle.motor_torque" in "N.m",
+    MaxTorque = "controller.max_torque" in "N.m",
+    AllowedPositive = "controller.allowed_torque_positive" in "N.m",
+    AllowedNegative = "controller.allowed_torque_negative" in "N.m",
+    NormalisedMotor = "controller.normalised_torque_motor" in "1",
+    NormalisedGenerator = "controller.normalised_torque_generator" in "1",
+    DeratingActive = "controller.derating_active" in "1",
+    LoadRatio = "controller.load_ratio" in "1",
+    TableFactor = "controller.table_factor" in "1",
+    EndWinding = "motor.end_winding_temperature" in "degC",
+    Stator = "motor.stator_temperature" in "degC",
+    Rotor = "motor.rotor_temperature" in "degC",
+    EndWindingLoss = "motor.end_winding_copper_loss" in "W",
+    TotalLoss = "motor.total_loss" in "W",
+    ElectricalPower = "motor.electrical_power" in "W",
+    SafetyLimiting = "controller.safety_limiting" in "1",
+    MismatchHeat = "controller.mismatch_heat" in "W",
+    Sensor = "motor.end_winding_sensor_temperature" in "degC",
+    EstimatedEndWinding = "controller.estimated_end_winding_temperature" in "degC",
+    EstimatedRotor = "controller.estimated_rotor_temperature" in "degC",
+}
 
 /// The display unit each watched output is converted to, if its declared unit is another.
 fn watched_conversions(system: &mut System) -> Result<Vec<Option<DisplayUnit>>> {
@@ -115,33 +126,34 @@ fn watched_conversions(system: &mut System) -> Result<Vec<Option<DisplayUnit>>> 
 }
 
 /// The row of a communication point from the watched outputs, in `Sample`'s units.
-fn row(time_s: f64, w: &[f64; WATCHED.len()]) -> Sample {
+fn row(time_s: f64, w: &[f64; N_WATCHED]) -> Sample {
+    let at = |index: W| w[index as usize];
     Sample {
         time_s,
-        distance_m: w[0],
-        speed_kmh: w[1],
-        desired_speed_kmh: w[2],
-        motor_speed_rpm: w[3],
-        motor_torque_nm: w[4],
-        max_torque_nm: w[5],
-        allowed_positive_nm: w[6],
-        allowed_negative_nm: w[7],
-        normalised_motor: w[8],
-        normalised_generator: w[9],
-        derating_active: w[10] != 0.0,
-        safety_limiting: w[19] != 0.0,
-        load_ratio: w[11],
-        table_factor: w[12],
-        mismatch_heat_w: w[20],
-        sensor_end_winding_c: w[21],
-        estimated_end_winding_c: w[22],
-        estimated_rotor_c: w[23],
-        end_winding_c: w[13],
-        stator_c: w[14],
-        rotor_c: w[15],
-        end_winding_loss_w: w[16],
-        total_loss_w: w[17],
-        electrical_power_w: w[18],
+        distance_m: at(W::Distance),
+        speed_kmh: at(W::VehicleSpeed),
+        desired_speed_kmh: at(W::DesiredSpeed),
+        motor_speed_rpm: at(W::MotorSpeed),
+        motor_torque_nm: at(W::MotorTorque),
+        max_torque_nm: at(W::MaxTorque),
+        allowed_positive_nm: at(W::AllowedPositive),
+        allowed_negative_nm: at(W::AllowedNegative),
+        normalised_motor: at(W::NormalisedMotor),
+        normalised_generator: at(W::NormalisedGenerator),
+        derating_active: at(W::DeratingActive) != 0.0,
+        safety_limiting: at(W::SafetyLimiting) != 0.0,
+        load_ratio: at(W::LoadRatio),
+        table_factor: at(W::TableFactor),
+        mismatch_heat_w: at(W::MismatchHeat),
+        sensor_end_winding_c: at(W::Sensor),
+        estimated_end_winding_c: at(W::EstimatedEndWinding),
+        estimated_rotor_c: at(W::EstimatedRotor),
+        end_winding_c: at(W::EndWinding),
+        stator_c: at(W::Stator),
+        rotor_c: at(W::Rotor),
+        end_winding_loss_w: at(W::EndWindingLoss),
+        total_loss_w: at(W::TotalLoss),
+        electrical_power_w: at(W::ElectricalPower),
         fluctuation_motor: 0.0,
         fluctuation_generator: 0.0,
     }
@@ -200,7 +212,7 @@ pub fn simulate_through_fmus(
     let ports: Vec<&str> = WATCHED.iter().map(|(port, _)| *port).collect();
     let handles = system.watch(&ports)?;
     let conversions = watched_conversions(&mut system)?;
-    let mut watched = [0.0; WATCHED.len()];
+    let mut watched = [0.0; N_WATCHED];
     let mut recorder = LapRecorder::new(params, track.length(), limit, options.record_every, progress);
     let mut pending: Option<Sample> = None;
     let last = loop {

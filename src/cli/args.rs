@@ -1,5 +1,5 @@
 //! The command line: commands, their options and their help texts (clap shows the doc
-//! comments as they are).
+//! comments as they are). A leaf of the cli modules: it uses none of them.
 
 use std::path::PathBuf;
 
@@ -244,7 +244,7 @@ pub enum Command {
         #[arg(long, value_name = "CSV")]
         input: Option<PathBuf>,
         /// A start value, NAME=VALUE (a parameter, or an input's first value); repeat for more.
-        #[arg(long, value_name = "NAME=VALUE", value_parser = super::systems::parse_start)]
+        #[arg(long, value_name = "NAME=VALUE", value_parser = parse_start)]
         start: Vec<(String, toml::Value)>,
         /// Outputs: time and every output, one row per communication point [default: stdout].
         #[arg(long, value_name = "CSV")]
@@ -280,4 +280,12 @@ pub enum FmiChoice {
     V3,
     /// Both.
     Both,
+}
+
+/// `NAME=VALUE` of `--start`: the value as TOML (`1.5`, `nan`, `true`, `"text"`), or else the
+/// text itself.
+pub fn parse_start(text: &str) -> std::result::Result<(String, toml::Value), String> {
+    let (name, value) = text.split_once('=').ok_or_else(|| format!("`{text}` is not NAME=VALUE"))?;
+    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}")).ok().and_then(|mut t| t.remove("v"));
+    Ok((name.trim().to_string(), parsed.unwrap_or_else(|| toml::Value::String(value.to_string()))))
 }

@@ -18,14 +18,6 @@ use fmu_export::package::FmiVersion;
 /// The default experiment of the exported lap system: about five laps of the handling circuit.
 const LAP_SYSTEM_STOP_TIME_S: f64 = 430.0;
 
-/// `NAME=VALUE` of `--start`: the value as TOML (`1.5`, `nan`, `true`, `"text"`), or else the
-/// text itself.
-pub fn parse_start(text: &str) -> std::result::Result<(String, toml::Value), String> {
-    let (name, value) = text.split_once('=').ok_or_else(|| format!("`{text}` is not NAME=VALUE"))?;
-    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}")).ok().and_then(|mut t| t.remove("v"));
-    Ok((name.trim().to_string(), parsed.unwrap_or_else(|| toml::Value::String(value.to_string()))))
-}
-
 /// A file created at its first write: a run that fails before its first row leaves no file
 /// (and an older one of that name untouched).
 struct CreatedOnWrite {
