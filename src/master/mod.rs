@@ -1,171 +1,34 @@
 //! A co-simulation master for FMI 2.0 and 3.0 CS FMUs: a system of components and connections,
 //! fixed communication steps in integer ticks (a shorter last one lands on the stop time),
 //! three algorithms (see `Algorithm`), algebraic loops reported with their variables.
+//!
+//! Here: the `System` and its run loop. Beside it: `file` (the system file), `plan` (the
+//! order of reads and writes from the declared feedthrough), `io` (typed values across the
+//! C ABI, start values), `rows` (where rows go, what a run gives, interrupts, the bounds a
+//! run is checked against), `error`.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use model_description::{Causality, ScalarVariable, VariableKind};
-use serde::Deserialize;
+use model_description::{Causality, ScalarVariable};
 
-use crate::importer::{Fmu, ImportError, Instance, LogTarget, StepStatus};
+use crate::importer::{Fmu, Instance, LogTarget, StepStatus};
 
+mod error;
+mod file;
+mod io;
 mod plan;
+mod rows;
+
+pub use error::{MasterError, Result};
+pub use file::{Algorithm, ComponentFile, ConnectionFile, SystemFile};
+pub use io::set_start;
+use io::{read_outputs, read_type, write_inputs};
 use plan::{Action, Connection, Node, Plan, ReadType};
+pub use rows::{check_work, shortest, step_plan, Interrupt, RowSink, Run, MAX_ROWS, MAX_STEPS};
 
 /// The three-FMU lap system the main job runs.
 pub const LAP_SYSTEM_TOML: &str = include_str!("../../assets/lap-system.toml");
-
-#[derive(Debug, thiserror::Error)]
-pub enum MasterError {
-    #[error(transparent)]
-    Import(#[from] ImportError),
-    #[error("system file: {0}")]
-    System(String),
-    /// A run asked for is beyond what a run may take (steps, rows): refused before it starts.
-    #[error("{0}")]
-    TooLarge(String),
-    #[error("algebraic loop through {0}")]
-    AlgebraicLoop(String),
-    /// A component returned fmi2Discard from fmi2DoStep: the run ends there.
-    #[error("{0}")]
-    Discarded(String),
-    /// A run failed part way: where, and why (its rows up to there were delivered).
-    #[error("stopped at t = {time_s} s: {cause}")]
-    Stopped { time_s: f64, cause: Box<MasterError> },
-    /// The rows could not be written where they go.
-    #[error("cannot write the rows: {0}")]
-    Rows(String),
-    /// The user asked the run to stop (Ctrl-C, SIGTERM).
-    #[error("interrupted at t = {0} s")]
-    Interrupted(f64),
-}
-
-/// Where a run's rows go as they are computed: kept in memory, or written out as they come
-/// (so a run that fails or is interrupted keeps every row it computed).
-pub trait RowSink {
-    /// The column names, once, before the first row.
-    fn header(&mut self, _names: &[String]) -> Result<()> {
-        Ok(())
-    }
-    fn row(&mut self, row: &[f64]) -> Result<()>;
-}
-
-impl RowSink for Vec<Vec<f64>> {
-    fn row(&mut self, row: &[f64]) -> Result<()> {
-        self.push(row.to_vec());
-        Ok(())
-    }
-}
-
-/// A flag the user's signal sets and long runs look at between steps, so that they stop
-/// cleanly (their temporary folders removed, their rows kept) instead of being killed.
-#[derive(Debug, Clone, Default)]
-pub struct Interrupt(Arc<std::sync::atomic::AtomicBool>);
-
-impl Interrupt {
-    pub fn raise(&self) {
-        self.0.store(true, std::sync::atomic::Ordering::Relaxed);
-    }
-
-    pub fn is_raised(&self) -> bool {
-        self.0.load(std::sync::atomic::Ordering::Relaxed)
-    }
-
-    /// Err(Interrupted) once the flag is raised.
-    pub fn check(&self, time_s: f64) -> Result<()> {
-        if self.is_raised() {
-            return Err(MasterError::Interrupted(time_s));
-        }
-        Ok(())
-    }
-}
-
-pub type Result<T> = std::result::Result<T, MasterError>;
-
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Algorithm {
-    /// Every FMU steps from t to t + h on inputs held from t (a Jacobi step); at each
-    /// communication point the outputs are read in the order of the declared direct
-    /// feedthrough and passed on at once, so feedthrough is resolved at the same point. This
-    /// is OMSimulator's fixed-step master (bit for bit at a power-of-two step).
-    #[default]
-    JacobiFeedthrough,
-    /// All outputs are read, then all inputs set: feedthrough sees the previous point's values.
-    Jacobi,
-    /// The FMUs step one after another in dependency order (a component after those it has
-    /// inputs from; the system file's order breaks cycles), each on its predecessors'
-    /// outputs at t + h. Communication points are resolved as by `JacobiFeedthrough`.
-    GaussSeidel,
-}
-
-impl Algorithm {
-    const NAMES: [(Algorithm, &'static str); 3] =
-        [(Algorithm::JacobiFeedthrough, "jacobi-feedthrough"), (Algorithm::Jacobi, "jacobi"), (Algorithm::GaussSeidel, "gauss-seidel")];
-
-    /// The name a system file uses.
-    pub fn name(self) -> &'static str {
-        Self::NAMES.iter().find(|(a, _)| *a == self).map_or("jacobi-feedthrough", |(_, n)| n)
-    }
-
-    pub fn from_name(name: &str) -> Option<Algorithm> {
-        Self::NAMES.iter().find(|(_, n)| *n == name).map(|(a, _)| *a)
-    }
-}
-
-/// A system file (TOML): components, their start values, connections.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SystemFile {
-    #[serde(default)]
-    pub algorithm: Algorithm,
-    pub components: Vec<ComponentFile>,
-    #[serde(default)]
-    pub connections: Vec<ConnectionFile>,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ComponentFile {
-    pub name: String,
-    /// Path of the .fmu, relative to the system file's folder (or the FMU folder given).
-    pub fmu: PathBuf,
-    /// Start values by variable name (numbers, booleans or strings).
-    #[serde(default)]
-    pub start: BTreeMap<String, toml::Value>,
-}
-
-/// `from` and `to` are `component.variable`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ConnectionFile {
-    pub from: String,
-    pub to: String,
-}
-
-impl SystemFile {
-    pub fn parse(text: &str) -> Result<Self> {
-        let file: SystemFile = toml::from_str(text).map_err(|e| MasterError::System(e.message().to_string()))?;
-        file.check()?;
-        Ok(file)
-    }
-
-    /// What every system must be, whatever file it came from: at least one component, each
-    /// name once (a second `motor` was stepped and never connected).
-    pub fn check(&self) -> Result<()> {
-        if self.components.is_empty() {
-            return Err(MasterError::System("the system has no components".into()));
-        }
-        for (i, c) in self.components.iter().enumerate() {
-            if self.components[..i].iter().any(|other| other.name == c.name) {
-                return Err(MasterError::System(format!("two components are named `{}`", crate::ssp::clip(&c.name))));
-            }
-        }
-        Ok(())
-    }
-}
 
 /// Start values for a component (by name) from its loaded FMU.
 pub type StartValues<'a> = dyn Fn(&str, &Fmu) -> Result<Vec<(String, toml::Value)>> + 'a;
@@ -685,81 +548,6 @@ impl System {
     }
 }
 
-/// What a run gives: rows, and why it ended early, if it did.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Run {
-    pub rows: Vec<Vec<f64>>,
-    pub stopped: Option<String>,
-}
-
-/// The most communication steps one run may take, and the most rows it may record: a run
-/// beyond them is refused up front (it would run for hours, or fill the memory).
-pub const MAX_STEPS: u64 = 100_000_000;
-pub const MAX_ROWS: u64 = 10_000_000;
-
-/// Refuses a run of `steps` steps recording every `interval`-th before it starts.
-pub fn check_work(steps: u64, interval: u64) -> Result<()> {
-    if steps > MAX_STEPS {
-        return Err(MasterError::TooLarge(format!(
-            "{steps} communication steps is more than {MAX_STEPS}: use a larger step or a shorter stop time"
-        )));
-    }
-    if steps / interval.max(1) > MAX_ROWS {
-        return Err(MasterError::TooLarge(format!(
-            "{} rows is more than {MAX_ROWS}: record every n-th step (--interval)",
-            steps / interval.max(1)
-        )));
-    }
-    Ok(())
-}
-
-/// The numeric type a variable is read and written with (None: a String).
-fn read_type(v: &ScalarVariable) -> Option<ReadType> {
-    match v.kind {
-        VariableKind::Real(_) => Some(ReadType::Real),
-        VariableKind::Integer(_) | VariableKind::Enumeration(_) => Some(ReadType::Integer),
-        VariableKind::Boolean(_) => Some(ReadType::Boolean),
-        VariableKind::String(_) => None,
-    }
-}
-
-/// Writes `values` (as the master holds them, f64) to the inputs `vrs` of type `kind`.
-fn write_inputs(instance: &mut Instance, kind: ReadType, vrs: &[u32], values: &[f64], ints: &mut [i32]) -> Result<()> {
-    match kind {
-        ReadType::Real => instance.set_real(vrs, values)?,
-        ReadType::Integer => {
-            // Integer slots hold what an Integer output gave: exact in f64.
-            for (int, &value) in ints.iter_mut().zip(values) {
-                *int = value as i32;
-            }
-            instance.set_integer(vrs, ints)?
-        }
-        ReadType::Boolean => instance.set_boolean(vrs, &values.iter().map(|&v| v != 0.0).collect::<Vec<_>>())?,
-    }
-    Ok(())
-}
-
-/// Reads the outputs `vrs` of type `kind` into `out` as the master holds them (f64); `ints`
-/// is the buffer for Integer and Boolean reads.
-fn read_outputs(instance: &mut Instance, kind: ReadType, vrs: &[u32], out: &mut [f64], ints: &mut [i32]) -> Result<()> {
-    match kind {
-        ReadType::Real => instance.get_real(vrs, out)?,
-        ReadType::Integer => {
-            instance.get_integer(vrs, ints)?;
-            for (o, &v) in out.iter_mut().zip(ints.iter()) {
-                *o = f64::from(v);
-            }
-        }
-        ReadType::Boolean => {
-            instance.get_boolean_raw(vrs, ints)?;
-            for (o, &v) in out.iter_mut().zip(ints.iter()) {
-                *o = f64::from(v != 0);
-            }
-        }
-    }
-    Ok(())
-}
-
 /// Why a run whose last step would be shorter cannot go to an FMU that takes steps of one
 /// size only.
 pub fn fixed_step_refusal(span: f64, step: f64, component: &str, fmu: &Fmu) -> MasterError {
@@ -767,72 +555,6 @@ pub fn fixed_step_refusal(span: f64, step: f64, component: &str, fmu: &Fmu) -> M
         "a run of {span} s is no whole number of {step} s steps, and `{component}` ({}) takes steps of one size only (canHandleVariableCommunicationStepSize is not true): choose a stop time of k * {step} s",
         fmu.path.display()
     ))
-}
-
-/// Full steps of `step` in `span`, and the shorter last step that lands on its end, if one
-/// is needed (a remainder below 1e-9 steps is rounding, not a step). More than `MAX_STEPS`
-/// steps is refused here, before any count is made an integer (1e20 steps saturated u64 and
-/// wrapped to a run of one row).
-pub fn step_plan(span: f64, step: f64) -> Result<(u64, Option<f64>)> {
-    let ratio = span / step;
-    if !(ratio.is_finite() && ratio >= 0.0 && step > 0.0) || ratio > MAX_STEPS as f64 {
-        return Err(MasterError::TooLarge(format!(
-            "{} communication steps of {} s in {} s is more than {MAX_STEPS}: use a larger step or a shorter stop time",
-            shortest(ratio.ceil()),
-            shortest(step),
-            shortest(span)
-        )));
-    }
-    let full = (ratio + 1e-9).floor() as u64;
-    let rest = span - full as f64 * step;
-    Ok((full, (rest > 1e-9 * step).then_some(rest)))
-}
-
-/// A number as a person reads it: as written between 1e-4 and 1e15 (and 0), else in
-/// exponent form (no 300-digit decimals in a message).
-pub fn shortest(x: f64) -> String {
-    if x == 0.0 || (x.is_finite() && (1e-4..1e15).contains(&x.abs())) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
-    }
-}
-
-/// Sets a start value of the variable's own type: a Real from a number, an Integer from an
-/// integer, an Enumeration from an integer or an item's name, a Boolean from a Boolean, a
-/// String from a string; anything else is refused, naming the types (a Boolean once went
-/// silently into the strategy enumeration).
-pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::Value) -> Result<()> {
-    let variable = fmu.variable(name)?.clone();
-    let kind_name = match &variable.kind {
-        VariableKind::Real(_) => "a Real",
-        VariableKind::Integer(_) => "an Integer",
-        VariableKind::Enumeration(_) => "an Enumeration",
-        VariableKind::Boolean(_) => "a Boolean",
-        VariableKind::String(_) => "a String",
-    };
-    let bad = || {
-        MasterError::System(format!("{}: `{name}` is {kind_name}, and its start value is of type {}", fmu.path.display(), value.type_str()))
-    };
-    match (&variable.kind, value) {
-        (VariableKind::String(_), toml::Value::String(s)) => instance.set_string(&[variable.value_reference], &[s])?,
-        // An enumeration by its item's name (as SSP parameter sets give it).
-        (VariableKind::Enumeration(e), toml::Value::String(item)) => {
-            let value = fmu.description.enumeration_value(&e.declared_type, item).ok_or_else(|| {
-                MasterError::System(format!("{}: `{item}` is no item of {} (`{name}`)", fmu.path.display(), e.declared_type))
-            })?;
-            instance.set_number(&variable, value as f64)?
-        }
-        (VariableKind::Real(_) | VariableKind::Integer(_) | VariableKind::Enumeration(_), toml::Value::Float(f)) => {
-            instance.set_number(&variable, *f)?
-        }
-        (VariableKind::Real(_) | VariableKind::Integer(_) | VariableKind::Enumeration(_), toml::Value::Integer(i)) => {
-            instance.set_number(&variable, *i as f64)?
-        }
-        (VariableKind::Boolean(_), toml::Value::Boolean(b)) => instance.set_number(&variable, *b as u8 as f64)?,
-        _ => return Err(bad()),
-    }
-    Ok(())
 }
 
 #[cfg(test)]
