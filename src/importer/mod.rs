@@ -157,17 +157,11 @@ impl Fmu {
         format!("{}/", self.directory.path().join("resources").display())
     }
 
+    /// FMI 2.0's fmuResourceLocation: the unpacked resources/ folder as a `file:` URI.
     pub fn resources_uri(&self) -> String {
         let dir = self.directory.path().join("resources");
-        let mut uri = String::from("file://");
-        for byte in dir.as_os_str().as_encoded_bytes() {
-            match byte {
-                b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'/' | b'-' | b'_' | b'.' | b'~' => uri.push(*byte as char),
-                other => uri.push_str(&format!("%{other:02X}")),
-            }
-        }
-        uri.push('/');
-        uri
+        // The folder is an absolute path of our own making (a temporary directory).
+        url::Url::from_directory_path(&dir).map(String::from).unwrap_or_else(|()| format!("file://{}/", dir.display()))
     }
 
     pub fn variable(&self, name: &str) -> Result<&ScalarVariable> {

@@ -312,7 +312,9 @@ unsafe fn out<'a, T>(_call: &'a Scope, ptr: *mut T, what: &str) -> FmiResult<&'a
 }
 
 /// The local directory of an fmuResourceLocation URI: `file:///p`, `file://localhost/p`,
-/// `file:/p`, percent-escaped. Anything else has no local directory.
+/// `file:/p`, percent-escaped. Anything else has no local directory. (Parsed here rather
+/// than with the `url` crate, whose international-domain tables would double the FMU binary
+/// for a scheme and a host; the escapes are decoded by the crate `url` uses.)
 pub fn resource_directory(uri: &str) -> Option<PathBuf> {
     let rest = uri.strip_prefix("file:")?;
     let path = if let Some(after) = rest.strip_prefix("//") {
@@ -325,20 +327,12 @@ pub fn resource_directory(uri: &str) -> Option<PathBuf> {
     } else {
         rest
     };
+    // A '%' not followed by two hex digits is no escape: refused rather than kept.
     let bytes = path.as_bytes();
-    let mut decoded = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i] == b'%' {
-            let hex = std::str::from_utf8(bytes.get(i + 1..i + 3)?).ok()?;
-            decoded.push(u8::from_str_radix(hex, 16).ok()?);
-            i += 3;
-        } else {
-            decoded.push(bytes[i]);
-            i += 1;
-        }
-    }
-    let path = PathBuf::from(String::from_utf8(decoded).ok()?);
+    let well_formed =
+        bytes.iter().enumerate().all(|(i, &b)| b != b'%' || bytes.get(i + 1..i + 3).is_some_and(|h| h.iter().all(u8::is_ascii_hexdigit)));
+    let decoded = percent_encoding::percent_decode_str(path).decode_utf8().ok().filter(|_| well_formed)?;
+    let path = PathBuf::from(decoded.into_owned());
     path.is_absolute().then_some(path)
 }
 
