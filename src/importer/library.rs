@@ -2,10 +2,10 @@
 //! `dlsym`: the 34 of FMI 2.0 Co-Simulation, or the FMI 3.0 ones a Co-Simulation importer
 //! calls.
 
-use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
+use std::ffi::{c_char, c_void, CStr, CString};
 use std::path::Path;
 
-use fmi2::{CallbackFunctions, Component, FmuState as FmuStatePtr, Status};
+use fmi2::functions as f2;
 use fmi3::Boolean as Boolean3;
 
 use super::{fail, Result};
@@ -42,40 +42,40 @@ fmi_functions! {
     /// All 34 functions of the FMI 2.0 Co-Simulation API, resolved from the binary: all
     /// are required to load, not all are called (hence the allowance).
     Functions:
-    get_types_platform = "fmi2GetTypesPlatform": unsafe extern "C" fn() -> *const c_char,
-    get_version = "fmi2GetVersion": unsafe extern "C" fn() -> *const c_char,
-    set_debug_logging = "fmi2SetDebugLogging": unsafe extern "C" fn(Component, c_int, usize, *const *const c_char) -> Status,
-    instantiate = "fmi2Instantiate": unsafe extern "C" fn(*const c_char, c_int, *const c_char, *const c_char, *const CallbackFunctions, c_int, c_int) -> Component,
-    free_instance = "fmi2FreeInstance": unsafe extern "C" fn(Component),
-    setup_experiment = "fmi2SetupExperiment": unsafe extern "C" fn(Component, c_int, f64, f64, c_int, f64) -> Status,
-    enter_initialization_mode = "fmi2EnterInitializationMode": unsafe extern "C" fn(Component) -> Status,
-    exit_initialization_mode = "fmi2ExitInitializationMode": unsafe extern "C" fn(Component) -> Status,
-    terminate = "fmi2Terminate": unsafe extern "C" fn(Component) -> Status,
-    reset = "fmi2Reset": unsafe extern "C" fn(Component) -> Status,
-    get_real = "fmi2GetReal": unsafe extern "C" fn(Component, *const c_uint, usize, *mut f64) -> Status,
-    get_integer = "fmi2GetInteger": unsafe extern "C" fn(Component, *const c_uint, usize, *mut c_int) -> Status,
-    get_boolean = "fmi2GetBoolean": unsafe extern "C" fn(Component, *const c_uint, usize, *mut c_int) -> Status,
-    get_string = "fmi2GetString": unsafe extern "C" fn(Component, *const c_uint, usize, *mut *const c_char) -> Status,
-    set_real = "fmi2SetReal": unsafe extern "C" fn(Component, *const c_uint, usize, *const f64) -> Status,
-    set_integer = "fmi2SetInteger": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_int) -> Status,
-    set_boolean = "fmi2SetBoolean": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_int) -> Status,
-    set_string = "fmi2SetString": unsafe extern "C" fn(Component, *const c_uint, usize, *const *const c_char) -> Status,
-    get_fmu_state = "fmi2GetFMUstate": unsafe extern "C" fn(Component, *mut FmuStatePtr) -> Status,
-    set_fmu_state = "fmi2SetFMUstate": unsafe extern "C" fn(Component, FmuStatePtr) -> Status,
-    free_fmu_state = "fmi2FreeFMUstate": unsafe extern "C" fn(Component, *mut FmuStatePtr) -> Status,
-    serialized_fmu_state_size = "fmi2SerializedFMUstateSize": unsafe extern "C" fn(Component, FmuStatePtr, *mut usize) -> Status,
-    serialize_fmu_state = "fmi2SerializeFMUstate": unsafe extern "C" fn(Component, FmuStatePtr, *mut c_char, usize) -> Status,
-    deserialize_fmu_state = "fmi2DeSerializeFMUstate": unsafe extern "C" fn(Component, *const c_char, usize, *mut FmuStatePtr) -> Status,
-    get_directional_derivative = "fmi2GetDirectionalDerivative": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_uint, usize, *const f64, *mut f64) -> Status,
-    set_real_input_derivatives = "fmi2SetRealInputDerivatives": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_int, *const f64) -> Status,
-    get_real_output_derivatives = "fmi2GetRealOutputDerivatives": unsafe extern "C" fn(Component, *const c_uint, usize, *const c_int, *mut f64) -> Status,
-    do_step = "fmi2DoStep": unsafe extern "C" fn(Component, f64, f64, c_int) -> Status,
-    cancel_step = "fmi2CancelStep": unsafe extern "C" fn(Component) -> Status,
-    get_status = "fmi2GetStatus": unsafe extern "C" fn(Component, c_int, *mut c_int) -> Status,
-    get_real_status = "fmi2GetRealStatus": unsafe extern "C" fn(Component, c_int, *mut f64) -> Status,
-    get_integer_status = "fmi2GetIntegerStatus": unsafe extern "C" fn(Component, c_int, *mut c_int) -> Status,
-    get_boolean_status = "fmi2GetBooleanStatus": unsafe extern "C" fn(Component, c_int, *mut c_int) -> Status,
-    get_string_status = "fmi2GetStringStatus": unsafe extern "C" fn(Component, c_int, *mut *const c_char) -> Status,
+    get_types_platform = "fmi2GetTypesPlatform": f2::GetTypesPlatform,
+    get_version = "fmi2GetVersion": f2::GetVersion,
+    set_debug_logging = "fmi2SetDebugLogging": f2::SetDebugLogging,
+    instantiate = "fmi2Instantiate": f2::Instantiate,
+    free_instance = "fmi2FreeInstance": f2::FreeInstance,
+    setup_experiment = "fmi2SetupExperiment": f2::SetupExperiment,
+    enter_initialization_mode = "fmi2EnterInitializationMode": f2::OneArg,
+    exit_initialization_mode = "fmi2ExitInitializationMode": f2::OneArg,
+    terminate = "fmi2Terminate": f2::OneArg,
+    reset = "fmi2Reset": f2::OneArg,
+    get_real = "fmi2GetReal": f2::GetReal,
+    get_integer = "fmi2GetInteger": f2::GetInteger,
+    get_boolean = "fmi2GetBoolean": f2::GetBoolean,
+    get_string = "fmi2GetString": f2::GetString,
+    set_real = "fmi2SetReal": f2::SetReal,
+    set_integer = "fmi2SetInteger": f2::SetInteger,
+    set_boolean = "fmi2SetBoolean": f2::SetBoolean,
+    set_string = "fmi2SetString": f2::SetString,
+    get_fmu_state = "fmi2GetFMUstate": f2::GetFmuState,
+    set_fmu_state = "fmi2SetFMUstate": f2::SetFmuState,
+    free_fmu_state = "fmi2FreeFMUstate": f2::GetFmuState,
+    serialized_fmu_state_size = "fmi2SerializedFMUstateSize": f2::SerializedFmuStateSize,
+    serialize_fmu_state = "fmi2SerializeFMUstate": f2::SerializeFmuState,
+    deserialize_fmu_state = "fmi2DeSerializeFMUstate": f2::DeserializeFmuState,
+    get_directional_derivative = "fmi2GetDirectionalDerivative": f2::GetDirectionalDerivative,
+    set_real_input_derivatives = "fmi2SetRealInputDerivatives": f2::SetRealInputDerivatives,
+    get_real_output_derivatives = "fmi2GetRealOutputDerivatives": f2::GetRealOutputDerivatives,
+    do_step = "fmi2DoStep": f2::DoStep,
+    cancel_step = "fmi2CancelStep": f2::OneArg,
+    get_status = "fmi2GetStatus": f2::GetStatus,
+    get_real_status = "fmi2GetRealStatus": f2::GetRealStatus,
+    get_integer_status = "fmi2GetIntegerStatus": f2::GetIntegerStatus,
+    get_boolean_status = "fmi2GetBooleanStatus": f2::GetBooleanStatus,
+    get_string_status = "fmi2GetStringStatus": f2::GetStringStatus,
 }
 
 fmi_functions! {

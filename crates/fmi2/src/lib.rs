@@ -48,3 +48,42 @@ pub struct CallbackFunctions {
     pub step_finished: Option<StepFinishedFn>,
     pub component_environment: ComponentEnvironment,
 }
+
+/// The 34 function types of `fmi2FunctionTypes.h` (Co-Simulation and common functions), as
+/// the importer calls them and the exporter's functions are checked against.
+pub mod functions {
+    use super::{Boolean, CallbackFunctions, Component, FmuState, Status, StatusKind, ValueReference};
+    use std::ffi::{c_char, c_int};
+
+    pub type GetTypesPlatform = unsafe extern "C" fn() -> *const c_char;
+    pub type GetVersion = unsafe extern "C" fn() -> *const c_char;
+    pub type SetDebugLogging = unsafe extern "C" fn(Component, Boolean, usize, *const *const c_char) -> Status;
+    pub type Instantiate =
+        unsafe extern "C" fn(*const c_char, c_int, *const c_char, *const c_char, *const CallbackFunctions, Boolean, Boolean) -> Component;
+    pub type FreeInstance = unsafe extern "C" fn(Component);
+    pub type SetupExperiment = unsafe extern "C" fn(Component, Boolean, f64, f64, Boolean, f64) -> Status;
+    pub type OneArg = unsafe extern "C" fn(Component) -> Status;
+    pub type GetReal = unsafe extern "C" fn(Component, *const ValueReference, usize, *mut f64) -> Status;
+    pub type GetInteger = unsafe extern "C" fn(Component, *const ValueReference, usize, *mut c_int) -> Status;
+    pub type GetBoolean = unsafe extern "C" fn(Component, *const ValueReference, usize, *mut Boolean) -> Status;
+    pub type GetString = unsafe extern "C" fn(Component, *const ValueReference, usize, *mut *const c_char) -> Status;
+    pub type SetReal = unsafe extern "C" fn(Component, *const ValueReference, usize, *const f64) -> Status;
+    pub type SetInteger = unsafe extern "C" fn(Component, *const ValueReference, usize, *const c_int) -> Status;
+    pub type SetBoolean = unsafe extern "C" fn(Component, *const ValueReference, usize, *const Boolean) -> Status;
+    pub type SetString = unsafe extern "C" fn(Component, *const ValueReference, usize, *const *const c_char) -> Status;
+    pub type GetFmuState = unsafe extern "C" fn(Component, *mut FmuState) -> Status;
+    pub type SetFmuState = unsafe extern "C" fn(Component, FmuState) -> Status;
+    pub type SerializedFmuStateSize = unsafe extern "C" fn(Component, FmuState, *mut usize) -> Status;
+    pub type SerializeFmuState = unsafe extern "C" fn(Component, FmuState, *mut c_char, usize) -> Status;
+    pub type DeserializeFmuState = unsafe extern "C" fn(Component, *const c_char, usize, *mut FmuState) -> Status;
+    pub type GetDirectionalDerivative =
+        unsafe extern "C" fn(Component, *const ValueReference, usize, *const ValueReference, usize, *const f64, *mut f64) -> Status;
+    pub type SetRealInputDerivatives = unsafe extern "C" fn(Component, *const ValueReference, usize, *const c_int, *const f64) -> Status;
+    pub type GetRealOutputDerivatives = unsafe extern "C" fn(Component, *const ValueReference, usize, *const c_int, *mut f64) -> Status;
+    pub type DoStep = unsafe extern "C" fn(Component, f64, f64, Boolean) -> Status;
+    pub type GetStatus = unsafe extern "C" fn(Component, StatusKind, *mut Status) -> Status;
+    pub type GetRealStatus = unsafe extern "C" fn(Component, StatusKind, *mut f64) -> Status;
+    pub type GetIntegerStatus = unsafe extern "C" fn(Component, StatusKind, *mut c_int) -> Status;
+    pub type GetBooleanStatus = unsafe extern "C" fn(Component, StatusKind, *mut Boolean) -> Status;
+    pub type GetStringStatus = unsafe extern "C" fn(Component, StatusKind, *mut *const c_char) -> Status;
+}

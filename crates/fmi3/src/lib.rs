@@ -66,6 +66,3 @@ pub type SetFmuStateFn = unsafe extern "C" fn(Instance, FmuState) -> Status;
 pub type SerializedFmuStateSizeFn = unsafe extern "C" fn(Instance, FmuState, *mut usize) -> Status;
 pub type SerializeFmuStateFn = unsafe extern "C" fn(Instance, FmuState, *mut Byte, usize) -> Status;
 pub type DeserializeFmuStateFn = unsafe extern "C" fn(Instance, *const Byte, usize, *mut FmuState) -> Status;
-
-/// Keeps `c_void` in the public signatures above readable in rustdoc.
-pub type Opaque = c_void;

@@ -253,3 +253,38 @@ fmi_functions! { Component =>
 
     fn fmi2GetStringStatus(c, kind: c_int, _value: *mut *const c_char) = Function::GetStringStatus, |_, _| Err(no_such_status(kind, "String"));
 }
+
+// Every function above has the type the standard gives it (declared once, in crates/fmi2, as
+// the importer calls it): a signature that drifted is a compile error here.
+const _: () = {
+    use fmi2::functions as f;
+    let _: f::GetTypesPlatform = fmi2GetTypesPlatform;
+    let _: f::GetVersion = fmi2GetVersion;
+    let _: f::SetDebugLogging = fmi2SetDebugLogging;
+    let _: f::Instantiate = fmi2Instantiate;
+    let _: f::FreeInstance = fmi2FreeInstance;
+    let _: f::SetupExperiment = fmi2SetupExperiment;
+    let _: [f::OneArg; 5] = [fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2Terminate, fmi2Reset, fmi2CancelStep];
+    let _: f::GetReal = fmi2GetReal;
+    let _: f::GetInteger = fmi2GetInteger;
+    let _: f::GetBoolean = fmi2GetBoolean;
+    let _: f::GetString = fmi2GetString;
+    let _: f::SetReal = fmi2SetReal;
+    let _: f::SetInteger = fmi2SetInteger;
+    let _: f::SetBoolean = fmi2SetBoolean;
+    let _: f::SetString = fmi2SetString;
+    let _: [f::GetFmuState; 2] = [fmi2GetFMUstate, fmi2FreeFMUstate];
+    let _: f::SetFmuState = fmi2SetFMUstate;
+    let _: f::SerializedFmuStateSize = fmi2SerializedFMUstateSize;
+    let _: f::SerializeFmuState = fmi2SerializeFMUstate;
+    let _: f::DeserializeFmuState = fmi2DeSerializeFMUstate;
+    let _: f::GetDirectionalDerivative = fmi2GetDirectionalDerivative;
+    let _: f::SetRealInputDerivatives = fmi2SetRealInputDerivatives;
+    let _: f::GetRealOutputDerivatives = fmi2GetRealOutputDerivatives;
+    let _: f::DoStep = fmi2DoStep;
+    let _: f::GetStatus = fmi2GetStatus;
+    let _: f::GetRealStatus = fmi2GetRealStatus;
+    let _: f::GetIntegerStatus = fmi2GetIntegerStatus;
+    let _: f::GetBooleanStatus = fmi2GetBooleanStatus;
+    let _: f::GetStringStatus = fmi2GetStringStatus;
+};

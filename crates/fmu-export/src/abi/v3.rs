@@ -494,3 +494,44 @@ fmi_functions! { Instance =>
 
     fn fmi3ActivateModelPartition(c, _clock: ValueReference, _activation_time: f64) = F::ActivateModelPartition, |_, _| Err(unsupported(CO_SIMULATION_ONLY));
 }
+
+// The functions the importer calls have the types crates/fmi3 declares for both sides: a
+// signature that drifted is a compile error here.
+const _: () = {
+    let _: fmi3::GetVersionFn = fmi3GetVersion;
+    let _: fmi3::InstantiateCoSimulationFn = fmi3InstantiateCoSimulation;
+    let _: fmi3::FreeInstanceFn = fmi3FreeInstance;
+    let _: fmi3::SetDebugLoggingFn = fmi3SetDebugLogging;
+    let _: fmi3::EnterInitializationModeFn = fmi3EnterInitializationMode;
+    let _: [fmi3::InstanceFn; 3] = [fmi3ExitInitializationMode, fmi3Terminate, fmi3Reset];
+    let _: fmi3::GetFn<f64> = fmi3GetFloat64;
+    let _: fmi3::SetFn<f64> = fmi3SetFloat64;
+    let _: fmi3::GetFn<f32> = fmi3GetFloat32;
+    let _: fmi3::SetFn<f32> = fmi3SetFloat32;
+    let _: fmi3::GetFn<i8> = fmi3GetInt8;
+    let _: fmi3::SetFn<i8> = fmi3SetInt8;
+    let _: fmi3::GetFn<u8> = fmi3GetUInt8;
+    let _: fmi3::SetFn<u8> = fmi3SetUInt8;
+    let _: fmi3::GetFn<i16> = fmi3GetInt16;
+    let _: fmi3::SetFn<i16> = fmi3SetInt16;
+    let _: fmi3::GetFn<u16> = fmi3GetUInt16;
+    let _: fmi3::SetFn<u16> = fmi3SetUInt16;
+    let _: fmi3::GetFn<i32> = fmi3GetInt32;
+    let _: fmi3::SetFn<i32> = fmi3SetInt32;
+    let _: fmi3::GetFn<u32> = fmi3GetUInt32;
+    let _: fmi3::SetFn<u32> = fmi3SetUInt32;
+    let _: fmi3::GetFn<i64> = fmi3GetInt64;
+    let _: fmi3::SetFn<i64> = fmi3SetInt64;
+    let _: fmi3::GetFn<u64> = fmi3GetUInt64;
+    let _: fmi3::SetFn<u64> = fmi3SetUInt64;
+    let _: fmi3::GetFn<Boolean> = fmi3GetBoolean;
+    let _: fmi3::SetFn<Boolean> = fmi3SetBoolean;
+    let _: fmi3::GetFn<*const c_char> = fmi3GetString;
+    let _: fmi3::SetFn<*const c_char> = fmi3SetString;
+    let _: [fmi3::GetFmuStateFn; 2] = [fmi3GetFMUState, fmi3FreeFMUState];
+    let _: fmi3::SetFmuStateFn = fmi3SetFMUState;
+    let _: fmi3::SerializedFmuStateSizeFn = fmi3SerializedFMUStateSize;
+    let _: fmi3::SerializeFmuStateFn = fmi3SerializeFMUState;
+    let _: fmi3::DeserializeFmuStateFn = fmi3DeserializeFMUState;
+    let _: fmi3::DoStepFn = fmi3DoStep;
+};
