@@ -27,7 +27,7 @@ fn display_unit_for<'a>(description: &'a ModelDescription, variable: &ScalarVari
         Some(unit) => description
             .display_unit(unit, other)
             .map(Some)
-            .ok_or_else(|| MasterError::System(format!("`{}` is in {unit}, which declares no display unit {other}", variable.name))),
+            .ok_or_else(|| MasterError::StartValue(format!("`{}` is in {unit}, which declares no display unit {other}", variable.name))),
     }
 }
 
@@ -118,7 +118,7 @@ fn watched_conversions(system: &mut System) -> Result<Vec<Option<DisplayUnit>>> 
         .iter()
         .map(|&(port, wanted)| {
             let (component, name) = port.split_once('.').expect("component.variable");
-            let instance = system.component(component).ok_or_else(|| MasterError::System(format!("no component `{component}`")))?;
+            let instance = system.component(component).ok_or_else(|| MasterError::Port(format!("no component `{component}`")))?;
             let fmu = instance.fmu();
             Ok(display_unit_for(&fmu.description, fmu.variable(name)?, wanted)?.cloned())
         })
@@ -164,7 +164,7 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
     let file = SystemFile::parse(LAP_SYSTEM_TOML)?;
     let track_file = options
         .track_file
-        .map(|t| std::fs::canonicalize(t).map_err(|e| MasterError::System(format!("{}: {e}", t.display()))))
+        .map(|t| std::fs::canonicalize(t).map_err(|e| MasterError::InputFile(format!("{}: {e}", t.display()))))
         .transpose()?;
     let starts = |component: &str, fmu: &Fmu| -> Result<Vec<(String, toml::Value)>> {
         let description = &fmu.description;
@@ -177,7 +177,7 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
             "controller" => {
                 let value = description
                     .enumeration_value("Strategy", strategy.name())
-                    .ok_or_else(|| MasterError::System(format!("{}: no strategy `{}`", fmu.path.display(), strategy.name())))?;
+                    .ok_or_else(|| MasterError::StartValue(format!("{}: no strategy `{}`", fmu.path.display(), strategy.name())))?;
                 starts.push(("strategy".into(), toml::Value::Integer(value.into())));
                 // The lap system names the strategy by its code, which overrides the enumeration.
                 starts.push(("strategy_code".into(), toml::Value::Integer(value.into())));

@@ -26,7 +26,7 @@ pub struct InputTable {
 
 impl InputTable {
     pub fn read(path: &Path, fmu: &Fmu) -> Result<InputTable> {
-        let bad = |m: String| MasterError::System(format!("{}: {m}", path.display()));
+        let bad = |m: String| MasterError::InputFile(format!("{}: {m}", path.display()));
         let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
         let header = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
         if header.get(0) != Some("time") {
@@ -140,7 +140,7 @@ pub fn run_fmu(options: &RunFmuOptions) -> Result<FmuRun> {
 /// delivered.
 pub fn run_fmu_into(options: &RunFmuOptions, sink: &mut dyn RowSink) -> Result<Option<String>> {
     if !(options.step.is_finite() && options.step > 0.0 && options.stop_time.is_finite() && options.stop_time >= 0.0) {
-        return Err(MasterError::System(format!("step {} and stop time {} must be positive", options.step, options.stop_time)));
+        return Err(MasterError::Argument(format!("step {} and stop time {} must be positive", options.step, options.stop_time)));
     }
     let (full, last) = step_plan(options.stop_time, options.step)?;
     check_work(full + last.is_some() as u64, 1)?;

@@ -29,7 +29,7 @@ const NAMESPACES: &str = r#"xmlns:ssc="http://ssp-standard.org/SSP1/SystemStruct
 const TOOL_NAMESPACES: &str = r#"xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd""#;
 
 fn bad(message: impl Into<String>) -> MasterError {
-    MasterError::System(message.into())
+    MasterError::SystemFile(message.into())
 }
 
 /// A component's start values as an SSP parameter set (.ssv); enumerations by item name.
@@ -394,10 +394,7 @@ pub struct OpenedSystem {
 /// A system-file error named after the file it is in, once (it read "x.ssp: system file:
 /// x.ssp: system file: ..." when each layer added both).
 fn in_file(path: &Path) -> impl Fn(MasterError) -> MasterError + '_ {
-    move |e| match e {
-        MasterError::System(message) => MasterError::System(format!("{}: {message}", path.display())),
-        other => other,
-    }
+    move |e| e.in_file(path)
 }
 
 /// Opens a system file by its extension: `.ssp`, `.ssd`, anything else as TOML.

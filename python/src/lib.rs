@@ -49,6 +49,16 @@ fn interruptible<T: Send>(py: Python<'_>, interrupt: &Interrupt, work: impl FnOn
     outcome.map_err(|_| PyRuntimeError::new_err("the run panicked"))
 }
 
+/// A master's error as Python sees it: ValueError for what the caller gave (a system file, a
+/// name, a value, an argument), RuntimeError for what an FMU or the machine did.
+fn master_error(e: derating::master::MasterError) -> PyErr {
+    if e.is_users_input() {
+        PyValueError::new_err(e.to_string())
+    } else {
+        PyRuntimeError::new_err(e.to_string())
+    }
+}
+
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
@@ -269,15 +279,16 @@ fn run_system<'py>(
     let interrupt = Interrupt::default();
     let out_path = out.as_ref().map(|p| p.display().to_string());
     let run = interruptible(py, &interrupt, || -> Result<SystemRun, PyErr> {
-        let opened = derating::ssp::open_system(&path).map_err(value_error)?;
+        let opened = derating::ssp::open_system(&path).map_err(master_error)?;
         let base = fmu_dir.unwrap_or_else(|| opened.base.clone());
         let log = derating::importer::LogTarget::Memory(Default::default());
+        // Loading is about what the caller gave (the system, its FMUs): ValueError, as before.
         let mut system = derating::master::System::new(&opened.file, &base, step, 0.0, log).map_err(value_error)?;
         system.set_interrupt(interrupt.clone());
         let ports = record.unwrap_or_else(|| system.evaluation_order());
         let header: Vec<String> = std::iter::once("time".to_string()).chain(ports.iter().cloned()).collect();
-        let rows = system.planned_rows(stop_time, interval).map_err(value_error)?;
-        let failed = |e: derating::master::MasterError| PyRuntimeError::new_err(e.to_string());
+        let rows = system.planned_rows(stop_time, interval).map_err(master_error)?;
+        let failed = master_error;
         if let Some(out) = out {
             let file = std::fs::File::create(&out).map_err(|e| value_error(format!("{}: {e}", out.display())))?;
             let mut csv = derating::run_fmu::CsvRows::new(std::io::BufWriter::new(file));

@@ -41,7 +41,7 @@ pub fn main() -> ExitCode {
         Ok(Err(error)) => {
             tell!("error: {error:#}");
             let user_input = error.downcast_ref::<files::InputError>().is_some()
-                || matches!(error.downcast_ref::<MasterError>(), Some(MasterError::System(_) | MasterError::TooLarge(_)));
+                || error.downcast_ref::<MasterError>().is_some_and(MasterError::is_users_input);
             if user_input {
                 ExitCode::from(2)
             } else {

@@ -70,7 +70,7 @@ pub struct ConnectionFile {
 
 impl SystemFile {
     pub fn parse(text: &str) -> Result<Self> {
-        let file: SystemFile = toml::from_str(text).map_err(|e| MasterError::System(e.message().to_string()))?;
+        let file: SystemFile = toml::from_str(text).map_err(|e| MasterError::SystemFile(e.message().to_string()))?;
         file.check()?;
         Ok(file)
     }
@@ -79,11 +79,11 @@ impl SystemFile {
     /// name once (a second `motor` was stepped and never connected).
     pub fn check(&self) -> Result<()> {
         if self.components.is_empty() {
-            return Err(MasterError::System("the system has no components".into()));
+            return Err(MasterError::SystemFile("the system has no components".into()));
         }
         for (i, c) in self.components.iter().enumerate() {
             if self.components[..i].iter().any(|other| other.name == c.name) {
-                return Err(MasterError::System(format!("two components are named `{}`", crate::ssp::clip(&c.name))));
+                return Err(MasterError::SystemFile(format!("two components are named `{}`", crate::ssp::clip(&c.name))));
             }
         }
         Ok(())

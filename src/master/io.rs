@@ -70,14 +70,18 @@ pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &to
         VariableKind::String(_) => "a String",
     };
     let bad = || {
-        MasterError::System(format!("{}: `{name}` is {kind_name}, and its start value is of type {}", fmu.path.display(), value.type_str()))
+        MasterError::StartValue(format!(
+            "{}: `{name}` is {kind_name}, and its start value is of type {}",
+            fmu.path.display(),
+            value.type_str()
+        ))
     };
     match (&variable.kind, value) {
         (VariableKind::String(_), toml::Value::String(s)) => instance.set_string(&[variable.value_reference], &[s])?,
         // An enumeration by its item's name (as SSP parameter sets give it).
         (VariableKind::Enumeration(e), toml::Value::String(item)) => {
             let value = fmu.description.enumeration_value(&e.declared_type, item).ok_or_else(|| {
-                MasterError::System(format!("{}: `{item}` is no item of {} (`{name}`)", fmu.path.display(), e.declared_type))
+                MasterError::StartValue(format!("{}: `{item}` is no item of {} (`{name}`)", fmu.path.display(), e.declared_type))
             })?;
             instance.set_number(&variable, value as f64)?
         }

@@ -58,12 +58,11 @@ pub struct System {
 /// (component index, variable name) of `component.variable`.
 fn split_port<'a>(port: &'a str, names: &[String]) -> Result<(usize, &'a str)> {
     let shown = crate::ssp::clip(port);
-    let (component, variable) =
-        port.split_once('.').ok_or_else(|| MasterError::System(format!("`{shown}` is not `component.variable`")))?;
+    let (component, variable) = port.split_once('.').ok_or_else(|| MasterError::Port(format!("`{shown}` is not `component.variable`")))?;
     let index = names
         .iter()
         .position(|n| n == component)
-        .ok_or_else(|| MasterError::System(format!("`{shown}`: no component `{}`", crate::ssp::clip(component))))?;
+        .ok_or_else(|| MasterError::Port(format!("`{shown}`: no component `{}`", crate::ssp::clip(component))))?;
     Ok((index, variable))
 }
 
@@ -84,7 +83,7 @@ impl System {
         starts: &StartValues<'_>,
     ) -> Result<System> {
         if !(step.is_finite() && step > 0.0) {
-            return Err(MasterError::System(format!("step {step} must be positive")));
+            return Err(MasterError::Argument(format!("step {step} must be positive")));
         }
         file.check()?;
         let mut components = Vec::new();
@@ -99,7 +98,7 @@ impl System {
                 // One that may be instantiated only once per process is refused the second
                 // time, as the standard asks.
                 Some((_, fmu)) if fmu.once_per_process() => {
-                    return Err(MasterError::System(format!(
+                    return Err(MasterError::SystemFile(format!(
                         "{}: the FMU can be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess) and is in the system twice",
                         path.display()
                     )))
@@ -162,7 +161,7 @@ impl System {
             return Ok(i);
         }
         let Some(read) = read_type(variable) else {
-            return Err(MasterError::System(format!(
+            return Err(MasterError::Port(format!(
                 "{}.{} is a String: only numbers can be read",
                 self.components[component].name, variable.name
             )));
@@ -186,17 +185,17 @@ impl System {
             let from_var = self.components[from_c].instance.fmu().variable(from_v)?.clone();
             let to_var = self.components[to_c].instance.fmu().variable(to_v)?.clone();
             if from_var.causality() != Causality::Output || to_var.causality() != Causality::Input {
-                return Err(MasterError::System(format!("{} -> {}: connections go from an output to an input", c.from, c.to)));
+                return Err(MasterError::Connection(format!("{} -> {}: connections go from an output to an input", c.from, c.to)));
             }
             if read_type(&from_var).is_none() || read_type(&from_var) != read_type(&to_var) {
-                return Err(MasterError::System(format!(
+                return Err(MasterError::Connection(format!(
                     "{} -> {}: connections join two Real, two Integer (or Enumeration) or two Boolean variables; String connections are not supported",
                     c.from, c.to
                 )));
             }
             let kind = read_type(&to_var).expect("checked above");
             if self.connections.iter().any(|k| k.to_component == to_c && k.to_vr == to_var.value_reference && k.kind == kind) {
-                return Err(MasterError::System(format!("{} is connected twice", c.to)));
+                return Err(MasterError::Connection(format!("{} is connected twice", c.to)));
             }
             let from = self.node(from_c, &from_var)?;
             self.nodes[from].connected = true;
@@ -463,7 +462,7 @@ impl System {
 
     fn check_stop_time(&self, stop_time: f64) -> Result<()> {
         if !(stop_time.is_finite() && stop_time >= self.start_time) {
-            return Err(MasterError::System(format!(
+            return Err(MasterError::Argument(format!(
                 "stop time {stop_time} must be a number not before the start time {}",
                 self.start_time
             )));
@@ -551,7 +550,7 @@ impl System {
 /// Why a run whose last step would be shorter cannot go to an FMU that takes steps of one
 /// size only.
 pub fn fixed_step_refusal(span: f64, step: f64, component: &str, fmu: &Fmu) -> MasterError {
-    MasterError::System(format!(
+    MasterError::Argument(format!(
         "a run of {span} s is no whole number of {step} s steps, and `{component}` ({}) takes steps of one size only (canHandleVariableCommunicationStepSize is not true): choose a stop time of k * {step} s",
         fmu.path.display()
     ))
