@@ -67,13 +67,13 @@ fn five_laps(c: &mut Criterion) {
         options.record_every = 0;
         options.tables = Some(tables.clone());
         group.bench_function(strategy.name(), |b| {
-            b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s))
+            b.iter(|| black_box(simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary.total_time_s))
         });
     }
     let mut options = RunOptions::new(Strategy::Plp);
     options.record_every = 0;
     group.bench_function("plp_including_table", |b| {
-        b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s))
+        b.iter(|| black_box(simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary.total_time_s))
     });
     group.finish();
     c.bench_function("plp_tables_generate", |b| b.iter(|| black_box(PlpTables::generate(&params).end_winding.loss_w[0][0])));

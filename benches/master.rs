@@ -28,11 +28,18 @@ fn five_laps(c: &mut Criterion) {
         let mut options = RunOptions::new(strategy);
         options.record_every = 0;
         group.bench_function(format!("in_process/{}", strategy.name()), |b| {
-            b.iter(|| black_box(simulate(&params, &track, &options, &mut |_| {}).summary.total_time_s))
+            b.iter(|| black_box(simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary.total_time_s))
         });
         let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: LogTarget::Stderr };
         group.bench_function(format!("through_fmus/{}", strategy.name()), |b| {
-            b.iter(|| black_box(simulate_through_fmus(&params, &track, strategy, &fmu_options, &mut |_| {}).unwrap().summary.total_time_s))
+            b.iter(|| {
+                black_box(
+                    simulate_through_fmus(&params, &track, strategy, &fmu_options, &mut fmu_core::sim::keep_going)
+                        .unwrap()
+                        .summary
+                        .total_time_s,
+                )
+            })
         });
     }
     group.finish();

@@ -12,7 +12,7 @@ fn main() {
         let start = std::time::Instant::now();
         let mut options = RunOptions::new(strategy);
         options.record_every = 0;
-        let result = simulate(&params, &track, &options, &mut |_| {});
+        let result = simulate(&params, &track, &options, &mut fmu_core::sim::keep_going);
         println!("{} ({:.1} ms)", serde_json::to_string(&result.summary).unwrap(), start.elapsed().as_secs_f64() * 1e3);
     }
 }

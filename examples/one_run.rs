@@ -16,10 +16,10 @@ fn main() {
     let summary = if path == "in-process" {
         let mut options = RunOptions::new(strategy);
         options.record_every = 0;
-        simulate(&params, &track, &options, &mut |_| {}).summary
+        simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary
     } else {
         let options = FmuRunOptions { fmu_dir: std::path::Path::new(&path), track_file: None, record_every: 0, log: LogTarget::Stderr };
-        simulate_through_fmus(&params, &track, strategy, &options, &mut |_| {}).unwrap().summary
+        simulate_through_fmus(&params, &track, strategy, &options, &mut fmu_core::sim::keep_going).unwrap().summary
     };
     println!("{} s", summary.total_time_s);
 }

@@ -48,6 +48,6 @@ fn main() {
         let mut options = RunOptions::new(if name == "basic" { Strategy::Basic } else { Strategy::Plp });
         options.record_every = 0;
         options.tables = Some(tables.clone());
-        println!("{name:<24} {:.2} ms", median_ms(|| drop(simulate(&p, &track, &options, &mut |_| {}))));
+        println!("{name:<24} {:.2} ms", median_ms(|| drop(simulate(&p, &track, &options, &mut fmu_core::sim::keep_going))));
     }
 }

@@ -23,7 +23,7 @@ fn main() {
         let setup = start.elapsed().as_secs_f64() / n as f64;
         let start = Instant::now();
         for _ in 0..n {
-            simulate_through_fmus(&params, &Track::default_circuit(), strategy, &options, &mut |_| {}).unwrap();
+            simulate_through_fmus(&params, &Track::default_circuit(), strategy, &options, &mut fmu_core::sim::keep_going).unwrap();
         }
         let whole = start.elapsed().as_secs_f64() / n as f64;
         println!(

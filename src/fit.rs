@@ -152,7 +152,7 @@ pub fn validate(m: &Measurements, thermal: &ThermalParams, motor: &MotorParams) 
 pub fn bench_log(params: &fmu_core::Params, track: &fmu_core::track::Track, seed: u64) -> Vec<fmu_core::bench::BenchRow> {
     use fmu_core::derating::Strategy;
     use fmu_core::sim::{simulate as run_laps, RunOptions};
-    let result = run_laps(params, track, &RunOptions::new(Strategy::Plp), &mut |_| {});
+    let result = run_laps(params, track, &RunOptions::new(Strategy::Plp), &mut fmu_core::sim::keep_going);
     let cycle: Vec<(f64, f64)> = result.series.iter().map(|s| (s.motor_speed_rpm, s.motor_torque_nm)).collect();
     let motor = Motor::new(params.motor.clone());
     let every = (0.1 / params.sim.dt).round().max(1.0) as usize;

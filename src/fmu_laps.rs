@@ -205,7 +205,7 @@ pub fn simulate_through_fmus(
     track: &Track,
     strategy: Strategy,
     options: &FmuRunOptions,
-    progress: &mut dyn FnMut(f64),
+    progress: &mut dyn FnMut(f64) -> std::ops::ControlFlow<()>,
 ) -> Result<SimResult> {
     let mut system = lap_system(params, strategy, options)?;
     let limit = time_limit_s(&Vehicle::new(params, track), params.sim.laps);

@@ -75,7 +75,8 @@ impl<'a> PlpProblem<'a> {
         let mut options = RunOptions::new(Strategy::Plp);
         options.record_every = 0;
         options.tables = Some(self.tables.clone());
-        let summaries: Vec<Summary> = self.tracks.iter().map(|track| simulate(&params, track, &options, &mut |_| {}).summary).collect();
+        let summaries: Vec<Summary> =
+            self.tracks.iter().map(|track| simulate(&params, track, &options, &mut fmu_core::sim::keep_going).summary).collect();
         let fold = |f: fn(&Summary) -> f64| summaries.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
         Outcome {
             mean_lap_s: summaries.iter().map(|s| s.total_time_s / s.lap_times_s.len().max(1) as f64).sum::<f64>()

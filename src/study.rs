@@ -175,7 +175,7 @@ pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase) -> S
     if case.r12_factor != 1.0 || case.c2_factor != 1.0 {
         options.plant_thermal = Some(case.plant_thermal(&p));
     }
-    let s = simulate(&p, &case.track, &options, &mut |_| {}).summary;
+    let s = simulate(&p, &case.track, &options, &mut fmu_core::sim::keep_going).summary;
     let laps_done = s.lap_times_s.len().max(1) as f64;
     StudyRow {
         circuit: case.track.name.clone(),

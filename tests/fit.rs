@@ -21,7 +21,9 @@ fn fit_on_one_circuit_validates_on_another_within_5_k() {
     let problem = FitProblem { measurements: &fit_data, motor: motor.clone() };
     // the budget of `derating fit`'s defaults
     let outcome =
-        nsga2::optimize(&problem, &nsga2::Settings { population: 60, generations: 80, seed: 1, ..Default::default() }, &mut |_| {});
+        nsga2::optimize(&problem, &nsga2::Settings { population: 60, generations: 80, seed: 1, ..Default::default() }, &mut |_| {
+            std::ops::ControlFlow::Continue(())
+        });
     let front: Vec<(Vec<f64>, [f64; 2])> =
         outcome.archive.iter().map(|i| (i.x.clone(), [i.evaluation.objectives[0], i.evaluation.objectives[1]])).collect();
     let (thermal, motor) = apply(&front[compromise(&front).unwrap()].0, &motor);

@@ -9,7 +9,7 @@ use fmu_core::Params;
 fn run(params: &Params, strategy: Strategy) -> Summary {
     let mut options = RunOptions::new(strategy);
     options.record_every = 0;
-    simulate(params, &Track::default_circuit(), &options, &mut |_| {}).summary
+    simulate(params, &Track::default_circuit(), &options, &mut fmu_core::sim::keep_going).summary
 }
 
 #[test]
@@ -59,7 +59,7 @@ fn the_learnt_mismatch_keeps_an_aged_motor_off_the_last_resort() {
         params.estimator.learn_mismatch = learning;
         let mut options = RunOptions::new(Strategy::Plp);
         options.plant_thermal = Some(aged.clone());
-        simulate(&params, &Track::default_circuit(), &options, &mut |_| {})
+        simulate(&params, &Track::default_circuit(), &options, &mut fmu_core::sim::keep_going)
     };
     let nominal = run(&nominal_params, Strategy::Plp);
     let without = run_aged(false);

@@ -240,9 +240,9 @@ fn the_lap_study_through_fmus_agrees_with_the_in_process_run() {
     for strategy in [Strategy::Basic, Strategy::Plp] {
         let mut options = RunOptions::new(strategy);
         options.record_every = 0;
-        let direct = simulate(&params, &track, &options, &mut |_| {}).summary;
+        let direct = simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary;
         let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log() };
-        let coupled = simulate_through_fmus(&params, &track, strategy, &fmu_options, &mut |_| {}).unwrap().summary;
+        let coupled = simulate_through_fmus(&params, &track, strategy, &fmu_options, &mut fmu_core::sim::keep_going).unwrap().summary;
         let close = |a: f64, b: f64, what: &str| assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-12), "{strategy:?} {what}: {a} vs {b}");
         assert_eq!(coupled.lap_times_s.len(), direct.lap_times_s.len());
         for (a, b) in coupled.lap_times_s.iter().zip(&direct.lap_times_s) {
@@ -290,9 +290,9 @@ fn parameters_reach_the_fmus() {
     let track = Track::default_circuit();
     let mut options = RunOptions::new(Strategy::Basic);
     options.record_every = 0;
-    let direct = simulate(&params, &track, &options, &mut |_| {}).summary;
+    let direct = simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary;
     let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log() };
-    let coupled = simulate_through_fmus(&params, &track, Strategy::Basic, &fmu_options, &mut |_| {}).unwrap().summary;
+    let coupled = simulate_through_fmus(&params, &track, Strategy::Basic, &fmu_options, &mut fmu_core::sim::keep_going).unwrap().summary;
     assert!((coupled.max_temp_c.end_winding - direct.max_temp_c.end_winding).abs() < 1e-9 * direct.max_temp_c.end_winding);
     assert!(direct.max_temp_c.end_winding != run_default_max(&track));
 }
@@ -302,7 +302,7 @@ fn run_default_max(track: &Track) -> f64 {
     params.sim.laps = 1;
     let mut options = RunOptions::new(Strategy::Basic);
     options.record_every = 0;
-    simulate(&params, track, &options, &mut |_| {}).summary.max_temp_c.end_winding
+    simulate(&params, track, &options, &mut fmu_core::sim::keep_going).summary.max_temp_c.end_winding
 }
 
 #[test]
@@ -393,7 +393,7 @@ fn lap_systems_in_parallel_threads_match_sequential_runs() {
     let track = Track::default_circuit();
     let run = |strategy: Strategy| {
         let options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log() };
-        simulate_through_fmus(&params, &track, strategy, &options, &mut |_| {}).unwrap().summary
+        simulate_through_fmus(&params, &track, strategy, &options, &mut fmu_core::sim::keep_going).unwrap().summary
     };
     let alone: Vec<_> = [Strategy::Basic, Strategy::Plp].into_iter().map(run).collect();
     let together: Vec<_> = std::thread::scope(|scope| {

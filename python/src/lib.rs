@@ -134,7 +134,7 @@ fn simulate<'py>(
             .map(|&s| {
                 let mut options = RunOptions::new(s);
                 options.record_every = record_every;
-                simulate_laps(&params, &track, &options, &mut |_| {})
+                simulate_laps(&params, &track, &options, &mut fmu_core::sim::keep_going)
             })
             .collect();
         if let Some(why) = results.iter().find_map(|r| r.summary.stopped.as_ref().map(|w| format!("{}: {w}", r.summary.strategy))) {

@@ -17,7 +17,7 @@ use indicatif::MultiProgress;
 use serde::Serialize;
 
 use super::args::{LapArgs, StrategyChoice};
-use super::session::{say, Session};
+use super::session::{say, unless_cancelled, Session};
 use super::{files, plots, report, results};
 
 /// The parameters and the track of a lap command: the file's parameters, then the command
@@ -102,6 +102,7 @@ pub fn simulate_command(
             _ => simulate(&params, &track, &options, &mut progress),
         };
         bar.finish_and_clear();
+        unless_cancelled(result.cancelled)?;
         let name = strategy.name();
         if let Some(why) = &result.summary.stopped {
             anyhow::bail!("{name}: {why}");
@@ -146,6 +147,7 @@ pub fn aging_command(session: &Session, args: &LapArgs, r12_factor: f64) -> Resu
         let bar = session.bar(args.json, label);
         let result = simulate(&p, &track, &options, &mut |fraction| bar.set_fraction(fraction));
         bar.finish_and_clear();
+        unless_cancelled(result.cancelled)?;
         let last_resort_s = result.series.iter().filter(|s| s.end_winding_c > p.plp.last_resort.start_c).count() as f64 * p.sim.dt;
         let mismatch_w = result.series.last().map_or(0.0, |s| s.mismatch_heat_w);
         let mut summary = result.summary;

@@ -22,7 +22,7 @@ use derating::master::MasterError;
 
 use args::{Cli, Command};
 use laps::Engine;
-use session::{log_target, tell, Interrupted, Session, INTERRUPTED_EXIT_CODE};
+use session::{log_target, tell, Cancelled, Session, INTERRUPTED_EXIT_CODE};
 
 /// Failures in what the user gave us (a file or value refused, a system file that does not
 /// hold, a run too large) exit with 2, a run the user interrupted with 130, everything else
@@ -30,15 +30,13 @@ use session::{log_target, tell, Interrupted, Session, INTERRUPTED_EXIT_CODE};
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let session = Session::start();
-    // An interrupted in-process run unwinds (see `session`): every owner cleans up on the way.
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(&session, cli)));
-    match outcome {
-        Ok(Ok(())) => ExitCode::SUCCESS,
-        Ok(Err(error)) if matches!(error.downcast_ref::<MasterError>(), Some(MasterError::Interrupted(_))) => {
+    match run(&session, cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) if matches!(error.downcast_ref::<MasterError>(), Some(MasterError::Interrupted(_))) || error.is::<Cancelled>() => {
             tell!("{error:#}");
             ExitCode::from(INTERRUPTED_EXIT_CODE)
         }
-        Ok(Err(error)) => {
+        Err(error) => {
             tell!("error: {error:#}");
             let user_input = error.downcast_ref::<files::InputError>().is_some()
                 || error.downcast_ref::<MasterError>().is_some_and(MasterError::is_users_input);
@@ -48,11 +46,6 @@ pub fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         }
-        Err(payload) if payload.is::<Interrupted>() => {
-            tell!("interrupted");
-            ExitCode::from(INTERRUPTED_EXIT_CODE)
-        }
-        Err(payload) => std::panic::resume_unwind(payload),
     }
 }
 

@@ -35,13 +35,14 @@ pub fn optimize_command(
     bar.set_length(generations as u64);
     let started = std::time::Instant::now();
     let outcome = nsga2::optimize(&problem, &settings, &mut |g| bar.set_position(g as u64));
+    super::session::unless_cancelled(outcome.cancelled)?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     let front: Vec<FrontPoint> = outcome.archive.iter().map(front_point).collect();
     let given = [params.plp.window_long_s, params.plp.window_short_s, params.plp.negative_power_factor];
     let defaults = problem.run(&given);
     let basic_options = RunOptions { record_every: 0, ..RunOptions::new(Strategy::Basic) };
-    let basic: Vec<Summary> = tracks.iter().map(|t| simulate(&params, t, &basic_options, &mut |_| {}).summary).collect();
+    let basic: Vec<Summary> = tracks.iter().map(|t| simulate(&params, t, &basic_options, &mut fmu_core::sim::keep_going).summary).collect();
     let basic_mean_lap = basic.iter().map(|s| s.total_time_s / s.lap_times_s.len().max(1) as f64).sum::<f64>() / basic.len() as f64;
     let basic_worst = basic.iter().map(|s| s.fluctuation_motor).fold(0.0, f64::max);
     report::write_rows_csv(&out.join("pareto.csv"), &front)?;

@@ -2,13 +2,15 @@
 //! and Ctrl-C.
 //!
 //! Ctrl-C, SIGTERM and SIGHUP ask the run to stop where it can: the master between two
-//! steps (its error says when), the in-process runs at their next progress report (an
-//! unwind with the `Interrupted` payload, which `cli::main` turns into exit code 130). Either
-//! way every owner's destructor runs, so temporary folders (unpacked FMUs, FMUs exported on
-//! the fly, a results folder being written) are removed and the old results stay. A second
-//! signal quits at once.
+//! steps (its error says when), the in-process runs at their next progress report (the
+//! progress callback returns `ControlFlow::Break`, the run ends as cancelled and the command
+//! returns `Cancelled`). `cli::main` turns either into exit code 130. Every owner's destructor
+//! runs on the way out, so temporary folders (unpacked FMUs, FMUs exported on the fly, a
+//! results folder being written) are removed and the old results stay. A second signal quits
+//! at once.
 
 use std::io::{IsTerminal, Write};
+use std::ops::ControlFlow;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
@@ -17,8 +19,25 @@ use derating::importer::LogTarget;
 use derating::master::Interrupt;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
-/// The unwind payload of a run stopped by the user.
-pub struct Interrupted;
+/// The error of an in-process run the user stopped (its progress callback said Break).
+#[derive(Debug)]
+pub struct Cancelled;
+
+impl std::fmt::Display for Cancelled {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("interrupted")
+    }
+}
+
+impl std::error::Error for Cancelled {}
+
+/// `Err(Cancelled)` for a run its progress callback stopped.
+pub fn unless_cancelled(cancelled: bool) -> Result<()> {
+    if cancelled {
+        return Err(Cancelled.into());
+    }
+    Ok(())
+}
 
 /// Exit code of a run stopped by a signal (128 + SIGINT, as shells report it).
 pub const INTERRUPTED_EXIT_CODE: u8 = 130;
@@ -90,17 +109,18 @@ impl Bar {
         self.bar.set_position(position);
     }
 
-    /// Shows `position`, or unwinds with `Interrupted` if the user asked the run to stop.
-    pub fn set_position(&self, position: u64) {
+    /// Shows `position` and says whether to go on: Break once the user asked the run to stop.
+    pub fn set_position(&self, position: u64) -> ControlFlow<()> {
         if self.interrupt.is_raised() {
-            std::panic::resume_unwind(Box::new(Interrupted));
+            return ControlFlow::Break(());
         }
         self.bar.set_position(position);
+        ControlFlow::Continue(())
     }
 
     /// `set_position` on a bar of 1000 steps.
-    pub fn set_fraction(&self, fraction: f64) {
-        self.set_position((fraction * 1000.0) as u64);
+    pub fn set_fraction(&self, fraction: f64) -> ControlFlow<()> {
+        self.set_position((fraction * 1000.0) as u64)
     }
 
     pub fn finish_and_clear(&self) {

@@ -59,7 +59,7 @@ pub fn study_command(session: &Session, request: &StudyRequest, grid: derating::
     let rows = derating::study::run_study_until(&params, &cases, &|done| bar.show_position(done as u64), &stop);
     bar.finish_and_clear();
     // Cases not started when Ctrl-C came were skipped: the run ends as interrupted runs do.
-    let Some(rows) = rows else { std::panic::resume_unwind(Box::new(super::session::Interrupted)) };
+    let Some(rows) = rows else { return Err(super::session::Cancelled.into()) };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     report::write_rows_csv(&out.join("study.csv"), &rows)?;
     plots::register_font();

@@ -106,6 +106,7 @@ pub fn fit_command(
     bar.set_length(generations as u64);
     let started = std::time::Instant::now();
     let outcome = nsga2::optimize(&problem, settings, &mut |g| bar.set_position(g as u64));
+    super::session::unless_cancelled(outcome.cancelled)?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     let front: Vec<(Vec<f64>, [f64; 2])> =

@@ -12,6 +12,8 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use crate::derating::{DeratingController, MeasuredLosses, Measurements, PlpTables, StepInputs, Strategy};
+use std::ops::ControlFlow;
+
 use crate::metrics::{MetricsRecorder, StepRecord, Summary};
 use crate::thermal::MotorThermal;
 use crate::track::Track;
@@ -59,6 +61,13 @@ pub struct Sample {
 pub struct SimResult {
     pub summary: Summary,
     pub series: Vec<Sample>,
+    /// The progress callback asked the run to stop (it ended early, not completed).
+    pub cancelled: bool,
+}
+
+/// A progress callback that never asks to stop.
+pub fn keep_going(_: f64) -> ControlFlow<()> {
+    ControlFlow::Continue(())
 }
 
 /// Options of one run besides the parameters.
@@ -223,11 +232,19 @@ pub struct LapRecorder<'a> {
     limit_s: f64,
     total_distance: f64,
     steps: usize,
-    progress: &'a mut dyn FnMut(f64),
+    progress: &'a mut dyn FnMut(f64) -> ControlFlow<()>,
+    /// The progress callback asked to stop.
+    cancelled: bool,
 }
 
 impl<'a> LapRecorder<'a> {
-    pub fn new(params: &Params, lap_length: f64, limit_s: f64, record_every: usize, progress: &'a mut dyn FnMut(f64)) -> Self {
+    pub fn new(
+        params: &Params,
+        lap_length: f64,
+        limit_s: f64,
+        record_every: usize,
+        progress: &'a mut dyn FnMut(f64) -> ControlFlow<()>,
+    ) -> Self {
         let initial = crate::thermal::NodeTemps::uniform(params.sim.initial_temp_c);
         Self {
             metrics: MetricsRecorder::new(lap_length, params.sim.fluctuation_bin_rpm, initial, params.plp.critical_c - 1.0),
@@ -239,12 +256,14 @@ impl<'a> LapRecorder<'a> {
             total_distance: lap_length * params.sim.laps as f64,
             steps: 0,
             progress,
+            cancelled: false,
         }
     }
 
-    /// True while laps remain and the time limit is not reached at `time_s`.
+    /// True while laps remain, the time limit is not reached at `time_s` and the progress
+    /// callback has not asked to stop.
     pub fn running(&self, time_s: f64) -> bool {
-        self.metrics.completed_laps() < self.laps && time_s < self.limit_s
+        !self.cancelled && self.metrics.completed_laps() < self.laps && time_s < self.limit_s
     }
 
     /// The row of a step that drove to `distance_end_m`.
@@ -256,8 +275,8 @@ impl<'a> LapRecorder<'a> {
             self.series.push(row);
         }
         self.steps += 1;
-        if self.steps.is_multiple_of(2048) {
-            (self.progress)((distance_end_m / self.total_distance).min(1.0));
+        if self.steps.is_multiple_of(2048) && (self.progress)((distance_end_m / self.total_distance).min(1.0)).is_break() {
+            self.cancelled = true;
         }
     }
 
@@ -265,12 +284,13 @@ impl<'a> LapRecorder<'a> {
     pub fn finish(mut self, strategy: Strategy, final_temps: &crate::thermal::NodeTemps) -> SimResult {
         self.metrics.record_final_temps(final_temps);
         let completed = self.metrics.completed_laps() >= self.laps;
-        SimResult { summary: self.metrics.summary(strategy.name(), completed), series: self.series }
+        SimResult { summary: self.metrics.summary(strategy.name(), completed), series: self.series, cancelled: self.cancelled }
     }
 }
 
-/// Drives `params.sim.laps` laps; `progress` is told the completed fraction now and then.
-pub fn simulate(params: &Params, track: &Track, options: &RunOptions, progress: &mut dyn FnMut(f64)) -> SimResult {
+/// Drives `params.sim.laps` laps; `progress` is told the completed fraction now and then, and
+/// stops the run by returning `ControlFlow::Break` (the result then says `cancelled`).
+pub fn simulate(params: &Params, track: &Track, options: &RunOptions, progress: &mut dyn FnMut(f64) -> ControlFlow<()>) -> SimResult {
     let mut system = LapSystem::new(params, track, options);
     let limit = time_limit_s(&system.vehicle, params.sim.laps);
     let mut recorder = LapRecorder::new(params, system.vehicle.lap_length(), limit, options.record_every, progress);

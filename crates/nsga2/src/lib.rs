@@ -6,6 +6,8 @@
 //! objectives of a generation are evaluated in parallel (rayon) and collected in order, so the
 //! thread count does not change the result either.
 
+use std::ops::ControlFlow;
+
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -241,6 +243,8 @@ fn evaluate_all<P: Problem>(problem: &P, xs: Vec<Vec<f64>>) -> Vec<Individual> {
 pub struct Outcome {
     pub population: Vec<Individual>,
     pub archive: Vec<Individual>,
+    /// The progress callback stopped the run before its last generation.
+    pub cancelled: bool,
 }
 
 /// Adds feasible newcomers to a non-dominated archive, dropping what they dominate.
@@ -255,8 +259,10 @@ fn update_archive(archive: &mut Vec<Individual>, newcomers: &[Individual]) {
     }
 }
 
-/// Runs NSGA-II; `progress` hears the generation number after each generation.
-pub fn optimize<P: Problem>(problem: &P, settings: &Settings, progress: &mut dyn FnMut(usize)) -> Outcome {
+/// Runs NSGA-II; `progress` hears the generation number after each generation and stops the
+/// run after it by returning `ControlFlow::Break` (the outcome then says `cancelled`).
+pub fn optimize<P: Problem>(problem: &P, settings: &Settings, progress: &mut dyn FnMut(usize) -> ControlFlow<()>) -> Outcome {
+    let mut cancelled = false;
     let bounds = problem.bounds();
     let n = settings.population.max(4) & !1;
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
@@ -281,7 +287,10 @@ pub fn optimize<P: Problem>(problem: &P, settings: &Settings, progress: &mut dyn
         let mut combined = population;
         combined.extend(children);
         population = select(combined, n);
-        progress(generation + 1);
+        if progress(generation + 1).is_break() {
+            cancelled = true;
+            break;
+        }
     }
     archive.sort_by(|a, b| {
         a.evaluation
@@ -292,7 +301,7 @@ pub fn optimize<P: Problem>(problem: &P, settings: &Settings, progress: &mut dyn
             .find(|o| o.is_ne())
             .unwrap_or(std::cmp::Ordering::Equal)
     });
-    Outcome { population, archive }
+    Outcome { population, archive, cancelled }
 }
 
 /// Elitist survivor selection: whole fronts while they fit, then the most crowded-apart.

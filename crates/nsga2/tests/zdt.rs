@@ -56,7 +56,7 @@ impl Problem for Zdt {
 fn check(problem: Zdt, name: &str) {
     // 100 + 249 x 100 = 25 000 evaluations
     let settings = Settings { population: 100, generations: 249, seed: 7, ..Settings::default() };
-    let outcome = optimize(&problem, &settings, &mut |_| {});
+    let outcome = optimize(&problem, &settings, &mut |_| std::ops::ControlFlow::Continue(()));
     let points = |set: &[&nsga2::Individual]| -> Vec<[f64; 2]> {
         set.iter().map(|i| [i.evaluation.objectives[0], i.evaluation.objectives[1]]).collect()
     };
@@ -98,9 +98,9 @@ fn same_seed_same_result_whatever_the_thread_count() {
     let settings = Settings { population: 40, generations: 20, seed: 3, ..Settings::default() };
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| optimize(&Zdt::One, &settings, &mut |_| {}))
+        pool.install(|| optimize(&Zdt::One, &settings, &mut |_| std::ops::ControlFlow::Continue(())))
     };
     assert_eq!(run(1), run(2));
-    let other = optimize(&Zdt::One, &Settings { seed: 4, ..settings.clone() }, &mut |_| {});
+    let other = optimize(&Zdt::One, &Settings { seed: 4, ..settings.clone() }, &mut |_| std::ops::ControlFlow::Continue(()));
     assert_ne!(run(1), other);
 }
