@@ -3,6 +3,7 @@
 //! parameters are matched by the FMUs' documented naming (a core path without its unit
 //! suffix) and converted by the unit each variable declares.
 
+use crate::master::StartValue;
 use std::path::Path;
 
 use fmu_core::derating::Strategy;
@@ -39,7 +40,7 @@ fn to_declared_unit(description: &ModelDescription, variable: &ScalarVariable, v
 
 /// Start values for every FMU parameter that is a core parameter: matched by the one naming
 /// rule (`quantity_name`), converted from the core's unit to the unit the FMU declares.
-fn parameter_starts(description: &ModelDescription, params: &Params) -> Result<Vec<(String, toml::Value)>> {
+fn parameter_starts(description: &ModelDescription, params: &Params) -> Result<Vec<(String, StartValue)>> {
     let tree = serde_json::to_value(params).expect("parameters serialise");
     let core = leaves(&tree);
     let by_name: std::collections::HashMap<&str, (&str, &serde_json::Value)> =
@@ -52,10 +53,10 @@ fn parameter_starts(description: &ModelDescription, params: &Params) -> Result<V
         let start = match (&v.kind, value) {
             (VariableKind::Real(_), serde_json::Value::Number(n)) => {
                 let core_unit = parameter_info(path).map_or("1", |info| info.unit);
-                toml::Value::Float(to_declared_unit(description, v, n.as_f64().unwrap_or(f64::NAN), core_unit)?)
+                StartValue::Float(to_declared_unit(description, v, n.as_f64().unwrap_or(f64::NAN), core_unit)?)
             }
-            (VariableKind::Integer(_), serde_json::Value::Number(n)) => toml::Value::Integer(n.as_i64().unwrap_or(0)),
-            (VariableKind::Boolean(_), serde_json::Value::Bool(b)) => toml::Value::Boolean(*b),
+            (VariableKind::Integer(_), serde_json::Value::Number(n)) => StartValue::Integer(n.as_i64().unwrap_or(0)),
+            (VariableKind::Boolean(_), serde_json::Value::Bool(b)) => StartValue::Boolean(*b),
             _ => continue,
         };
         starts.push((v.name.clone(), start));
@@ -166,28 +167,28 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
         .track_file
         .map(|t| std::fs::canonicalize(t).map_err(|e| MasterError::InputFile(format!("{}: {e}", t.display()))))
         .transpose()?;
-    let starts = |component: &str, fmu: &Fmu| -> Result<Vec<(String, toml::Value)>> {
+    let starts = |component: &str, fmu: &Fmu| -> Result<Vec<(String, StartValue)>> {
         let description = &fmu.description;
         let mut starts = parameter_starts(description, params)?;
-        let inlet = || -> Result<toml::Value> {
+        let inlet = || -> Result<StartValue> {
             let variable = fmu.variable("coolant_inlet_temperature")?;
-            Ok(toml::Value::Float(to_declared_unit(description, variable, params.sim.coolant_inlet_c, "degC")?))
+            Ok(StartValue::Float(to_declared_unit(description, variable, params.sim.coolant_inlet_c, "degC")?))
         };
         match component {
             "controller" => {
                 let value = description
                     .enumeration_value("Strategy", strategy.name())
                     .ok_or_else(|| MasterError::StartValue(format!("{}: no strategy `{}`", fmu.path.display(), strategy.name())))?;
-                starts.push(("strategy".into(), toml::Value::Integer(value.into())));
+                starts.push(("strategy".into(), StartValue::Integer(value.into())));
                 // The lap system names the strategy by its code, which overrides the enumeration.
-                starts.push(("strategy_code".into(), toml::Value::Integer(value.into())));
+                starts.push(("strategy_code".into(), StartValue::Integer(value.into())));
                 starts.push(("coolant_inlet_temperature".into(), inlet()?));
             }
             "motor" => starts.push(("coolant_inlet_temperature".into(), inlet()?)),
             "vehicle" => {
-                starts.push(("nominal_step".into(), toml::Value::Float(params.sim.dt)));
+                starts.push(("nominal_step".into(), StartValue::Float(params.sim.dt)));
                 if let Some(track) = &track_file {
-                    starts.push(("track_file".into(), toml::Value::String(track.to_string_lossy().into_owned())));
+                    starts.push(("track_file".into(), StartValue::String(track.to_string_lossy().into_owned())));
                 }
             }
             _ => {}

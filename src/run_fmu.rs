@@ -5,6 +5,7 @@
 //! String inputs hold the last row at or before the time, as fmpy does; outside the table
 //! the end values hold.
 
+use crate::master::StartValue;
 use std::path::{Path, PathBuf};
 
 use model_description::{Causality, ScalarVariable, VariableKind};
@@ -103,7 +104,7 @@ pub struct RunFmuOptions {
     pub step: f64,
     pub input: Option<PathBuf>,
     /// Start values set after instantiation (parameters, inputs' first values).
-    pub starts: Vec<(String, toml::Value)>,
+    pub starts: Vec<(String, StartValue)>,
     pub log: LogTarget,
     /// Stops the run between two steps once raised.
     pub interrupt: Option<Interrupt>,

@@ -8,6 +8,7 @@
 //! sets every input connector it knows, so an unconnected one would be driven to zero);
 //! String connectors are left out, which some tools cannot take.
 
+use crate::master::StartValue;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -33,7 +34,7 @@ fn bad(message: impl Into<String>) -> MasterError {
 }
 
 /// A component's start values as an SSP parameter set (.ssv); enumerations by item name.
-fn parameter_set(name: &str, description: &ModelDescription, starts: &BTreeMap<String, toml::Value>) -> Result<String> {
+fn parameter_set(name: &str, description: &ModelDescription, starts: &BTreeMap<String, StartValue>) -> Result<String> {
     let mut xml = format!(
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssv:ParameterSet {NAMESPACES} version=\"1.0\" name=\"{}\">\n  <ssv:Parameters>\n",
         escape(name)
@@ -41,13 +42,13 @@ fn parameter_set(name: &str, description: &ModelDescription, starts: &BTreeMap<S
     for (variable, value) in starts {
         let v = description.variable(variable).ok_or_else(|| bad(format!("{name}: no variable `{variable}`")))?;
         let element = match (&v.kind, value) {
-            (VariableKind::Real(_), toml::Value::Float(f)) => format!("<ssv:Real value=\"{f:?}\"/>"),
-            (VariableKind::Real(_), toml::Value::Integer(i)) => format!("<ssv:Real value=\"{i}\"/>"),
-            (VariableKind::Integer(_), toml::Value::Integer(i)) => format!("<ssv:Integer value=\"{i}\"/>"),
-            (VariableKind::Boolean(_), toml::Value::Boolean(b)) => format!("<ssv:Boolean value=\"{b}\"/>"),
-            (VariableKind::String(_), toml::Value::String(s)) => format!("<ssv:String value=\"{}\"/>", escape(s.as_str())),
-            (VariableKind::Enumeration(_), toml::Value::String(item)) => format!("<ssv:Enumeration value=\"{}\"/>", escape(item.as_str())),
-            (VariableKind::Enumeration(e), toml::Value::Integer(i)) => {
+            (VariableKind::Real(_), StartValue::Float(f)) => format!("<ssv:Real value=\"{f:?}\"/>"),
+            (VariableKind::Real(_), StartValue::Integer(i)) => format!("<ssv:Real value=\"{i}\"/>"),
+            (VariableKind::Integer(_), StartValue::Integer(i)) => format!("<ssv:Integer value=\"{i}\"/>"),
+            (VariableKind::Boolean(_), StartValue::Boolean(b)) => format!("<ssv:Boolean value=\"{b}\"/>"),
+            (VariableKind::String(_), StartValue::String(s)) => format!("<ssv:String value=\"{}\"/>", escape(s.as_str())),
+            (VariableKind::Enumeration(_), StartValue::String(item)) => format!("<ssv:Enumeration value=\"{}\"/>", escape(item.as_str())),
+            (VariableKind::Enumeration(e), StartValue::Integer(i)) => {
                 let item = enumeration_item(description, &e.declared_type, *i)
                     .ok_or_else(|| bad(format!("{name}.{variable}: {i} is no item of {}", e.declared_type)))?;
                 format!("<ssv:Enumeration value=\"{}\"/>", escape(item.as_str()))
@@ -343,7 +344,7 @@ pub fn read_ssd(text: &str, base: &Path) -> Result<SystemFile> {
 }
 
 /// The parameters of an .ssv as start values (enumerations by item name).
-fn read_ssv(text: &str, source: &str) -> Result<Vec<(String, toml::Value)>> {
+fn read_ssv(text: &str, source: &str) -> Result<Vec<(String, StartValue)>> {
     let mut reader = quick_xml::Reader::from_str(text);
     let mut out = Vec::new();
     let mut current: Option<String> = None;
@@ -361,19 +362,19 @@ fn read_ssv(text: &str, source: &str) -> Result<Vec<(String, toml::Value)>> {
                 current = a.get("name").cloned();
                 continue;
             }
-            "Real" => toml::Value::Float(
+            "Real" => StartValue::Float(
                 value()?.parse().map_err(|_| bad(format!("{source}: `{}` is not a number", value().unwrap_or_default())))?,
             ),
-            "Integer" => toml::Value::Integer(
+            "Integer" => StartValue::Integer(
                 value()?.parse().map_err(|_| bad(format!("{source}: `{}` is not an integer", value().unwrap_or_default())))?,
             ),
             // xs:boolean: true, false, 1 or 0; anything else is no Boolean.
-            "Boolean" => toml::Value::Boolean(match value()?.as_str() {
+            "Boolean" => StartValue::Boolean(match value()?.as_str() {
                 "true" | "1" => true,
                 "false" | "0" => false,
                 other => return Err(bad(format!("{source}: `{}` is not a Boolean (true, false, 1, 0)", clip(other)))),
             }),
-            "String" | "Enumeration" => toml::Value::String(value()?),
+            "String" | "Enumeration" => StartValue::String(value()?),
             _ => continue,
         };
         let name = current.take().ok_or_else(|| bad(format!("{source}: a value outside <ssv:Parameter>")))?;

@@ -6,6 +6,7 @@
 #[path = "common/lag.rs"]
 mod common;
 
+use derating::master::StartValue;
 use std::path::{Path, PathBuf};
 
 use derating::importer::LogTarget;
@@ -28,7 +29,7 @@ fn widths_fmu(dir: &Path) -> PathBuf {
     path
 }
 
-fn run(fmu: &Path, starts: &[(&str, toml::Value)]) -> Result<FmuRun, String> {
+fn run(fmu: &Path, starts: &[(&str, StartValue)]) -> Result<FmuRun, String> {
     run_fmu(&RunFmuOptions {
         fmu: fmu.to_path_buf(),
         stop_time: 20.0,
@@ -50,7 +51,7 @@ fn column(run: &FmuRun, name: &str) -> Vec<f64> {
 fn every_fmi3_type_goes_in_and_comes_out_with_its_value() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = widths_fmu(dir.path());
-    use toml::Value::{Boolean, Float, Integer, String};
+    use StartValue::{Boolean, Float, Integer, String};
     let result = run(
         &fmu,
         &[
@@ -83,7 +84,7 @@ fn every_fmi3_type_goes_in_and_comes_out_with_its_value() {
 fn values_a_type_cannot_hold_and_variables_not_read_are_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = widths_fmu(dir.path());
-    use toml::Value::{Float, Integer, String};
+    use StartValue::{Float, Integer, String};
     for (name, value, expected) in [
         ("i8", Integer(200), "200 is no Int8 value"),
         ("u16", Integer(-1), "-1 is no UInt16 value"),

@@ -6,6 +6,7 @@
 #[path = "common/lag.rs"]
 mod common;
 
+use derating::master::StartValue;
 use std::path::{Path, PathBuf};
 
 use derating::importer::LogTarget;
@@ -114,7 +115,7 @@ fn an_fmu_that_asks_to_terminate_ends_the_run_with_its_rows() {
         step: 0.4,
         input: None,
         log: LogTarget::Memory(Default::default()),
-        starts: vec![("u".into(), toml::Value::Float(2.0))],
+        starts: vec![("u".into(), StartValue::Float(2.0))],
         interrupt: None,
     };
     let result = run_fmu(&stair).unwrap();

@@ -2,6 +2,7 @@
 //! archives, the three algorithms, algebraic loops, and the lap study through the
 //! project's FMUs against the in-process run.
 
+use derating::master::StartValue;
 use std::path::Path;
 use std::process::Command;
 
@@ -445,7 +446,7 @@ fn the_lap_system_as_ssp_runs_as_the_toml_does() {
     assert_eq!(opened.file.components.len(), 3);
     assert_eq!(opened.file.connections.len(), file.connections.len());
     assert_eq!(opened.file.algorithm, file.algorithm);
-    assert_eq!(opened.file.components[1].start.get("strategy_code"), Some(&toml::Value::Integer(2)));
+    assert_eq!(opened.file.components[1].start.get("strategy_code"), Some(&StartValue::Integer(2)));
     let from_ssp = run(&opened.file, &opened.base);
     let unpacked = tempfile::tempdir().unwrap();
     derating::importer::unpack_archive(&ssp, unpacked.path()).unwrap();
@@ -461,10 +462,10 @@ fn the_lap_system_as_ssp_runs_as_the_toml_does() {
     }
     // basic in the parameter set is basic in the run, by code or by the enumeration's name
     let mut by_code = file.clone();
-    by_code.components[1].start.insert("strategy_code".into(), toml::Value::Integer(1));
+    by_code.components[1].start.insert("strategy_code".into(), StartValue::Integer(1));
     let mut by_name = file.clone();
     by_name.components[1].start.remove("strategy_code");
-    by_name.components[1].start.insert("strategy".into(), toml::Value::String("basic".into()));
+    by_name.components[1].start.insert("strategy".into(), StartValue::String("basic".into()));
     let mut basic_runs = Vec::new();
     for basic in [by_code, by_name] {
         derating::ssp::write_ssp("LapSystem", &basic, fmus.path(), &ssp, 430.0, 0.01).unwrap();
@@ -521,9 +522,9 @@ fn fixed_step_fmus_get_fixed_steps_and_execution_tools_are_refused() {
 fn start_values_of_the_wrong_type_are_refused() {
     let fmus = exported_fmus();
     for (variable, value, kinds) in [
-        ("strategy", toml::Value::Boolean(true), "is an Enumeration, and its start value is of type boolean"),
-        ("plp.guard.enabled", toml::Value::Integer(1), "is a Boolean, and its start value is of type integer"),
-        ("plp.critical", toml::Value::String("hot".into()), "is a Real, and its start value is of type string"),
+        ("strategy", StartValue::Boolean(true), "is an Enumeration, and its start value is of type boolean"),
+        ("plp.guard.enabled", StartValue::Integer(1), "is a Boolean, and its start value is of type integer"),
+        ("plp.critical", StartValue::String("hot".into()), "is a Real, and its start value is of type string"),
     ] {
         let mut file = SystemFile::parse(derating::master::LAP_SYSTEM_TOML).unwrap();
         file.components[1].start.insert(variable.into(), value);

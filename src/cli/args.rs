@@ -1,6 +1,7 @@
 //! The command line: commands, their options and their help texts (clap shows the doc
 //! comments as they are). A leaf of the cli modules: it uses none of them.
 
+use derating::master::StartValue;
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -245,7 +246,7 @@ pub enum Command {
         input: Option<PathBuf>,
         /// A start value, NAME=VALUE (a parameter, or an input's first value); repeat for more.
         #[arg(long, value_name = "NAME=VALUE", value_parser = parse_start)]
-        start: Vec<(String, toml::Value)>,
+        start: Vec<(String, StartValue)>,
         /// Outputs: time and every output, one row per communication point [default: stdout].
         #[arg(long, value_name = "CSV")]
         out: Option<PathBuf>,
@@ -284,8 +285,12 @@ pub enum FmiChoice {
 
 /// `NAME=VALUE` of `--start`: the value as TOML (`1.5`, `nan`, `true`, `"text"`), or else the
 /// text itself.
-pub fn parse_start(text: &str) -> std::result::Result<(String, toml::Value), String> {
+pub fn parse_start(text: &str) -> std::result::Result<(String, StartValue), String> {
     let (name, value) = text.split_once('=').ok_or_else(|| format!("`{text}` is not NAME=VALUE"))?;
-    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}")).ok().and_then(|mut t| t.remove("v"));
-    Ok((name.trim().to_string(), parsed.unwrap_or_else(|| toml::Value::String(value.to_string()))))
+    #[derive(serde::Deserialize)]
+    struct Wrapped {
+        v: StartValue,
+    }
+    let parsed = toml::from_str::<Wrapped>(&format!("v = {value}")).ok().map(|w| w.v);
+    Ok((name.trim().to_string(), parsed.unwrap_or_else(|| StartValue::String(value.to_string()))))
 }

@@ -3,6 +3,7 @@
 //! Rows are written as they are computed: a run that fails or is interrupted part way keeps
 //! every row before it.
 
+use derating::master::StartValue;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -99,7 +100,7 @@ pub struct RunFmuArgs {
     pub stop_time: f64,
     pub step: f64,
     pub input: Option<PathBuf>,
-    pub starts: Vec<(String, toml::Value)>,
+    pub starts: Vec<(String, StartValue)>,
     pub out: Option<PathBuf>,
     pub log: Option<PathBuf>,
 }

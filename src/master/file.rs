@@ -1,5 +1,6 @@
 //! The system file (TOML): components, their start values, connections, the algorithm.
 
+use super::StartValue;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -57,7 +58,7 @@ pub struct ComponentFile {
     pub fmu: PathBuf,
     /// Start values by variable name (numbers, booleans or strings).
     #[serde(default)]
-    pub start: BTreeMap<String, toml::Value>,
+    pub start: BTreeMap<String, StartValue>,
 }
 
 /// `from` and `to` are `component.variable`.

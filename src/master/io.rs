@@ -5,11 +5,47 @@ use std::sync::Arc;
 
 use model_description::{ScalarVariable, VariableKind};
 
+use serde::Deserialize;
+
 use super::plan::ReadType;
 use super::{MasterError, Result};
 use crate::importer::{Fmu, Instance};
 
 /// The numeric type a variable is read and written with (None: a String).
+/// A start value as a system file, an SSP parameter set or the command line gives it, before
+/// it is set as the variable's own type (see `set_start`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum StartValue {
+    Boolean(bool),
+    Integer(i64),
+    Float(f64),
+    String(String),
+}
+
+impl std::fmt::Display for StartValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StartValue::Boolean(b) => write!(f, "{b}"),
+            StartValue::Integer(i) => write!(f, "{i}"),
+            StartValue::Float(x) => write!(f, "{x:?}"),
+            StartValue::String(s) => write!(f, "{s:?}"),
+        }
+    }
+}
+
+impl StartValue {
+    /// The value's type as a message names it.
+    pub fn type_str(&self) -> &'static str {
+        match self {
+            StartValue::Boolean(_) => "boolean",
+            StartValue::Integer(_) => "integer",
+            StartValue::Float(_) => "float",
+            StartValue::String(_) => "string",
+        }
+    }
+}
+
 pub(super) fn read_type(v: &ScalarVariable) -> Option<ReadType> {
     match v.kind {
         VariableKind::Real(_) => Some(ReadType::Real),
@@ -60,7 +96,7 @@ pub(super) fn read_outputs(instance: &mut Instance, kind: ReadType, vrs: &[u32],
 /// integer, an Enumeration from an integer or an item's name, a Boolean from a Boolean, a
 /// String from a string; anything else is refused, naming the types (a Boolean once went
 /// silently into the strategy enumeration).
-pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &toml::Value) -> Result<()> {
+pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &StartValue) -> Result<()> {
     let variable = fmu.variable(name)?.clone();
     let kind_name = match &variable.kind {
         VariableKind::Real(_) => "a Real",
@@ -77,21 +113,21 @@ pub fn set_start(instance: &mut Instance, fmu: &Arc<Fmu>, name: &str, value: &to
         ))
     };
     match (&variable.kind, value) {
-        (VariableKind::String(_), toml::Value::String(s)) => instance.set_string(&[variable.value_reference], &[s])?,
+        (VariableKind::String(_), StartValue::String(s)) => instance.set_string(&[variable.value_reference], &[s])?,
         // An enumeration by its item's name (as SSP parameter sets give it).
-        (VariableKind::Enumeration(e), toml::Value::String(item)) => {
+        (VariableKind::Enumeration(e), StartValue::String(item)) => {
             let value = fmu.description.enumeration_value(&e.declared_type, item).ok_or_else(|| {
                 MasterError::StartValue(format!("{}: `{item}` is no item of {} (`{name}`)", fmu.path.display(), e.declared_type))
             })?;
             instance.set_number(&variable, value as f64)?
         }
-        (VariableKind::Real(_) | VariableKind::Integer(_) | VariableKind::Enumeration(_), toml::Value::Float(f)) => {
+        (VariableKind::Real(_) | VariableKind::Integer(_) | VariableKind::Enumeration(_), StartValue::Float(f)) => {
             instance.set_number(&variable, *f)?
         }
-        (VariableKind::Real(_) | VariableKind::Integer(_) | VariableKind::Enumeration(_), toml::Value::Integer(i)) => {
+        (VariableKind::Real(_) | VariableKind::Integer(_) | VariableKind::Enumeration(_), StartValue::Integer(i)) => {
             instance.set_number(&variable, *i as f64)?
         }
-        (VariableKind::Boolean(_), toml::Value::Boolean(b)) => instance.set_number(&variable, *b as u8 as f64)?,
+        (VariableKind::Boolean(_), StartValue::Boolean(b)) => instance.set_number(&variable, *b as u8 as f64)?,
         _ => return Err(bad()),
     }
     Ok(())

@@ -22,8 +22,8 @@ mod rows;
 
 pub use error::{MasterError, Result};
 pub use file::{Algorithm, ComponentFile, ConnectionFile, SystemFile};
-pub use io::set_start;
 use io::{read_outputs, read_type, write_inputs};
+pub use io::{set_start, StartValue};
 use plan::{Action, Connection, Node, Plan, ReadType};
 pub use rows::{check_work, shortest, step_plan, Interrupt, RowSink, Run, MAX_ROWS, MAX_STEPS};
 
@@ -31,7 +31,7 @@ pub use rows::{check_work, shortest, step_plan, Interrupt, RowSink, Run, MAX_ROW
 pub const LAP_SYSTEM_TOML: &str = include_str!("../../assets/lap-system.toml");
 
 /// Start values for a component (by name) from its loaded FMU.
-pub type StartValues<'a> = dyn Fn(&str, &Fmu) -> Result<Vec<(String, toml::Value)>> + 'a;
+pub type StartValues<'a> = dyn Fn(&str, &Fmu) -> Result<Vec<(String, StartValue)>> + 'a;
 
 struct Component {
     name: String,
