@@ -13,20 +13,8 @@ use derating::importer::LogTarget;
 use derating::master::{System, SystemFile, LAP_SYSTEM_TOML};
 use derating::run_fmu::{run_fmu, FmuRun, RunFmuOptions};
 
-const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/widths3");
-
 fn widths_fmu(dir: &Path) -> PathBuf {
-    let so = dir.join("widths3.so");
-    common::compile(&Path::new(FIXTURE).join("widths3.c"), &so, &[]);
-    let path = dir.join("widths3.fmu");
-    common::zip_fmu(
-        &path,
-        &[
-            ("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()),
-            ("binaries/x86_64-linux/widths3.so", &std::fs::read(&so).unwrap()),
-        ],
-    );
-    path
+    common::fixture_fmu("widths3", "x86_64-linux", dir)
 }
 
 fn run(fmu: &Path, starts: &[(&str, StartValue)]) -> Result<FmuRun, String> {

@@ -13,20 +13,8 @@ use derating::importer::LogTarget;
 use derating::master::{System, SystemFile};
 use derating::run_fmu::{run_fmu, run_fmu_into, CsvRows, FmuRun, RunFmuOptions};
 
-const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/rules");
-
 fn rules_fmu(dir: &Path) -> PathBuf {
-    let so = dir.join("rules.so");
-    common::compile(&Path::new(FIXTURE).join("rules.c"), &so, &[]);
-    let path = dir.join("rules.fmu");
-    common::zip_fmu(
-        &path,
-        &[
-            ("modelDescription.xml", &std::fs::read(Path::new(FIXTURE).join("modelDescription.xml")).unwrap()),
-            ("binaries/linux64/rules.so", &std::fs::read(&so).unwrap()),
-        ],
-    );
-    path
+    common::fixture_fmu("rules", "linux64", dir)
 }
 
 fn run(fmu: &Path, stop_time: f64, step: f64, input: Option<&Path>) -> FmuRun {

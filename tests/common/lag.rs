@@ -33,6 +33,24 @@ pub fn compile(source: &Path, out: &Path, extra: &[&str]) {
 }
 
 /// The lag FMU, built from its C source and hand-written modelDescription.xml.
+/// The FMU of a hand-written fixture (`tests/fixtures/<name>`: `<name>.c` and
+/// modelDescription.xml), compiled and zipped into `dir` with its binary under `platform`
+/// (`linux64` for FMI 2.0, `x86_64-linux` for FMI 3.0).
+pub fn fixture_fmu(name: &str, platform: &str, dir: &Path) -> PathBuf {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name);
+    let so = dir.join(format!("{name}.so"));
+    compile(&fixture.join(format!("{name}.c")), &so, &[]);
+    let path = dir.join(format!("{name}.fmu"));
+    zip_fmu(
+        &path,
+        &[
+            ("modelDescription.xml", &std::fs::read(fixture.join("modelDescription.xml")).unwrap()),
+            (&format!("binaries/{platform}/{name}.so"), &std::fs::read(&so).unwrap()),
+        ],
+    );
+    path
+}
+
 pub fn lag_fmu(dir: &Path) -> PathBuf {
     let so = dir.join("lag.so");
     compile(&Path::new(FIXTURE).join("lag.c"), &so, &[]);

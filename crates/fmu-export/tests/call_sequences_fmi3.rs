@@ -22,26 +22,9 @@ const CALLS_PER_SEQUENCE: usize = 24;
 const OK: i32 = 0;
 const ERROR: i32 = 3;
 
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-    fn wild(&mut self) -> f64 {
-        const WILD: [f64; 9] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300, 0.0, -1.0, 1e-300, 5e-324];
-        match self.below(3) {
-            0 => WILD[self.below(WILD.len() as u64) as usize],
-            _ => (self.below(2000) as f64 - 500.0) * 0.7,
-        }
-    }
-}
+#[path = "common/rng.rs"]
+mod rng;
+use rng::Rng;
 
 /// The states a sequence can reach (no configuration, event or clock states: entering them
 /// is refused).
