@@ -305,7 +305,17 @@ fn run_system<'py>(
                 limit / 1_000_000
             )));
         }
-        let mut sink = ColumnRows { columns: (0..header.len()).map(|_| Vec::with_capacity(rows as usize)).collect() };
+        // Reserved up front, fallibly: a reservation the machine cannot give is a ValueError,
+        // not an abort of the Python process.
+        let mut columns = Vec::with_capacity(header.len());
+        for _ in 0..header.len() {
+            let mut column: Vec<f64> = Vec::new();
+            column.try_reserve_exact(rows as usize).map_err(|_| {
+                value_error(format!("cannot reserve {} MB for the rows: pass out=\"rows.csv\" to stream them to a file", bytes / 1_000_000))
+            })?;
+            columns.push(column);
+        }
+        let mut sink = ColumnRows { columns };
         let stopped = system.run_into(stop_time, &ports, interval, &mut sink).map_err(failed)?;
         system.terminate().map_err(failed)?;
         Ok((header, Some(sink.columns), stopped))
