@@ -1,6 +1,7 @@
-//! FMI 2.0 Co-Simulation FMUs over the fmu-core models: one cdylib serves MotorThermal,
-//! DeratingController and Vehicle (the GUID given to fmi2Instantiate selects the model),
-//! and `package` writes the `.fmu` archives.
+//! FMI 2.0 and 3.0 Co-Simulation FMUs over the fmu-core models: one cdylib serves
+//! MotorThermal, DeratingController and Vehicle in both versions (the GUID given to
+//! fmi2Instantiate, the same string as the instantiation token given to
+//! fmi3InstantiateCoSimulation, selects the model), and `package` writes the `.fmu` archives.
 
 pub mod abi;
 pub mod fsm;
