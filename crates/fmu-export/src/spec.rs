@@ -444,65 +444,46 @@ impl ModelSpec {
             .map(|sv| {
                 let (name, value_reference, description) = (sv.name.clone(), sv.value_reference, sv.description.clone());
                 let (causality, variability, initial) = (sv.causality.map(causality), sv.variability, sv.initial);
+                // The attributes every variable has, the same in both versions, beside those of its type.
+                macro_rules! variable {
+                    ($variant:ident, $type:ident { $($field:ident: $value:expr),* $(,)? }) => {
+                        fmi3::Variable::$variant(fmi3::$type {
+                            name,
+                            value_reference,
+                            description,
+                            causality,
+                            variability,
+                            initial,
+                            $($field: $value,)*
+                            ..Default::default()
+                        })
+                    };
+                }
                 match &sv.kind {
-                    md::VariableKind::Real(r) => fmi3::Variable::Float64(fmi3::FloatVariable {
-                        name,
-                        value_reference,
-                        description,
-                        causality,
-                        variability,
-                        initial,
-                        unit: r.unit.clone(),
-                        display_unit: r.display_unit.clone(),
-                        relative_quantity: r.relative_quantity,
-                        min: r.min,
-                        max: r.max,
-                        start: r.start,
-                        ..Default::default()
-                    }),
-                    md::VariableKind::Integer(i) => fmi3::Variable::Int32(fmi3::IntVariable {
-                        name,
-                        value_reference,
-                        description,
-                        causality,
-                        variability,
-                        initial,
-                        min: i.min.map(i64::from),
-                        max: i.max.map(i64::from),
-                        start: i.start.map(i64::from),
-                        ..Default::default()
-                    }),
-                    md::VariableKind::Boolean(b) => fmi3::Variable::Boolean(fmi3::BooleanVariable {
-                        name,
-                        value_reference,
-                        description,
-                        causality,
-                        variability,
-                        initial,
-                        start: b.start,
-                        ..Default::default()
-                    }),
-                    md::VariableKind::String(t) => fmi3::Variable::String(fmi3::StringVariable {
-                        name,
-                        value_reference,
-                        description,
-                        causality,
-                        variability,
-                        initial,
-                        start: t.start.iter().map(|value| fmi3::Start { value: value.clone() }).collect(),
-                        ..Default::default()
-                    }),
-                    md::VariableKind::Enumeration(e) => fmi3::Variable::Enumeration(fmi3::EnumerationVariable {
-                        name,
-                        value_reference,
-                        description,
-                        causality,
-                        variability,
-                        initial,
-                        declared_type: Some(e.declared_type.clone()),
-                        start: e.start.map(i64::from),
-                        ..Default::default()
-                    }),
+                    md::VariableKind::Real(r) => variable!(
+                        Float64,
+                        FloatVariable {
+                            unit: r.unit.clone(),
+                            display_unit: r.display_unit.clone(),
+                            relative_quantity: r.relative_quantity,
+                            min: r.min,
+                            max: r.max,
+                            start: r.start,
+                        }
+                    ),
+                    md::VariableKind::Integer(i) => variable!(
+                        Int32,
+                        IntVariable { min: i.min.map(i64::from), max: i.max.map(i64::from), start: i.start.map(i64::from) }
+                    ),
+                    md::VariableKind::Boolean(b) => variable!(Boolean, BooleanVariable { start: b.start }),
+                    md::VariableKind::String(t) => variable!(
+                        String,
+                        StringVariable { start: t.start.iter().map(|value| fmi3::Start { value: value.clone() }).collect() }
+                    ),
+                    md::VariableKind::Enumeration(e) => variable!(
+                        Enumeration,
+                        EnumerationVariable { declared_type: Some(e.declared_type.clone()), start: e.start.map(i64::from) }
+                    ),
                 }
             })
             .collect();
