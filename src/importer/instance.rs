@@ -497,9 +497,8 @@ impl Instance {
         let type3 = self.type3(vr)?;
         let vr = [vr];
         if let Some((min, max)) = type3.integer_range() {
-            // Whole numbers up to 2^53 are exact in f64; beyond, 2^63 and 2^64 are the first not to fit.
-            let whole = value.fract() == 0.0 && value >= min as f64 && value < (max as f64) + 1.0;
-            if !whole || (value as i128) < min || (value as i128) > max {
+            // NaN and infinities have no whole part; `as i128` saturates far beyond any range.
+            if !(value.fract() == 0.0 && (min..=max).contains(&(value as i128))) {
                 return fail(&self.fmu.path, format!("{value} is no {type3:?} value (value reference {})", vr[0]));
             }
         }

@@ -32,8 +32,7 @@ pub enum Type3 {
 }
 
 impl Type3 {
-    /// The smallest and largest value of an integer type (as f64, exact for all but the
-    /// 64-bit ends, which `set_number` checks on the integers themselves).
+    /// The smallest and largest value of an integer type (Enumerations are Int64).
     pub fn integer_range(self) -> Option<(i128, i128)> {
         Some(match self {
             Type3::Int8 => (i8::MIN.into(), i8::MAX.into()),
