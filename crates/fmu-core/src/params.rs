@@ -188,6 +188,11 @@ pub struct PlpParams {
     /// A component's latch releases once its estimate has fallen this far below its
     /// activation temperature, so a cooled motor derates no more \[K\].
     pub release_hysteresis_k: f64,
+    /// Once PLP derates, the load ratio and the heat mismatch it derates by are held: each
+    /// moves only where its window's value leaves this relative band around it (a play), so
+    /// a statistic that wobbles as bursts enter and leave its window does not move the
+    /// torque curve (0: follow at once) \[-\].
+    pub hold_band: f64,
     /// The settling loop on the peak temperatures (beyond the paper).
     pub settle: SettleParams,
     /// The predictive guard (beyond the paper).
@@ -278,6 +283,7 @@ impl Default for PlpParams {
             table_inlet_max_c: 90.0,
             table_inlet_step_c: 5.0,
             release_hysteresis_k: 30.0,
+            hold_band: 0.1,
             settle: SettleParams::default(),
             guard: GuardParams::default(),
             rotor: RotorLimitParams::default(),
@@ -535,6 +541,7 @@ pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
     "plp.table_inlet_max_c", "degC", -50.0, 200.0, "Highest inlet temperature of the table";
     "plp.table_inlet_step_c", "K", 0.1, 250.0, "Inlet-temperature grid spacing of the table (a difference)";
     "plp.release_hysteresis_k", "K", 0.0, 1000.0, "A latch releases this far below its activation temperature";
+    "plp.hold_band", "1", 0.0, 1.0, "Load ratio and heat mismatch held while they stay within this relative band (0: follow at once)";
     "plp.settle.enabled", "1", 0.0, 1.0, "Settling loop on the peak temperatures on";
     "plp.settle.margin_k", "K", 0.0, 100.0, "Settling: the target peak lies this far below the critical temperature";
     "plp.settle.window_s", "s", 0.01, 100000.0, "Settling: window of the peak temperature";

@@ -138,6 +138,32 @@ impl FloatingMax {
     }
 }
 
+/// A play (backlash) operator: its output stays where it is while the input moves within
+/// `half_width` of it, and is dragged along at that distance once the input goes further.
+/// A signal that only wobbles (a window's statistic as bursts enter and leave it) comes out
+/// constant; one that drifts comes out drifting, `half_width` behind.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Play {
+    output: f64,
+}
+
+impl Play {
+    pub fn new(value: f64) -> Self {
+        Self { output: value }
+    }
+
+    /// Follows `input` with play `half_width` (>= 0). `max`/`min` rather than `clamp`: a NaN
+    /// input leaves the output as it was instead of panicking.
+    pub fn follow(&mut self, input: f64, half_width: f64) -> f64 {
+        self.output = self.output.max(input - half_width).min(input + half_width);
+        self.output
+    }
+
+    pub fn output(&self) -> f64 {
+        self.output
+    }
+}
+
 /// The three statistics of paper 3.3.2 and the load ratio tau of eq. (5).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LossWindows {
@@ -222,6 +248,21 @@ mod tests {
         m.push(4.0, 0.5);
         // window now holds the last 1.0 s: 0.25 s of 0, 0.25 s of 0, 0.5 s of 4
         assert!((m.mean() - 2.0).abs() < 1e-12, "{}", m.mean());
+    }
+
+    #[test]
+    fn play_holds_a_wobble_and_follows_a_drift() {
+        let mut play = Play::new(1.0);
+        for i in 0..100 {
+            let wobble = 1.0 + 0.05 * (i as f64).sin();
+            assert_eq!(play.follow(wobble, 0.1), 1.0);
+        }
+        // A drift drags the output along, half a width behind.
+        for i in 0..=100 {
+            play.follow(1.0 + 0.01 * i as f64, 0.1);
+        }
+        assert!((play.output() - 1.9).abs() < 1e-12);
+        assert_eq!(play.follow(f64::NAN, 0.1), play.output());
     }
 
     #[test]

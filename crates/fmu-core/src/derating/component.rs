@@ -3,8 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::params::{PlpParams, SettleParams};
-use crate::windows::{FloatingMax, LossWindows};
+use crate::params::PlpParams;
+use crate::windows::{FloatingMax, LossWindows, Play};
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ComponentState {
@@ -16,6 +16,9 @@ pub struct ComponentState {
     peak: FloatingMax,
     /// The settling loop's factor on the table (1 = as generated).
     pub settle_factor: f64,
+    /// ln of the load ratio PLP derates by: the windows' held within `plp.hold_band` while
+    /// latched (`windows::Play`), the windows' own otherwise.
+    held_ln_load_ratio: Play,
 }
 
 /// What one step tells a component.
@@ -33,17 +36,44 @@ impl ComponentState {
             latched: false,
             peak: FloatingMax::new(plp.settle.window_s),
             settle_factor: 1.0,
+            held_ln_load_ratio: Play::new(0.0),
         }
     }
 
-    /// Takes a step in: the loss into the windows, the latch, the settling loop.
-    pub fn record(&mut self, step: &ComponentStep, release_hysteresis_k: f64, settle: &SettleParams, dt: f64) {
+    /// The load ratio PLP derates by, in (0, 1].
+    pub fn load_ratio(&self) -> f64 {
+        self.held_ln_load_ratio.output().exp().min(1.0)
+    }
+
+    /// Whether the state is one a run could reach (for a deserialized state).
+    pub fn validate(&self) -> Result<(), String> {
+        let settle = self.settle_factor;
+        if !(settle.is_finite() && settle > 0.0 && settle <= 1.0) {
+            return Err(format!("the settling factor {settle} is outside (0, 1]"));
+        }
+        if !self.held_ln_load_ratio.output().is_finite() {
+            return Err("the held load ratio is not finite".into());
+        }
+        Ok(())
+    }
+
+    /// Takes a step in: the loss into the windows, the latch, the held load ratio, the
+    /// settling loop.
+    pub fn record(&mut self, step: &ComponentStep, plp: &PlpParams, dt: f64) {
         if step.temperature_c >= step.activation_c {
             self.latched = true;
-        } else if step.temperature_c < step.activation_c - release_hysteresis_k {
+        } else if step.temperature_c < step.activation_c - plp.release_hysteresis_k {
             self.latched = false;
         }
         self.windows.push(step.loss_w, dt);
+        let ln_load_ratio = self.windows.load_ratio().ln();
+        if self.latched {
+            // ln: the band is relative, and the allowed amplitude goes with 1/tau.
+            self.held_ln_load_ratio.follow(ln_load_ratio, plp.hold_band);
+        } else {
+            self.held_ln_load_ratio = Play::new(ln_load_ratio);
+        }
+        let settle = &plp.settle;
         self.peak.push(step.temperature_c, dt);
         if settle.enabled && self.latched {
             let target = step.critical_c - settle.margin_k;

@@ -27,7 +27,7 @@ pub use table::{EnduranceTable, PlpTables};
 use crate::motor::{CopperTemps, Motor, NodeLosses};
 use crate::params::{BasicParams, Params, PlpParams};
 use crate::thermal::{NodeTemps, ThermalNetwork};
-use crate::windows::FloatingMean;
+use crate::windows::{FloatingMean, Play};
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
 use guard::Prediction;
@@ -112,6 +112,9 @@ pub struct ControllerState {
     /// The estimated heat mismatch over the long window: what the table, a steady-state
     /// quantity, is corrected by (the guard takes the estimate of the instant).
     mismatch_mean: FloatingMean,
+    /// That mean as the table is corrected by: held within `plp.hold_band` of the table's
+    /// endurable loss while PLP derates (`windows::Play`), the mean itself otherwise.
+    held_mismatch: Play,
     /// Time at which derating first became active \[s\], if it has.
     pub active_since_s: Option<f64>,
     time_s: f64,
@@ -121,12 +124,9 @@ impl ControllerState {
     /// Whether a run could have reached this state: the check a deserialized state needs
     /// (its shape is all serde checks).
     pub fn validate(&self) -> Result<(), String> {
-        let settle = self.end_winding.settle_factor;
-        if !(settle.is_finite() && settle > 0.0 && settle <= 1.0) {
-            return Err(format!("the settling factor {settle} is outside (0, 1]"));
-        }
+        self.end_winding.validate()?;
         self.estimator.validate()?;
-        if !self.mismatch_mean.mean().is_finite() {
+        if !(self.mismatch_mean.mean().is_finite() && self.held_mismatch.output().is_finite()) {
             return Err("the mean heat mismatch is not finite".into());
         }
         if !self.time_s.is_finite() {
@@ -183,6 +183,7 @@ impl DeratingController {
             end_winding: ComponentState::new(&params.plp),
             estimator: estimator.initial_state(),
             mismatch_mean: FloatingMean::new(params.plp.window_long_s),
+            held_mismatch: Play::new(0.0),
             active_since_s: None,
             time_s: 0.0,
         };
@@ -211,10 +212,11 @@ impl DeratingController {
         self.tables.as_ref()
     }
 
-    /// Load ratio tau of the end windings' floating windows (1 for strategies without windows).
+    /// Load ratio tau PLP derates by: its floating windows', held within `plp.hold_band`
+    /// while it derates (1 for strategies without windows).
     pub fn load_ratio(&self) -> f64 {
         if self.strategy == Strategy::Plp {
-            self.state.end_winding.windows.load_ratio()
+            self.state.end_winding.load_ratio()
         } else {
             1.0
         }
@@ -321,11 +323,11 @@ impl DeratingController {
         }
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let table_loss = table.endurable_loss(m.speed_rpm, m.inlet_c) * state.settle_factor;
-        let mismatch = if self.state.mismatch_mean.is_empty() { estimate.mismatch_w } else { self.state.mismatch_mean.mean() };
+        let mismatch = if self.state.mismatch_mean.is_empty() { estimate.mismatch_w } else { self.state.held_mismatch.output() };
         // A cooler plant than the model may endure a little more, never much: the table's
         // steady state is the model's.
         let endurable = (table_loss - mismatch.max(-0.1 * table_loss)).max(0.0);
-        let amplitude = endurable / state.windows.load_ratio();
+        let amplitude = endurable / state.load_ratio();
         let torque_for = |loss: f64| self.motor.torque_for_end_winding_loss(loss, m.speed_rpm, self.plp.critical_c).min(envelope);
         Some((torque_for(amplitude), torque_for(self.plp.negative_power_factor * amplitude)))
     }
@@ -374,7 +376,7 @@ impl DeratingController {
             self.state.mismatch_mean.push(estimate.mismatch_w, dt);
             let active_now = match self.strategy {
                 Strategy::Basic => self.basic_limits(&estimate, m.speed_rpm).0 < 1.0,
-                _ => self.record_components(&estimate, &losses, dt),
+                _ => self.record_components(&estimate, &losses, m, dt),
             };
             if active_now && self.state.active_since_s.is_none() {
                 self.state.active_since_s = Some(self.state.time_s);
@@ -384,14 +386,22 @@ impl DeratingController {
     }
 
     /// PLP's end windings take the step in; whether PLP derates (for them or the rotor).
-    fn record_components(&mut self, estimate: &Estimate, losses: &NodeLosses, dt: f64) -> bool {
+    fn record_components(&mut self, estimate: &Estimate, losses: &NodeLosses, m: &Measurements, dt: f64) -> bool {
         let step = ComponentStep {
             temperature_c: estimate.temps.end_winding_c,
             loss_w: losses.end_winding,
             activation_c: self.plp.activation_c,
             critical_c: self.plp.critical_c,
         };
-        self.state.end_winding.record(&step, self.plp.release_hysteresis_k, &self.plp.settle, dt);
+        self.state.end_winding.record(&step, &self.plp, dt);
+        let mean = self.state.mismatch_mean.mean();
+        if self.state.end_winding.latched {
+            let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
+            let band = self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * self.state.end_winding.settle_factor;
+            self.state.held_mismatch.follow(mean, band);
+        } else {
+            self.state.held_mismatch = Play::new(mean);
+        }
         self.state.end_winding.latched || estimate.temps.rotor_c >= self.plp.rotor.activation_c
     }
 }
