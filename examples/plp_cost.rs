@@ -28,19 +28,25 @@ fn main() {
     let params = Params::default();
     println!("tables (end windings): {:.2} ms", median_ms(|| drop(PlpTables::generate(&params))));
     let tables = Arc::new(PlpTables::generate(&params));
-    let variants: [Variant; 5] = [
+    let variants: [Variant; 6] = [
         ("basic", |_| {}),
         ("plp: windows alone", |p| {
             p.estimator.learn_mismatch = false;
             p.plp.settle.enabled = false;
             p.plp.guard.enabled = false;
+            p.plp.hold_band = 0.0;
         }),
         ("plp: + mismatch estimate", |p| {
             p.plp.settle.enabled = false;
             p.plp.guard.enabled = false;
+            p.plp.hold_band = 0.0;
         }),
-        ("plp: + settling", |p| p.plp.guard.enabled = false),
-        ("plp: + guard (default)", |_| {}),
+        ("plp: + settling", |p| {
+            p.plp.guard.enabled = false;
+            p.plp.hold_band = 0.0;
+        }),
+        ("plp: + guard", |p| p.plp.hold_band = 0.0),
+        ("plp: + hold (default)", |_| {}),
     ];
     for (name, change) in variants {
         let mut p = params.clone();
