@@ -181,9 +181,9 @@ fn a_noisy_lagging_sensor_on_aged_motors_keeps_the_limits() {
 }
 
 /// On the motor the controller knows, read through the noisy, lagging sensor: PLP is never
-/// slower than basic and, wherever basic derates, at least 3x calmer (measured when this was
-/// written: 4.6x or more; the aged plants of the test above break the 5x the issue aims for
-/// on the hairpin circuit, as the controller before this one did, see docs/controller.md).
+/// slower than basic and, wherever basic derates, at least 5x calmer (9.5x or more when this
+/// was written; 4.6x before PLP held its load ratio and mismatch; the aged plants of the test
+/// above break the 5x on their harshest corners, see docs/controller.md).
 #[test]
 fn on_a_noisy_sensor_plp_stays_faster_and_calmer() {
     let params = Params::default();
@@ -194,7 +194,7 @@ fn on_a_noisy_sensor_plp_stays_faster_and_calmer() {
     assert_eq!(breaks.pairs, rows.len() / 2);
     assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
     assert!(breaks.pairs_where_basic_derates >= 4, "{breaks:?}");
-    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 3.0, "{breaks:?}");
+    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 5.0, "{breaks:?}");
 }
 
 #[test]
