@@ -3,12 +3,24 @@
 //! Samples carry their duration, so variable steps are weighted correctly. A window keeps the
 //! shortest run of newest samples that covers its length. Every statistic is amortised O(1)
 //! per sample whatever the window lengths: running sums for the means, a monotonic deque for
-//! the floating maximum.
+//! the floating maximum. Memory is bounded whatever the step: a step shorter than a
+//! window's length / `MAX_WINDOW_SAMPLES` is merged into the newest sample (a 1e5 s window
+//! stepped at 0.1 ms would otherwise keep 1e9 samples).
 
 use std::collections::VecDeque;
 
 /// Relative slack so that a window of n equal steps holds exactly n samples despite rounding.
 const COVER_SLACK: f64 = 1e-9;
+
+/// The most samples a window keeps (plus the newest): its resolution is its length over
+/// this. The default windows at the smallest `sim.dt` (0.1 ms) keep at most 600,000 samples
+/// unmerged; with this bound 100,000, about 2.4 MB a window.
+pub const MAX_WINDOW_SAMPLES: f64 = 100_000.0;
+
+/// Whether the newest sample, of this duration, takes the next step in instead of a new one.
+fn merges(newest_duration: Option<f64>, length: f64) -> bool {
+    newest_duration.is_some_and(|d| d < length / MAX_WINDOW_SAMPLES * (1.0 - COVER_SLACK))
+}
 
 /// What a floating mean averages: one signal, or a pair sampled at the same instants
 /// (which then share one window of samples and one eviction).
@@ -53,7 +65,16 @@ impl<V: Averaged> FloatingMean<V> {
     }
 
     pub fn push(&mut self, value: V, dt: f64) {
-        self.samples.push_back((value, dt));
+        match self.samples.back_mut() {
+            Some((newest, d)) if merges(Some(*d), self.length) => {
+                let mut sum = V::default();
+                sum.add_weighted(*newest, *d);
+                sum.add_weighted(value, dt);
+                *d += dt;
+                *newest = sum.divided_by(*d);
+            }
+            _ => self.samples.push_back((value, dt)),
+        }
         self.weighted_sum.add_weighted(value, dt);
         self.duration += dt;
         while let Some(&(v, d)) = self.samples.front() {
@@ -64,11 +85,11 @@ impl<V: Averaged> FloatingMean<V> {
             self.weighted_sum.add_weighted(v, -d);
             self.duration -= d;
         }
-        if self.samples.len() == 1 {
+        if let [(only, d)] = self.samples.make_contiguous() {
             // Drop accumulated rounding whenever the window restarts from one sample.
             self.weighted_sum = V::default();
-            self.weighted_sum.add_weighted(value, dt);
-            self.duration = dt;
+            self.weighted_sum.add_weighted(*only, *d);
+            self.duration = *d;
         }
     }
 
@@ -107,10 +128,26 @@ impl FloatingMax {
         Self { length, window: VecDeque::new(), duration: 0.0, candidates: VecDeque::new(), next_seq: 0 }
     }
 
-    pub fn push(&mut self, value: f64, dt: f64) {
-        let seq = self.next_seq;
-        self.next_seq += 1;
-        self.window.push_back((seq, dt));
+    pub fn push(&mut self, mut value: f64, dt: f64) {
+        let seq = match self.window.back_mut() {
+            Some((newest, d)) if merges(Some(*d), self.length) => {
+                *d += dt;
+                // The merged sample's value is the larger one: its candidate (the newest is
+                // always the last) is replaced below.
+                if let Some(&(s, v)) = self.candidates.back() {
+                    if s == *newest {
+                        value = value.max(v);
+                    }
+                }
+                *newest
+            }
+            _ => {
+                let seq = self.next_seq;
+                self.next_seq += 1;
+                self.window.push_back((seq, dt));
+                seq
+            }
+        };
         self.duration += dt;
         while let Some(&(_, d)) = self.window.front() {
             if self.duration - d < self.length * (1.0 - COVER_SLACK) {
@@ -119,10 +156,10 @@ impl FloatingMax {
             self.window.pop_front();
             self.duration -= d;
         }
-        if self.window.len() == 1 {
-            self.duration = dt;
+        if let [(_, d)] = self.window.make_contiguous() {
+            self.duration = *d;
         }
-        while self.candidates.back().is_some_and(|&(_, v)| v <= value) {
+        while self.candidates.back().is_some_and(|&(s, v)| v <= value || s == seq) {
             self.candidates.pop_back();
         }
         self.candidates.push_back((seq, value));
@@ -248,6 +285,48 @@ mod tests {
         m.push(4.0, 0.5);
         // window now holds the last 1.0 s: 0.25 s of 0, 0.25 s of 0, 0.5 s of 4
         assert!((m.mean() - 2.0).abs() < 1e-12, "{}", m.mean());
+    }
+
+    /// Steps far shorter than a window's resolution are merged: the sample count stays
+    /// bounded, the mean stays exact, the maximum lies between the brute-force maxima over
+    /// the window and over the window plus its resolution.
+    #[test]
+    fn tiny_steps_keep_a_long_window_bounded() {
+        let (length, dt) = (1000.0, 1e-3);
+        let resolution = length / MAX_WINDOW_SAMPLES;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let mut mean = FloatingMean::<f64>::new(length);
+        let mut max = FloatingMax::new(length);
+        let mut values = Vec::new();
+        for _ in 0..200_000 {
+            let v: f64 = rng.random_range(0.0..100.0);
+            values.push(v);
+            mean.push(v, dt);
+            max.push(v, dt);
+        }
+        // 200 s seen, at 10 ms a sample.
+        assert!(mean.len() <= (200.0 / resolution) as usize + 2, "{} samples", mean.len());
+        assert!(max.window.len() <= (200.0 / resolution) as usize + 2 && max.candidates.len() <= max.window.len());
+        let exact = values.iter().sum::<f64>() / values.len() as f64;
+        assert!((mean.mean() - exact).abs() < 1e-9 * exact);
+        assert_eq!(max.max(), values.iter().copied().fold(0.0, f64::max));
+        // Past the window's length: the maximum of the last 1000 s, to within one sample.
+        let (mut mean, mut max) = (FloatingMean::<f64>::new(1.0), FloatingMax::new(1.0));
+        let fine = 1.0 / MAX_WINDOW_SAMPLES / 8.0;
+        let mut values = Vec::new();
+        for _ in 0..8 * 150_000 {
+            let v: f64 = rng.random_range(0.0..100.0);
+            values.push(v);
+            mean.push(v, fine);
+            max.push(v, fine);
+        }
+        let n = values.len();
+        let over = |samples: usize| values[n - samples..].iter().copied().fold(0.0, f64::max);
+        let in_window = (1.0 / fine).round() as usize;
+        assert!(max.max() >= over(in_window) && max.max() <= over(in_window + 8), "{}", max.max());
+        let tail_mean = |samples: usize| values[n - samples..].iter().sum::<f64>() / samples as f64;
+        assert!((mean.mean() - tail_mean(in_window)).abs() < 0.1, "{} vs {}", mean.mean(), tail_mean(in_window));
+        assert!(mean.len() <= MAX_WINDOW_SAMPLES as usize + 2);
     }
 
     #[test]

@@ -139,3 +139,22 @@ fn the_guards_torque_puts_the_prediction_on_the_limit() {
     let hot = NodeTemps { end_winding_c: 183.0, stator_c: 183.0, rotor_c: 150.0 };
     assert_eq!(prediction(hot).largest_torque_below(Critical::EndWinding, envelope, 2.0, limit), 0.0);
 }
+
+/// An importer may step the FMU as finely as it likes with the longest windows the
+/// parameters allow: the controller's state (what an FMU state serializes) stays small,
+/// because the windows merge steps shorter than their resolution.
+#[test]
+fn tiny_steps_with_long_windows_keep_the_state_small() {
+    let mut params = Params::default();
+    params.plp.window_long_s = 1e5;
+    params.plp.window_short_s = 1e5;
+    params.plp.settle.window_s = 1e5;
+    params.validate().unwrap();
+    let mut c = DeratingController::new(Strategy::Plp, &params);
+    for k in 0..300_000 {
+        c.record(&measured(5000.0, 170.0 + (k % 100) as f64 * 0.1), &step(200.0), 1e-4);
+    }
+    let bytes = serde_json::to_vec(&c.state).unwrap().len();
+    // 30 s at a resolution of 1 s: tens of samples a window (unmerged: 300,000 each, ~30 MB).
+    assert!(bytes < 100_000, "{bytes} bytes");
+}
