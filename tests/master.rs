@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::Command;
 
 use derating::fmu_laps::{simulate_through_fmus, FmuRunOptions};
-use derating::importer::{Fmu, LogTarget};
+use derating::importer::{Fmu, ImportErrorKind, LogTarget};
 use derating::master::{MasterError, System, SystemFile};
 use derating::run_fmu::{run_fmu, run_fmu_into, CsvRows, RunFmuOptions};
 use fmu_core::derating::Strategy;
@@ -161,12 +161,13 @@ fn hostile_and_malformed_archives_are_refused_and_write_nothing_outside() {
     let escape_name = format!("derating-escape-{}.txt", std::process::id());
     let escape = std::env::temp_dir().join(&escape_name);
     let dotdot = format!("../{escape_name}");
-    type Case<'a> = (&'a str, Vec<(&'a str, Vec<u8>)>, &'a str);
+    type Case<'a> = (&'a str, Vec<(&'a str, Vec<u8>)>, &'a str, ImportErrorKind);
+    use ImportErrorKind::*;
     let cases: Vec<Case> = vec![
-        ("dotdot", vec![("modelDescription.xml", md.clone()), (dotdot.as_str(), b"x".to_vec())], "outside"),
-        ("absolute", vec![("/tmp/derating-absolute-escape.txt", b"x".to_vec()), ("modelDescription.xml", md.clone())], "outside"),
-        ("no-description", vec![("binaries/linux64/lag.so", binary.clone())], "modelDescription.xml"),
-        ("bad-xml", vec![("modelDescription.xml", b"<fmiModelDescription fmiVersion=".to_vec())], "modelDescription"),
+        ("dotdot", vec![("modelDescription.xml", md.clone()), (dotdot.as_str(), b"x".to_vec())], "outside", Archive),
+        ("absolute", vec![("/tmp/derating-absolute-escape.txt", b"x".to_vec()), ("modelDescription.xml", md.clone())], "outside", Archive),
+        ("no-description", vec![("binaries/linux64/lag.so", binary.clone())], "modelDescription.xml", Archive),
+        ("bad-xml", vec![("modelDescription.xml", b"<fmiModelDescription fmiVersion=".to_vec())], "modelDescription", ModelDescription),
         (
             "fmi1",
             vec![(
@@ -174,6 +175,7 @@ fn hostile_and_malformed_archives_are_refused_and_write_nothing_outside() {
                 String::from_utf8(md.clone()).unwrap().replace("fmiVersion=\"2.0\"", "fmiVersion=\"1.0\"").into_bytes(),
             )],
             "1.0",
+            Unsupported,
         ),
         (
             "model-exchange-only",
@@ -185,12 +187,14 @@ fn hostile_and_malformed_archives_are_refused_and_write_nothing_outside() {
                     .into_bytes(),
             )],
             "Co-Simulation",
+            Unsupported,
         ),
-        ("no-binary", vec![("modelDescription.xml", md.clone())], "lag.so"),
+        ("no-binary", vec![("modelDescription.xml", md.clone())], "lag.so", Binary),
         (
             "not-a-library",
             vec![("modelDescription.xml", md.clone()), ("binaries/linux64/lag.so", b"\x7fELF garbage".to_vec())],
             "cannot load",
+            Binary,
         ),
         (
             "traversing-identifier",
@@ -199,13 +203,17 @@ fn hostile_and_malformed_archives_are_refused_and_write_nothing_outside() {
                 String::from_utf8(md.clone()).unwrap().replace("modelIdentifier=\"lag\"", "modelIdentifier=\"../../lag\"").into_bytes(),
             )],
             "plain file name",
+            ModelDescription,
         ),
     ];
-    for (name, entries, expected) in cases {
+    for (name, entries, expected, kind) in cases {
         let path = dir.path().join(format!("{name}.fmu"));
         let borrowed: Vec<(&str, &[u8])> = entries.iter().map(|(n, b)| (*n, b.as_slice())).collect();
         zip_fmu(&path, &borrowed);
-        let error = Fmu::load(&path).err().unwrap_or_else(|| panic!("{name} was accepted")).to_string();
+        let error = Fmu::load(&path).err().unwrap_or_else(|| panic!("{name} was accepted"));
+        // The kind tells a caller what went wrong; the message tells a person.
+        assert_eq!(error.kind, kind, "{name}: {error}");
+        let error = error.to_string();
         assert!(error.contains(&format!("{name}.fmu")) && error.contains(expected), "{name}: {error}");
     }
     assert!(!escape.exists());
@@ -221,7 +229,9 @@ fn hostile_and_malformed_archives_are_refused_and_write_nothing_outside() {
     compile(&Path::new(FIXTURE).join("lag.c"), &partial, &["-DOMIT_CANCEL_STEP"]);
     let path = dir.path().join("partial.fmu");
     zip_fmu(&path, &[("modelDescription.xml", &md), ("binaries/linux64/lag.so", &std::fs::read(&partial).unwrap())]);
-    assert!(Fmu::load(&path).err().unwrap().to_string().contains("does not export fmi2CancelStep"));
+    let error = Fmu::load(&path).err().unwrap();
+    assert_eq!(error.kind, Binary);
+    assert!(error.to_string().contains("does not export fmi2CancelStep"));
     std::fs::write(dir.path().join("garbage.fmu"), b"PK\x03\x04 not really").unwrap();
     assert!(Fmu::load(&dir.path().join("garbage.fmu")).err().unwrap().to_string().contains("zip"));
 }

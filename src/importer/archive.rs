@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use model_description::ModelDescription;
 
-use super::{fail, Described, Result};
+use super::{fail, Described, ImportErrorKind, Result};
 
 /// Refuses archives that would unpack to more than this (zip bombs).
 pub(super) const MAX_UNPACKED_BYTES: u64 = 2 << 30;
@@ -31,26 +31,30 @@ fn entry_name(entry: &zip::read::ZipFile<'_, impl Read>) -> String {
 
 impl<'a> Archive<'a> {
     pub(super) fn open(path: &'a Path) -> Result<Self> {
-        let file = std::fs::File::open(path).or_else(|e| fail(path, format!("cannot open: {e}")))?;
-        let mut zip = zip::ZipArchive::new(file).or_else(|e| fail(path, format!("not a zip archive: {e}")))?;
+        let file = std::fs::File::open(path).or_else(|e| fail(path, ImportErrorKind::Io, format!("cannot open: {e}")))?;
+        let mut zip = zip::ZipArchive::new(file).or_else(|e| fail(path, ImportErrorKind::Archive, format!("not a zip archive: {e}")))?;
         if zip.len() > MAX_ENTRIES {
-            return fail(path, format!("{} entries is more than an FMU needs", zip.len()));
+            return fail(path, ImportErrorKind::Archive, format!("{} entries is more than an FMU needs", zip.len()));
         }
         let mut total = 0u64;
         let mut entries = Vec::with_capacity(zip.len());
         for i in 0..zip.len() {
-            let entry = zip.by_index_raw(i).or_else(|e| fail(path, format!("entry {i}: {e}")))?;
+            let entry = zip.by_index_raw(i).or_else(|e| fail(path, ImportErrorKind::Archive, format!("entry {i}: {e}")))?;
             // An absolute name is refused as it stands, not read as a relative one.
             let absolute = entry.name().is_ok_and(|n| n.starts_with(['/', '\\']));
             let Some(relative) = entry.enclosed_name().filter(|_| !absolute) else {
-                return fail(path, format!("entry `{}` would be written outside the FMU's directory", entry_name(&entry)));
+                return fail(
+                    path,
+                    ImportErrorKind::Archive,
+                    format!("entry `{}` would be written outside the FMU's directory", entry_name(&entry)),
+                );
             };
             if entry.is_symlink() {
-                return fail(path, format!("entry `{}` is a symbolic link", entry_name(&entry)));
+                return fail(path, ImportErrorKind::Archive, format!("entry `{}` is a symbolic link", entry_name(&entry)));
             }
             total = total.saturating_add(entry.size());
             if total > MAX_UNPACKED_BYTES {
-                return fail(path, "unpacks to more than 2 GiB");
+                return fail(path, ImportErrorKind::Archive, "unpacks to more than 2 GiB");
             }
             entries.push((i, relative, entry.is_dir()));
         }
@@ -69,12 +73,13 @@ impl<'a> Archive<'a> {
     /// Streams entry `i` into `out`, at most its declared size (+1 to notice a lie), so a
     /// forged header cannot flood the disk or the memory.
     pub(super) fn copy(&mut self, i: usize, out: &mut impl Write) -> Result<()> {
-        let mut entry = self.zip.by_index(i).or_else(|e| fail(self.path, format!("entry {i}: {e}")))?;
+        let mut entry = self.zip.by_index(i).or_else(|e| fail(self.path, ImportErrorKind::Archive, format!("entry {i}: {e}")))?;
         let declared = entry.size();
         let name = entry_name(&entry);
-        let copied = std::io::copy(&mut (&mut entry).take(declared + 1), out).or_else(|e| fail(self.path, format!("{name}: {e}")))?;
+        let copied = std::io::copy(&mut (&mut entry).take(declared + 1), out)
+            .or_else(|e| fail(self.path, ImportErrorKind::Archive, format!("{name}: {e}")))?;
         if copied > declared {
-            return fail(self.path, format!("entry `{name}` is larger than its header says"));
+            return fail(self.path, ImportErrorKind::Archive, format!("entry `{name}` is larger than its header says"));
         }
         Ok(())
     }
@@ -89,15 +94,22 @@ impl<'a> Archive<'a> {
     /// Its modelDescription.xml, read and checked; an FMI 3.0 one as the importer's view.
     pub(super) fn model_description(&mut self) -> Result<Described> {
         let path = self.path;
-        let Some(i) = self.find(Path::new("modelDescription.xml")) else { return fail(path, "no modelDescription.xml") };
-        let xml = String::from_utf8(self.read(i)?).or_else(|_| fail(path, "modelDescription.xml is not UTF-8"))?;
-        let version = model_description::fmi_version(&xml).or_else(|e| fail(path, e.to_string()))?;
+        let Some(i) = self.find(Path::new("modelDescription.xml")) else {
+            return fail(path, ImportErrorKind::Archive, "no modelDescription.xml");
+        };
+        let xml = String::from_utf8(self.read(i)?)
+            .or_else(|_| fail(path, ImportErrorKind::ModelDescription, "modelDescription.xml is not UTF-8"))?;
+        let version = model_description::fmi_version(&xml).or_else(|e| fail(path, ImportErrorKind::ModelDescription, e.to_string()))?;
         if version.starts_with("3.") {
-            let d3 = model_description::fmi3::ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))?;
+            let d3 = model_description::fmi3::ModelDescription::from_xml(&xml)
+                .or_else(|e| fail(path, ImportErrorKind::ModelDescription, e.to_string()))?;
             let view = super::view::view(d3);
             return Ok(Described { description: view.description, fmi3: Some((view.types, view.unusable)) });
         }
-        Ok(Described { description: ModelDescription::from_xml(&xml).or_else(|e| fail(path, e.to_string()))?, fmi3: None })
+        Ok(Described {
+            description: ModelDescription::from_xml(&xml).or_else(|e| fail(path, ImportErrorKind::ModelDescription, e.to_string()))?,
+            fmi3: None,
+        })
     }
 
     /// Writes every entry below `into`.
@@ -106,14 +118,15 @@ impl<'a> Archive<'a> {
             let target = into.join(&relative);
             let folder = if is_dir { Some(target.as_path()) } else { target.parent() };
             if let Some(folder) = folder {
-                std::fs::create_dir_all(folder).or_else(|e| fail(self.path, format!("{}: {e}", folder.display())))?;
+                std::fs::create_dir_all(folder).or_else(|e| fail(self.path, ImportErrorKind::Io, format!("{}: {e}", folder.display())))?;
             }
             if is_dir {
                 continue;
             }
-            let mut out = std::fs::File::create(&target).or_else(|e| fail(self.path, format!("{}: {e}", target.display())))?;
+            let mut out =
+                std::fs::File::create(&target).or_else(|e| fail(self.path, ImportErrorKind::Io, format!("{}: {e}", target.display())))?;
             self.copy(i, &mut out)?;
-            out.flush().or_else(|e| fail(self.path, format!("{}: {e}", target.display())))?;
+            out.flush().or_else(|e| fail(self.path, ImportErrorKind::Io, format!("{}: {e}", target.display())))?;
         }
         Ok(())
     }

@@ -21,7 +21,7 @@ use fmi2::{
 use model_description::{ScalarVariable, VariableKind};
 
 use super::library::{Api, Functions3};
-use super::{fail, status_name_of, Fmu, LogTarget, Result, Type3};
+use super::{fail, status_name_of, Fmu, ImportErrorKind, LogTarget, Result, Type3};
 
 extern "C" {
     /// src/fmi2_logger.c: formats the printf-style message and calls `derating_log_text`.
@@ -136,8 +136,9 @@ impl Instance {
     pub fn new(fmu: &Arc<Fmu>, name: &str, logging_on: bool, target: LogTarget) -> Result<Instance> {
         let log = Box::new(LogContext { fmu: fmu.description.model_name.clone(), instance: name.into(), target });
         let environment = &*log as *const LogContext as *mut c_void;
-        let c_name = CString::new(name).or_else(|_| fail(&fmu.path, "instance name contains NUL"))?;
-        let guid = CString::new(fmu.description.guid.as_str()).or_else(|_| fail(&fmu.path, "GUID contains NUL"))?;
+        let c_name = CString::new(name).or_else(|_| fail(&fmu.path, ImportErrorKind::Value, "instance name contains NUL"))?;
+        let guid = CString::new(fmu.description.guid.as_str())
+            .or_else(|_| fail(&fmu.path, ImportErrorKind::ModelDescription, "GUID contains NUL"))?;
         let (component, callbacks, function) = match fmu.api() {
             Api::V2(f) => {
                 // calloc and free, as fmpy and the FMI Library pass them: FMUs from the FMI 2.0
@@ -150,7 +151,8 @@ impl Instance {
                     step_finished: None,
                     component_environment: environment,
                 });
-                let resources = CString::new(fmu.resources_uri()).or_else(|_| fail(&fmu.path, "resource path contains NUL"))?;
+                let resources =
+                    CString::new(fmu.resources_uri()).or_else(|_| fail(&fmu.path, ImportErrorKind::Value, "resource path contains NUL"))?;
                 // SAFETY: all pointers are valid NUL-terminated strings or our boxed callbacks, which outlive the instance.
                 let component = unsafe {
                     (f.instantiate)(
@@ -166,7 +168,8 @@ impl Instance {
                 (component, Some(callbacks), "fmi2Instantiate")
             }
             Api::V3(f) => {
-                let resources = CString::new(fmu.resources_path()).or_else(|_| fail(&fmu.path, "resource path contains NUL"))?;
+                let resources = CString::new(fmu.resources_path())
+                    .or_else(|_| fail(&fmu.path, ImportErrorKind::Value, "resource path contains NUL"))?;
                 // No event mode, no early return, no intermediate variables: the importer steps
                 // from communication point to communication point.
                 // SAFETY: valid NUL-terminated strings; the environment is our boxed LogContext, which outlives the instance.
@@ -190,7 +193,7 @@ impl Instance {
             }
         };
         if component.is_null() {
-            return fail(&fmu.path, format!("{function} failed for instance `{name}`"));
+            return fail(&fmu.path, ImportErrorKind::FmuCall, format!("{function} failed for instance `{name}`"));
         }
         Ok(Instance {
             fmu: fmu.clone(),
@@ -221,7 +224,11 @@ impl Instance {
         if status == FMI2_FATAL {
             self.fatal.set(true);
         }
-        fail(&self.fmu.path, format!("{function} on `{}` returned {}", self.name, status_name_of(self.fmu.fmi_major(), status)))
+        fail(
+            &self.fmu.path,
+            ImportErrorKind::FmuCall,
+            format!("{function} on `{}` returned {}", self.name, status_name_of(self.fmu.fmi_major(), status)),
+        )
     }
 
     /// The FMU asks the master to end the simulation: fmi2GetBooleanStatus(fmi2Terminated),
@@ -368,7 +375,11 @@ impl Instance {
         if value.fract() == 0.0 && (f64::from(i32::MIN)..=f64::from(i32::MAX)).contains(&value) {
             return Ok(value as i32);
         }
-        fail(&self.fmu.path, format!("value reference {vr} holds {value}, beyond an fmi2Integer: read it with get_number"))
+        fail(
+            &self.fmu.path,
+            ImportErrorKind::Value,
+            format!("value reference {vr} holds {value}, beyond an fmi2Integer: read it with get_number"),
+        )
     }
 
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<()> {
@@ -439,7 +450,7 @@ impl Instance {
             .iter()
             .map(|v| CString::new(*v))
             .collect::<std::result::Result<_, _>>()
-            .or_else(|_| fail(&self.fmu.path, "string value contains NUL"))?;
+            .or_else(|_| fail(&self.fmu.path, ImportErrorKind::Value, "string value contains NUL"))?;
         let pointers: Vec<*const c_char> = owned.iter().map(|s| s.as_ptr()).collect();
         match self.fmu.api() {
             Api::V2(f) => {
@@ -459,6 +470,7 @@ impl Instance {
     fn type3(&self, vr: u32) -> Result<Type3> {
         self.fmu.type3(vr).ok_or_else(|| super::ImportError {
             path: self.fmu.path.clone(),
+            kind: ImportErrorKind::Value,
             message: format!("no usable variable has value reference {vr}"),
         })
     }
@@ -486,7 +498,7 @@ impl Instance {
             Type3::Int64 | Type3::Enumeration => get3!(self, f, get_int64, "fmi3GetInt64", i64, vr) as f64,
             Type3::UInt64 => get3!(self, f, get_uint64, "fmi3GetUInt64", u64, vr) as f64,
             Type3::Boolean => f64::from(get3!(self, f, get_boolean, "fmi3GetBoolean", u8, vr) != 0),
-            Type3::String => return fail(&self.fmu.path, format!("value reference {} is a String", vr[0])),
+            Type3::String => return fail(&self.fmu.path, ImportErrorKind::Value, format!("value reference {} is a String", vr[0])),
         })
     }
 
@@ -499,7 +511,7 @@ impl Instance {
         if let Some((min, max)) = type3.integer_range() {
             // NaN and infinities have no whole part; `as i128` saturates far beyond any range.
             if !(value.fract() == 0.0 && (min..=max).contains(&(value as i128))) {
-                return fail(&self.fmu.path, format!("{value} is no {type3:?} value (value reference {})", vr[0]));
+                return fail(&self.fmu.path, ImportErrorKind::Value, format!("{value} is no {type3:?} value (value reference {})", vr[0]));
             }
         }
         match type3 {
@@ -515,7 +527,7 @@ impl Instance {
             Type3::Int64 | Type3::Enumeration => set3!(self, f, set_int64, "fmi3SetInt64", value as i64, vr),
             Type3::UInt64 => set3!(self, f, set_uint64, "fmi3SetUInt64", value as u64, vr),
             Type3::Boolean => set3!(self, f, set_boolean, "fmi3SetBoolean", u8::from(value != 0.0), vr),
-            Type3::String => fail(&self.fmu.path, format!("value reference {} is a String", vr[0])),
+            Type3::String => fail(&self.fmu.path, ImportErrorKind::Value, format!("value reference {} is a String", vr[0])),
         }
     }
 
@@ -541,7 +553,7 @@ impl Instance {
                 self.get_boolean(&vr, &mut v)?;
                 v[0] as u8 as f64
             }
-            VariableKind::String(_) => return fail(&self.fmu.path, format!("`{}` is a String", variable.name)),
+            VariableKind::String(_) => return fail(&self.fmu.path, ImportErrorKind::Value, format!("`{}` is a String", variable.name)),
         })
     }
 
@@ -556,12 +568,12 @@ impl Instance {
             VariableKind::Integer(_) | VariableKind::Enumeration(_) => {
                 // No silent rounding or saturation: an fmi2Integer holds exactly this or nothing.
                 if value.fract() != 0.0 || !(f64::from(i32::MIN)..=f64::from(i32::MAX)).contains(&value) {
-                    return fail(&self.fmu.path, format!("{value} is no fmi2Integer value (`{}`)", variable.name));
+                    return fail(&self.fmu.path, ImportErrorKind::Value, format!("{value} is no fmi2Integer value (`{}`)", variable.name));
                 }
                 self.set_integer(&vr, &[value as i32])
             }
             VariableKind::Boolean(_) => self.set_boolean(&vr, &[value != 0.0]),
-            VariableKind::String(_) => fail(&self.fmu.path, format!("`{}` is a String", variable.name)),
+            VariableKind::String(_) => fail(&self.fmu.path, ImportErrorKind::Value, format!("`{}` is a String", variable.name)),
         }
     }
 
@@ -604,7 +616,7 @@ impl Instance {
             self.fatal.set(true);
         }
         let status = status_name_of(self.fmu.fmi_major(), status);
-        fail(&self.fmu.path, format!("{function} on `{}` at t = {time} s returned {status}", self.name))
+        fail(&self.fmu.path, ImportErrorKind::FmuCall, format!("{function} on `{}` at t = {time} s returned {status}", self.name))
     }
 
     /// How far a discarded step from `from` over `h` got: the last successful time where the

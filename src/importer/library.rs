@@ -8,7 +8,7 @@ use std::path::Path;
 use fmi2::functions as f2;
 use fmi3::Boolean as Boolean3;
 
-use super::{fail, Result};
+use super::{fail, ImportErrorKind, Result};
 
 macro_rules! fmi_functions {
     ($(#[$doc:meta])* $struct:ident: $($field:ident = $name:literal : $ty:ty,)*) => {
@@ -28,7 +28,7 @@ macro_rules! fmi_functions {
                     // NUL-terminated literal.
                     let symbol = unsafe { libc::dlsym(handle, concat!($name, "\0").as_ptr() as *const c_char) };
                     if symbol.is_null() {
-                        return fail(path, format!("the binary does not export {}", $name));
+                        return fail(path, ImportErrorKind::Binary, format!("the binary does not export {}", $name));
                     }
                     // SAFETY: the symbol is the FMI function of this name, whose C type is $ty.
                     unsafe { std::mem::transmute::<*mut c_void, $ty>(symbol) }
@@ -150,11 +150,12 @@ impl Library {
     /// dlopens `binary` (`relative` in the FMU at `path`) and resolves every function of
     /// FMI version 2 or 3 (`fmi3`).
     pub(super) fn open(path: &Path, binary: &Path, relative: &Path, fmi3: bool) -> Result<Library> {
-        let c_binary = CString::new(binary.as_os_str().as_encoded_bytes()).or_else(|_| fail(path, "binary path contains NUL"))?;
+        let c_binary = CString::new(binary.as_os_str().as_encoded_bytes())
+            .or_else(|_| fail(path, ImportErrorKind::Binary, "binary path contains NUL"))?;
         // SAFETY: loading a shared library runs its initialisers: that is what importing an FMU is.
         let handle = unsafe { libc::dlopen(c_binary.as_ptr(), libc::RTLD_NOW | libc::RTLD_LOCAL) };
         if handle.is_null() {
-            return fail(path, format!("cannot load {}: {}", relative.display(), dl_error()));
+            return fail(path, ImportErrorKind::Binary, format!("cannot load {}: {}", relative.display(), dl_error()));
         }
         // SAFETY: `handle` was just returned by dlopen.
         let resolved = unsafe {
@@ -191,7 +192,11 @@ impl Library {
             // SAFETY: `handle` came from dlopen above and is closed once, on this error path; nothing of it
             // was handed out.
             unsafe { libc::dlclose(handle) };
-            return fail(path, format!("the binary reports FMI version {version}, its modelDescription.xml {expected}"));
+            return fail(
+                path,
+                ImportErrorKind::Binary,
+                format!("the binary reports FMI version {version}, its modelDescription.xml {expected}"),
+            );
         }
         Ok(Library { handle, api })
     }

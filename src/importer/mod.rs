@@ -33,18 +33,40 @@ pub(crate) struct Described {
     pub fmi3: Option<(HashMap<u32, Type3>, Unusable)>,
 }
 
-/// Everything that can go wrong, naming the FMU file and the cause.
+/// Everything that can go wrong, naming the FMU file, what kind of thing went wrong (for a
+/// caller to act on) and the cause (for a person to read).
 #[derive(Debug, thiserror::Error)]
 #[error("{}: {message}", path.display())]
 pub struct ImportError {
     pub path: PathBuf,
+    pub kind: ImportErrorKind,
     pub message: String,
+}
+
+/// What went wrong on import.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImportErrorKind {
+    /// The file or the unpacked folder could not be read or written (the machine's side).
+    Io,
+    /// The archive is no FMU: not a zip, an entry outside its folder, a link, too large.
+    Archive,
+    /// modelDescription.xml is missing, not UTF-8, malformed or inconsistent.
+    ModelDescription,
+    /// A valid FMU this importer does not run: another FMI version, no Co-Simulation, an
+    /// execution tool.
+    Unsupported,
+    /// The binary is missing, does not load, lacks an FMI function or reports another version.
+    Binary,
+    /// An FMI function returned an error status (the FMU's side).
+    FmuCall,
+    /// A value asked or given does not fit the variable (type, range, a NUL in a string).
+    Value,
 }
 
 pub type Result<T> = std::result::Result<T, ImportError>;
 
-fn fail<T>(path: &Path, message: impl Into<String>) -> Result<T> {
-    Err(ImportError { path: path.to_path_buf(), message: message.into() })
+fn fail<T>(path: &Path, kind: ImportErrorKind, message: impl Into<String>) -> Result<T> {
+    Err(ImportError { path: path.to_path_buf(), kind, message: message.into() })
 }
 
 /// The modelDescription.xml of an .fmu, read from the archive (checked as for loading)
@@ -92,26 +114,36 @@ impl Fmu {
         let mut archive = Archive::open(path)?;
         let Described { description, fmi3 } = archive.model_description()?;
         if fmi3.is_none() && description.fmi_version != "2.0" {
-            return fail(path, format!("fmiVersion {} is neither 2.0 nor 3.x", crate::ssp::clip(&description.fmi_version)));
+            return fail(
+                path,
+                ImportErrorKind::Unsupported,
+                format!("fmiVersion {} is neither 2.0 nor 3.x", crate::ssp::clip(&description.fmi_version)),
+            );
         }
-        let Some(cs) = &description.co_simulation else { return fail(path, "the FMU does not support Co-Simulation") };
+        let Some(cs) = &description.co_simulation else {
+            return fail(path, ImportErrorKind::Unsupported, "the FMU does not support Co-Simulation");
+        };
         if cs.needs_execution_tool == Some(true) {
-            return fail(path, "the FMU needs its execution tool (needsExecutionTool), which this importer cannot start");
+            return fail(
+                path,
+                ImportErrorKind::Unsupported,
+                "the FMU needs its execution tool (needsExecutionTool), which this importer cannot start",
+            );
         }
         let identifier = &cs.model_identifier;
         if identifier.is_empty() || identifier.contains(['/', '\\']) || identifier.contains("..") {
-            return fail(path, format!("modelIdentifier `{identifier}` is not a plain file name"));
+            return fail(path, ImportErrorKind::ModelDescription, format!("modelIdentifier `{identifier}` is not a plain file name"));
         }
         // The platform folder each standard names for 64-bit Linux.
         let platform = if fmi3.is_some() { "binaries/x86_64-linux" } else { "binaries/linux64" };
         let relative = Path::new(platform).join(format!("{identifier}.so"));
         if archive.find(&relative).is_none() {
-            return fail(path, format!("no binary {}", relative.display()));
+            return fail(path, ImportErrorKind::Binary, format!("no binary {}", relative.display()));
         }
         let directory = tempfile::Builder::new()
             .prefix(&crate::scratch::prefix("derating-fmu"))
             .tempdir()
-            .or_else(|e| fail(path, format!("cannot create a temporary directory: {e}")))?;
+            .or_else(|e| fail(path, ImportErrorKind::Io, format!("cannot create a temporary directory: {e}")))?;
         archive.unpack(directory.path())?;
         let library = Library::open(path, &directory.path().join(&relative), &relative, fmi3.is_some())?;
         let (types3, unusable) = fmi3.unwrap_or_default();
@@ -170,7 +202,7 @@ impl Fmu {
                 Some((_, why)) => format!("`{}` is {why}", crate::ssp::clip(name)),
                 None => format!("no variable `{}`", crate::ssp::clip(name)),
             };
-            ImportError { path: self.path.clone(), message }
+            ImportError { path: self.path.clone(), kind: ImportErrorKind::Value, message }
         })
     }
 

@@ -1,378 +1,324 @@
 //! Every parameter of the method in one serde-loadable tree.
 //!
-//! The Rust `Default` impls below are the one place the paper's values live; a user file
-//! (TOML or JSON) overrides any subset of them. Units are SI unless a field name says
-//! otherwise (`_rpm`, `_c` for degC, `_kmh`).
+//! Each parameter is declared once, in `parameter_groups!` below: its field, its default
+//! (the one place the paper's values live), its unit, range and description (the
+//! parameter table, `PARAMETER_INFO`, that validation and the FMUs' variables come from). A
+//! user file (TOML or JSON) overrides any subset of the defaults. Units are SI unless a
+//! field name says otherwise (`_rpm`, `_c` for degC, `_kmh`).
+
+use std::sync::LazyLock;
 
 use serde::{Deserialize, Serialize};
 
-/// Vehicle and driving-resistance parameters (paper 2.1/2.2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct VehicleParams {
-    /// Vehicle mass \[kg\].
-    pub mass: f64,
-    /// Rotating-mass factor \[-\]: m_eff = factor * mass.
-    pub rotating_mass_factor: f64,
-    /// Drag coefficient times frontal area \[m^2\].
-    pub cd_a: f64,
-    /// Air density \[kg/m^3\].
-    pub air_density: f64,
-    /// Rolling-resistance coefficient \[-\].
-    pub rolling_resistance: f64,
-    /// Wheel radius \[m\].
-    pub wheel_radius: f64,
-    /// Top speed \[km/h\]: the single gear maps the motor's maximum speed to it.
-    pub top_speed_kmh: f64,
-    /// Gearbox efficiency \[-\] (divides when motoring, multiplies when regenerating).
-    pub gearbox_efficiency: f64,
-    /// Gravitational acceleration \[m/s^2\].
-    pub gravity: f64,
+/// Unit and meaning of every leaf of [`Params`], by its dotted path: what a user interface
+/// (an FMU's variable table, a file's documentation) shows.
+#[derive(Debug, Clone)]
+pub struct ParamInfo {
+    pub path: String,
+    /// "1" for dimensionless; "degC", "rpm" and "km/h" where the field name says so ("K"
+    /// for a temperature difference, also one named `_c`: it takes no offset).
+    pub unit: &'static str,
+    /// The physical range, in `unit` (the FMUs declare it as min and max): a value outside
+    /// it is refused naming the field. It also bounds the work a value can size.
+    pub min: f64,
+    pub max: f64,
+    pub description: String,
 }
 
-impl Default for VehicleParams {
-    fn default() -> Self {
-        Self {
-            mass: 1250.0,
-            rotating_mass_factor: 1.05,
-            cd_a: 0.62,
-            air_density: 1.2,
-            rolling_resistance: 0.012,
-            wheel_radius: 0.33,
-            top_speed_kmh: 200.0,
-            gearbox_efficiency: 0.96,
-            gravity: 9.81,
+/// A struct of parameters: its rows of the parameter table under a path prefix; `label`
+/// ("Basic derating", "Last resort") heads the descriptions of a group used in two places.
+trait ParameterGroup {
+    fn rows(prefix: &str, label: Option<&str>, out: &mut Vec<ParamInfo>);
+}
+
+fn join(prefix: &str, field: &str) -> String {
+    if prefix.is_empty() {
+        field.to_string()
+    } else {
+        format!("{prefix}.{field}")
+    }
+}
+
+/// Declares parameter structs, each field once: `pub name: type = default => (unit, min,
+/// max, description);` for a leaf, `=> (group)` or `=> (group "label")` for a struct of
+/// parameters. Generates the struct (serde: every field optional, unknown fields refused),
+/// its `Default` and its rows of the parameter table, in field order.
+macro_rules! parameter_groups {
+    ($(
+        $(#[$meta:meta])*
+        pub struct $name:ident {
+            $(
+                $(#[$field_meta:meta])*
+                pub $field:ident : $ty:ty = $default:expr => $row:tt;
+            )*
         }
-    }
-}
-
-/// The quasi-steady-state lap of a far more powerful car that gives v_des(s) (paper 2.2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ProfileParams {
-    /// Grid spacing of the profile \[m\] (adjusted so the lap holds a whole number of cells).
-    pub grid_m: f64,
-    /// Tyre friction coefficient \[-\] for the cornering limit sqrt(mu*g/|kappa|).
-    pub friction: f64,
-    /// Speed cap \[km/h\].
-    pub max_speed_kmh: f64,
-    /// Acceleration cap \[m/s^2\].
-    pub max_acceleration: f64,
-    /// Power of the profile car \[W\]: a <= power / (m_eff * v).
-    pub power: f64,
-    /// Braking deceleration \[m/s^2\].
-    pub max_deceleration: f64,
-}
-
-impl Default for ProfileParams {
-    fn default() -> Self {
-        Self { grid_m: 0.5, friction: 1.3, max_speed_kmh: 200.0, max_acceleration: 8.0, power: 600e3, max_deceleration: 12.0 }
-    }
-}
-
-/// Electric motor: torque envelope and loss model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct MotorParams {
-    /// Maximum power \[W\].
-    pub max_power: f64,
-    /// Maximum torque \[N*m\].
-    pub max_torque: f64,
-    /// Maximum speed \[rpm\].
-    pub max_speed_rpm: f64,
-    /// Torque constant \[N*m/A\] (q-axis rms current).
-    pub torque_constant: f64,
-    /// Phase resistance at 20 degC \[Ohm\].
-    pub resistance_20c: f64,
-    /// Temperature coefficient of copper \[1/K\].
-    pub copper_temp_coefficient: f64,
-    /// Field-weakening d-current at maximum speed \[A rms\].
-    pub field_weakening_current: f64,
-    /// Share of the copper loss in the end windings \[-\]; the rest is slot copper.
-    pub end_winding_share: f64,
-    /// Iron loss coefficient, linear in x = n/n_max \[W\].
-    pub iron_loss_linear: f64,
-    /// Iron loss coefficient, quadratic in x \[W\].
-    pub iron_loss_quadratic: f64,
-    /// Share of the iron loss in the stator \[-\] (the paper's f_fe); the rest is rotor.
-    pub iron_stator_share: f64,
-    /// Magnet loss at maximum speed and full torque \[W\].
-    pub magnet_loss: f64,
-}
-
-impl Default for MotorParams {
-    fn default() -> Self {
-        Self {
-            max_power: 206e3,
-            max_torque: 250.0,
-            max_speed_rpm: 15_000.0,
-            torque_constant: 0.625,
-            resistance_20c: 16.5e-3,
-            copper_temp_coefficient: 0.00393,
-            field_weakening_current: 160.0,
-            end_winding_share: 0.4,
-            iron_loss_linear: 1200.0,
-            iron_loss_quadratic: 2300.0,
-            iron_stator_share: 0.85,
-            magnet_loss: 200.0,
+    )*) => {$(
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(default, deny_unknown_fields)]
+        pub struct $name {
+            $($(#[$field_meta])* pub $field: $ty,)*
         }
-    }
-}
 
-/// The 4-node lumped-parameter thermal network (paper 2.3, Fig. 3).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ThermalParams {
-    /// End-winding heat capacity C2 \[J/K\].
-    pub c2: f64,
-    /// Stator iron + slot copper heat capacity C3 \[J/K\].
-    pub c3: f64,
-    /// Rotor + magnets heat capacity C4 \[J/K\].
-    pub c4: f64,
-    /// End windings to coolant \[K/W\].
-    pub r12: f64,
-    /// Stator to coolant \[K/W\].
-    pub r13: f64,
-    /// End windings to stator \[K/W\].
-    pub r23: f64,
-    /// Air gap (stator to rotor) at 0 rpm \[K/W\].
-    pub r34_low: f64,
-    /// Air gap at maximum speed \[K/W\].
-    pub r34_high: f64,
-}
-
-impl Default for ThermalParams {
-    fn default() -> Self {
-        Self { c2: 1633.0, c3: 11978.0, c4: 7623.0, r12: 0.08, r13: 0.012, r23: 0.05, r34_low: 0.08, r34_high: 0.03 }
-    }
-}
-
-/// Basic linear temperature derating (paper 3.1, Fig. 5); also the PLP's last resort.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct BasicParams {
-    /// End-winding temperature where the torque starts to fall \[degC\].
-    pub start_c: f64,
-    /// End-winding temperature where the torque reaches zero \[degC\].
-    pub end_c: f64,
-}
-
-impl Default for BasicParams {
-    fn default() -> Self {
-        Self { start_c: 176.0, end_c: 180.0 }
-    }
-}
-
-/// Power-loss-prediction derating (paper 3.3).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PlpParams {
-    /// Critical end-winding temperature the table is made for \[degC\].
-    pub critical_c: f64,
-    /// PLP becomes active (latched) when the end windings reach this \[degC\].
-    pub activation_c: f64,
-    /// Long floating window dt_fl \[s\].
-    pub window_long_s: f64,
-    /// Short floating window dt_fl,s for the floating maximum \[s\].
-    pub window_short_s: f64,
-    /// Negative power factor f_pv,gen \[-\].
-    pub negative_power_factor: f64,
-    /// The closed-loop last resort: a basic curve over these temperatures.
-    pub last_resort: BasicParams,
-    /// Speed grid of the endurable-loss table \[rpm\].
-    pub table_speed_step_rpm: f64,
-    /// Inlet-temperature grid of the table \[degC\]: first, last, step.
-    pub table_inlet_min_c: f64,
-    pub table_inlet_max_c: f64,
-    pub table_inlet_step_c: f64,
-    /// A component's latch releases once its estimate has fallen this far below its
-    /// activation temperature, so a cooled motor derates no more \[K\].
-    pub release_hysteresis_k: f64,
-    /// Once PLP derates, the load ratio and the heat mismatch it derates by are held: each
-    /// moves only where its window's value leaves this relative band around it (a play), so
-    /// a statistic that wobbles as bursts enter and leave its window does not move the
-    /// torque curve (0: follow at once) \[-\].
-    pub hold_band: f64,
-    /// The settling loop on the peak temperatures (beyond the paper).
-    pub settle: SettleParams,
-    /// The predictive guard (beyond the paper).
-    pub guard: GuardParams,
-    /// The rotor (magnets) as the second critical component (paper 3.3.1).
-    pub rotor: RotorLimitParams,
-}
-
-/// The settling loop: a slow factor on each endurable-loss table that moves the peak
-/// temperature of the long window toward a target below the critical one, so that the
-/// torque curve settles at a level the circuit and the stint can sustain.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SettleParams {
-    pub enabled: bool,
-    /// The target peak lies this far below the critical temperature \[K\].
-    pub margin_k: f64,
-    /// Window of the peak temperature \[s\]: a lap or more, so the peak does not dip between
-    /// a lap's hot sections.
-    pub window_s: f64,
-    /// Factor decrease per kelvin above the target and second [1/(K*s)].
-    pub rate_down: f64,
-    /// Factor increase per kelvin below the target and second [1/(K*s)]: slower than the
-    /// decrease, so the factor settles at a level the stint sustains instead of cycling.
-    pub rate_up: f64,
-    /// Lower bound of the factor \[-\] (the upper bound is 1: the table as generated).
-    pub min_factor: f64,
-}
-
-impl Default for SettleParams {
-    fn default() -> Self {
-        Self { enabled: true, margin_k: 2.0, window_s: 200.0, rate_down: 3e-3, rate_up: 1e-4, min_factor: 0.5 }
-    }
-}
-
-/// The predictive guard: the controller's own thermal model, started from the estimated
-/// temperatures with the estimated heat mismatch, is run forward over a short horizon at
-/// constant torque; the torque is capped so that the prediction stays below the critical
-/// temperature by a margin.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GuardParams {
-    pub enabled: bool,
-    /// Prediction horizon for the end windings \[s\].
-    pub horizon_s: f64,
-    /// Prediction horizon for the rotor, a slower node \[s\].
-    pub rotor_horizon_s: f64,
-    /// A component's guard runs once it is this close to its critical temperature \[K\]
-    /// (farther away its predictions are not worth their cost).
-    pub band_k: f64,
-    /// The prediction stays this far below the critical temperature \[K\].
-    pub margin_k: f64,
-}
-
-impl Default for GuardParams {
-    fn default() -> Self {
-        Self { enabled: true, horizon_s: 2.0, rotor_horizon_s: 60.0, band_k: 15.0, margin_k: 0.5 }
-    }
-}
-
-/// The rotor's critical temperature and when PLP starts to derate for it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RotorLimitParams {
-    /// Critical rotor (magnet) temperature \[degC\].
-    pub critical_c: f64,
-    /// PLP derates for the rotor (latched) from this rotor temperature \[degC\].
-    pub activation_c: f64,
-}
-
-impl Default for RotorLimitParams {
-    fn default() -> Self {
-        Self { critical_c: 160.0, activation_c: 156.0 }
-    }
-}
-
-impl Default for PlpParams {
-    fn default() -> Self {
-        Self {
-            critical_c: 180.0,
-            activation_c: 176.0,
-            window_long_s: 60.0,
-            window_short_s: 10.0,
-            negative_power_factor: 0.3,
-            last_resort: BasicParams { start_c: 179.0, end_c: 180.0 },
-            table_speed_step_rpm: 250.0,
-            table_inlet_min_c: 40.0,
-            table_inlet_max_c: 90.0,
-            table_inlet_step_c: 5.0,
-            release_hysteresis_k: 30.0,
-            hold_band: 0.1,
-            settle: SettleParams::default(),
-            guard: GuardParams::default(),
-            rotor: RotorLimitParams::default(),
+        impl Default for $name {
+            fn default() -> Self {
+                Self { $($field: $default,)* }
+            }
         }
+
+        impl ParameterGroup for $name {
+            fn rows(prefix: &str, label: Option<&str>, out: &mut Vec<ParamInfo>) {
+                let _ = label; // a struct of groups only (Params) passes no label on
+                $(parameter_groups!(@row out, prefix, label, $field, $ty, $row);)*
+            }
+        }
+    )*};
+    (@row $out:ident, $prefix:ident, $label:ident, $field:ident, $ty:ty, ($unit:literal, $min:literal, $max:literal, $description:literal)) => {
+        $out.push(ParamInfo {
+            path: join($prefix, stringify!($field)),
+            unit: $unit,
+            min: $min,
+            max: $max,
+            description: $label.map_or_else(|| $description.to_string(), |label| format!("{label}: {}", $description)),
+        })
+    };
+    (@row $out:ident, $prefix:ident, $label:ident, $field:ident, $ty:ty, (group $($group_label:literal)?)) => {
+        <$ty as ParameterGroup>::rows(&join($prefix, stringify!($field)), None $(.or(Some($group_label)))?, $out)
+    };
+}
+
+parameter_groups! {
+    /// Vehicle and driving-resistance parameters (paper 2.1/2.2).
+    pub struct VehicleParams {
+        /// Vehicle mass \[kg\].
+        pub mass: f64 = 1250.0 => ("kg", 1.0, 100000.0, "Vehicle mass");
+        /// Rotating-mass factor \[-\]: m_eff = factor * mass.
+        pub rotating_mass_factor: f64 = 1.05 => ("1", 1.0, 3.0, "Rotating-mass factor (m_eff = factor * mass)");
+        /// Drag coefficient times frontal area \[m^2\].
+        pub cd_a: f64 = 0.62 => ("m2", 0.0, 20.0, "Drag coefficient times frontal area");
+        /// Air density \[kg/m^3\].
+        pub air_density: f64 = 1.2 => ("kg/m3", 0.0, 10.0, "Air density");
+        /// Rolling-resistance coefficient \[-\].
+        pub rolling_resistance: f64 = 0.012 => ("1", 0.0, 1.0, "Rolling-resistance coefficient");
+        /// Wheel radius \[m\].
+        pub wheel_radius: f64 = 0.33 => ("m", 0.05, 5.0, "Wheel radius");
+        /// Top speed \[km/h\]: the single gear maps the motor's maximum speed to it.
+        pub top_speed_kmh: f64 = 200.0 => ("km/h", 1.0, 1000.0, "Top speed; the single gear maps the motor's maximum speed to it");
+        /// Gearbox efficiency \[-\] (divides when motoring, multiplies when regenerating).
+        pub gearbox_efficiency: f64 = 0.96 => ("1", 0.01, 1.0, "Gearbox efficiency (divides when motoring, multiplies when regenerating)");
+        /// Gravitational acceleration \[m/s^2\].
+        pub gravity: f64 = 9.81 => ("m/s2", 0.1, 100.0, "Gravitational acceleration");
     }
-}
 
-/// The end-winding temperature sensor: what the plant reports (MotorThermal) and what the
-/// controller knows of its sensor (its lag and noise, to weigh the readings).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SensorParams {
-    /// Time constant of the sensor's first-order lag \[s\] (0: no lag).
-    pub time_constant_s: f64,
-    /// Standard deviation of the Gaussian noise on each reading \[K\] (0: none).
-    pub noise_k: f64,
-    /// Seed of the noise: the same seed gives the same readings run to run.
-    pub seed: u32,
-}
-
-impl Default for SensorParams {
-    fn default() -> Self {
-        // The paper's idealisation: the model's end-winding temperature is the sensor.
-        Self { time_constant_s: 0.0, noise_k: 0.0, seed: 1 }
+    /// The quasi-steady-state lap of a far more powerful car that gives v_des(s) (paper 2.2).
+    pub struct ProfileParams {
+        /// Grid spacing of the profile \[m\] (adjusted so the lap holds a whole number of cells).
+        pub grid_m: f64 = 0.5 => ("m", 0.01, 100.0, "Grid spacing of the desired-speed profile");
+        /// Tyre friction coefficient \[-\] for the cornering limit sqrt(mu*g/|kappa|).
+        pub friction: f64 = 1.3 => ("1", 0.01, 10.0, "Tyre friction coefficient of the profile car");
+        /// Speed cap \[km/h\].
+        pub max_speed_kmh: f64 = 200.0 => ("km/h", 1.0, 1000.0, "Speed cap of the profile car");
+        /// Acceleration cap \[m/s^2\].
+        pub max_acceleration: f64 = 8.0 => ("m/s2", 0.01, 100.0, "Acceleration cap of the profile car");
+        /// Power of the profile car \[W\]: a <= power / (m_eff * v).
+        pub power: f64 = 600e3 => ("W", 1.0, 100000000.0, "Power of the profile car");
+        /// Braking deceleration \[m/s^2\].
+        pub max_deceleration: f64 = 12.0 => ("m/s2", 0.01, 100.0, "Braking deceleration of the profile car");
     }
-}
 
-/// The controller's state estimator: its own thermal model run on its own loss model
-/// (torque, speed, estimated copper temperatures), corrected by the end-winding sensor
-/// through a Kalman filter whose state also holds the sensor's lag and the heat the plant
-/// has beyond the model (the one estimate of the plant-model mismatch).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EstimatorParams {
-    /// Learn the heat mismatch (the paper's learning factor, 3.3.5, as a heat flow).
-    pub learn_mismatch: bool,
-    /// Random-walk intensity of the heat mismatch \[W^2/s\]: how fast it may drift.
-    pub mismatch_drift: f64,
-    /// Random-walk intensity of each node temperature: the model's own error \[K^2/s\].
-    pub model_drift: f64,
-    /// The motor has a rotor temperature sensor: the `rotor_temperature` input corrects the
-    /// estimate (off: the rotor is estimated only, as in production cars).
-    pub measured_rotor: bool,
-    /// The motor's end-winding and rotor losses are measured: the `end_winding_loss` and
-    /// `rotor_loss` inputs replace the loss model's (off: the loss model's).
-    pub measured_losses: bool,
-}
-
-impl Default for EstimatorParams {
-    fn default() -> Self {
-        Self { learn_mismatch: true, mismatch_drift: 2000.0, model_drift: 1e-4, measured_rotor: false, measured_losses: false }
+    /// Electric motor: torque envelope and loss model.
+    pub struct MotorParams {
+        /// Maximum power \[W\].
+        pub max_power: f64 = 206e3 => ("W", 1.0, 100000000.0, "Maximum motor power");
+        /// Maximum torque \[N*m\].
+        pub max_torque: f64 = 250.0 => ("N.m", 0.01, 100000.0, "Maximum motor torque");
+        /// Maximum speed \[rpm\].
+        pub max_speed_rpm: f64 = 15_000.0 => ("rpm", 10.0, 1000000.0, "Maximum motor speed");
+        /// Torque constant \[N*m/A\] (q-axis rms current).
+        pub torque_constant: f64 = 0.625 => ("N.m/A", 0.0001, 100.0, "Torque constant (q-axis rms current)");
+        /// Phase resistance at 20 degC \[Ohm\].
+        pub resistance_20c: f64 = 16.5e-3 => ("Ohm", 1e-07, 100.0, "Phase resistance at 20 degC");
+        /// Temperature coefficient of copper \[1/K\].
+        pub copper_temp_coefficient: f64 = 0.00393 => ("1/K", 0.0, 0.01, "Temperature coefficient of the copper resistance");
+        /// Field-weakening d-current at maximum speed \[A rms\].
+        pub field_weakening_current: f64 = 160.0 => ("A", 0.0, 100000.0, "Field-weakening d-current at maximum speed (rms)");
+        /// Share of the copper loss in the end windings \[-\]; the rest is slot copper.
+        pub end_winding_share: f64 = 0.4 => ("1", 0.01, 1.0, "Share of the copper loss in the end windings (some, or the end-winding limit means nothing)");
+        /// Iron loss coefficient, linear in x = n/n_max \[W\].
+        pub iron_loss_linear: f64 = 1200.0 => ("W", 0.0, 10000000.0, "Iron loss coefficient, linear in n/n_max");
+        /// Iron loss coefficient, quadratic in x \[W\].
+        pub iron_loss_quadratic: f64 = 2300.0 => ("W", 0.0, 10000000.0, "Iron loss coefficient, quadratic in n/n_max");
+        /// Share of the iron loss in the stator \[-\] (the paper's f_fe); the rest is rotor.
+        pub iron_stator_share: f64 = 0.85 => ("1", 0.0, 1.0, "Share of the iron loss in the stator (f_fe)");
+        /// Magnet loss at maximum speed and full torque \[W\].
+        pub magnet_loss: f64 = 200.0 => ("W", 0.0, 10000000.0, "Magnet loss at maximum speed and full torque");
     }
-}
 
-/// Simulation set-up.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SimParams {
-    /// Time step \[s\].
-    pub dt: f64,
-    /// Laps to drive.
-    pub laps: u32,
-    /// Coolant inlet temperature \[degC\].
-    pub coolant_inlet_c: f64,
-    /// Initial temperature of every node \[degC\].
-    pub initial_temp_c: f64,
-    /// Speed bin width of the fluctuation number \[rpm\].
-    pub fluctuation_bin_rpm: f64,
-}
-
-impl Default for SimParams {
-    fn default() -> Self {
-        Self { dt: 0.01, laps: 5, coolant_inlet_c: 65.0, initial_temp_c: 65.0, fluctuation_bin_rpm: 50.0 }
+    /// The 4-node lumped-parameter thermal network (paper 2.3, Fig. 3).
+    pub struct ThermalParams {
+        /// End-winding heat capacity C2 \[J/K\].
+        pub c2: f64 = 1633.0 => ("J/K", 0.001, 1000000000.0, "Heat capacity of the end windings (C2)");
+        /// Stator iron + slot copper heat capacity C3 \[J/K\].
+        pub c3: f64 = 11978.0 => ("J/K", 0.001, 1000000000.0, "Heat capacity of stator iron and slot copper (C3)");
+        /// Rotor + magnets heat capacity C4 \[J/K\].
+        pub c4: f64 = 7623.0 => ("J/K", 0.001, 1000000000.0, "Heat capacity of rotor and magnets (C4)");
+        /// End windings to coolant \[K/W\].
+        pub r12: f64 = 0.08 => ("K/W", 1e-06, 1000.0, "Thermal resistance end windings to coolant");
+        /// Stator to coolant \[K/W\].
+        pub r13: f64 = 0.012 => ("K/W", 1e-06, 1000.0, "Thermal resistance stator to coolant");
+        /// End windings to stator \[K/W\].
+        pub r23: f64 = 0.05 => ("K/W", 1e-06, 1000.0, "Thermal resistance end windings to stator");
+        /// Air gap (stator to rotor) at 0 rpm \[K/W\].
+        pub r34_low: f64 = 0.08 => ("K/W", 1e-06, 1000.0, "Air-gap resistance at 0 rpm");
+        /// Air gap at maximum speed \[K/W\].
+        pub r34_high: f64 = 0.03 => ("K/W", 1e-06, 1000.0, "Air-gap resistance at maximum speed");
     }
-}
 
-/// The whole parameter tree.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Params {
-    pub vehicle: VehicleParams,
-    pub profile: ProfileParams,
-    pub motor: MotorParams,
-    pub thermal: ThermalParams,
-    pub basic: BasicParams,
-    pub plp: PlpParams,
-    pub sensor: SensorParams,
-    pub estimator: EstimatorParams,
-    pub sim: SimParams,
+    /// Basic linear temperature derating (paper 3.1, Fig. 5); also the PLP's last resort.
+    pub struct BasicParams {
+        /// End-winding temperature where the torque starts to fall \[degC\].
+        pub start_c: f64 = 176.0 => ("degC", -50.0, 1000.0, "end-winding temperature where the torque starts to fall");
+        /// End-winding temperature where the torque reaches zero \[degC\].
+        pub end_c: f64 = 180.0 => ("degC", -50.0, 1000.0, "end-winding temperature where the torque reaches zero");
+    }
+
+    /// Power-loss-prediction derating (paper 3.3).
+    pub struct PlpParams {
+        /// Critical end-winding temperature the table is made for \[degC\].
+        pub critical_c: f64 = 180.0 => ("degC", 0.0, 1000.0, "Critical end-winding temperature the endurable-loss table is made for");
+        /// PLP becomes active (latched) when the end windings reach this \[degC\].
+        pub activation_c: f64 = 176.0 => ("degC", -50.0, 1000.0, "PLP becomes active (latched) at this end-winding temperature");
+        /// Long floating window dt_fl \[s\].
+        pub window_long_s: f64 = 60.0 => ("s", 0.01, 100000.0, "Long floating window (dt_fl)");
+        /// Short floating window dt_fl,s for the floating maximum \[s\].
+        pub window_short_s: f64 = 10.0 => ("s", 0.01, 100000.0, "Short floating window of the floating maximum (dt_fl,s)");
+        /// Negative power factor f_pv,gen \[-\].
+        pub negative_power_factor: f64 = 0.3 => ("1", 0.0, 1.0, "Negative power factor f_pv,gen");
+        /// The closed-loop last resort: a basic curve over these temperatures.
+        pub last_resort: BasicParams = BasicParams { start_c: 179.0, end_c: 180.0 } => (group "Last resort");
+        /// Speed grid of the endurable-loss table \[rpm\].
+        pub table_speed_step_rpm: f64 = 250.0 => ("rpm", 1.0, 100000.0, "Speed grid of the endurable-loss table");
+        /// Inlet-temperature grid of the table \[degC\]: first, last, step.
+        pub table_inlet_min_c: f64 = 40.0 => ("degC", -50.0, 200.0, "Lowest inlet temperature of the table");
+        pub table_inlet_max_c: f64 = 90.0 => ("degC", -50.0, 200.0, "Highest inlet temperature of the table");
+        pub table_inlet_step_c: f64 = 5.0 => ("K", 0.1, 250.0, "Inlet-temperature grid spacing of the table (a difference)");
+        /// A component's latch releases once its estimate has fallen this far below its
+        /// activation temperature, so a cooled motor derates no more \[K\].
+        pub release_hysteresis_k: f64 = 30.0 => ("K", 0.0, 1000.0, "A latch releases this far below its activation temperature");
+        /// Once PLP derates, the load ratio and the heat mismatch it derates by are held: each
+        /// moves only where its window's value leaves this relative band around it (a play), so
+        /// a statistic that wobbles as bursts enter and leave its window does not move the
+        /// torque curve (0: follow at once) \[-\].
+        pub hold_band: f64 = 0.1 => ("1", 0.0, 1.0, "Load ratio and heat mismatch held while they stay within this relative band (0: follow at once)");
+        /// The settling loop on the peak temperatures (beyond the paper).
+        pub settle: SettleParams = SettleParams::default() => (group);
+        /// The predictive guard (beyond the paper).
+        pub guard: GuardParams = GuardParams::default() => (group);
+        /// The rotor (magnets) as the second critical component (paper 3.3.1).
+        pub rotor: RotorLimitParams = RotorLimitParams::default() => (group);
+    }
+
+    /// The settling loop: a slow factor on each endurable-loss table that moves the peak
+    /// temperature of the long window toward a target below the critical one, so that the
+    /// torque curve settles at a level the circuit and the stint can sustain.
+    pub struct SettleParams {
+        pub enabled: bool = true => ("1", 0.0, 1.0, "Settling loop on the peak temperatures on");
+        /// The target peak lies this far below the critical temperature \[K\].
+        pub margin_k: f64 = 2.0 => ("K", 0.0, 100.0, "Settling: the target peak lies this far below the critical temperature");
+        /// Window of the peak temperature \[s\]: a lap or more, so the peak does not dip between
+        /// a lap's hot sections.
+        pub window_s: f64 = 200.0 => ("s", 0.01, 100000.0, "Settling: window of the peak temperature");
+        /// Factor decrease per kelvin above the target and second [1/(K*s)].
+        pub rate_down: f64 = 3e-3 => ("1/(K.s)", 0.0, 1.0, "Settling: factor decrease per kelvin above the target and second");
+        /// Factor increase per kelvin below the target and second [1/(K*s)]: slower than the
+        /// decrease, so the factor settles at a level the stint sustains instead of cycling.
+        pub rate_up: f64 = 1e-4 => ("1/(K.s)", 0.0, 1.0, "Settling: factor increase per kelvin below the target and second");
+        /// Lower bound of the factor \[-\] (the upper bound is 1: the table as generated).
+        pub min_factor: f64 = 0.5 => ("1", 0.01, 1.0, "Settling: lower bound of the factor");
+    }
+
+    /// The predictive guard: the controller's own thermal model, started from the estimated
+    /// temperatures with the estimated heat mismatch, is run forward over a short horizon at
+    /// constant torque; the torque is capped so that the prediction stays below the critical
+    /// temperature by a margin.
+    pub struct GuardParams {
+        pub enabled: bool = true => ("1", 0.0, 1.0, "Predictive guard on");
+        /// Prediction horizon for the end windings \[s\].
+        pub horizon_s: f64 = 2.0 => ("s", 0.001, 3600.0, "Guard: prediction horizon for the end windings");
+        /// Prediction horizon for the rotor, a slower node \[s\].
+        pub rotor_horizon_s: f64 = 60.0 => ("s", 0.001, 3600.0, "Guard: prediction horizon for the rotor");
+        /// A component's guard runs once it is this close to its critical temperature \[K\]
+        /// (farther away its predictions are not worth their cost).
+        pub band_k: f64 = 15.0 => ("K", 0.0, 1000.0, "Guard: a component's guard runs this close to its critical temperature");
+        /// The prediction stays this far below the critical temperature \[K\].
+        pub margin_k: f64 = 0.5 => ("K", 0.0, 100.0, "Guard: the prediction stays this far below the critical temperature");
+    }
+
+    /// The rotor's critical temperature and when PLP starts to derate for it.
+    pub struct RotorLimitParams {
+        /// Critical rotor (magnet) temperature \[degC\].
+        pub critical_c: f64 = 160.0 => ("degC", 0.0, 1000.0, "Critical rotor (magnet) temperature");
+        /// PLP derates for the rotor (latched) from this rotor temperature \[degC\].
+        pub activation_c: f64 = 156.0 => ("degC", -50.0, 1000.0, "PLP derates for the rotor from this rotor temperature");
+    }
+
+    /// The end-winding temperature sensor: what the plant reports (MotorThermal) and what the
+    /// controller knows of its sensor (its lag and noise, to weigh the readings). The defaults
+    /// are the paper's idealisation: the model's end-winding temperature is the sensor.
+    pub struct SensorParams {
+        /// Time constant of the sensor's first-order lag \[s\] (0: no lag).
+        pub time_constant_s: f64 = 0.0 => ("s", 0.0, 3600.0, "End-winding sensor: time constant of its first-order lag (0: none)");
+        /// Standard deviation of the Gaussian noise on each reading \[K\] (0: none).
+        pub noise_k: f64 = 0.0 => ("K", 0.0, 100.0, "End-winding sensor: standard deviation of its Gaussian noise (0: none)");
+        /// Seed of the noise: the same seed gives the same readings run to run.
+        pub seed: u32 = 1 => ("1", 0.0, 2147483647.0, "End-winding sensor: seed of its noise (same seed, same readings)");
+    }
+
+    /// The controller's state estimator: its own thermal model run on its own loss model
+    /// (torque, speed, estimated copper temperatures), corrected by the end-winding sensor
+    /// through a Kalman filter whose state also holds the sensor's lag and the heat the plant
+    /// has beyond the model (the one estimate of the plant-model mismatch).
+    pub struct EstimatorParams {
+        /// Learn the heat mismatch (the paper's learning factor, 3.3.5, as a heat flow).
+        pub learn_mismatch: bool = true => ("1", 0.0, 1.0, "Estimator: learn the heat the plant has beyond the model (paper 3.3.5's learning)");
+        /// Random-walk intensity of the heat mismatch \[W^2/s\]: how fast it may drift.
+        pub mismatch_drift: f64 = 2000.0 => ("W2/s", 0.0, 1e12, "Estimator: random-walk intensity of the heat mismatch");
+        /// Random-walk intensity of each node temperature: the model's own error \[K^2/s\].
+        pub model_drift: f64 = 1e-4 => ("K2/s", 1e-12, 1e6, "Estimator: random-walk intensity of each node temperature (model error)");
+        /// The motor has a rotor temperature sensor: the `rotor_temperature` input corrects the
+        /// estimate (off: the rotor is estimated only, as in production cars).
+        pub measured_rotor: bool = false => ("1", 0.0, 1.0, "Estimator: the rotor_temperature input is a real sensor and corrects the estimate");
+        /// The motor's end-winding and rotor losses are measured: the `end_winding_loss` and
+        /// `rotor_loss` inputs replace the loss model's (off: the loss model's).
+        pub measured_losses: bool = false => ("1", 0.0, 1.0, "Estimator: the end_winding_loss and rotor_loss inputs are measured and replace the loss model");
+    }
+
+    /// Simulation set-up.
+    pub struct SimParams {
+        /// Time step \[s\].
+        pub dt: f64 = 0.01 => ("s", 0.0001, 10.0, "Time step");
+        /// Laps to drive.
+        pub laps: u32 = 5 => ("1", 1.0, 1000.0, "Laps to drive");
+        /// Coolant inlet temperature \[degC\].
+        pub coolant_inlet_c: f64 = 65.0 => ("degC", -50.0, 200.0, "Coolant inlet temperature");
+        /// Initial temperature of every node \[degC\].
+        pub initial_temp_c: f64 = 65.0 => ("degC", -50.0, 300.0, "Initial temperature of every node");
+        /// Speed bin width of the fluctuation number \[rpm\].
+        pub fluctuation_bin_rpm: f64 = 50.0 => ("rpm", 0.1, 100000.0, "Speed bin width of the fluctuation number");
+    }
+
+    /// The whole parameter tree.
+    pub struct Params {
+        pub vehicle: VehicleParams = VehicleParams::default() => (group);
+        pub profile: ProfileParams = ProfileParams::default() => (group);
+        pub motor: MotorParams = MotorParams::default() => (group);
+        pub thermal: ThermalParams = ThermalParams::default() => (group);
+        pub basic: BasicParams = BasicParams::default() => (group "Basic derating");
+        pub plp: PlpParams = PlpParams::default() => (group);
+        pub sensor: SensorParams = SensorParams::default() => (group);
+        pub estimator: EstimatorParams = EstimatorParams::default() => (group);
+        pub sim: SimParams = SimParams::default() => (group);
+    }
 }
 
 impl VehicleParams {
@@ -470,105 +416,12 @@ pub fn rad_s_to_rpm(omega: f64) -> f64 {
 /// The most points an endurable-loss table may have (the default has 671).
 pub const MAX_TABLE_POINTS: f64 = 100_000.0;
 
-/// Unit and meaning of every leaf of [`Params`], by its dotted path: what a user interface
-/// (an FMU's variable table, a file's documentation) shows. A test keeps it complete.
-#[derive(Debug, Clone, Copy)]
-pub struct ParamInfo {
-    pub path: &'static str,
-    /// "1" for dimensionless; "degC", "rpm" and "km/h" where the field name says so ("K"
-    /// for a temperature difference, also one named `_c`: it takes no offset).
-    pub unit: &'static str,
-    /// The physical range, in `unit` (the FMUs declare it as min and max): a value outside
-    /// it is refused naming the field. It also bounds the work a value can size.
-    pub min: f64,
-    pub max: f64,
-    pub description: &'static str,
-}
-
-macro_rules! param_info {
-    ($($path:literal, $unit:literal, $min:literal, $max:literal, $desc:literal;)*) => {
-        &[$(ParamInfo { path: $path, unit: $unit, min: $min, max: $max, description: $desc }),*]
-    };
-}
-
-pub const PARAMETER_INFO: &[ParamInfo] = param_info! {
-    "vehicle.mass", "kg", 1.0, 100000.0, "Vehicle mass";
-    "vehicle.rotating_mass_factor", "1", 1.0, 3.0, "Rotating-mass factor (m_eff = factor * mass)";
-    "vehicle.cd_a", "m2", 0.0, 20.0, "Drag coefficient times frontal area";
-    "vehicle.air_density", "kg/m3", 0.0, 10.0, "Air density";
-    "vehicle.rolling_resistance", "1", 0.0, 1.0, "Rolling-resistance coefficient";
-    "vehicle.wheel_radius", "m", 0.05, 5.0, "Wheel radius";
-    "vehicle.top_speed_kmh", "km/h", 1.0, 1000.0, "Top speed; the single gear maps the motor's maximum speed to it";
-    "vehicle.gearbox_efficiency", "1", 0.01, 1.0, "Gearbox efficiency (divides when motoring, multiplies when regenerating)";
-    "vehicle.gravity", "m/s2", 0.1, 100.0, "Gravitational acceleration";
-    "profile.grid_m", "m", 0.01, 100.0, "Grid spacing of the desired-speed profile";
-    "profile.friction", "1", 0.01, 10.0, "Tyre friction coefficient of the profile car";
-    "profile.max_speed_kmh", "km/h", 1.0, 1000.0, "Speed cap of the profile car";
-    "profile.max_acceleration", "m/s2", 0.01, 100.0, "Acceleration cap of the profile car";
-    "profile.power", "W", 1.0, 100000000.0, "Power of the profile car";
-    "profile.max_deceleration", "m/s2", 0.01, 100.0, "Braking deceleration of the profile car";
-    "motor.max_power", "W", 1.0, 100000000.0, "Maximum motor power";
-    "motor.max_torque", "N.m", 0.01, 100000.0, "Maximum motor torque";
-    "motor.max_speed_rpm", "rpm", 10.0, 1000000.0, "Maximum motor speed";
-    "motor.torque_constant", "N.m/A", 0.0001, 100.0, "Torque constant (q-axis rms current)";
-    "motor.resistance_20c", "Ohm", 1e-07, 100.0, "Phase resistance at 20 degC";
-    "motor.copper_temp_coefficient", "1/K", 0.0, 0.01, "Temperature coefficient of the copper resistance";
-    "motor.field_weakening_current", "A", 0.0, 100000.0, "Field-weakening d-current at maximum speed (rms)";
-    "motor.end_winding_share", "1", 0.01, 1.0, "Share of the copper loss in the end windings (some, or the end-winding limit means nothing)";
-    "motor.iron_loss_linear", "W", 0.0, 10000000.0, "Iron loss coefficient, linear in n/n_max";
-    "motor.iron_loss_quadratic", "W", 0.0, 10000000.0, "Iron loss coefficient, quadratic in n/n_max";
-    "motor.iron_stator_share", "1", 0.0, 1.0, "Share of the iron loss in the stator (f_fe)";
-    "motor.magnet_loss", "W", 0.0, 10000000.0, "Magnet loss at maximum speed and full torque";
-    "thermal.c2", "J/K", 0.001, 1000000000.0, "Heat capacity of the end windings (C2)";
-    "thermal.c3", "J/K", 0.001, 1000000000.0, "Heat capacity of stator iron and slot copper (C3)";
-    "thermal.c4", "J/K", 0.001, 1000000000.0, "Heat capacity of rotor and magnets (C4)";
-    "thermal.r12", "K/W", 1e-06, 1000.0, "Thermal resistance end windings to coolant";
-    "thermal.r13", "K/W", 1e-06, 1000.0, "Thermal resistance stator to coolant";
-    "thermal.r23", "K/W", 1e-06, 1000.0, "Thermal resistance end windings to stator";
-    "thermal.r34_low", "K/W", 1e-06, 1000.0, "Air-gap resistance at 0 rpm";
-    "thermal.r34_high", "K/W", 1e-06, 1000.0, "Air-gap resistance at maximum speed";
-    "basic.start_c", "degC", -50.0, 1000.0, "Basic derating: end-winding temperature where the torque starts to fall";
-    "basic.end_c", "degC", -50.0, 1000.0, "Basic derating: end-winding temperature where the torque reaches zero";
-    "plp.critical_c", "degC", 0.0, 1000.0, "Critical end-winding temperature the endurable-loss table is made for";
-    "plp.activation_c", "degC", -50.0, 1000.0, "PLP becomes active (latched) at this end-winding temperature";
-    "plp.window_long_s", "s", 0.01, 100000.0, "Long floating window (dt_fl)";
-    "plp.window_short_s", "s", 0.01, 100000.0, "Short floating window of the floating maximum (dt_fl,s)";
-    "plp.negative_power_factor", "1", 0.0, 1.0, "Negative power factor f_pv,gen";
-    "plp.last_resort.start_c", "degC", -50.0, 1000.0, "Last resort: temperature where its closed-loop curve starts to fall";
-    "plp.last_resort.end_c", "degC", -50.0, 1000.0, "Last resort: temperature where it reaches zero torque";
-    "plp.table_speed_step_rpm", "rpm", 1.0, 100000.0, "Speed grid of the endurable-loss table";
-    "plp.table_inlet_min_c", "degC", -50.0, 200.0, "Lowest inlet temperature of the table";
-    "plp.table_inlet_max_c", "degC", -50.0, 200.0, "Highest inlet temperature of the table";
-    "plp.table_inlet_step_c", "K", 0.1, 250.0, "Inlet-temperature grid spacing of the table (a difference)";
-    "plp.release_hysteresis_k", "K", 0.0, 1000.0, "A latch releases this far below its activation temperature";
-    "plp.hold_band", "1", 0.0, 1.0, "Load ratio and heat mismatch held while they stay within this relative band (0: follow at once)";
-    "plp.settle.enabled", "1", 0.0, 1.0, "Settling loop on the peak temperatures on";
-    "plp.settle.margin_k", "K", 0.0, 100.0, "Settling: the target peak lies this far below the critical temperature";
-    "plp.settle.window_s", "s", 0.01, 100000.0, "Settling: window of the peak temperature";
-    "plp.settle.rate_down", "1/(K.s)", 0.0, 1.0, "Settling: factor decrease per kelvin above the target and second";
-    "plp.settle.rate_up", "1/(K.s)", 0.0, 1.0, "Settling: factor increase per kelvin below the target and second";
-    "plp.settle.min_factor", "1", 0.01, 1.0, "Settling: lower bound of the factor";
-    "plp.guard.enabled", "1", 0.0, 1.0, "Predictive guard on";
-    "plp.guard.horizon_s", "s", 0.001, 3600.0, "Guard: prediction horizon for the end windings";
-    "plp.guard.rotor_horizon_s", "s", 0.001, 3600.0, "Guard: prediction horizon for the rotor";
-    "plp.guard.band_k", "K", 0.0, 1000.0, "Guard: a component's guard runs this close to its critical temperature";
-    "plp.guard.margin_k", "K", 0.0, 100.0, "Guard: the prediction stays this far below the critical temperature";
-    "plp.rotor.critical_c", "degC", 0.0, 1000.0, "Critical rotor (magnet) temperature";
-    "plp.rotor.activation_c", "degC", -50.0, 1000.0, "PLP derates for the rotor from this rotor temperature";
-    "sensor.time_constant_s", "s", 0.0, 3600.0, "End-winding sensor: time constant of its first-order lag (0: none)";
-    "sensor.noise_k", "K", 0.0, 100.0, "End-winding sensor: standard deviation of its Gaussian noise (0: none)";
-    "sensor.seed", "1", 0.0, 2147483647.0, "End-winding sensor: seed of its noise (same seed, same readings)";
-    "estimator.learn_mismatch", "1", 0.0, 1.0, "Estimator: learn the heat the plant has beyond the model (paper 3.3.5's learning)";
-    "estimator.mismatch_drift", "W2/s", 0.0, 1e12, "Estimator: random-walk intensity of the heat mismatch";
-    "estimator.model_drift", "K2/s", 1e-12, 1e6, "Estimator: random-walk intensity of each node temperature (model error)";
-    "estimator.measured_rotor", "1", 0.0, 1.0, "Estimator: the rotor_temperature input is a real sensor and corrects the estimate";
-    "estimator.measured_losses", "1", 0.0, 1.0, "Estimator: the end_winding_loss and rotor_loss inputs are measured and replace the loss model";
-    "sim.dt", "s", 0.0001, 10.0, "Time step";
-    "sim.laps", "1", 1.0, 1000.0, "Laps to drive";
-    "sim.coolant_inlet_c", "degC", -50.0, 200.0, "Coolant inlet temperature";
-    "sim.initial_temp_c", "degC", -50.0, 300.0, "Initial temperature of every node";
-    "sim.fluctuation_bin_rpm", "rpm", 0.1, 100000.0, "Speed bin width of the fluctuation number";
-};
+/// The parameter table: every leaf of [`Params`] in field order (a test keeps it complete).
+pub static PARAMETER_INFO: LazyLock<Vec<ParamInfo>> = LazyLock::new(|| {
+    let mut rows = Vec::new();
+    Params::rows("", None, &mut rows);
+    rows
+});
 
 /// Unit suffixes of parameter paths (`critical_c`, `max_speed_rpm`): the unit in the name.
 const UNIT_SUFFIXES: [&str; 3] = ["_c", "_rpm", "_kmh"];
@@ -611,10 +464,10 @@ mod tests {
         let tree = serde_json::to_value(Params::default()).unwrap();
         let paths: Vec<String> = leaves(&tree).into_iter().map(|(p, _)| p).collect();
         for p in &paths {
-            assert_eq!(PARAMETER_INFO.iter().filter(|i| i.path == p).count(), 1, "{p}");
+            assert_eq!(PARAMETER_INFO.iter().filter(|i| i.path == *p).count(), 1, "{p}");
         }
         assert_eq!(paths.len(), PARAMETER_INFO.len());
-        for info in PARAMETER_INFO {
+        for info in PARAMETER_INFO.iter() {
             let suffix_unit = [("_c", "degC"), ("_rpm", "rpm"), ("_kmh", "km/h")].iter().find(|(s, _)| info.path.ends_with(s));
             if let Some((_, unit)) = suffix_unit {
                 let difference = *unit == "degC" && info.unit == "K";
