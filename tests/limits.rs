@@ -1,9 +1,10 @@
-//! The controller's promise (issues 10 and 18): whatever the circuit, stint, coolant inlet
-//! temperature (40-90 degC), ageing of the motor (R12 up to x2, C2 down to x0.7, which the
-//! controller does not know), motor (which both know), end-winding sensor (1 K noise, 4 s
-//! lag) or communication step (10 and 100 ms), neither strategy lets the true end windings
-//! or the rotor pass their limits by more than 0.05 K, and every stint completes, also
-//! with a rotor limit that binds; on the known motor PLP is faster and calmer than basic,
+//! The controller's promise (issues 10 and 18): whatever the circuit, stint (8 to 30 laps),
+//! coolant inlet temperature (40-90 degC), ageing of the motor (R12 up to x2, C2 down to
+//! x0.7, which the controller does not know), motor (which both know), end-winding sensor
+//! (1 K noise, 4 s lag) or communication step (1, 10 and 100 ms), neither strategy lets the
+//! true end windings or the rotor pass their limits by more than 0.05 K, and every stint
+//! completes, also with a rotor limit that binds; on the known motor PLP is faster and
+//! calmer than basic,
 //! and a noisy sensor does not make its torque chatter. The circuits are the embedded ones,
 //! an oval of long straights at full power and a circuit of full-torque accelerations out
 //! of hairpins: not the example circuits the strategies were looked at on. Where the
@@ -157,6 +158,31 @@ fn a_binding_rotor_limit_never_strands_the_car() {
         let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
         assert_eq!(breaks.plp_not_faster, 0, "rotor limit {critical} degC: {breaks:?}");
     }
+}
+
+/// The ECU's view at the grid's extremes (issue 18's 30-lap and 1 ms axes): 30 laps of the
+/// two harshest circuits at 90 degC coolant on the most aged plant, through the noisy,
+/// lagging sensor, at 1 ms and 100 ms steps. Both limits hold, every lap completes, and PLP
+/// stays 5x calmer than basic (12x or more when this was written).
+#[test]
+fn a_long_stint_at_fine_and_coarse_steps_through_the_ecu_sensor_keeps_the_limits() {
+    let params = Params::default();
+    let tracks = [Arc::new(full_load_oval()), Arc::new(hairpins())];
+    let grid = Grid {
+        coolants_c: &[90.0],
+        r12_factors: &[2.0],
+        c2_factors: &[0.7],
+        sensor_noise_k: &[1.0],
+        sensor_lag_s: &[4.0],
+        dt_s: &[0.001, 0.1],
+        ..Grid::new(&tracks, 30, BOTH)
+    };
+    let rows = run_study(&params, &grid.cases(), &|_| {});
+    assert_eq!(rows.len(), 8);
+    assert_finished_below_critical(&rows, &params, "30 laps, ECU sensor");
+    let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
+    assert_eq!(breaks.pairs_where_basic_derates, 4, "{breaks:?}");
+    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 5.0, "{breaks:?}");
 }
 
 /// The ECU's view: a noisy (1 K) and lagging (4 s) end-winding sensor, no rotor sensor, the
