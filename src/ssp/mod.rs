@@ -8,15 +8,17 @@
 //! sets every input connector it knows, so an unconnected one would be driven to zero);
 //! String connectors are left out, which some tools cannot take.
 
-use crate::master::StartValue;
+mod xml;
+
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-use model_description::{Causality, ModelDescription, Unit, VariableKind};
-use quick_xml::escape::escape;
+use model_description::{Causality, ModelDescription, ScalarVariable, Unit, VariableKind};
 use quick_xml::events::{BytesStart, Event};
+use xml::{AnnotationContent, ConnectorType, ParameterValue};
+
+use crate::master::StartValue;
 
 use crate::importer::read_model_description;
 use crate::master::{ComponentFile, ConnectionFile, MasterError, Result, SystemFile};
@@ -24,177 +26,176 @@ use crate::master::{ComponentFile, ConnectionFile, MasterError, Result, SystemFi
 /// The type of the annotation that carries the master's algorithm.
 const ANNOTATION_TYPE: &str = "org.derating.master";
 
-const NAMESPACES: &str = r#"xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues""#;
-/// The tools' own annotations' namespaces, declared on the root where those tools look
-/// (libcosim's parser matches the `osp:` prefix literally).
-const TOOL_NAMESPACES: &str = r#"xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd""#;
-
 fn bad(message: impl Into<String>) -> MasterError {
     MasterError::SystemFile(message.into())
 }
 
 /// A component's start values as an SSP parameter set (.ssv); enumerations by item name.
-fn parameter_set(name: &str, description: &ModelDescription, starts: &BTreeMap<String, StartValue>) -> Result<String> {
-    let mut xml = format!(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssv:ParameterSet {NAMESPACES} version=\"1.0\" name=\"{}\">\n  <ssv:Parameters>\n",
-        escape(name)
-    );
+fn parameter_set(name: &str, description: &ModelDescription, starts: &BTreeMap<String, StartValue>) -> Result<xml::ParameterSet> {
+    let mut parameters = Vec::new();
     for (variable, value) in starts {
         let v = description.variable(variable).ok_or_else(|| bad(format!("{name}: no variable `{variable}`")))?;
-        let element = match (&v.kind, value) {
-            (VariableKind::Real(_), StartValue::Float(f)) => format!("<ssv:Real value=\"{f:?}\"/>"),
-            (VariableKind::Real(_), StartValue::Integer(i)) => format!("<ssv:Real value=\"{i}\"/>"),
-            (VariableKind::Integer(_), StartValue::Integer(i)) => format!("<ssv:Integer value=\"{i}\"/>"),
-            (VariableKind::Boolean(_), StartValue::Boolean(b)) => format!("<ssv:Boolean value=\"{b}\"/>"),
-            (VariableKind::String(_), StartValue::String(s)) => format!("<ssv:String value=\"{}\"/>", escape(s.as_str())),
-            (VariableKind::Enumeration(_), StartValue::String(item)) => format!("<ssv:Enumeration value=\"{}\"/>", escape(item.as_str())),
+        let value = match (&v.kind, value) {
+            (VariableKind::Real(_), StartValue::Float(f)) => ParameterValue::Real { value: *f },
+            (VariableKind::Real(_), StartValue::Integer(i)) => ParameterValue::Real { value: *i as f64 },
+            (VariableKind::Integer(_), StartValue::Integer(i)) => ParameterValue::Integer { value: *i },
+            (VariableKind::Boolean(_), StartValue::Boolean(b)) => ParameterValue::Boolean { value: *b },
+            (VariableKind::String(_), StartValue::String(s)) => ParameterValue::String { value: s.clone() },
+            (VariableKind::Enumeration(_), StartValue::String(item)) => ParameterValue::Enumeration { value: item.clone() },
             (VariableKind::Enumeration(e), StartValue::Integer(i)) => {
                 let item = enumeration_item(description, &e.declared_type, *i)
                     .ok_or_else(|| bad(format!("{name}.{variable}: {i} is no item of {}", e.declared_type)))?;
-                format!("<ssv:Enumeration value=\"{}\"/>", escape(item.as_str()))
+                ParameterValue::Enumeration { value: item }
             }
             _ => return Err(bad(format!("{name}.{variable}: a start value of the wrong type"))),
         };
-        let _ = writeln!(xml, "    <ssv:Parameter name=\"{}\">{element}</ssv:Parameter>", escape(variable.as_str()));
+        parameters.push(xml::Parameter { name: variable.clone(), value });
     }
-    xml += "  </ssv:Parameters>\n</ssv:ParameterSet>\n";
-    Ok(xml)
+    Ok(xml::ParameterSet::new(name, parameters))
 }
 
 fn enumeration_item(description: &ModelDescription, type_name: &str, value: i64) -> Option<String> {
     description.enumeration_type(type_name)?.items.iter().find(|i| i64::from(i.value) == value).map(|i| i.name.clone())
 }
 
-fn unit_xml(unit: &Unit) -> String {
-    let mut base = String::new();
-    if let Some(b) = &unit.base_unit {
-        let exponents = [("kg", b.kg), ("m", b.m), ("s", b.s), ("A", b.a), ("K", b.k), ("mol", b.mol), ("cd", b.cd), ("rad", b.rad)];
-        for (name, exponent) in exponents {
-            if let Some(e) = exponent.filter(|&e| e != 0) {
-                let _ = write!(base, " {name}=\"{e}\"");
-            }
-        }
-        if let Some(f) = b.factor {
-            let _ = write!(base, " factor=\"{f:?}\"");
-        }
-        if let Some(o) = b.offset {
-            let _ = write!(base, " offset=\"{o:?}\"");
-        }
-    }
-    format!("    <ssc:Unit name=\"{}\"><ssc:BaseUnit{base}/></ssc:Unit>\n", escape(unit.name.as_str()))
+fn ssp_unit(unit: &Unit) -> xml::Unit {
+    let nonzero = |e: Option<i32>| e.filter(|&e| e != 0);
+    let base_unit = unit.base_unit.as_ref().map_or_else(xml::BaseUnit::default, |b| xml::BaseUnit {
+        kg: nonzero(b.kg),
+        m: nonzero(b.m),
+        s: nonzero(b.s),
+        a: nonzero(b.a),
+        k: nonzero(b.k),
+        mol: nonzero(b.mol),
+        cd: nonzero(b.cd),
+        rad: nonzero(b.rad),
+        factor: b.factor,
+        offset: b.offset,
+    });
+    xml::Unit { name: unit.name.clone(), base_unit }
+}
+
+/// The connector of a variable in the component's SSD element, if it gets one: every
+/// output, the connected inputs, the parameters given start values; no Strings.
+fn connector(v: &ScalarVariable, connected: bool, has_start: bool) -> Option<xml::Connector> {
+    let kind = match v.causality() {
+        Causality::Output => "output",
+        Causality::Input if connected => "input",
+        Causality::Parameter if has_start => "parameter",
+        _ => return None,
+    };
+    let type_ = match &v.kind {
+        VariableKind::Real(r) => ConnectorType::Real { unit: r.unit.clone() },
+        VariableKind::Integer(_) => ConnectorType::Integer,
+        VariableKind::Boolean(_) => ConnectorType::Boolean,
+        VariableKind::Enumeration(e) => ConnectorType::Enumeration { name: e.declared_type.clone() },
+        VariableKind::String(_) => return None,
+    };
+    Some(xml::Connector { name: v.name.clone(), kind, type_ })
+}
+
+fn split_port(port: &str) -> Result<(String, String)> {
+    let (component, variable) = port.split_once('.').ok_or_else(|| bad(format!("`{port}` is not `component.variable`")))?;
+    Ok((component.to_string(), variable.to_string()))
 }
 
 /// Writes `out` (an .ssp): the system's components with their FMUs from `fmu_dir`, their
 /// connectors and connections, units, enumerations, the default experiment (stop time and
 /// communication step, also as the fixed-step masters of libcosim and OMSimulator read
-/// them) and a parameter set per component that has start values. (Long: one document
-/// written in the order of the SSD schema's elements, which reads best as one piece.)
+/// them) and a parameter set per component that has start values.
 pub fn write_ssp(name: &str, system: &SystemFile, fmu_dir: &Path, out: &Path, stop_time: f64, step: f64) -> Result<()> {
     let descriptions: Vec<ModelDescription> =
         system.components.iter().map(|c| read_model_description(&fmu_dir.join(&c.fmu))).collect::<std::result::Result<_, _>>()?;
     let connected = |component: &str, variable: &str| system.connections.iter().any(|k| k.to == format!("{component}.{variable}"));
-    let mut elements = String::new();
-    let mut units: BTreeMap<String, String> = BTreeMap::new();
-    let mut enumerations: BTreeMap<String, String> = BTreeMap::new();
+    let mut components = Vec::new();
+    let mut units: BTreeMap<String, xml::Unit> = BTreeMap::new();
+    let mut enumerations: BTreeMap<String, xml::Enumeration> = BTreeMap::new();
     let mut resources: Vec<(String, Vec<u8>)> = Vec::new();
     for (component, description) in system.components.iter().zip(&descriptions) {
         let file_name =
             component.fmu.file_name().and_then(|f| f.to_str()).ok_or_else(|| bad(format!("{}: no FMU file name", component.name)))?;
         let source = format!("resources/{file_name}");
-        let _ = writeln!(
-            elements,
-            "      <ssd:Component name=\"{}\" type=\"application/x-fmu-sharedlibrary\" source=\"{}\">\n        <ssd:Connectors>",
-            escape(component.name.as_str()),
-            escape(source.as_str())
-        );
+        let mut connectors = Vec::new();
         for v in &description.model_variables.variables {
-            let kind = match v.causality() {
-                Causality::Output => "output",
-                Causality::Input if connected(&component.name, &v.name) => "input",
-                Causality::Parameter if component.start.contains_key(&v.name) => "parameter",
-                _ => continue,
-            };
-            let type_xml = match &v.kind {
-                VariableKind::Real(r) => match &r.unit {
-                    Some(unit) => format!("<ssc:Real unit=\"{}\"/>", escape(unit.as_str())),
-                    None => "<ssc:Real/>".into(),
-                },
-                VariableKind::Integer(_) => "<ssc:Integer/>".into(),
-                VariableKind::Boolean(_) => "<ssc:Boolean/>".into(),
-                VariableKind::Enumeration(e) => format!("<ssc:Enumeration name=\"{}\"/>", escape(e.declared_type.as_str())),
-                VariableKind::String(_) => continue,
-            };
+            let Some(c) = connector(v, connected(&component.name, &v.name), component.start.contains_key(&v.name)) else { continue };
             if let VariableKind::Real(r) = &v.kind {
                 if let Some(unit) = r.unit.as_ref().and_then(|u| description.unit_definitions.as_ref()?.units.iter().find(|d| &d.name == u))
                 {
-                    units.entry(unit.name.clone()).or_insert_with(|| unit_xml(unit));
+                    units.entry(unit.name.clone()).or_insert_with(|| ssp_unit(unit));
                 }
             }
             if let VariableKind::Enumeration(e) = &v.kind {
-                if let Some(items) = description.enumeration_type(&e.declared_type) {
-                    let listed: String = items
-                        .items
-                        .iter()
-                        .map(|i| format!("<ssc:Item name=\"{}\" value=\"{}\"/>", escape(i.name.as_str()), i.value))
-                        .collect();
-                    enumerations.entry(e.declared_type.clone()).or_insert_with(|| {
-                        format!("    <ssc:Enumeration name=\"{}\">{listed}</ssc:Enumeration>\n", escape(e.declared_type.as_str()))
+                if let Some(declared) = description.enumeration_type(&e.declared_type) {
+                    enumerations.entry(e.declared_type.clone()).or_insert_with(|| xml::Enumeration {
+                        name: e.declared_type.clone(),
+                        items: declared.items.iter().map(|i| xml::Item { name: i.name.clone(), value: i64::from(i.value) }).collect(),
                     });
                 }
             }
-            let _ = writeln!(
-                elements,
-                "          <ssd:Connector name=\"{}\" kind=\"{kind}\">{type_xml}</ssd:Connector>",
-                escape(v.name.as_str())
-            );
+            connectors.push(c);
         }
-        elements += "        </ssd:Connectors>\n";
-        if !component.start.is_empty() {
+        let parameter_bindings = if component.start.is_empty() {
+            None
+        } else {
             let ssv = format!("resources/{}.ssv", component.name);
-            let _ = writeln!(
-                elements,
-                "        <ssd:ParameterBindings>\n          <ssd:ParameterBinding source=\"{}\"/>\n        </ssd:ParameterBindings>",
-                escape(ssv.as_str())
-            );
-            resources.push((ssv, parameter_set(&component.name, description, &component.start)?.into_bytes()));
-        }
-        elements += "      </ssd:Component>\n";
+            let set = parameter_set(&component.name, description, &component.start)?;
+            resources.push((ssv.clone(), xml::to_xml(&set).map_err(|e| bad(e.to_string()))?.into_bytes()));
+            Some(xml::ParameterBindings { binding: xml::ParameterBinding { source: ssv } })
+        };
+        components.push(xml::Component {
+            name: component.name.clone(),
+            mime_type: "application/x-fmu-sharedlibrary",
+            source: source.clone(),
+            connectors: xml::Connectors { connectors },
+            parameter_bindings,
+        });
         let bytes = std::fs::read(fmu_dir.join(&component.fmu)).map_err(|e| bad(format!("{}: {e}", component.fmu.display())))?;
         resources.push((source, bytes));
     }
-    let mut connections = String::new();
+    let mut connections = Vec::new();
     for k in &system.connections {
-        let (from_c, from_v) = k.from.split_once('.').ok_or_else(|| bad(format!("`{}` is not `component.variable`", k.from)))?;
-        let (to_c, to_v) = k.to.split_once('.').ok_or_else(|| bad(format!("`{}` is not `component.variable`", k.to)))?;
-        let _ = writeln!(
-            connections,
-            "      <ssd:Connection startElement=\"{}\" startConnector=\"{}\" endElement=\"{}\" endConnector=\"{}\"/>",
-            escape(from_c),
-            escape(from_v),
-            escape(to_c),
-            escape(to_v)
-        );
+        let ((start_element, start_connector), (end_element, end_connector)) = (split_port(&k.from)?, split_port(&k.to)?);
+        connections.push(xml::Connection { start_element, start_connector, end_element, end_connector });
     }
-    let mut ssd = format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssd:SystemStructureDescription {NAMESPACES} {TOOL_NAMESPACES} version=\"1.0\" name=\"{}\" generationTool=\"derating {}\">\n", escape(name), env!("CARGO_PKG_VERSION"));
     // The master's algorithm travels as a tool annotation: SSP itself names none. OMSimulator
     // needs its own annotation, and as the system's first.
-    let _ = writeln!(
-        ssd,
-        "  <ssd:System name=\"{}\">\n    <ssd:Elements>\n{elements}    </ssd:Elements>\n    <ssd:Connections>\n{connections}    </ssd:Connections>\n    <ssd:Annotations>\n      <ssc:Annotation type=\"org.openmodelica\"><oms:Annotations><oms:SimulationInformation><oms:FixedStepMaster description=\"oms-ma\" stepSize=\"{step:?}\"/></oms:SimulationInformation></oms:Annotations></ssc:Annotation>\n      <ssc:Annotation type=\"{ANNOTATION_TYPE}\"><derating:Master xmlns:derating=\"urn:derating\" algorithm=\"{}\"/></ssc:Annotation>\n    </ssd:Annotations>\n  </ssd:System>",
-        escape(name),
-        system.algorithm.name()
+    let oms_master = xml::OmsSimulationInformation {
+        fixed_step_master: Some(xml::OmsFixedStepMaster { description: "oms-ma", step_size: step }),
+        ..Default::default()
+    };
+    let system_annotations = vec![
+        xml::Annotation { type_: "org.openmodelica", content: AnnotationContent::Oms { simulation_information: oms_master } },
+        xml::Annotation {
+            type_: ANNOTATION_TYPE,
+            content: AnnotationContent::Master { namespace: "urn:derating", algorithm: system.algorithm.name() },
+        },
+    ];
+    let oms_results = xml::OmsSimulationInformation {
+        result_file: Some(format!("{name}_res.mat")),
+        logging_interval: Some("0"),
+        buffer_size: Some("10"),
+        fixed_step_master: None,
+    };
+    let experiment_annotations = vec![
+        xml::Annotation {
+            type_: "com.opensimulationplatform",
+            content: AnnotationContent::Osp { fixed_step: xml::OspFixedStep { base_step_size: step } },
+        },
+        xml::Annotation { type_: "org.openmodelica", content: AnnotationContent::Oms { simulation_information: oms_results } },
+    ];
+    let mut ssd = xml::SystemStructure::new(
+        name,
+        xml::System {
+            name: name.to_string(),
+            elements: xml::Elements { components },
+            connections: xml::Connections { connections },
+            annotations: xml::Annotations { annotations: system_annotations },
+        },
+        xml::DefaultExperiment { start_time: 0.0, stop_time, annotations: xml::Annotations { annotations: experiment_annotations } },
     );
-    if !enumerations.is_empty() {
-        let _ = writeln!(ssd, "  <ssd:Enumerations>\n{}  </ssd:Enumerations>", enumerations.into_values().collect::<String>());
-    }
-    if !units.is_empty() {
-        let _ = writeln!(ssd, "  <ssd:Units>\n{}  </ssd:Units>", units.into_values().collect::<String>());
-    }
-    let _ = writeln!(
-        ssd,
-        "  <ssd:DefaultExperiment startTime=\"0\" stopTime=\"{stop_time:?}\">\n    <ssd:Annotations>\n      <ssc:Annotation type=\"com.opensimulationplatform\"><osp:Algorithm><osp:FixedStepAlgorithm baseStepSize=\"{step:?}\"/></osp:Algorithm></ssc:Annotation>\n      <ssc:Annotation type=\"org.openmodelica\"><oms:Annotations><oms:SimulationInformation resultFile=\"{}_res.mat\" loggingInterval=\"0\" bufferSize=\"10\"/></oms:Annotations></ssc:Annotation>\n    </ssd:Annotations>\n  </ssd:DefaultExperiment>\n</ssd:SystemStructureDescription>",
-        escape(name)
-    );
+    ssd.enumerations = (!enumerations.is_empty()).then(|| xml::Enumerations { enumerations: enumerations.into_values().collect() });
+    ssd.units = (!units.is_empty()).then(|| xml::Units { units: units.into_values().collect() });
+    let ssd = xml::to_xml(&ssd).map_err(|e| bad(e.to_string()))?;
     let file = std::fs::File::create(out).map_err(|e| bad(format!("{}: {e}", out.display())))?;
     let mut zip = zip::ZipWriter::new(file);
     let options = zip::write::SimpleFileOptions::default();
