@@ -424,7 +424,7 @@ impl Instance {
         match model.do_step(&self.values, communication_point, h) {
             Ok(None) => {}
             Ok(Some(event)) => self.log(Status::Ok, "logEvents", &event),
-            Err(e) => return Err(Self::step_failed(communication_point, &e)),
+            Err(e) => return Err(Self::step_failed(communication_point, &e.to_string())),
         }
         self.time = communication_point + h;
         self.stale |= STATE_GROUP | FEEDTHROUGH_GROUP;
@@ -476,7 +476,7 @@ impl Instance {
                     .kind
                     .build(&self.registered.spec, &snapshot.values, self.resources.as_deref())
                     .map_err(|e| FmiError::usage(format!("cannot rebuild the model for the FMU state: {e}")))?;
-                model.set_state_json(state.clone()).map_err(FmiError::usage)?;
+                model.set_state_json(state.clone()).map_err(|e| FmiError::usage(e.to_string()))?;
                 Some(model)
             }
             (None, None) => None,
@@ -533,7 +533,7 @@ impl Instance {
             return Err(corrupt(&format!("it was taken in state {:?}, from which no simulation continues", body.state)));
         }
         if let Some(state) = &body.model_state {
-            self.kind.check_state(state).map_err(|e| corrupt(&e))?;
+            self.kind.check_state(state).map_err(|e| corrupt(&e.to_string()))?;
         }
         Ok(Snapshot {
             kind: self.kind,

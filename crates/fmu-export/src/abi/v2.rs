@@ -88,7 +88,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
         };
         let registered = match ModelKind::for_guid(&guid) {
             Ok(registered) => registered,
-            Err(why) => return fail(why),
+            Err(why) => return fail(why.to_string()),
         };
         // SAFETY: null or a NUL-terminated string.
         let resources = match unsafe { text(resource_location, "fmuResourceLocation") } {

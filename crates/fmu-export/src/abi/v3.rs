@@ -97,7 +97,7 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
         };
         let registered = match ModelKind::for_guid(&token) {
             Ok(registered) => registered,
-            Err(why) => return fail(why.replace("GUID", "instantiation token")),
+            Err(why) => return fail(why.to_string().replace("GUID", "instantiation token")),
         };
         // FMI 3.0 passes the resources folder as a native path (FMI 2.0: a file URI).
         // SAFETY: null or a NUL-terminated string.

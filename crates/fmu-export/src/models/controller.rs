@@ -6,7 +6,7 @@ use std::path::Path;
 use fmu_core::derating::{ControllerState, DeratingController, MeasuredLosses, Measurements, StepInputs, Strategy};
 use fmu_core::params::rad_s_to_rpm;
 
-use super::{declare_variables, FmuModel, Values};
+use super::{declare_variables, FmuModel, ModelError, Values};
 use crate::spec::{core_parameters, Conversion, Kind, ModelSpec, Variable};
 
 const K: Conversion = Conversion::CelsiusToKelvin;
@@ -48,12 +48,12 @@ pub struct DeratingControllerFmu {
     core: DeratingController,
 }
 
-fn strategy_from(value: f64) -> Result<Strategy, String> {
+fn strategy_from(value: f64) -> Result<Strategy, ModelError> {
     match value as i32 {
         1 => Ok(Strategy::Basic),
         2 => Ok(Strategy::Plp),
         3 => Ok(Strategy::None),
-        other => Err(format!("strategy {other} is not one of 1 (basic), 2 (plp), 3 (none)")),
+        other => Err(ModelError::Parameter(format!("strategy {other} is not one of 1 (basic), 2 (plp), 3 (none)"))),
     }
 }
 
@@ -91,7 +91,7 @@ impl FmuModel for DeratingControllerFmu {
         }
     }
 
-    fn build(spec: &ModelSpec, values: &Values, _resources: Option<&Path>) -> Result<Self, String> {
+    fn build(spec: &ModelSpec, values: &Values, _resources: Option<&Path>) -> Result<Self, ModelError> {
         let params = values.params(spec)?;
         // The Integer alternative, where a tool set it, overrides the enumeration.
         let code = values.get(V::StrategyCode);
@@ -120,7 +120,7 @@ impl FmuModel for DeratingControllerFmu {
         values.set(V::SafetyLimiting, if limits.safety_limiting() { 1.0 } else { 0.0 });
     }
 
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, ModelError> {
         let was_active = self.core.state.active_since_s.is_some();
         let losses = MeasuredLosses { end_winding_w: values.get(V::EndWindingLoss), rotor_w: values.get(V::RotorLoss) };
         self.core.record(&measurements(values), &StepInputs { torque_nm: values.get(V::MotorTorque), losses: Some(losses) }, h);
@@ -132,8 +132,8 @@ impl FmuModel for DeratingControllerFmu {
         self.core.state.clone()
     }
 
-    fn set_state(&mut self, state: ControllerState) -> Result<(), String> {
-        state.validate()?;
+    fn set_state(&mut self, state: ControllerState) -> Result<(), ModelError> {
+        state.validate().map_err(ModelError::State)?;
         self.core.state = state;
         Ok(())
     }

@@ -72,11 +72,15 @@ impl Values {
     /// The core's parameter tree: defaults overwritten by every parameter the FMU exposes.
     /// A value that is a bound of its range in the FMU's unit is that bound in the core's (the
     /// degC/K and rpm/rad/s round trip is not exact in f64: 1000 degC came back 1e-13 above).
-    pub fn params(&self, spec: &ModelSpec) -> Result<Params, String> {
-        let mut tree = serde_json::to_value(Params::default()).map_err(|e| e.to_string())?;
+    pub fn params(&self, spec: &ModelSpec) -> Result<Params, ModelError> {
+        let parameter = |e: &dyn std::fmt::Display| ModelError::Parameter(e.to_string());
+        let mut tree = serde_json::to_value(Params::default()).map_err(|e| parameter(&e))?;
         for (i, v) in spec.variables.iter().enumerate() {
             let Some((path, conversion)) = v.core_path else { continue };
-            let leaf = path.split('.').try_fold(&mut tree, |node, key| node.get_mut(key)).ok_or_else(|| format!("no parameter {path}"))?;
+            let leaf = path
+                .split('.')
+                .try_fold(&mut tree, |node, key| node.get_mut(key))
+                .ok_or_else(|| parameter(&format!("no parameter {path}")))?;
             let value = self.numbers[i];
             *leaf = match v.kind {
                 Kind::Boolean => serde_json::Value::Bool(value != 0.0),
@@ -84,8 +88,8 @@ impl Values {
                 _ => serde_json::Value::from(at_bound(path, conversion.to_core(value))),
             };
         }
-        let params: Params = serde_json::from_value(tree).map_err(|e| e.to_string())?;
-        params.validate().map_err(|e| e.to_string())?;
+        let params: Params = serde_json::from_value(tree).map_err(|e| parameter(&e))?;
+        params.validate().map_err(|e| parameter(&e))?;
         Ok(params)
     }
 }
@@ -105,31 +109,51 @@ pub enum OutputGroup {
     Feedthrough,
 }
 
+/// Why a model refused: what an FMU function logs before it returns fmi2Error.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// A parameter, or a combination of them, the model cannot be built with.
+    #[error("{0}")]
+    Parameter(String),
+    /// A resource the model reads (the Vehicle's track file) is missing or no track.
+    #[error("{0}")]
+    Resource(String),
+    /// A step the model refuses: too long, or one that would leave the model's range.
+    #[error("{0}")]
+    Step(String),
+    /// A state no run could have reached, or one of another model.
+    #[error("{0}")]
+    State(String),
+    /// The GUID names none of this binary's models.
+    #[error("{0}")]
+    UnknownModel(String),
+}
+
 /// What a model must provide; everything else (state machine, get/set, FMU state,
 /// logging, the XML) is shared.
 pub trait FmuModel: Sized + Clone + Send + 'static {
     type State: Serialize + DeserializeOwned + Clone;
     fn spec() -> ModelSpec;
-    fn build(spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Self, String>;
+    fn build(spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Self, ModelError>;
     /// Outputs that depend on the state only (declared with no input dependencies).
     fn state_outputs(&self, values: &mut Values);
     /// Outputs with direct feedthrough: from the inputs and the state at this instant.
     fn feedthrough_outputs(&self, values: &mut Values);
     /// Advances from `time` by `h`; returns a message for the logEvents category if
     /// something worth telling happened (at most one thing does in one step).
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String>;
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, ModelError>;
     fn state(&self) -> Self::State;
     /// Restores a state; one that no run could have reached (a deserialized state is only
     /// checked for its shape by serde) is refused and changes nothing.
-    fn set_state(&mut self, state: Self::State) -> Result<(), String>;
+    fn set_state(&mut self, state: Self::State) -> Result<(), ModelError>;
 }
 
 /// The object-safe face of a model inside an instance.
 pub trait DynModel: Send {
     fn outputs(&self, values: &mut Values, group: OutputGroup);
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String>;
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, ModelError>;
     fn state_json(&self) -> serde_json::Value;
-    fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), String>;
+    fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), ModelError>;
     fn clone_box(&self) -> Box<dyn DynModel>;
 }
 
@@ -140,14 +164,14 @@ impl<M: FmuModel> DynModel for M {
             OutputGroup::Feedthrough => self.feedthrough_outputs(values),
         }
     }
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, ModelError> {
         FmuModel::do_step(self, values, time, h)
     }
     fn state_json(&self) -> serde_json::Value {
         serde_json::to_value(self.state()).expect("model state serialises")
     }
-    fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), String> {
-        let state: M::State = serde_json::from_value(state).map_err(|e| format!("model state does not fit: {e}"))?;
+    fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), ModelError> {
+        let state: M::State = serde_json::from_value(state).map_err(|e| ModelError::State(format!("model state does not fit: {e}")))?;
         self.set_state(state)
     }
     fn clone_box(&self) -> Box<dyn DynModel> {
@@ -249,7 +273,7 @@ impl ModelKind {
     }
 
     /// The declaration of the model whose GUID this is, or why there is none.
-    pub fn for_guid(guid: &str) -> Result<Registered, String> {
+    pub fn for_guid(guid: &str) -> Result<Registered, ModelError> {
         let mut known = Vec::new();
         for kind in Self::ALL {
             let registered = kind.registered();
@@ -258,13 +282,13 @@ impl ModelKind {
             }
             known.push(format!("{} {}", registered.spec.identifier, registered.guid));
         }
-        Err(format!("GUID {guid} matches none of this binary's models ({})", known.join(", ")))
+        Err(ModelError::UnknownModel(format!("GUID {guid} matches none of this binary's models ({})", known.join(", "))))
     }
 
     /// Whether a serialized model state parses into this model's state type.
-    pub fn check_state(self, state: &serde_json::Value) -> Result<(), String> {
-        fn parses<M: FmuModel>(state: &serde_json::Value) -> Result<(), String> {
-            M::State::deserialize(state).map(|_| ()).map_err(|e| format!("model state does not fit: {e}"))
+    pub fn check_state(self, state: &serde_json::Value) -> Result<(), ModelError> {
+        fn parses<M: FmuModel>(state: &serde_json::Value) -> Result<(), ModelError> {
+            M::State::deserialize(state).map(|_| ()).map_err(|e| ModelError::State(format!("model state does not fit: {e}")))
         }
         match self {
             ModelKind::MotorThermal => parses::<MotorThermalFmu>(state),
@@ -273,7 +297,7 @@ impl ModelKind {
         }
     }
 
-    pub fn build(self, spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Box<dyn DynModel>, String> {
+    pub fn build(self, spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Box<dyn DynModel>, ModelError> {
         Ok(match self {
             ModelKind::MotorThermal => Box::new(MotorThermalFmu::build(spec, values, resources)?),
             ModelKind::DeratingController => Box::new(DeratingControllerFmu::build(spec, values, resources)?),
@@ -285,6 +309,22 @@ impl ModelKind {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A refusal says what kind of thing was wrong: a parameter, a resource, the GUID.
+    #[test]
+    fn refusals_are_typed_by_what_was_wrong() {
+        let registered = ModelKind::Vehicle.registered();
+        let spec = &registered.spec;
+        let mut values = Values::start(spec);
+        let track = spec.variables.iter().position(|v| v.name == "track_file").unwrap();
+        values.strings[track] = "circuit.json".into();
+        assert!(matches!(ModelKind::Vehicle.build(spec, &values, None), Err(ModelError::Resource(_))));
+        let mut values = Values::start(spec);
+        let mass = spec.variables.iter().position(|v| v.name == "vehicle.mass").unwrap();
+        values.numbers[mass] = -1.0;
+        assert!(matches!(ModelKind::Vehicle.build(spec, &values, None), Err(ModelError::Parameter(_))));
+        assert!(matches!(ModelKind::for_guid("{not-ours}"), Err(ModelError::UnknownModel(_))));
+    }
 
     /// A parameter at a bound of its declared range (in the FMU's unit) is in range for the
     /// core too (issue 20: `basic.end` at 1273.15 K came back as 1000.0000000000001 degC and
@@ -301,7 +341,10 @@ mod tests {
                     if let Err(e) = values.params(spec) {
                         // Bounds that break a rule between parameters (an end below its start)
                         // are refused for that rule, never for the bound itself.
-                        assert!(!e.contains(&format!("`{path}` must lie in")), "{path} at {bound}: {e}");
+                        assert!(
+                            matches!(e, ModelError::Parameter(_)) && !e.to_string().contains(&format!("`{path}` must lie in")),
+                            "{path} at {bound}: {e}"
+                        );
                     }
                 }
             }

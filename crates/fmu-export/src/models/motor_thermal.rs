@@ -9,7 +9,7 @@ use fmu_core::motor::NodeLosses;
 use fmu_core::sensor::SensorState;
 use fmu_core::thermal::{MotorThermal, NodeTemps};
 
-use super::{declare_variables, FmuModel, Values};
+use super::{declare_variables, FmuModel, ModelError, Values};
 use crate::spec::{core_parameters, Conversion, ModelSpec, Variable};
 
 const K: Conversion = Conversion::CelsiusToKelvin;
@@ -78,7 +78,7 @@ impl FmuModel for MotorThermalFmu {
         }
     }
 
-    fn build(spec: &ModelSpec, values: &Values, _resources: Option<&Path>) -> Result<Self, String> {
+    fn build(spec: &ModelSpec, values: &Values, _resources: Option<&Path>) -> Result<Self, ModelError> {
         Ok(Self { core: MotorThermal::new(&values.params(spec)?), last_losses: Cell::new(None) })
     }
 
@@ -102,7 +102,7 @@ impl FmuModel for MotorThermalFmu {
         values.set(V::ElectricalPower, self.core.motor.electrical_power(torque, speed_rpm, &losses));
     }
 
-    fn do_step(&mut self, values: &Values, _time: f64, h: f64) -> Result<Option<String>, String> {
+    fn do_step(&mut self, values: &Values, _time: f64, h: f64) -> Result<Option<String>, ModelError> {
         let speed_rpm = rad_s_to_rpm(values.get(V::MotorSpeed));
         let losses = self.losses(values.get(V::MotorTorque), speed_rpm);
         let mut next = self.core.clone();
@@ -112,7 +112,9 @@ impl FmuModel for MotorThermalFmu {
         let temps = next.temps;
         let all = [temps.end_winding_c, temps.stator_c, temps.rotor_c, next.sensor.reading_c()];
         if !all.iter().all(|t| t.is_finite() && t.abs() < MAX_TEMPERATURE_C) {
-            return Err(format!("the node temperatures would leave the model's range (|T| < {MAX_TEMPERATURE_C} degC): {all:?}"));
+            return Err(ModelError::Step(format!(
+                "the node temperatures would leave the model's range (|T| < {MAX_TEMPERATURE_C} degC): {all:?}"
+            )));
         }
         self.core = next;
         self.last_losses.set(None);
@@ -123,11 +125,11 @@ impl FmuModel for MotorThermalFmu {
         MotorState { temps: self.core.temps, sensor: self.core.sensor.state }
     }
 
-    fn set_state(&mut self, state: MotorState) -> Result<(), String> {
+    fn set_state(&mut self, state: MotorState) -> Result<(), ModelError> {
         let t = state.temps;
         let all = [t.end_winding_c, t.stator_c, t.rotor_c, state.sensor.lagged_c, state.sensor.noise_k];
         if !all.iter().all(|t| t.is_finite() && t.abs() < MAX_TEMPERATURE_C) {
-            return Err(format!("node or sensor temperatures {all:?} are outside the model's range"));
+            return Err(ModelError::State(format!("node or sensor temperatures {all:?} are outside the model's range")));
         }
         self.core.temps = state.temps;
         self.core.sensor.state = state.sensor;

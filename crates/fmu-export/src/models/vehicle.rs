@@ -9,7 +9,7 @@ use fmu_core::track::Track;
 use fmu_core::vehicle::{StepPlan, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
-use super::{declare_variables, FmuModel, Values};
+use super::{declare_variables, FmuModel, ModelError, Values};
 use crate::spec::{core_parameters, Kind, ModelSpec, Variable};
 
 const LIMITS: &[&str] = &["allowed_torque_positive", "allowed_torque_negative"];
@@ -47,7 +47,7 @@ pub struct VehicleFmu {
 /// The largest track file the FMU reads \[bytes\].
 const MAX_TRACK_FILE_BYTES: u64 = 64 << 20;
 
-fn load_track(file: &str, resources: Option<&Path>) -> Result<Track, String> {
+fn load_track(file: &str, resources: Option<&Path>) -> Result<Track, ModelError> {
     if file.is_empty() {
         return Ok(Track::default_circuit());
     }
@@ -55,16 +55,22 @@ fn load_track(file: &str, resources: Option<&Path>) -> Result<Track, String> {
     let path = if path.is_absolute() {
         path
     } else {
-        resources.ok_or_else(|| format!("track_file `{file}` is relative but the FMU got no resource location"))?.join(path)
+        resources
+            .ok_or_else(|| ModelError::Resource(format!("track_file `{file}` is relative but the FMU got no resource location")))?
+            .join(path)
     };
     // A regular file of at most 64 MiB (as the importer's text files): a device or a FIFO
     // would fill the memory or block the importer's thread for ever.
-    let meta = std::fs::metadata(&path).map_err(|e| format!("track_file {}: {e}", path.display()))?;
+    let unreadable = |e: &dyn std::fmt::Display| ModelError::Resource(format!("track_file {}: {e}", path.display()));
+    let meta = std::fs::metadata(&path).map_err(|e| unreadable(&e))?;
     if !meta.is_file() || meta.len() > MAX_TRACK_FILE_BYTES {
-        return Err(format!("track_file {}: not a regular file of at most {MAX_TRACK_FILE_BYTES} bytes", path.display()));
+        return Err(ModelError::Resource(format!(
+            "track_file {}: not a regular file of at most {MAX_TRACK_FILE_BYTES} bytes",
+            path.display()
+        )));
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("track_file {}: {e}", path.display()))?;
-    Track::from_file_text(&path.to_string_lossy(), &text).map_err(|e| format!("track_file {}: {e}", path.display()))
+    let text = std::fs::read_to_string(&path).map_err(|e| unreadable(&e))?;
+    Track::from_file_text(&path.to_string_lossy(), &text).map_err(|e| unreadable(&e))
 }
 
 impl VehicleFmu {
@@ -98,7 +104,7 @@ impl FmuModel for VehicleFmu {
         }
     }
 
-    fn build(spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Self, String> {
+    fn build(spec: &ModelSpec, values: &Values, resources: Option<&Path>) -> Result<Self, ModelError> {
         let params = values.params(spec)?;
         let track = load_track(values.string(V::TrackFile), resources)?;
         let vehicle = Vehicle::new(&params, &track);
@@ -119,7 +125,7 @@ impl FmuModel for VehicleFmu {
         values.set(V::LastLapTime, self.laps.last_lap_time(0.0));
     }
 
-    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, String> {
+    fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, ModelError> {
         let planned_before = std::mem::replace(&mut self.planned_step, h);
         let plan = self.plan(values);
         let start = self.vehicle.state().distance;
@@ -127,7 +133,10 @@ impl FmuModel for VehicleFmu {
         if lines > fmu_core::metrics::MAX_LAPS_PER_STEP as f64 {
             // Refused, and nothing changed (the standard's state stays as it was).
             self.planned_step = planned_before;
-            return Err(format!("a step of {h:e} s would drive {lines:e} laps, more than {} a step", fmu_core::metrics::MAX_LAPS_PER_STEP));
+            return Err(ModelError::Step(format!(
+                "a step of {h:e} s would drive {lines:e} laps, more than {} a step",
+                fmu_core::metrics::MAX_LAPS_PER_STEP
+            )));
         }
         self.vehicle.apply(&plan);
         self.last_plan.set(None);
@@ -142,13 +151,13 @@ impl FmuModel for VehicleFmu {
         VehicleFmuState { vehicle: self.vehicle.state(), laps: self.laps.clone(), planned_step: self.planned_step }
     }
 
-    fn set_state(&mut self, state: VehicleFmuState) -> Result<(), String> {
+    fn set_state(&mut self, state: VehicleFmuState) -> Result<(), ModelError> {
         let v = &state.vehicle;
         if !(v.distance.is_finite() && v.distance >= 0.0 && v.speed.is_finite() && v.speed >= 0.0 && state.planned_step > 0.0) {
-            return Err(format!(
+            return Err(ModelError::State(format!(
                 "vehicle state (distance {} m, speed {} m/s, planned step {} s) is impossible",
                 v.distance, v.speed, state.planned_step
-            ));
+            )));
         }
         self.vehicle.set_state(state.vehicle);
         self.laps = state.laps;
