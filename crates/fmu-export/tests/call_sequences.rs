@@ -8,9 +8,11 @@
 //! the standard's transitions. After an allowed call fails, a probe (an empty fmi2SetReal,
 //! which the Error state forbids) tells whether the instance went to the Error state; there
 //! the sequence goes on or resets, and the table's refusals are checked in the Error state as
-//! in any other. The generator is a plain xorshift, seeded, so a failure names its sequence
-//! and can be replayed.
+//! in any other. Each sequence reads its choices from a tape of words that proptest draws
+//! from a fixed seed (`common/rng.rs`): a failure is shrunk to the smallest tape that still
+//! fails and printed.
 
+use std::cell::Cell;
 use std::ffi::{c_char, c_int, CString};
 use std::ptr::{null, null_mut};
 
@@ -18,25 +20,33 @@ use fmu_export::abi::*;
 use fmu_export::fsm::{Function, Rule, State};
 use fmu_export::models::{ModelKind, Registered, Settable, TypeCode};
 
-const SEQUENCES: u64 = 10_000;
+const SEQUENCES: u32 = 10_000;
 const CALLS_PER_SEQUENCE: usize = 24;
+/// Words of a tape: enough for most sequences' calls (each reads a handful), fewer after
+/// shrinking.
+const WORDS: std::ops::RangeInclusive<usize> = 200..=600;
 const OK: c_int = 0;
 const ERROR: c_int = 3;
 
 #[path = "common/rng.rs"]
 mod rng;
-use rng::Rng;
+use rng::{for_each_tape, Rng};
 
 /// One call of the sequence, whether it is valid by construction (so an allowed one must
 /// return OK), and its status.
-fn call(rng: &mut Rng, c: Component, registered: &Registered, time: &mut f64) -> (Function, bool, c_int) {
+///
+/// Once a parameter was set (`parameters_set`, kept by the sequence and set here), a
+/// GetReal is no longer valid by construction: parameters each in range may not build a
+/// model together (an end below its start), and a Get that needs the model then fails.
+fn call(rng: &mut Rng, c: Component, registered: &Registered, time: &mut f64, parameters_set: &mut bool) -> (Function, bool, c_int) {
     let n_vars = registered.spec.variables.len() as u32;
     let vr = if rng.below(5) == 0 { 10_000 + rng.below(10) as u32 } else { rng.below(n_vars as u64) as u32 };
     let slot = registered.slots.get(vr as usize);
     let mut real = [rng.wild()];
     let mut int = [rng.below(7) as c_int - 2];
     let null_buffer = rng.below(10) == 0;
-    let known_real = !null_buffer && slot.is_some_and(|s| s.type_code == TypeCode::Real);
+    let known_real = !null_buffer && !*parameters_set && slot.is_some_and(|s| s.type_code == TypeCode::Real);
+    let is_parameter = slot.is_some_and(|s| s.settable == Settable::Parameter);
     let input = slot.filter(|s| s.type_code == TypeCode::Real && s.settable == Settable::Input);
     let input_in_range = !null_buffer && input.is_some_and(|s| real[0].is_finite() && real[0] >= s.min && real[0] <= s.max);
     // SAFETY: `c` is a live component of the sequence; every pointer is a live local buffer of
@@ -59,9 +69,17 @@ fn call(rng: &mut Rng, c: Component, registered: &Registered, time: &mut f64) ->
             6 => return (Function::Terminate, true, fmi2Terminate(c)),
             7 => return (Function::Reset, true, fmi2Reset(c)),
             8 | 9 => return (Function::GetReal, known_real, fmi2GetReal(c, &vr, 1, real_ptr)),
-            10 | 11 => return (Function::SetReal, input_in_range, fmi2SetReal(c, &vr, 1, real_ptr)),
+            10 | 11 => {
+                let status = fmi2SetReal(c, &vr, 1, real_ptr);
+                *parameters_set |= status == OK && is_parameter;
+                return (Function::SetReal, input_in_range, status);
+            }
             12 => (Function::GetInteger, fmi2GetInteger(c, &vr, 1, int_ptr)),
-            13 => (Function::SetInteger, fmi2SetInteger(c, &vr, 1, int_ptr)),
+            13 => {
+                let status = fmi2SetInteger(c, &vr, 1, int_ptr);
+                *parameters_set |= status == OK && is_parameter;
+                (Function::SetInteger, status)
+            }
             14 => {
                 let mut b: [FmiBoolean; 1] = [0];
                 (Function::GetBoolean, fmi2GetBoolean(c, &vr, 1, b.as_mut_ptr()))
@@ -138,10 +156,9 @@ fn next_state(state: State, function: Function, status: c_int) -> State {
 
 #[test]
 fn ten_thousand_random_call_sequences_keep_the_state_table() {
-    let (mut oks, mut refused, mut error_states) = (0usize, 0usize, 0usize);
+    let (oks, refused, error_states, calls) = (Cell::new(0usize), Cell::new(0usize), Cell::new(0usize), Cell::new(0usize));
     let declared = ModelKind::ALL.map(ModelKind::registered);
-    for sequence in 0..SEQUENCES {
-        let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (sequence + 1).wrapping_mul(0x2545_F491_4F6C_DD1D));
+    for_each_tape(SEQUENCES, WORDS, |rng| {
         // the controller's table takes milliseconds to make: one sequence in twenty
         let kind = match rng.below(20) {
             0 => ModelKind::DeratingController,
@@ -161,45 +178,52 @@ fn ten_thousand_random_call_sequences_keep_the_state_table() {
         };
         // SAFETY: valid NUL-terminated strings and callbacks that outlive the instance.
         let c = unsafe { fmi2Instantiate(name.as_ptr(), 1, guid.as_ptr(), resources.as_ptr(), &callbacks, 0, 0) };
-        assert!(!c.is_null(), "sequence {sequence}: instantiation failed");
+        assert!(!c.is_null(), "instantiation failed");
         let mut state = State::Instantiated;
         let mut time = 0.0;
+        let mut parameters_set = false;
         for step in 0..CALLS_PER_SEQUENCE {
-            let (function, valid, status) = call(&mut rng, c, registered, &mut time);
-            let at = format!("sequence {sequence}, call {step}: {} in {state:?} returned {status}", function.name());
+            if rng.exhausted() {
+                break;
+            }
+            calls.set(calls.get() + 1);
+            let (function, valid, status) = call(rng, c, registered, &mut time, &mut parameters_set);
+            let at = format!("call {step}: {} in {state:?} returned {status}", function.name());
             assert!((0..=3).contains(&status), "{at}: never fmi2Fatal or fmi2Pending");
             if !standard_allows(function, state) {
                 assert_eq!(status, ERROR, "{at}: the table forbids it");
-                refused += 1;
+                refused.set(refused.get() + 1);
                 continue;
             }
             if valid {
                 assert_eq!(status, OK, "{at}: a valid call");
             }
             if status <= 1 {
-                oks += 1;
+                oks.set(oks.get() + 1);
                 state = next_state(state, function, status);
                 if function == Function::Reset {
                     time = 0.0;
+                    parameters_set = false;
                 }
                 continue;
             }
             if status == ERROR && !matches!(state, State::Error | State::Terminated) && in_error_state(c) {
                 // The model failed (a step, or building it from the parameters).
-                error_states += 1;
+                error_states.set(error_states.get() + 1);
                 state = State::Error;
                 if rng.below(2) == 0 {
                     // SAFETY: a live component.
                     assert_eq!(unsafe { fmi2Reset(c) }, OK, "{at}: reset from the Error state");
                     state = State::Instantiated;
                     time = 0.0;
+                    parameters_set = false;
                 }
             }
         }
         // SAFETY: freed once, at the end of its sequence.
         unsafe { fmi2FreeInstance(c) };
-    }
-    let calls = SEQUENCES as usize * CALLS_PER_SEQUENCE;
+    });
+    let (oks, refused, error_states, calls) = (oks.get(), refused.get(), error_states.get(), calls.get());
     eprintln!("{calls} calls: {oks} OK, {refused} refused by the table, {error_states} Error states entered");
     // The sequences reach what they check: many allowed calls succeed, many are refused by
     // the table, and the Error state is entered.

@@ -10,21 +10,27 @@
 //! - after an allowed call fails, a probe (fmi3GetFMUState, which only the Error state
 //!   forbids) tells whether the instance went to the Error state; there, the table's
 //!   forbidden calls must be refused, and fmi3Reset must bring it back.
+//!
+//! The choices come from proptest tapes (`common/rng.rs`): a failure is shrunk and printed.
 
+use std::cell::Cell;
 use std::ffi::{c_char, CString};
 use std::ptr::{null, null_mut};
 
 use fmu_export::abi::v3::*;
 use fmu_export::models::{ModelKind, Registered, Settable, TypeCode};
 
-const SEQUENCES: u64 = 5_000;
+const SEQUENCES: u32 = 5_000;
 const CALLS_PER_SEQUENCE: usize = 24;
+/// Words of a tape: enough for most sequences' calls (each reads a handful), fewer after
+/// shrinking.
+const WORDS: std::ops::RangeInclusive<usize> = 200..=600;
 const OK: i32 = 0;
 const ERROR: i32 = 3;
 
 #[path = "common/rng.rs"]
 mod rng;
-use rng::Rng;
+use rng::{for_each_tape, Rng};
 
 /// The states a sequence can reach (no configuration, event or clock states: entering them
 /// is refused).
@@ -80,7 +86,11 @@ struct Outcome {
     status: i32,
 }
 
-fn one_call(rng: &mut Rng, c: Instance, registered: &Registered, time: &mut f64) -> Outcome {
+/// One call; with `parameters_set` (a parameter was set since instantiation or reset), a Get
+/// is no longer valid by construction: a combination of parameters that are each in range
+/// may not build a model (an end below its start), and the Get that needs the model then
+/// returns fmi3Error (proptest found such a sequence). Returns whether it set a parameter.
+fn one_call(rng: &mut Rng, c: Instance, registered: &Registered, time: &mut f64, parameters_set: bool) -> (Outcome, bool) {
     let n_vars = registered.spec.variables.len() as u32;
     let time_vr = registered.spec.time_value_reference();
     let vr = match rng.below(8) {
@@ -89,13 +99,14 @@ fn one_call(rng: &mut Rng, c: Instance, registered: &Registered, time: &mut f64)
         _ => rng.below(n_vars as u64) as u32,
     };
     let slot = registered.slots.get(vr as usize);
+    let is_parameter = slot.is_some_and(|s| s.settable == Settable::Parameter);
     let is_real = vr == time_vr || slot.is_some_and(|s| s.type_code == TypeCode::Real);
     let null_buffer = rng.below(10) == 0;
     let mut real = [rng.wild()];
     let real_ptr = if null_buffer { null_mut() } else { real.as_mut_ptr() };
     // SAFETY: `c` is a live instance of the sequence; every pointer is a live local buffer of
     // the length passed, or null on purpose (the FMU must refuse it).
-    unsafe {
+    let mut outcome = unsafe {
         match rng.below(22) {
             0 => {
                 let status = fmi3EnterInitializationMode(c, 0, 0.0, 0.0, rng.below(2) as u8, rng.wild().abs());
@@ -197,7 +208,10 @@ fn one_call(rng: &mut Rng, c: Instance, registered: &Registered, time: &mut f64)
                 }
             },
         }
-    }
+    };
+    outcome.valid &= !(outcome.call == Call::Get && parameters_set);
+    let sets_parameter = outcome.call == Call::Set && outcome.status == OK && is_parameter;
+    (outcome, sets_parameter)
 }
 
 /// The state after an allowed call that returned OK, by the standard.
@@ -227,9 +241,8 @@ fn in_error_state(c: Instance) -> bool {
 #[test]
 fn five_thousand_random_fmi3_call_sequences_keep_the_state_table() {
     let declared = ModelKind::ALL.map(ModelKind::registered);
-    let (mut oks, mut refused, mut error_states) = (0usize, 0usize, 0usize);
-    for sequence in 0..SEQUENCES {
-        let mut rng = Rng(0x2545_F491_4F6C_DD1D ^ (sequence + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let (oks, refused, error_states, calls) = (Cell::new(0usize), Cell::new(0usize), Cell::new(0usize), Cell::new(0usize));
+    for_each_tape(SEQUENCES, WORDS, |rng| {
         // the controller's table takes milliseconds to make: one sequence in twenty
         let kind = match rng.below(20) {
             0 => ModelKind::DeratingController,
@@ -244,32 +257,39 @@ fn five_thousand_random_fmi3_call_sequences_keep_the_state_table() {
         let c = unsafe {
             fmi3InstantiateCoSimulation(name.as_ptr(), token.as_ptr(), resources.as_ptr(), 0, 0, 0, 0, null(), 0, null_mut(), None, None)
         };
-        assert!(!c.is_null(), "sequence {sequence}: instantiation failed");
+        assert!(!c.is_null(), "instantiation failed");
         let mut state = S::Instantiated;
         let mut time = 0.0;
+        let mut parameters_set = false;
         for step in 0..CALLS_PER_SEQUENCE {
-            let outcome = one_call(&mut rng, c, registered, &mut time);
-            let at = format!("sequence {sequence}, call {step}: {:?} in {state:?} returned {}", outcome.call, outcome.status);
+            if rng.exhausted() {
+                break;
+            }
+            calls.set(calls.get() + 1);
+            let (outcome, sets_parameter) = one_call(rng, c, registered, &mut time, parameters_set);
+            parameters_set |= sets_parameter;
+            let at = format!("call {step}: {:?} in {state:?} returned {}", outcome.call, outcome.status);
             assert!((0..=3).contains(&outcome.status), "{at}: never fmi3Fatal");
             if !standard_allows(outcome.call, state) {
                 assert_eq!(outcome.status, ERROR, "{at}: the table forbids it");
-                refused += 1;
+                refused.set(refused.get() + 1);
                 continue;
             }
             if outcome.valid {
                 assert_eq!(outcome.status, OK, "{at}: a valid call");
             }
             if outcome.status == OK {
-                oks += 1;
+                oks.set(oks.get() + 1);
                 state = next_state(state, outcome.call);
                 if outcome.call == Call::Reset {
                     time = 0.0;
+                    parameters_set = false;
                 }
                 continue;
             }
             if state != S::Error && in_error_state(c) {
                 // The model failed (a step, or building it from the parameters): the Error state.
-                error_states += 1;
+                error_states.set(error_states.get() + 1);
                 state = S::Error;
                 // SAFETY: a live instance, a local buffer.
                 unsafe {
@@ -283,13 +303,14 @@ fn five_thousand_random_fmi3_call_sequences_keep_the_state_table() {
                     assert_eq!(unsafe { fmi3Reset(c) }, OK, "{at}: reset from the Error state");
                     state = S::Instantiated;
                     time = 0.0;
+                    parameters_set = false;
                 }
             }
         }
         // SAFETY: freed once, at the end of its sequence.
         unsafe { fmi3FreeInstance(c) };
-    }
-    let calls = SEQUENCES as usize * CALLS_PER_SEQUENCE;
+    });
+    let (oks, refused, error_states, calls) = (oks.get(), refused.get(), error_states.get(), calls.get());
     eprintln!("{calls} calls: {oks} OK, {refused} refused by the table, {error_states} Error states entered");
     // The sequences reach what they are to check: many allowed calls succeed, many are
     // refused by the table, and the Error state is entered (and left) more than a few times.
