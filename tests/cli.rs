@@ -316,3 +316,30 @@ fn a_study_above_the_case_limit_is_refused_with_its_size() {
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("24000 cases (about") && stderr.contains("--max-cases 10000"), "{stderr}");
 }
+
+/// `export` writes the lap system of the FMI 3.0 FMUs too (`fmi3/LapSystem.ssp`): run-system
+/// runs it to the same figures as the FMI 2.0 one.
+#[test]
+fn the_fmi3_lap_system_runs_as_the_fmi2_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = dir.path().join("fmus");
+    assert!(derating().args(["export", "--out"]).arg(&fmus).output().unwrap().status.success());
+    let run = |system: std::path::PathBuf| {
+        let output = derating()
+            .arg("run-system")
+            .arg(&system)
+            .args(["--stop-time", "60", "--step", "0.01", "--record", "vehicle.distance,motor.end_winding_temperature"])
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}: {}", system.display(), String::from_utf8_lossy(&output.stderr));
+        let text = String::from_utf8(output.stdout).unwrap();
+        let last = text.lines().last().unwrap().to_string();
+        last.split(',').map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>()
+    };
+    let (v2, v3) = (run(fmus.join("LapSystem.ssp")), run(fmus.join("fmi3").join("LapSystem.ssp")));
+    assert_eq!(v2.len(), 3);
+    assert!(v2[1] > 1000.0, "the car drove: {v2:?}");
+    for (a, b) in v2.iter().zip(&v3) {
+        assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "FMI 2.0 {v2:?} against FMI 3.0 {v3:?}");
+    }
+}

@@ -116,9 +116,11 @@ pub fn run_fmu_command(session: &Session, args: RunFmuArgs) -> Result<()> {
 
 pub fn export_command(out: &Path, fmi: FmiChoice, binary: Option<&Path>) -> Result<()> {
     if fmi != FmiChoice::V2 {
-        for path in export_fmus_of(&out.join("fmi3"), FmiVersion::V3, binary)? {
+        let fmi3 = out.join("fmi3");
+        for path in export_fmus_of(&fmi3, FmiVersion::V3, binary)? {
             say!("{}", path.display())?;
         }
+        write_lap_system(&fmi3)?;
     }
     if fmi == FmiChoice::V3 {
         return Ok(());
@@ -126,9 +128,13 @@ pub fn export_command(out: &Path, fmi: FmiChoice, binary: Option<&Path>) -> Resu
     for path in export_fmus(out, binary)? {
         say!("{}", path.display())?;
     }
-    // The lap system as one SSP file, the FMUs just written inside it.
-    let ssp = out.join("LapSystem.ssp");
+    write_lap_system(out)
+}
+
+/// The lap system as one SSP file beside the FMUs just written, with them inside it.
+fn write_lap_system(dir: &Path) -> Result<()> {
+    let ssp = dir.join("LapSystem.ssp");
     let step = fmu_core::Params::default().sim.dt;
-    derating::ssp::write_ssp("LapSystem", &SystemFile::parse(LAP_SYSTEM_TOML)?, out, &ssp, LAP_SYSTEM_STOP_TIME_S, step)?;
+    derating::ssp::write_ssp("LapSystem", &SystemFile::parse(LAP_SYSTEM_TOML)?, dir, &ssp, LAP_SYSTEM_STOP_TIME_S, step)?;
     say!("{}", ssp.display())
 }
