@@ -1,6 +1,7 @@
 //! The importer and master seen from outside: a hand-written C FMU compiled here, hostile
 //! archives, the three algorithms, algebraic loops, and the lap study through the
-//! project's FMUs against the in-process run.
+//! project's FMUs against the in-process run. (Over 600 lines: one test per behaviour, on the
+//! fixture helpers at the top they share.)
 
 use derating::master::StartValue;
 use std::path::Path;

@@ -8,6 +8,9 @@
 //! fmi3EnterInitializationMode, and fmi3DoStep's terminateSimulation and earlyReturn are
 //! reported as FMI 2.0's Discard is (a step not completed; `terminated` and
 //! `last_successful_time` then answer from what the step returned).
+//!
+//! (Over 600 lines: one small method per call of the standard, each choosing its FMI 2.0 or
+//! 3.0 function in place; split by version, every method and its checks would be written twice.)
 
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::io::Write;

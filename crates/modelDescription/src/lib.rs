@@ -3,6 +3,8 @@
 //! importer reads it: one schema, so a round trip is a test.
 //!
 //! Attributes are the fields renamed with a leading `@`; child elements keep their FMI names.
+//! (Over 600 lines: the schema's types one after another as the XSD has them, their checks
+//! and the round-trip tests; one schema reads best in one place.)
 
 use serde::{Deserialize, Serialize};
 
