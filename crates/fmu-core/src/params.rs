@@ -6,15 +6,13 @@
 //! user file (TOML or JSON) overrides any subset of the defaults. Units are SI unless a
 //! field name says otherwise (`_rpm`, `_c` for degC, `_kmh`).
 
-use std::sync::LazyLock;
-
 use serde::{Deserialize, Serialize};
 
 /// Unit and meaning of every leaf of [`Params`], by its dotted path: what a user interface
 /// (an FMU's variable table, a file's documentation) shows.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 pub struct ParamInfo {
-    pub path: String,
+    pub path: &'static str,
     /// "1" for dimensionless; "degC", "rpm" and "km/h" where the field name says so ("K"
     /// for a temperature difference, also one named `_c`: it takes no offset).
     pub unit: &'static str,
@@ -22,74 +20,69 @@ pub struct ParamInfo {
     /// it is refused naming the field. It also bounds the work a value can size.
     pub min: f64,
     pub max: f64,
-    pub description: String,
+    pub description: &'static str,
 }
 
-/// A struct of parameters: its rows of the parameter table under a path prefix; `label`
-/// ("Basic derating", "Last resort") heads the descriptions of a group used in two places.
-trait ParameterGroup {
-    fn rows(prefix: &str, label: Option<&str>, out: &mut Vec<ParamInfo>);
-}
-
-fn join(prefix: &str, field: &str) -> String {
-    if prefix.is_empty() {
-        field.to_string()
-    } else {
-        format!("{prefix}.{field}")
-    }
-}
-
-/// Declares parameter structs, each field once: `pub name: type = default => (unit, min,
-/// max, description);` for a leaf, `=> (group)` or `=> (group "label")` for a struct of
-/// parameters. Generates the struct (serde: every field optional, unknown fields refused),
-/// its `Default` and its rows of the parameter table, in field order.
+/// Declares the parameter structs, each field once: `pub name: type = default => (unit,
+/// min, max, description);` for a leaf, `pub name: type = default;` for a struct of
+/// parameters; each struct names its dotted path (`at "plp.settle"`). Generates the struct
+/// (serde: every field optional, unknown fields refused), its `Default` and its fields'
+/// entries of the parameter table. The table is a constant (no heap: a library its importer
+/// unloads leaves nothing behind).
 macro_rules! parameter_groups {
     ($(
         $(#[$meta:meta])*
-        pub struct $name:ident {
+        pub struct $name:ident at $prefix:literal {
             $(
                 $(#[$field_meta:meta])*
-                pub $field:ident : $ty:ty = $default:expr => $row:tt;
+                pub $field:ident : $ty:ty = $default:expr $(=> ($unit:literal, $min:literal, $max:literal, $description:literal))?;
             )*
         }
-    )*) => {$(
-        $(#[$meta])*
-        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-        #[serde(default, deny_unknown_fields)]
-        pub struct $name {
-            $($(#[$field_meta])* pub $field: $ty,)*
-        }
-
-        impl Default for $name {
-            fn default() -> Self {
-                Self { $($field: $default,)* }
+    )*) => {
+        $(
+            $(#[$meta])*
+            #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+            #[serde(default, deny_unknown_fields)]
+            pub struct $name {
+                $($(#[$field_meta])* pub $field: $ty,)*
             }
-        }
 
-        impl ParameterGroup for $name {
-            fn rows(prefix: &str, label: Option<&str>, out: &mut Vec<ParamInfo>) {
-                let _ = label; // a struct of groups only (Params) passes no label on
-                $(parameter_groups!(@row out, prefix, label, $field, $ty, $row);)*
+            impl Default for $name {
+                fn default() -> Self {
+                    Self { $($field: $default,)* }
+                }
             }
-        }
-    )*};
-    (@row $out:ident, $prefix:ident, $label:ident, $field:ident, $ty:ty, ($unit:literal, $min:literal, $max:literal, $description:literal)) => {
-        $out.push(ParamInfo {
-            path: join($prefix, stringify!($field)),
+
+            impl $name {
+                /// This struct's fields in the parameter table, in their order.
+                const ENTRIES: &'static [Entry] =
+                    &[$(parameter_groups!(@entry $prefix, $field, $ty $(, ($unit, $min, $max, $description))?)),*];
+            }
+        )*
+    };
+    (@entry $prefix:literal, $field:ident, $ty:ty, ($unit:literal, $min:literal, $max:literal, $description:literal)) => {
+        Entry::Leaf(ParamInfo {
+            path: concat!($prefix, ".", stringify!($field)),
             unit: $unit,
             min: $min,
             max: $max,
-            description: $label.map_or_else(|| $description.to_string(), |label| format!("{label}: {}", $description)),
+            description: $description,
         })
     };
-    (@row $out:ident, $prefix:ident, $label:ident, $field:ident, $ty:ty, (group $($group_label:literal)?)) => {
-        <$ty as ParameterGroup>::rows(&join($prefix, stringify!($field)), None $(.or(Some($group_label)))?, $out)
+    (@entry $prefix:literal, $field:ident, $ty:ty) => {
+        Entry::Group(<$ty>::ENTRIES)
     };
+}
+
+/// A field of a parameter struct: a leaf, or a struct of parameters.
+enum Entry {
+    Leaf(ParamInfo),
+    Group(&'static [Entry]),
 }
 
 parameter_groups! {
     /// Vehicle and driving-resistance parameters (paper 2.1/2.2).
-    pub struct VehicleParams {
+    pub struct VehicleParams at "vehicle" {
         /// Vehicle mass \[kg\].
         pub mass: f64 = 1250.0 => ("kg", 1.0, 100000.0, "Vehicle mass");
         /// Rotating-mass factor \[-\]: m_eff = factor * mass.
@@ -111,7 +104,7 @@ parameter_groups! {
     }
 
     /// The quasi-steady-state lap of a far more powerful car that gives v_des(s) (paper 2.2).
-    pub struct ProfileParams {
+    pub struct ProfileParams at "profile" {
         /// Grid spacing of the profile \[m\] (adjusted so the lap holds a whole number of cells).
         pub grid_m: f64 = 0.5 => ("m", 0.01, 100.0, "Grid spacing of the desired-speed profile");
         /// Tyre friction coefficient \[-\] for the cornering limit sqrt(mu*g/|kappa|).
@@ -127,7 +120,7 @@ parameter_groups! {
     }
 
     /// Electric motor: torque envelope and loss model.
-    pub struct MotorParams {
+    pub struct MotorParams at "motor" {
         /// Maximum power \[W\].
         pub max_power: f64 = 206e3 => ("W", 1.0, 100000000.0, "Maximum motor power");
         /// Maximum torque \[N*m\].
@@ -155,7 +148,7 @@ parameter_groups! {
     }
 
     /// The 4-node lumped-parameter thermal network (paper 2.3, Fig. 3).
-    pub struct ThermalParams {
+    pub struct ThermalParams at "thermal" {
         /// End-winding heat capacity C2 \[J/K\].
         pub c2: f64 = 1633.0 => ("J/K", 0.001, 1000000000.0, "Heat capacity of the end windings (C2)");
         /// Stator iron + slot copper heat capacity C3 \[J/K\].
@@ -175,15 +168,15 @@ parameter_groups! {
     }
 
     /// Basic linear temperature derating (paper 3.1, Fig. 5); also the PLP's last resort.
-    pub struct BasicParams {
+    pub struct BasicParams at "basic" {
         /// End-winding temperature where the torque starts to fall \[degC\].
-        pub start_c: f64 = 176.0 => ("degC", -50.0, 1000.0, "end-winding temperature where the torque starts to fall");
+        pub start_c: f64 = 176.0 => ("degC", -50.0, 1000.0, "Basic derating: end-winding temperature where the torque starts to fall");
         /// End-winding temperature where the torque reaches zero \[degC\].
-        pub end_c: f64 = 180.0 => ("degC", -50.0, 1000.0, "end-winding temperature where the torque reaches zero");
+        pub end_c: f64 = 180.0 => ("degC", -50.0, 1000.0, "Basic derating: end-winding temperature where the torque reaches zero");
     }
 
     /// Power-loss-prediction derating (paper 3.3).
-    pub struct PlpParams {
+    pub struct PlpParams at "plp" {
         /// Critical end-winding temperature the table is made for \[degC\].
         pub critical_c: f64 = 180.0 => ("degC", 0.0, 1000.0, "Critical end-winding temperature the endurable-loss table is made for");
         /// PLP becomes active (latched) when the end windings reach this \[degC\].
@@ -195,7 +188,7 @@ parameter_groups! {
         /// Negative power factor f_pv,gen \[-\].
         pub negative_power_factor: f64 = 0.3 => ("1", 0.0, 1.0, "Negative power factor f_pv,gen");
         /// The closed-loop last resort: a basic curve over these temperatures.
-        pub last_resort: BasicParams = BasicParams { start_c: 179.0, end_c: 180.0 } => (group "Last resort");
+        pub last_resort: LastResortParams = LastResortParams::default();
         /// Speed grid of the endurable-loss table \[rpm\].
         pub table_speed_step_rpm: f64 = 250.0 => ("rpm", 1.0, 100000.0, "Speed grid of the endurable-loss table");
         /// Inlet-temperature grid of the table \[degC\]: first, last, step.
@@ -211,17 +204,25 @@ parameter_groups! {
         /// torque curve (0: follow at once) \[-\].
         pub hold_band: f64 = 0.1 => ("1", 0.0, 1.0, "Load ratio and heat mismatch held while they stay within this relative band (0: follow at once)");
         /// The settling loop on the peak temperatures (beyond the paper).
-        pub settle: SettleParams = SettleParams::default() => (group);
+        pub settle: SettleParams = SettleParams::default();
         /// The predictive guard (beyond the paper).
-        pub guard: GuardParams = GuardParams::default() => (group);
+        pub guard: GuardParams = GuardParams::default();
         /// The rotor (magnets) as the second critical component (paper 3.3.1).
-        pub rotor: RotorLimitParams = RotorLimitParams::default() => (group);
+        pub rotor: RotorLimitParams = RotorLimitParams::default();
+    }
+
+    /// PLP's closed-loop last resort: a linear curve like basic's, over its own temperatures.
+    pub struct LastResortParams at "plp.last_resort" {
+        /// End-winding temperature where the torque starts to fall \[degC\].
+        pub start_c: f64 = 179.0 => ("degC", -50.0, 1000.0, "Last resort: temperature where its closed-loop curve starts to fall");
+        /// End-winding temperature where the torque reaches zero \[degC\].
+        pub end_c: f64 = 180.0 => ("degC", -50.0, 1000.0, "Last resort: temperature where it reaches zero torque");
     }
 
     /// The settling loop: a slow factor on each endurable-loss table that moves the peak
     /// temperature of the long window toward a target below the critical one, so that the
     /// torque curve settles at a level the circuit and the stint can sustain.
-    pub struct SettleParams {
+    pub struct SettleParams at "plp.settle" {
         pub enabled: bool = true => ("1", 0.0, 1.0, "Settling loop on the peak temperatures on");
         /// The target peak lies this far below the critical temperature \[K\].
         pub margin_k: f64 = 2.0 => ("K", 0.0, 100.0, "Settling: the target peak lies this far below the critical temperature");
@@ -241,7 +242,7 @@ parameter_groups! {
     /// temperatures with the estimated heat mismatch, is run forward over a short horizon at
     /// constant torque; the torque is capped so that the prediction stays below the critical
     /// temperature by a margin.
-    pub struct GuardParams {
+    pub struct GuardParams at "plp.guard" {
         pub enabled: bool = true => ("1", 0.0, 1.0, "Predictive guard on");
         /// Prediction horizon for the end windings \[s\].
         pub horizon_s: f64 = 2.0 => ("s", 0.001, 3600.0, "Guard: prediction horizon for the end windings");
@@ -255,7 +256,7 @@ parameter_groups! {
     }
 
     /// The rotor's critical temperature and when PLP starts to derate for it.
-    pub struct RotorLimitParams {
+    pub struct RotorLimitParams at "plp.rotor" {
         /// Critical rotor (magnet) temperature \[degC\].
         pub critical_c: f64 = 160.0 => ("degC", 0.0, 1000.0, "Critical rotor (magnet) temperature");
         /// PLP derates for the rotor (latched) from this rotor temperature \[degC\].
@@ -265,7 +266,7 @@ parameter_groups! {
     /// The end-winding temperature sensor: what the plant reports (MotorThermal) and what the
     /// controller knows of its sensor (its lag and noise, to weigh the readings). The defaults
     /// are the paper's idealisation: the model's end-winding temperature is the sensor.
-    pub struct SensorParams {
+    pub struct SensorParams at "sensor" {
         /// Time constant of the sensor's first-order lag \[s\] (0: no lag).
         pub time_constant_s: f64 = 0.0 => ("s", 0.0, 3600.0, "End-winding sensor: time constant of its first-order lag (0: none)");
         /// Standard deviation of the Gaussian noise on each reading \[K\] (0: none).
@@ -278,7 +279,7 @@ parameter_groups! {
     /// (torque, speed, estimated copper temperatures), corrected by the end-winding sensor
     /// through a Kalman filter whose state also holds the sensor's lag and the heat the plant
     /// has beyond the model (the one estimate of the plant-model mismatch).
-    pub struct EstimatorParams {
+    pub struct EstimatorParams at "estimator" {
         /// Learn the heat mismatch (the paper's learning factor, 3.3.5, as a heat flow).
         pub learn_mismatch: bool = true => ("1", 0.0, 1.0, "Estimator: learn the heat the plant has beyond the model (paper 3.3.5's learning)");
         /// Random-walk intensity of the heat mismatch \[W^2/s\]: how fast it may drift.
@@ -294,7 +295,7 @@ parameter_groups! {
     }
 
     /// Simulation set-up.
-    pub struct SimParams {
+    pub struct SimParams at "sim" {
         /// Time step \[s\].
         pub dt: f64 = 0.01 => ("s", 0.0001, 10.0, "Time step");
         /// Laps to drive.
@@ -308,16 +309,23 @@ parameter_groups! {
     }
 
     /// The whole parameter tree.
-    pub struct Params {
-        pub vehicle: VehicleParams = VehicleParams::default() => (group);
-        pub profile: ProfileParams = ProfileParams::default() => (group);
-        pub motor: MotorParams = MotorParams::default() => (group);
-        pub thermal: ThermalParams = ThermalParams::default() => (group);
-        pub basic: BasicParams = BasicParams::default() => (group "Basic derating");
-        pub plp: PlpParams = PlpParams::default() => (group);
-        pub sensor: SensorParams = SensorParams::default() => (group);
-        pub estimator: EstimatorParams = EstimatorParams::default() => (group);
-        pub sim: SimParams = SimParams::default() => (group);
+    pub struct Params at "" {
+        pub vehicle: VehicleParams = VehicleParams::default();
+        pub profile: ProfileParams = ProfileParams::default();
+        pub motor: MotorParams = MotorParams::default();
+        pub thermal: ThermalParams = ThermalParams::default();
+        pub basic: BasicParams = BasicParams::default();
+        pub plp: PlpParams = PlpParams::default();
+        pub sensor: SensorParams = SensorParams::default();
+        pub estimator: EstimatorParams = EstimatorParams::default();
+        pub sim: SimParams = SimParams::default();
+    }
+}
+
+impl LastResortParams {
+    /// The last resort as a linear curve (the basic strategy's kind).
+    pub fn curve(&self) -> BasicParams {
+        BasicParams { start_c: self.start_c, end_c: self.end_c }
     }
 }
 
@@ -375,7 +383,7 @@ impl Params {
                 reason: format!("with the inlet grid this makes a table of more than {MAX_TABLE_POINTS} points"),
             });
         }
-        for (name, curve) in [("basic", &self.basic), ("plp.last_resort", &self.plp.last_resort)] {
+        for (name, curve) in [("basic", self.basic.clone()), ("plp.last_resort", self.plp.last_resort.curve())] {
             if !(curve.start_c.is_finite() && curve.end_c > curve.start_c) {
                 return Err(crate::Error::InvalidParameter { name: format!("{name}.end_c"), reason: "must be above start_c".into() });
             }
@@ -416,12 +424,44 @@ pub fn rad_s_to_rpm(omega: f64) -> f64 {
 /// The most points an endurable-loss table may have (the default has 671).
 pub const MAX_TABLE_POINTS: f64 = 100_000.0;
 
-/// The parameter table: every leaf of [`Params`] in field order (a test keeps it complete).
-pub static PARAMETER_INFO: LazyLock<Vec<ParamInfo>> = LazyLock::new(|| {
-    let mut rows = Vec::new();
-    Params::rows("", None, &mut rows);
+/// The parameter table: every leaf of [`Params`] in field order, nested structs in place
+/// (a test keeps it complete).
+pub const PARAMETER_INFO: &[ParamInfo] = &flattened::<{ leaf_count(Params::ENTRIES) }>(Params::ENTRIES);
+
+const fn leaf_count(entries: &[Entry]) -> usize {
+    let (mut count, mut i) = (0, 0);
+    while i < entries.len() {
+        count += match &entries[i] {
+            Entry::Leaf(_) => 1,
+            Entry::Group(inner) => leaf_count(inner),
+        };
+        i += 1;
+    }
+    count
+}
+
+const fn flattened<const N: usize>(entries: &[Entry]) -> [ParamInfo; N] {
+    let mut rows = [ParamInfo { path: "", unit: "", min: 0.0, max: 0.0, description: "" }; N];
+    let end = flatten_into(entries, &mut rows, 0);
+    assert!(end == N);
     rows
-});
+}
+
+/// Writes the leaves of `entries` into `rows` from `at`; returns where it stopped.
+const fn flatten_into<const N: usize>(entries: &[Entry], rows: &mut [ParamInfo; N], mut at: usize) -> usize {
+    let mut i = 0;
+    while i < entries.len() {
+        match &entries[i] {
+            Entry::Leaf(row) => {
+                rows[at] = *row;
+                at += 1;
+            }
+            Entry::Group(inner) => at = flatten_into(inner, rows, at),
+        }
+        i += 1;
+    }
+    at
+}
 
 /// Unit suffixes of parameter paths (`critical_c`, `max_speed_rpm`): the unit in the name.
 const UNIT_SUFFIXES: [&str; 3] = ["_c", "_rpm", "_kmh"];

@@ -144,14 +144,14 @@ pub fn core_parameters(prefixes: &[&str]) -> Vec<Variable> {
         .filter(|info| prefixes.iter().any(|p| info.path.starts_with(p)))
         .map(|info| {
             let (unit, conversion) = Conversion::for_core_unit(info.unit);
-            let value = &values[&info.path];
+            let value = &values[info.path];
             let (kind, start) = match value {
                 serde_json::Value::Bool(b) => (Kind::Boolean, if *b { 1.0 } else { 0.0 }),
                 serde_json::Value::Number(n) if n.is_f64() => (Kind::Real, conversion.to_fmu(n.as_f64().unwrap())),
                 serde_json::Value::Number(n) => (Kind::Integer, n.as_f64().unwrap()),
                 other => panic!("parameter {} has an unsupported type: {other}", info.path),
             };
-            let mut v = Variable::parameter(fmu_core::params::quantity_name(&info.path), kind.clone(), start, &info.description);
+            let mut v = Variable::parameter(fmu_core::params::quantity_name(info.path), kind.clone(), start, info.description);
             // The core's range, in the FMU's unit (a parameter outside it is refused at
             // initialisation, naming it).
             if kind != Kind::Boolean {
@@ -163,7 +163,7 @@ pub fn core_parameters(prefixes: &[&str]) -> Vec<Variable> {
                 // Core temperatures in K (not degC) are differences: margins, steps.
                 v.relative_quantity = info.unit == "K";
             }
-            v.core_path = Some((info.path.as_str(), conversion));
+            v.core_path = Some((info.path, conversion));
             v
         })
         .collect()

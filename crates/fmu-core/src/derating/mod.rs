@@ -279,9 +279,10 @@ impl DeratingController {
                 // The end windings' last resort reads the sensor beside the estimate, so a
                 // model that is wrong cannot hide a hot winding (noise allowed for).
                 let sensor_floor = m.end_winding_c - LAST_RESORT_NOISE_SIGMAS * self.sensor_noise_k;
-                let last_resort = linear_curve(&self.plp.last_resort, temps.end_winding_c.max(sensor_floor)) * envelope;
+                let last_resort = linear_curve(&self.plp.last_resort.curve(), temps.end_winding_c.max(sensor_floor)) * envelope;
                 cap(&mut limits, last_resort, last_resort, Limiter::LastResort);
-                let rotor = self.rotor_curve_torque(&self.plp.last_resort, self.plp.rotor.critical_c, estimate, m.speed_rpm, envelope);
+                let rotor =
+                    self.rotor_curve_torque(&self.plp.last_resort.curve(), self.plp.rotor.critical_c, estimate, m.speed_rpm, envelope);
                 cap(&mut limits, rotor, rotor, Limiter::LastResort);
                 limits.derating_active |= temps.rotor_c >= self.plp.rotor.activation_c || limits.positive < envelope;
             }

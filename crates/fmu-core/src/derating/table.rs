@@ -269,7 +269,7 @@ mod tests {
         let mut params = Params::default();
         for critical in [f64::NAN, 6000.0, -300.0] {
             params.plp.critical_c = critical;
-            params.plp.last_resort = crate::params::BasicParams { start_c: critical - 1.0, end_c: critical };
+            params.plp.last_resort = crate::params::LastResortParams { start_c: critical - 1.0, end_c: critical };
             let motor = Motor::new(params.motor.clone());
             let net = ThermalNetwork::new(params.thermal.clone(), 15_000.0);
             let table = EnduranceTable::generate(&motor, &net, &params.plp);
