@@ -59,8 +59,9 @@ fn enumeration_item(description: &ModelDescription, type_name: &str, value: i64)
 }
 
 fn ssp_unit(unit: &Unit) -> xml::Unit {
+    // Exponents of zero are left out, as FMI leaves them out.
     let nonzero = |e: Option<i32>| e.filter(|&e| e != 0);
-    let base_unit = unit.base_unit.as_ref().map_or_else(xml::BaseUnit::default, |b| xml::BaseUnit {
+    let base_unit = unit.base_unit.as_ref().map_or_else(model_description::BaseUnit::default, |b| model_description::BaseUnit {
         kg: nonzero(b.kg),
         m: nonzero(b.m),
         s: nonzero(b.s),
@@ -69,8 +70,7 @@ fn ssp_unit(unit: &Unit) -> xml::Unit {
         mol: nonzero(b.mol),
         cd: nonzero(b.cd),
         rad: nonzero(b.rad),
-        factor: b.factor,
-        offset: b.offset,
+        ..b.clone()
     });
     xml::Unit { name: unit.name.clone(), base_unit }
 }

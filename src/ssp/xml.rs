@@ -252,33 +252,9 @@ pub struct Units {
 pub struct Unit {
     #[serde(rename = "@name")]
     pub name: String,
+    /// The same attributes as FMI's BaseUnit (SI exponents, factor, offset).
     #[serde(rename = "ssc:BaseUnit")]
-    pub base_unit: BaseUnit,
-}
-
-/// SI exponents (only those not zero are written) and factor and offset.
-#[derive(Serialize, Default)]
-pub struct BaseUnit {
-    #[serde(rename = "@kg", skip_serializing_if = "Option::is_none")]
-    pub kg: Option<i32>,
-    #[serde(rename = "@m", skip_serializing_if = "Option::is_none")]
-    pub m: Option<i32>,
-    #[serde(rename = "@s", skip_serializing_if = "Option::is_none")]
-    pub s: Option<i32>,
-    #[serde(rename = "@A", skip_serializing_if = "Option::is_none")]
-    pub a: Option<i32>,
-    #[serde(rename = "@K", skip_serializing_if = "Option::is_none")]
-    pub k: Option<i32>,
-    #[serde(rename = "@mol", skip_serializing_if = "Option::is_none")]
-    pub mol: Option<i32>,
-    #[serde(rename = "@cd", skip_serializing_if = "Option::is_none")]
-    pub cd: Option<i32>,
-    #[serde(rename = "@rad", skip_serializing_if = "Option::is_none")]
-    pub rad: Option<i32>,
-    #[serde(rename = "@factor", skip_serializing_if = "Option::is_none")]
-    pub factor: Option<f64>,
-    #[serde(rename = "@offset", skip_serializing_if = "Option::is_none")]
-    pub offset: Option<f64>,
+    pub base_unit: model_description::BaseUnit,
 }
 
 #[derive(Serialize)]
