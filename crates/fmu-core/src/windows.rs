@@ -18,8 +18,8 @@ const COVER_SLACK: f64 = 1e-9;
 pub const MAX_WINDOW_SAMPLES: f64 = 100_000.0;
 
 /// Whether the newest sample, of this duration, takes the next step in instead of a new one.
-fn merges(newest_duration: Option<f64>, length: f64) -> bool {
-    newest_duration.is_some_and(|d| d < length / MAX_WINDOW_SAMPLES * (1.0 - COVER_SLACK))
+fn merges(newest_duration: f64, length: f64) -> bool {
+    newest_duration < length / MAX_WINDOW_SAMPLES * (1.0 - COVER_SLACK)
 }
 
 /// What a floating mean averages: one signal, or a pair sampled at the same instants
@@ -66,7 +66,7 @@ impl<V: Averaged> FloatingMean<V> {
 
     pub fn push(&mut self, value: V, dt: f64) {
         match self.samples.back_mut() {
-            Some((newest, d)) if merges(Some(*d), self.length) => {
+            Some((newest, d)) if merges(*d, self.length) => {
                 let mut sum = V::default();
                 sum.add_weighted(*newest, *d);
                 sum.add_weighted(value, dt);
@@ -130,7 +130,7 @@ impl FloatingMax {
 
     pub fn push(&mut self, mut value: f64, dt: f64) {
         let seq = match self.window.back_mut() {
-            Some((newest, d)) if merges(Some(*d), self.length) => {
+            Some((newest, d)) if merges(*d, self.length) => {
                 *d += dt;
                 // The merged sample's value is the larger one: its candidate (the newest is
                 // always the last) is replaced below.
