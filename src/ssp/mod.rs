@@ -18,10 +18,8 @@ use model_description::{Causality, ModelDescription, ScalarVariable, Unit, Varia
 use quick_xml::events::{BytesStart, Event};
 use xml::{AnnotationContent, ConnectorType, ParameterValue};
 
-use crate::master::StartValue;
-
 use crate::importer::read_model_description;
-use crate::master::{ComponentFile, ConnectionFile, MasterError, Result, SystemFile};
+use crate::master::{ComponentFile, ConnectionFile, MasterError, Result, StartValue, SystemFile};
 
 /// The type of the annotation that carries the master's algorithm.
 const ANNOTATION_TYPE: &str = "org.derating.master";
