@@ -196,6 +196,13 @@ impl Play {
         self.output
     }
 
+    /// Follows a positive `input` with a play relative to it: the output stays within
+    /// [input / e^band, input * e^band] (a band of 0 follows it exactly).
+    pub fn follow_relative(&mut self, input: f64, band: f64) -> f64 {
+        self.output = self.output.max(input * (-band).exp()).min(input * band.exp());
+        self.output
+    }
+
     pub fn output(&self) -> f64 {
         self.output
     }

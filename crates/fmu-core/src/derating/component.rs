@@ -16,9 +16,9 @@ pub struct ComponentState {
     peak: FloatingMax,
     /// The settling loop's factor on the table (1 = as generated).
     pub settle_factor: f64,
-    /// ln of the load ratio PLP derates by: the windows' held within `plp.hold_band` while
-    /// latched (`windows::Play`), the windows' own otherwise.
-    held_ln_load_ratio: Play,
+    /// The load ratio PLP derates by: the windows' held within `plp.hold_band` (relatively)
+    /// while latched (`windows::Play`), the windows' own otherwise.
+    held_load_ratio: Play,
 }
 
 /// What one step tells a component.
@@ -36,13 +36,13 @@ impl ComponentState {
             latched: false,
             peak: FloatingMax::new(plp.settle.window_s),
             settle_factor: 1.0,
-            held_ln_load_ratio: Play::new(0.0),
+            held_load_ratio: Play::new(1.0),
         }
     }
 
     /// The load ratio PLP derates by, in (0, 1].
     pub fn load_ratio(&self) -> f64 {
-        self.held_ln_load_ratio.output().exp().min(1.0)
+        self.held_load_ratio.output().min(1.0)
     }
 
     /// Whether the state is one a run could reach (for a deserialized state).
@@ -51,8 +51,9 @@ impl ComponentState {
         if !(settle.is_finite() && settle > 0.0 && settle <= 1.0) {
             return Err(format!("the settling factor {settle} is outside (0, 1]"));
         }
-        if !self.held_ln_load_ratio.output().is_finite() {
-            return Err("the held load ratio is not finite".into());
+        let held = self.held_load_ratio.output();
+        if !(held.is_finite() && held > 0.0) {
+            return Err("the held load ratio is not a positive number".into());
         }
         Ok(())
     }
@@ -66,12 +67,12 @@ impl ComponentState {
             self.latched = false;
         }
         self.windows.push(step.loss_w, dt);
-        let ln_load_ratio = self.windows.load_ratio().ln();
+        let load_ratio = self.windows.load_ratio();
         if self.latched {
-            // ln: the band is relative, and the allowed amplitude goes with 1/tau.
-            self.held_ln_load_ratio.follow(ln_load_ratio, plp.hold_band);
+            // Relative: the allowed amplitude goes with 1/tau.
+            self.held_load_ratio.follow_relative(load_ratio, plp.hold_band);
         } else {
-            self.held_ln_load_ratio = Play::new(ln_load_ratio);
+            self.held_load_ratio = Play::new(load_ratio);
         }
         let settle = &plp.settle;
         self.peak.push(step.temperature_c, dt);
