@@ -349,6 +349,11 @@ mod tests {
         }
         assert!((play.output() - 1.9).abs() < 1e-12);
         assert_eq!(play.follow(f64::NAN, 0.1), play.output());
+        // Relative: a tenth either way holds a ratio wobbling by 5 %; a band of 0 is the input.
+        let mut ratio = Play::new(0.6);
+        assert_eq!(ratio.follow_relative(0.63, 0.1), 0.6);
+        assert_eq!(ratio.follow_relative(0.57, 0.1), 0.6);
+        assert_eq!(ratio.follow_relative(0.6123456789, 0.0), 0.6123456789);
     }
 
     #[test]
