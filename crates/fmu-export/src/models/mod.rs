@@ -148,6 +148,11 @@ pub trait FmuModel: Sized + Clone + Send + 'static {
     fn set_state(&mut self, state: Self::State) -> Result<(), ModelError>;
 }
 
+/// A serialized model state as `M`'s state, or why it is none.
+fn parse_state<M: FmuModel>(state: &serde_json::Value) -> Result<M::State, ModelError> {
+    M::State::deserialize(state).map_err(|e| ModelError::State(format!("model state does not fit: {e}")))
+}
+
 /// The object-safe face of a model inside an instance.
 pub trait DynModel: Send {
     fn outputs(&self, values: &mut Values, group: OutputGroup);
@@ -171,8 +176,7 @@ impl<M: FmuModel> DynModel for M {
         serde_json::to_value(self.state()).expect("model state serialises")
     }
     fn set_state_json(&mut self, state: serde_json::Value) -> Result<(), ModelError> {
-        let state: M::State = serde_json::from_value(state).map_err(|e| ModelError::State(format!("model state does not fit: {e}")))?;
-        self.set_state(state)
+        self.set_state(parse_state::<M>(&state)?)
     }
     fn clone_box(&self) -> Box<dyn DynModel> {
         Box::new(self.clone())
@@ -288,7 +292,7 @@ impl ModelKind {
     /// Whether a serialized model state parses into this model's state type.
     pub fn check_state(self, state: &serde_json::Value) -> Result<(), ModelError> {
         fn parses<M: FmuModel>(state: &serde_json::Value) -> Result<(), ModelError> {
-            M::State::deserialize(state).map(|_| ()).map_err(|e| ModelError::State(format!("model state does not fit: {e}")))
+            parse_state::<M>(state).map(|_| ())
         }
         match self {
             ModelKind::MotorThermal => parses::<MotorThermalFmu>(state),
