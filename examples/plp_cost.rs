@@ -28,25 +28,32 @@ fn main() {
     let params = Params::default();
     println!("tables (end windings): {:.2} ms", median_ms(|| drop(PlpTables::generate(&params))));
     let tables = Arc::new(PlpTables::generate(&params));
-    let variants: [Variant; 6] = [
+    let variants: [Variant; 7] = [
         ("basic", |_| {}),
         ("plp: windows alone", |p| {
             p.estimator.learn_mismatch = false;
             p.plp.settle.enabled = false;
             p.plp.guard.enabled = false;
             p.plp.hold_band = 0.0;
+            p.plp.headroom_horizon_s = 0.0;
         }),
         ("plp: + mismatch estimate", |p| {
             p.plp.settle.enabled = false;
             p.plp.guard.enabled = false;
             p.plp.hold_band = 0.0;
+            p.plp.headroom_horizon_s = 0.0;
         }),
         ("plp: + settling", |p| {
             p.plp.guard.enabled = false;
             p.plp.hold_band = 0.0;
+            p.plp.headroom_horizon_s = 0.0;
         }),
-        ("plp: + guard", |p| p.plp.hold_band = 0.0),
-        ("plp: + hold (default)", |_| {}),
+        ("plp: + guard", |p| {
+            p.plp.hold_band = 0.0;
+            p.plp.headroom_horizon_s = 0.0;
+        }),
+        ("plp: + hold", |p| p.plp.headroom_horizon_s = 0.0),
+        ("plp: + headroom (default)", |_| {}),
     ];
     for (name, change) in variants {
         let mut p = params.clone();
@@ -54,6 +61,6 @@ fn main() {
         let mut options = RunOptions::new(if name == "basic" { Strategy::Basic } else { Strategy::Plp });
         options.record_every = 0;
         options.tables = Some(tables.clone());
-        println!("{name:<24} {:.2} ms", median_ms(|| drop(simulate(&p, &track, &options, &mut fmu_core::sim::keep_going))));
+        println!("{name:<26} {:.2} ms", median_ms(|| drop(simulate(&p, &track, &options, &mut fmu_core::sim::keep_going))));
     }
 }

@@ -67,9 +67,10 @@ fn the_learnt_mismatch_keeps_an_aged_motor_off_the_last_resort() {
     let last_resort = nominal_params.plp.last_resort.start_c;
     assert!(without.summary.max_temp_c.end_winding >= last_resort, "{}", without.summary.max_temp_c.end_winding);
     assert!(with.summary.max_temp_c.end_winding < last_resort, "{}", with.summary.max_temp_c.end_winding);
-    // Learning is also what keeps it calm: without it the last resort's closed loop makes
-    // the torque fluctuate (1.9x when this was written).
-    assert!(without.summary.fluctuation_motor > 1.5 * with.summary.fluctuation_motor);
+    // Learning also keeps it calmer: without it the last resort's closed loop makes the torque
+    // fluctuate more (1.25x since the transient headroom, which leaves the unlearnt motor
+    // less time on the last resort: 3.8 s instead of 9.4; 1.9x before it).
+    assert!(without.summary.fluctuation_motor > 1.1 * with.summary.fluctuation_motor);
     assert!(with.summary.fluctuation_motor < 2.0 * nominal.fluctuation_motor);
     // The aged plant sheds less heat than the model: the estimator finds the heat it lacks.
     let mismatch = with.series.last().unwrap().mismatch_heat_w;

@@ -203,6 +203,12 @@ parameter_groups! {
         /// a statistic that wobbles as bursts enter and leave its window does not move the
         /// torque curve (0: follow at once) \[-\].
         pub hold_band: f64 = 0.1 => ("1", 0.0, 1.0, "Load ratio and heat mismatch held while they stay within this relative band (0: follow at once)");
+        /// Beside the table's steady state, PLP lets the end windings endure the loss that,
+        /// held over this horizon from the estimated temperatures, brings them to the settling
+        /// target: while the stator and the rotor are still cooler than at steady state (the
+        /// first derating laps) that is more than the table, and it falls to the table as they
+        /// warm \[s\] (0: the table alone, as in the paper).
+        pub headroom_horizon_s: f64 = 90.0 => ("s", 0.0, 100000.0, "Horizon of the transient headroom over the table's endurable loss (0: the table alone)");
         /// The settling loop on the peak temperatures (beyond the paper).
         pub settle: SettleParams = SettleParams::default();
         /// The predictive guard (beyond the paper).
@@ -230,7 +236,7 @@ parameter_groups! {
         /// a lap's hot sections.
         pub window_s: f64 = 200.0 => ("s", 0.01, 100000.0, "Settling: window of the peak temperature");
         /// Factor decrease per kelvin above the target and second [1/(K*s)].
-        pub rate_down: f64 = 3e-3 => ("1/(K.s)", 0.0, 1.0, "Settling: factor decrease per kelvin above the target and second");
+        pub rate_down: f64 = 1e-2 => ("1/(K.s)", 0.0, 1.0, "Settling: factor decrease per kelvin above the target and second");
         /// Factor increase per kelvin below the target and second [1/(K*s)]: slower than the
         /// decrease, so the factor settles at a level the stint sustains instead of cycling.
         pub rate_up: f64 = 1e-4 => ("1/(K.s)", 0.0, 1.0, "Settling: factor increase per kelvin below the target and second");

@@ -40,6 +40,11 @@ impl ComponentState {
         }
     }
 
+    /// The highest estimated temperature over the settling window \[degC\].
+    pub fn peak_c(&self) -> f64 {
+        self.peak.max()
+    }
+
     /// The load ratio PLP derates by, in (0, 1].
     pub fn load_ratio(&self) -> f64 {
         self.held_load_ratio.output().min(1.0)

@@ -12,6 +12,7 @@ mod component;
 mod curves;
 mod estimator;
 mod guard;
+mod headroom;
 mod limits;
 mod table;
 
@@ -31,6 +32,7 @@ use crate::windows::{FloatingMean, Play};
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
 use guard::Prediction;
+use headroom::HeadroomState;
 use limits::cap;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -115,6 +117,8 @@ pub struct ControllerState {
     /// That mean as the table is corrected by: held within `plp.hold_band` of the table's
     /// endurable loss while PLP derates (`windows::Play`), the mean itself otherwise.
     held_mismatch: Play,
+    /// The end windings' transient headroom over the table (`plp.headroom_horizon_s`).
+    headroom: HeadroomState,
     /// Time at which derating first became active \[s\], if it has.
     pub active_since_s: Option<f64>,
     time_s: f64,
@@ -129,6 +133,7 @@ impl ControllerState {
         if !(self.mismatch_mean.mean().is_finite() && self.held_mismatch.output().is_finite()) {
             return Err("the mean heat mismatch is not finite".into());
         }
+        self.headroom.validate()?;
         if !self.time_s.is_finite() {
             return Err("the state's time is not finite".into());
         }
@@ -146,6 +151,10 @@ const ROTOR_FREE_SPEED_SHARE: f64 = 0.05;
 /// the curve's end when this was written, a 110 degC limit at 90 degC coolant), and basic
 /// has no prediction to see it coming (PLP's guard has) \[K\].
 const BASIC_ROTOR_MARGIN_K: f64 = 2.0;
+
+/// The held heat mismatch relaxes toward its mean where it is the larger one and the peak
+/// temperature of the settling window stays this far below the settling target \[K\].
+const RELAX_BELOW_TARGET_K: f64 = 1.0;
 
 /// How many standard deviations of the end windings' estimate the guard keeps in reserve.
 const ESTIMATE_SIGMAS: f64 = 2.0;
@@ -184,6 +193,7 @@ impl DeratingController {
             estimator: estimator.initial_state(),
             mismatch_mean: FloatingMean::new(params.plp.window_long_s),
             held_mismatch: Play::new(0.0),
+            headroom: HeadroomState::new(),
             active_since_s: None,
             time_s: 0.0,
         };
@@ -323,11 +333,12 @@ impl DeratingController {
             return None;
         }
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
-        let table_loss = table.endurable_loss(m.speed_rpm, m.inlet_c) * state.settle_factor;
+        let steady = table.endurable_loss(m.speed_rpm, m.inlet_c);
+        let table_loss = if steady.is_finite() { steady + self.state.headroom.output() } else { steady } * state.settle_factor;
         let mismatch = if self.state.mismatch_mean.is_empty() { estimate.mismatch_w } else { self.state.held_mismatch.output() };
         // A cooler plant than the model may endure a little more, never much: the table's
         // steady state is the model's.
-        let endurable = (table_loss - mismatch.max(-0.1 * table_loss)).max(0.0);
+        let endurable = (table_loss - mismatch.max(-0.1 * (steady * state.settle_factor))).max(0.0);
         let amplitude = endurable / state.load_ratio();
         let torque_for = |loss: f64| self.motor.torque_for_end_winding_loss(loss, m.speed_rpm, self.plp.critical_c).min(envelope);
         Some((torque_for(amplitude), torque_for(self.plp.negative_power_factor * amplitude)))
@@ -396,10 +407,21 @@ impl DeratingController {
         };
         self.state.end_winding.record(&step, &self.plp, dt);
         let mean = self.state.mismatch_mean.mean();
-        if self.state.end_winding.latched {
-            let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
+        let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
+        let latched = self.state.end_winding.latched;
+        self.state.headroom.record(&self.plp, latched, dt, || headroom::headroom_w(&self.motor, &self.net, &self.plp, table, estimate, m));
+        if latched {
             let band = self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * self.state.end_winding.settle_factor;
             self.state.held_mismatch.follow(mean, band);
+            // A held mismatch above the mean keeps the motor cooler than the table means to
+            // (one held from the warm-up, where a capacity error reads as heat, kept an aged
+            // plant 8-10 K below its target for a whole stint): where the peak stays well
+            // below the settling target, it relaxes toward the mean over the long window.
+            let target = self.plp.critical_c - self.plp.settle.margin_k;
+            let held = self.state.held_mismatch.output();
+            if self.state.end_winding.peak_c() < target - RELAX_BELOW_TARGET_K && mean < held {
+                self.state.held_mismatch = Play::new(held + (mean - held) * (dt / self.plp.window_long_s).min(1.0));
+            }
         } else {
             self.state.held_mismatch = Play::new(mean);
         }

@@ -158,3 +158,52 @@ fn tiny_steps_with_long_windows_keep_the_state_small() {
     // 30 s at a resolution of 1 s: tens of samples a window (unmerged: 300,000 each, ~30 MB).
     assert!(bytes < 100_000, "{bytes} bytes");
 }
+
+/// The transient headroom: a motor whose stator and rotor are still cool may endure more than
+/// the table's steady state for a while; one at the table's steady state may not.
+#[test]
+fn the_headroom_is_what_a_cool_stator_allows_beyond_the_table() {
+    let params = Params::default();
+    let c = DeratingController::new(Strategy::Plp, &params);
+    let (n, inlet) = (5000.0, 65.0);
+    let at = |temps| Estimate { temps, mismatch_w: 0.0, end_winding_sigma_k: 0.0 };
+    let m = Measurements { speed_rpm: n, end_winding_c: 176.0, inlet_c: inlet, rotor_c: None };
+    // The table's own operating point: the end windings at critical, every node steady.
+    let table = &c.tables().unwrap().end_winding;
+    let torque =
+        table.torque_nm[table.speeds_rpm.iter().position(|&s| s == n).unwrap()][table.inlets_c.iter().position(|&t| t == inlet).unwrap()];
+    let steady = crate::thermal::steady_state(&c.motor, &c.net, torque, n, inlet).unwrap().temps;
+    assert!((steady.end_winding_c - params.plp.critical_c).abs() < 1e-6);
+    let cooler = |k: f64| NodeTemps { end_winding_c: 176.0, stator_c: steady.stator_c - k, rotor_c: steady.rotor_c - k };
+    let headroom = |temps| headroom::headroom_w(&c.motor, &c.net, &c.plp, table, &at(temps), &m);
+    let (slightly, much) = (headroom(cooler(10.0)), headroom(cooler(40.0)));
+    assert!(slightly > 0.0 && much > 2.0 * slightly, "10 K cooler: {slightly} W, 40 K cooler: {much} W");
+    assert_eq!(headroom(steady), 0.0);
+}
+
+/// Latched on a motor whose stator is still cool (full torque from a soak), PLP allows more
+/// with the headroom than with the table alone (`plp.headroom_horizon_s = 0`).
+#[test]
+fn with_a_cool_stator_the_headroom_allows_more_than_the_table() {
+    let run = |horizon_s: f64| {
+        let mut params = Params::default();
+        params.plp.headroom_horizon_s = horizon_s;
+        let mut plant = MotorThermal::new(&params);
+        let mut c = DeratingController::new(Strategy::Plp, &params);
+        let mut latched_for = 0;
+        loop {
+            let m = Measurements { speed_rpm: 5000.0, end_winding_c: plant.sensor.reading_c(), inlet_c: 65.0, rotor_c: None };
+            let limits = c.limits(&m);
+            latched_for += usize::from(limits.derating_active);
+            if latched_for == 500 {
+                return (limits, plant.temps);
+            }
+            c.record(&m, &step(limits.positive), 0.01);
+            plant.step(limits.positive, 5000.0, 65.0, 0.01);
+        }
+    };
+    let ((with, temps), (table_alone, _)) = (run(90.0), run(0.0));
+    assert!(temps.stator_c < 110.0, "the stator is still cool: {temps:?}");
+    // 5.5 % more when this was written (185 against 175 N*m).
+    assert!(with.positive > 1.03 * table_alone.positive, "{with:?} vs {table_alone:?}");
+}
