@@ -15,6 +15,11 @@ use crate::thermal::ThermalNetwork;
 /// much as the rest of a step, and the headroom changes over minutes.
 const SAMPLE_S: f64 = 1.0;
 
+/// Relative tolerance of the sampling time: an importer that computes its communication step
+/// as a difference of times passes 0.1 s as 0.100000000000009 s or 0.099999999999994 s (fmpy
+/// does), and ten of those must still make a second on the same step as ten exact ones.
+const SAMPLE_TOLERANCE: f64 = 1e-9;
+
 /// The headroom's evolving part (what an FMU state captures).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct HeadroomState {
@@ -54,7 +59,7 @@ impl HeadroomState {
         self.age_s += dt;
         if !latched {
             self.held_w = None;
-        } else if self.held_w.is_none() || self.age_s >= SAMPLE_S {
+        } else if self.held_w.is_none() || self.age_s >= SAMPLE_S * (1.0 - SAMPLE_TOLERANCE) {
             let predicted = predict();
             self.held_w = Some(self.held_w.map_or(predicted, |held| held.min(predicted)));
             self.age_s = 0.0;
