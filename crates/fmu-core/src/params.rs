@@ -328,6 +328,14 @@ parameter_groups! {
     }
 }
 
+impl PlpParams {
+    /// Where settling puts the end windings' peak, and the transient headroom their mean
+    /// \[degC\].
+    pub fn settling_target_c(&self) -> f64 {
+        self.critical_c - self.settle.margin_k
+    }
+}
+
 impl LastResortParams {
     /// The last resort as a linear curve (the basic strategy's kind).
     pub fn curve(&self) -> BasicParams {

@@ -92,7 +92,6 @@ pub fn headroom_w(
         copper: CopperTemps { end_winding_c: critical, stator_c: critical },
         mismatch_w: 0.0,
     };
-    let target = critical - plp.settle.margin_k;
-    let torque = prediction.largest_torque_below(Critical::EndWinding, envelope, plp.headroom_horizon_s, target);
+    let torque = prediction.largest_torque_below(Critical::EndWinding, envelope, plp.headroom_horizon_s, plp.settling_target_c());
     (motor.end_winding_loss(torque, m.speed_rpm, critical) - table.endurable_loss(m.speed_rpm, m.inlet_c)).max(0.0)
 }

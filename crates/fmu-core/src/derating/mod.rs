@@ -415,11 +415,10 @@ impl DeratingController {
             self.state.held_mismatch.follow(mean, band);
             // A held mismatch above the mean keeps the motor cooler than the table means to
             // (one held from the warm-up, where a capacity error reads as heat, kept an aged
-            // plant 8-10 K below its target for a whole stint): where the peak stays well
+            // plant 8-12 K below its target for a whole stint): where the peak stays well
             // below the settling target, it relaxes toward the mean over the long window.
-            let target = self.plp.critical_c - self.plp.settle.margin_k;
             let held = self.state.held_mismatch.output();
-            if self.state.end_winding.peak_c() < target - RELAX_BELOW_TARGET_K && mean < held {
+            if self.state.end_winding.peak_c() < self.plp.settling_target_c() - RELAX_BELOW_TARGET_K && mean < held {
                 self.state.held_mismatch = Play::new(held + (mean - held) * (dt / self.plp.window_long_s).min(1.0));
             }
         } else {
