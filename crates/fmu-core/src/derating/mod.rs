@@ -334,7 +334,8 @@ impl DeratingController {
         }
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let steady = table.endurable_loss(m.speed_rpm, m.inlet_c);
-        let table_loss = if steady.is_finite() { steady + self.state.headroom.output() } else { steady } * state.settle_factor;
+        // An unreachable point (infinite) stays so: the headroom is a finite loss.
+        let table_loss = (steady + self.state.headroom.output()) * state.settle_factor;
         let mismatch = if self.state.mismatch_mean.is_empty() { estimate.mismatch_w } else { self.state.held_mismatch.output() };
         // A cooler plant than the model may endure a little more, never much: the table's
         // steady state is the model's.
