@@ -290,6 +290,13 @@ parameter_groups! {
         pub learn_mismatch: bool = true => ("1", 0.0, 1.0, "Estimator: learn the heat the plant has beyond the model (paper 3.3.5's learning)");
         /// Random-walk intensity of the heat mismatch \[W^2/s\]: how fast it may drift.
         pub mismatch_drift: f64 = 2000.0 => ("W2/s", 0.0, 1e12, "Estimator: random-walk intensity of the heat mismatch");
+        /// Learn the end windings' heat capacity error (a plant warming faster or slower than
+        /// the model at the same heat), so that the heat mismatch is heat only.
+        pub learn_capacity: bool = true => ("1", 0.0, 1.0, "Estimator: learn the error of the end windings' heat capacity");
+        /// Prior standard deviation of the relative capacity error \[-\].
+        pub capacity_sigma: f64 = 0.3 => ("1", 0.0, 10.0, "Estimator: prior standard deviation of the relative end-winding capacity error");
+        /// Random-walk intensity of the relative capacity error \[1/s\].
+        pub capacity_drift: f64 = 1e-6 => ("1/s", 0.0, 1.0, "Estimator: random-walk intensity of the relative end-winding capacity error");
         /// Random-walk intensity of each node temperature: the model's own error \[K^2/s\].
         pub model_drift: f64 = 1e-4 => ("K2/s", 1e-12, 1e6, "Estimator: random-walk intensity of each node temperature (model error)");
         /// The motor has a rotor temperature sensor: the `rotor_temperature` input corrects the

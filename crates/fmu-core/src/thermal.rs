@@ -80,6 +80,14 @@ impl ThermalNetwork {
         Vector3::new(self.p.c2, self.p.c3, self.p.c4)
     }
 
+    /// The same network with the end windings' heat capacity scaled by `factor` (the plant
+    /// as the estimator believes it, where its capacity differs from the model's).
+    pub fn with_end_winding_capacity(&self, factor: f64) -> Self {
+        let mut scaled = self.clone();
+        scaled.p.c2 *= factor;
+        scaled
+    }
+
     /// Steady state for fixed losses \[degC\].
     pub fn steady_state_fixed(&self, losses: &NodeLosses, speed_rpm: f64, inlet_c: f64) -> NodeTemps {
         let (g, coupling) = self.conductances(speed_rpm);

@@ -9,13 +9,21 @@
 //! | --- | --- | --- |
 //! | 0, 1, 2 | end windings, stator, rotor | degC |
 //! | 3 | the sensor's own (lagged) temperature | degC |
-//! | 4 | the heat the plant's end windings get beyond the model: the mismatch | W |
+//! | 4 | the heat the plant's end windings get beyond the model: the heat mismatch | W |
+//! | 5 | the relative error of the model's end-winding heat capacity: the plant's is the model's times (1 + this) | 1 |
 //!
-//! The mismatch is the one estimate of how the motor differs from the controller's model
-//! (an aged motor's weaker cooling, a different capacity): the table and the guard both use
-//! it. The mean is stepped exactly (the network's exact step, the sensor's exact lag); the
-//! covariance with the transition at the mid speed, recomputed when the step changes.
-//! With a noise-free sensor without lag the estimate of the end windings is the reading.
+//! Together they are the one estimate of how the motor differs from the controller's model:
+//! the table, the guard and the headroom all use it. The capacity error has a state of its
+//! own because as heat it would be a heat that goes with the warming rate: a plant of 70 %
+//! of the model's capacity warming at 1 K/s reads as some 350 W more heat, which a table (a
+//! steady state) must not be corrected by. The two are told apart by the sign of the
+//! warming: extra heat stays when the end windings cool, a smaller capacity turns into less
+//! heat then. The mean is stepped exactly (the network's exact step with the estimated
+//! capacity, the sensor's exact lag); the covariance with the transition at the mid speed
+//! (recomputed when the step or the capacity changes by more than
+//! `CAPACITY_TRANSITION_STEP`), the capacity's column linearised at each step's warming rate
+//! (an extended Kalman filter). With a noise-free sensor without lag the estimate of the end
+//! windings is the reading.
 
 use nalgebra::{SMatrix, SVector, U5};
 use serde::{Deserialize, Serialize};
@@ -25,14 +33,27 @@ use crate::params::{EstimatorParams, SensorParams};
 use crate::sensor::first_order_lag;
 use crate::thermal::{exact_step, NodeTemps, ThermalNetwork};
 
-type Vector = SVector<f64, 5>;
-type Matrix = SMatrix<f64, 5, 5>;
+/// The estimator's state size: the network's three nodes, the sensor, the two mismatches.
+const STATES: usize = 6;
+type Vector = SVector<f64, STATES>;
+type Matrix = SMatrix<f64, STATES, STATES>;
+/// The linear part of the state: every state but the capacity error.
+type LinearMatrix = SMatrix<f64, 5, 5>;
 
 const END_WINDING: usize = 0;
 const STATOR: usize = 1;
 const ROTOR: usize = 2;
 const SENSOR: usize = 3;
 const MISMATCH: usize = 4;
+const CAPACITY: usize = 5;
+
+/// The capacity error stays within these bounds: a plant with a quarter of the model's
+/// end-winding capacity or three times it is another motor, not an aged one.
+const CAPACITY_ERROR_RANGE: (f64, f64) = (-0.75, 2.0);
+
+/// The covariance's transition is recomputed when the estimated capacity factor moved this
+/// far from the one it was computed for.
+const CAPACITY_TRANSITION_STEP: f64 = 0.02;
 
 /// How uncertain the initial temperatures are: the motor is assumed soaked at its initial
 /// temperature, within a few kelvin \[K^2\].
@@ -62,22 +83,28 @@ pub struct Estimate {
     pub mismatch_w: f64,
     /// Standard deviation of the end windings' estimate \[K\]: how far the truth may be.
     pub end_winding_sigma_k: f64,
+    /// The plant's end-winding heat capacity over the model's \[-\].
+    pub end_winding_capacity_factor: f64,
 }
 
 /// The estimator's evolving part (what an FMU state captures): the prediction for the coming
 /// reading and its covariance.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EstimatorState {
-    mean: [f64; 5],
-    covariance: [[f64; 5]; 5],
+    mean: [f64; STATES],
+    covariance: [[f64; STATES]; STATES],
 }
 
 impl EstimatorState {
     pub fn validate(&self) -> Result<(), String> {
         let finite = self.mean.iter().chain(self.covariance.iter().flatten()).all(|v| v.is_finite());
-        let variances = (0..5).all(|i| self.covariance[i][i] >= 0.0);
+        let variances = (0..STATES).all(|i| self.covariance[i][i] >= 0.0);
         if !(finite && variances) {
             return Err("the estimator's temperatures or covariance are not finite or not a covariance".into());
+        }
+        let (low, high) = CAPACITY_ERROR_RANGE;
+        if !(low..=high).contains(&self.mean[CAPACITY]) {
+            return Err(format!("the estimated capacity error {} is outside [{low}, {high}]", self.mean[CAPACITY]));
         }
         Ok(())
     }
@@ -92,8 +119,9 @@ pub struct Estimator {
     /// Variance of a reading \[K^2\].
     reading_variance: f64,
     initial_c: f64,
-    /// The covariance's transition and process noise for a step, and the step they are for.
-    transition: Option<(f64, Matrix, Matrix)>,
+    /// The covariance's transition and process noise for a step, and the step and capacity
+    /// factor they are for.
+    transition: Option<(f64, f64, Matrix, Matrix)>,
 }
 
 impl Estimator {
@@ -112,11 +140,14 @@ impl Estimator {
     /// The state before the first reading: the motor soaked at its initial temperature.
     pub fn initial_state(&self) -> EstimatorState {
         let t = self.initial_c;
-        let mut covariance = [[0.0; 5]; 5];
+        let mut covariance = [[0.0; STATES]; STATES];
         for (i, row) in covariance.iter_mut().enumerate().take(SENSOR + usize::from(self.sensor_tau_s > 0.0)) {
             row[i] = INITIAL_VARIANCE_K2;
         }
-        EstimatorState { mean: [t, t, t, t, 0.0], covariance }
+        if self.p.learn_capacity {
+            covariance[CAPACITY][CAPACITY] = self.p.capacity_sigma * self.p.capacity_sigma;
+        }
+        EstimatorState { mean: [t, t, t, t, 0.0, 0.0], covariance }
     }
 
     /// The state the end-winding reading measures: the sensor's own temperature if it lags.
@@ -195,6 +226,8 @@ impl Estimator {
         if self.sensor_tau_s <= 0.0 {
             mean[SENSOR] = mean[END_WINDING];
         }
+        let (low, high) = CAPACITY_ERROR_RANGE;
+        mean[CAPACITY] = mean[CAPACITY].clamp(low, high);
         (mean, p)
     }
 
@@ -222,10 +255,19 @@ impl Estimator {
         }
         let mut temps = now.temps;
         let heat = NodeLosses { end_winding: losses.end_winding + now.mismatch_w, ..losses };
-        self.net.step(&mut temps, &heat, speed_rpm, inlet_c, h);
+        let factor = now.end_winding_capacity_factor;
+        let plant = self.net.with_end_winding_capacity(factor);
+        plant.step(&mut temps, &heat, speed_rpm, inlet_c, h);
         let sensor = first_order_lag(mean[SENSOR], mean[END_WINDING], temps.end_winding_c, h, self.sensor_tau_s);
-        state.mean = [temps.end_winding_c, temps.stator_c, temps.rotor_c, sensor, now.mismatch_w];
-        let (phi, noise) = self.transition_for(h);
+        state.mean = [temps.end_winding_c, temps.stator_c, temps.rotor_c, sensor, now.mismatch_w, mean[CAPACITY]];
+        let (mut phi, noise) = self.transition_for(h, factor);
+        if self.p.learn_capacity {
+            // d(T_ew')/d(error) = -T_ew' / factor: a smaller capacity warms faster, at the
+            // rate of this step (first order in h, as the step is short against the end
+            // windings' time constant).
+            let rate = plant.derivative(&now.temps, &heat, speed_rpm, inlet_c)[0];
+            phi[(END_WINDING, CAPACITY)] = -h * rate / factor;
+        }
         let next = phi * p * phi.transpose() + noise;
         for (i, row) in state.covariance.iter_mut().enumerate() {
             for (j, value) in row.iter_mut().enumerate() {
@@ -235,14 +277,15 @@ impl Estimator {
         (now, losses)
     }
 
-    /// The covariance's transition exp(A h) and process noise over `h`, kept for the step.
-    fn transition_for(&mut self, h: f64) -> (Matrix, Matrix) {
-        if let Some((step, phi, noise)) = &self.transition {
-            if *step == h {
+    /// The covariance's transition exp(A h) and process noise over `h`, kept for the step
+    /// and capacity factor (within `CAPACITY_TRANSITION_STEP`).
+    fn transition_for(&mut self, h: f64, factor: f64) -> (Matrix, Matrix) {
+        if let Some((step, for_factor, phi, noise)) = &self.transition {
+            if *step == h && (factor - for_factor).abs() <= CAPACITY_TRANSITION_STEP {
                 return (*phi, *noise);
             }
         }
-        let phi = self.transition_matrix(h);
+        let phi = self.transition_matrix(h, factor);
         let mut noise = Matrix::zeros();
         for node in [END_WINDING, STATOR, ROTOR] {
             noise[(node, node)] = self.p.model_drift * h;
@@ -250,17 +293,21 @@ impl Estimator {
         if self.p.learn_mismatch {
             noise[(MISMATCH, MISMATCH)] = self.p.mismatch_drift * h;
         }
-        self.transition = Some((h, phi, noise));
+        if self.p.learn_capacity {
+            noise[(CAPACITY, CAPACITY)] = self.p.capacity_drift * h;
+        }
+        self.transition = Some((h, factor, phi, noise));
         (phi, noise)
     }
 
-    /// x' = A x of the estimator's state, at the mid speed (the air gap only couples the
-    /// stator and the rotor; the covariance does not need it exactly), stepped exactly.
-    fn transition_matrix(&self, h: f64) -> Matrix {
-        let t = &self.net.p;
+    /// x' = A x of the estimator's linear state, at the mid speed (the air gap only couples
+    /// the stator and the rotor; the covariance does not need it exactly) and this capacity
+    /// factor, stepped exactly; the capacity error is constant (its column is the step's).
+    fn transition_matrix(&self, h: f64, factor: f64) -> Matrix {
+        let t = &self.net.with_end_winding_capacity(factor).p;
         let (g12, g13, g23) = (1.0 / t.r12, 1.0 / t.r13, 1.0 / t.r23);
         let g34 = 1.0 / self.net.r34(0.5 * self.motor.p.max_speed_rpm);
-        let mut minus_a = Matrix::zeros();
+        let mut minus_a = LinearMatrix::zeros();
         minus_a[(END_WINDING, END_WINDING)] = (g12 + g23) / t.c2;
         minus_a[(END_WINDING, STATOR)] = -g23 / t.c2;
         minus_a[(END_WINDING, MISMATCH)] = -1.0 / t.c2;
@@ -275,12 +322,12 @@ impl Estimator {
         }
         let ones = SVector::<f64, 5>::repeat(1.0);
         let zero = SVector::<f64, 5>::zeros();
-        let mut phi = Matrix::zeros();
+        let mut phi = Matrix::identity();
         for j in 0..5 {
             let mut column = SVector::<f64, 5>::zeros();
             column[j] = 1.0;
             exact_step::<U5>(&minus_a, &zero, &ones, &mut column, h);
-            phi.set_column(j, &column);
+            phi.fixed_view_mut::<5, 1>(0, j).copy_from(&column);
         }
         if self.sensor_tau_s <= 0.0 {
             // Without lag the sensor state is the end windings' copy, not a state of its own.
@@ -295,6 +342,7 @@ fn to_estimate(mean: &Vector, end_winding_variance: f64) -> Estimate {
         temps: NodeTemps { end_winding_c: mean[END_WINDING], stator_c: mean[STATOR], rotor_c: mean[ROTOR] },
         mismatch_w: mean[MISMATCH],
         end_winding_sigma_k: end_winding_variance.sqrt(),
+        end_winding_capacity_factor: 1.0 + mean[CAPACITY],
     }
 }
 
@@ -304,8 +352,10 @@ mod tests {
     use crate::params::Params;
     use crate::thermal::MotorThermal;
 
-    /// The plant at full torque, 60 s on and 10 s off at 6000 rpm, read through its sensor.
-    fn run(sensor: SensorParams, plant_r12_factor: f64, seconds: usize) -> (f64, f64, f64) {
+    /// The plant at full torque, 60 s on and 10 s off at 6000 rpm, read through its sensor:
+    /// the worst errors of the end windings' and the rotor's estimates after 5 min, the last
+    /// estimate.
+    fn run(sensor: SensorParams, plant_r12_factor: f64, plant_c2_factor: f64, seconds: usize) -> (f64, f64, Estimate) {
         let params = Params { sensor, ..Params::default() };
         let motor = Motor::new(params.motor.clone());
         let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
@@ -313,8 +363,9 @@ mod tests {
         let mut state = estimator.initial_state();
         let mut plant_params = params.clone();
         plant_params.thermal.r12 *= plant_r12_factor;
+        plant_params.thermal.c2 *= plant_c2_factor;
         let mut plant = MotorThermal::new(&plant_params);
-        let (mut worst_ew, mut worst_rotor, mut mismatch) = (0.0f64, 0.0f64, 0.0);
+        let (mut worst_ew, mut worst_rotor, mut last) = (0.0f64, 0.0f64, None);
         for k in 0..seconds * 100 {
             let torque = if k % 7000 < 6000 { 150.0 } else { 0.0 };
             let readings = Readings { end_winding_c: plant.sensor.reading_c(), rotor_c: None };
@@ -323,26 +374,39 @@ mod tests {
                 worst_ew = worst_ew.max((estimate.temps.end_winding_c - plant.temps.end_winding_c).abs());
                 worst_rotor = worst_rotor.max((estimate.temps.rotor_c - plant.temps.rotor_c).abs());
             }
-            mismatch = estimate.mismatch_w;
+            last = Some(estimate);
             plant.step(torque, 6000.0, 65.0, 0.01);
         }
-        (worst_ew, worst_rotor, mismatch)
+        (worst_ew, worst_rotor, last.expect("a step was run"))
     }
 
     #[test]
     fn without_noise_or_lag_the_estimate_is_the_reading() {
-        let (ew, rotor, mismatch) = run(SensorParams::default(), 1.0, 600);
+        let (ew, rotor, last) = run(SensorParams::default(), 1.0, 1.0, 600);
+        let mismatch = last.mismatch_w;
         assert_eq!(ew, 0.0);
         assert!(rotor < 0.05 && mismatch.abs() < 1.0, "rotor off by {rotor} K, mismatch {mismatch} W");
+        assert!((last.end_winding_capacity_factor - 1.0).abs() < 1e-3, "capacity factor {}", last.end_winding_capacity_factor);
     }
 
     #[test]
     fn a_noisy_lagging_sensor_on_an_aged_motor_is_seen_through() {
         let sensor = SensorParams { time_constant_s: 4.0, noise_k: 1.0, seed: 3 };
-        let (ew, rotor, mismatch) = run(sensor, 1.5, 900);
+        let (ew, rotor, last) = run(sensor, 1.5, 1.0, 900);
+        let mismatch = last.mismatch_w;
         // The plant's end windings shed less heat than the model's: a positive mismatch.
         assert!(mismatch > 100.0, "mismatch {mismatch} W");
         assert!(ew < 1.5, "end windings off by {ew} K");
         assert!(rotor < 2.0, "rotor off by {rotor} K");
+    }
+
+    #[test]
+    fn a_smaller_capacity_is_learnt_as_capacity_not_as_heat() {
+        let sensor = SensorParams { time_constant_s: 4.0, noise_k: 1.0, seed: 3 };
+        let (ew, _, last) = run(sensor, 1.0, 0.7, 900);
+        let factor = last.end_winding_capacity_factor;
+        assert!((factor - 0.7).abs() < 0.1, "capacity factor {factor}");
+        assert!(last.mismatch_w.abs() < 100.0, "mismatch {} W", last.mismatch_w);
+        assert!(ew < 1.5, "end windings off by {ew} K");
     }
 }

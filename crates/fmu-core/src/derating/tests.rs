@@ -166,7 +166,7 @@ fn the_headroom_is_what_a_cool_stator_allows_beyond_the_table() {
     let params = Params::default();
     let c = DeratingController::new(Strategy::Plp, &params);
     let (n, inlet) = (5000.0, 65.0);
-    let at = |temps| Estimate { temps, mismatch_w: 0.0, end_winding_sigma_k: 0.0 };
+    let at = |temps| Estimate { temps, mismatch_w: 0.0, end_winding_sigma_k: 0.0, end_winding_capacity_factor: 1.0 };
     let m = Measurements { speed_rpm: n, end_winding_c: 176.0, inlet_c: inlet, rotor_c: None };
     // The table's own operating point: the end windings at critical, every node steady.
     let table = &c.tables().unwrap().end_winding;
