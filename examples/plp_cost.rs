@@ -8,8 +8,16 @@ use fmu_core::sim::{simulate, RunOptions};
 use fmu_core::track::Track;
 use fmu_core::Params;
 
-/// A name and the change of the default parameters it makes.
-type Variant = (&'static str, fn(&mut Params));
+/// A mechanism's name and how it is switched on (to its default, the second argument).
+type Rung = (&'static str, fn(&mut Params, &Params));
+
+/// The median time of a five-lap in-process run \[ms\].
+fn run_ms(params: &Params, strategy: Strategy, tables: &Arc<PlpTables>, track: &Track) -> f64 {
+    let mut options = RunOptions::new(strategy);
+    options.record_every = 0;
+    options.tables = Some(tables.clone());
+    median_ms(|| drop(simulate(params, track, &options, &mut fmu_core::sim::keep_going)))
+}
 
 fn median_ms(mut f: impl FnMut()) -> f64 {
     let mut times: Vec<f64> = (0..15)
@@ -28,39 +36,27 @@ fn main() {
     let params = Params::default();
     println!("tables (end windings): {:.2} ms", median_ms(|| drop(PlpTables::generate(&params))));
     let tables = Arc::new(PlpTables::generate(&params));
-    let variants: [Variant; 7] = [
-        ("basic", |_| {}),
-        ("plp: windows alone", |p| {
-            p.estimator.learn_mismatch = false;
-            p.plp.settle.enabled = false;
-            p.plp.guard.enabled = false;
-            p.plp.hold_band = 0.0;
-            p.plp.headroom_horizon_s = 0.0;
-        }),
-        ("plp: + mismatch estimate", |p| {
-            p.plp.settle.enabled = false;
-            p.plp.guard.enabled = false;
-            p.plp.hold_band = 0.0;
-            p.plp.headroom_horizon_s = 0.0;
-        }),
-        ("plp: + settling", |p| {
-            p.plp.guard.enabled = false;
-            p.plp.hold_band = 0.0;
-            p.plp.headroom_horizon_s = 0.0;
-        }),
-        ("plp: + guard", |p| {
-            p.plp.hold_band = 0.0;
-            p.plp.headroom_horizon_s = 0.0;
-        }),
-        ("plp: + hold", |p| p.plp.headroom_horizon_s = 0.0),
-        ("plp: + headroom (default)", |_| {}),
+    println!("{:<32} {:.2} ms", "basic", run_ms(&params, Strategy::Basic, &tables, &track));
+    // PLP with every mechanism off, then each switched on in turn (the last is the default).
+    let defaults = params.clone();
+    let mut p = params.clone();
+    p.estimator.learn_mismatch = false;
+    p.estimator.learn_capacity = false;
+    p.plp.settle.enabled = false;
+    p.plp.guard.enabled = false;
+    p.plp.hold_band = 0.0;
+    p.plp.headroom_horizon_s = 0.0;
+    let ladder: [Rung; 7] = [
+        ("plp: windows alone", |_, _| {}),
+        ("plp: + mismatch estimate", |p, _| p.estimator.learn_mismatch = true),
+        ("plp: + settling", |p, _| p.plp.settle.enabled = true),
+        ("plp: + guard", |p, _| p.plp.guard.enabled = true),
+        ("plp: + hold", |p, d| p.plp.hold_band = d.plp.hold_band),
+        ("plp: + headroom", |p, d| p.plp.headroom_horizon_s = d.plp.headroom_horizon_s),
+        ("plp: + capacity state (default)", |p, _| p.estimator.learn_capacity = true),
     ];
-    for (name, change) in variants {
-        let mut p = params.clone();
-        change(&mut p);
-        let mut options = RunOptions::new(if name == "basic" { Strategy::Basic } else { Strategy::Plp });
-        options.record_every = 0;
-        options.tables = Some(tables.clone());
-        println!("{name:<26} {:.2} ms", median_ms(|| drop(simulate(&p, &track, &options, &mut fmu_core::sim::keep_going))));
+    for (name, switch_on) in ladder {
+        switch_on(&mut p, &defaults);
+        println!("{name:<32} {:.2} ms", run_ms(&p, Strategy::Plp, &tables, &track));
     }
 }
