@@ -56,7 +56,7 @@ fn the_learnt_mismatch_keeps_an_aged_motor_off_the_last_resort() {
     aged.r12 *= 1.2;
     let run_aged = |learning: bool| {
         let mut params = nominal_params.clone();
-        params.estimator.learn_mismatch = learning;
+        params.estimator.set_learning(learning);
         let mut options = RunOptions::new(Strategy::Plp);
         options.plant_thermal = Some(aged.clone());
         simulate(&params, &Track::default_circuit(), &options, &mut fmu_core::sim::keep_going)

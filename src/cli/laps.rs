@@ -141,7 +141,7 @@ pub fn aging_command(session: &Session, args: &LapArgs, r12_factor: f64) -> Resu
     let mut rows: Vec<(Summary, f64, f64)> = Vec::new();
     for (label, is_aged, learning) in cases {
         let mut p = params.clone();
-        p.estimator.learn_mismatch = learning;
+        p.estimator.set_learning(learning);
         let mut options = RunOptions::new(Strategy::Plp);
         options.plant_thermal = is_aged.then(|| aged.clone());
         let bar = session.bar(args.json, label);

@@ -343,6 +343,15 @@ impl PlpParams {
     }
 }
 
+impl EstimatorParams {
+    /// Switches the learning of how the plant differs from the model (the heat mismatch and
+    /// the capacity error: paper 3.3.5's learning factor) on or off.
+    pub fn set_learning(&mut self, on: bool) {
+        self.learn_mismatch = on;
+        self.learn_capacity = on;
+    }
+}
+
 impl LastResortParams {
     /// The last resort as a linear curve (the basic strategy's kind).
     pub fn curve(&self) -> BasicParams {
