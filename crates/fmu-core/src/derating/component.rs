@@ -4,7 +4,34 @@
 use serde::{Deserialize, Serialize};
 
 use crate::params::PlpParams;
+use crate::thermal::NodeTemps;
 use crate::windows::{FloatingMax, LossWindows, Play};
+
+/// A critical component the controller derates for (paper 3.3.1: "end windings,
+/// rotor/magnets").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Critical {
+    EndWinding,
+    Rotor,
+}
+
+impl Critical {
+    pub fn temperature(self, temps: &NodeTemps) -> f64 {
+        match self {
+            Critical::EndWinding => temps.end_winding_c,
+            Critical::Rotor => temps.rotor_c,
+        }
+    }
+
+    /// Its critical temperature \[degC\].
+    pub fn critical_c(self, plp: &PlpParams) -> f64 {
+        match self {
+            Critical::EndWinding => plp.critical_c,
+            Critical::Rotor => plp.rotor.critical_c,
+        }
+    }
+}
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ComponentState {

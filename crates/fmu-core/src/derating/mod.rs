@@ -2,17 +2,20 @@
 //! (paper 3.3), run on the signals an ECU has: motor speed and torque, the coolant inlet
 //! temperature and a lagging, noisy end-winding sensor.
 //!
-//! The parts, each in its module: `estimator` (the controller's thermal model corrected by
-//! the sensor: temperatures of every node and the one estimate of the plant-model
-//! mismatch), `table` (the endurable losses), `component` (floating windows, latch and
-//! settling of one critical component), `guard` (the predictive cap), `curves` (the basic
-//! strategy and the last resort). This module combines them.
+//! The parts, each in its module: `inputs` (what the controller reads), `estimator` (the
+//! controller's thermal model corrected by the sensor: temperatures of every node and the
+//! one estimate of the plant-model mismatch, heat and capacity), `table` (the endurable
+//! losses), `component` (a critical component: floating windows, latch and settling),
+//! `headroom` (the table's transient headroom), `guard` (the predictive cap), `curves` (the
+//! basic strategy and the last resort), `limits` (the caps and who set them). This module
+//! combines them.
 
 mod component;
 mod curves;
 mod estimator;
 mod guard;
 mod headroom;
+mod inputs;
 mod limits;
 mod table;
 
@@ -20,14 +23,16 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
+pub use component::Critical;
 pub use curves::linear_curve;
 pub use estimator::{Estimate, MeasuredLosses, Readings};
+pub use inputs::{Measurements, StepInputs};
 pub use limits::{Limiter, TorqueLimits};
 pub use table::{EnduranceTable, PlpTables};
 
 use crate::motor::{CopperTemps, Motor, NodeLosses};
 use crate::params::{BasicParams, Params, PlpParams};
-use crate::thermal::{NodeTemps, ThermalNetwork};
+use crate::thermal::ThermalNetwork;
 use crate::windows::{FloatingMean, Play};
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
@@ -52,58 +57,6 @@ impl Strategy {
             Strategy::Plp => "plp",
         }
     }
-}
-
-/// A critical component the controller derates for (paper 3.3.1: "end windings,
-/// rotor/magnets").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Critical {
-    EndWinding,
-    Rotor,
-}
-
-impl Critical {
-    pub fn temperature(self, temps: &NodeTemps) -> f64 {
-        match self {
-            Critical::EndWinding => temps.end_winding_c,
-            Critical::Rotor => temps.rotor_c,
-        }
-    }
-
-    /// Its critical temperature \[degC\].
-    pub fn critical_c(self, plp: &PlpParams) -> f64 {
-        match self {
-            Critical::EndWinding => plp.critical_c,
-            Critical::Rotor => plp.rotor.critical_c,
-        }
-    }
-}
-
-/// What the controller reads at an instant: its inputs.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Measurements {
-    pub speed_rpm: f64,
-    /// The end-winding sensor \[degC\].
-    pub end_winding_c: f64,
-    pub inlet_c: f64,
-    /// A rotor sensor's reading, used where `estimator.measured_rotor` says the motor has one.
-    pub rotor_c: Option<f64>,
-}
-
-impl Measurements {
-    fn readings(&self) -> Readings {
-        Readings { end_winding_c: self.end_winding_c, rotor_c: self.rotor_c }
-    }
-}
-
-/// What the motor did over the step that starts at a measurement.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepInputs {
-    /// The motor torque (actual, or the one commanded) \[N*m\].
-    pub torque_nm: f64,
-    /// Measured losses, used where `estimator.measured_losses` says the motor has them.
-    pub losses: Option<MeasuredLosses>,
 }
 
 /// The controller's state that evolves in time (what an FMU state must capture).

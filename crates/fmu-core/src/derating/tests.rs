@@ -1,5 +1,5 @@
 use super::*;
-use crate::thermal::MotorThermal;
+use crate::thermal::{MotorThermal, NodeTemps};
 
 #[test]
 fn basic_curve_is_linear_between_its_temperatures() {
