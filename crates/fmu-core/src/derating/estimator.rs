@@ -20,8 +20,8 @@
 //! warming: extra heat stays when the end windings cool, a smaller capacity turns into less
 //! heat then. The mean is stepped exactly (the network's exact step with the estimated
 //! capacity, the sensor's exact lag); the covariance with the transition at the mid speed
-//! (recomputed when the step or the capacity changes by more than
-//! `CAPACITY_TRANSITION_STEP`), the capacity's column linearised at each step's warming rate
+//! and the capacity rounded to `CAPACITY_TRANSITION_STEP` (recomputed when either changes),
+//! the capacity's column linearised at each step's warming rate
 //! (an extended Kalman filter). With a noise-free sensor without lag the estimate of the end
 //! windings is the reading.
 
@@ -51,8 +51,7 @@ const CAPACITY: usize = 5;
 /// end-winding capacity or three times it is another motor, not an aged one.
 const CAPACITY_ERROR_RANGE: (f64, f64) = (-0.75, 2.0);
 
-/// The covariance's transition is recomputed when the estimated capacity factor moved this
-/// far from the one it was computed for.
+/// The covariance's transition is computed for the estimated capacity factor rounded to this.
 const CAPACITY_TRANSITION_STEP: f64 = 0.02;
 
 /// How uncertain the initial temperatures are: the motor is assumed soaked at its initial
@@ -278,10 +277,14 @@ impl Estimator {
     }
 
     /// The covariance's transition exp(A h) and process noise over `h`, kept for the step
-    /// and capacity factor (within `CAPACITY_TRANSITION_STEP`).
+    /// and capacity factor. The factor is rounded to `CAPACITY_TRANSITION_STEP` first, so the
+    /// transition depends on the step and the estimate only, never on what was computed
+    /// before (an importer whose steps differ in the last digit recomputes it every step and
+    /// must get the same one).
     fn transition_for(&mut self, h: f64, factor: f64) -> (Matrix, Matrix) {
+        let factor = (factor / CAPACITY_TRANSITION_STEP).round() * CAPACITY_TRANSITION_STEP;
         if let Some((step, for_factor, phi, noise)) = &self.transition {
-            if *step == h && (factor - for_factor).abs() <= CAPACITY_TRANSITION_STEP {
+            if *step == h && *for_factor == factor {
                 return (*phi, *noise);
             }
         }
