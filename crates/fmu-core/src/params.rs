@@ -198,11 +198,12 @@ parameter_groups! {
         /// A component's latch releases once its estimate has fallen this far below its
         /// activation temperature, so a cooled motor derates no more \[K\].
         pub release_hysteresis_k: f64 = 30.0 => ("K", 0.0, 1000.0, "A latch releases this far below its activation temperature");
-        /// Once PLP derates, the load ratio and the heat mismatch it derates by are held: each
-        /// moves only where its window's value leaves this relative band around it (a play), so
-        /// a statistic that wobbles as bursts enter and leave its window does not move the
-        /// torque curve (0: follow at once) \[-\].
-        pub hold_band: f64 = 0.1 => ("1", 0.0, 1.0, "Load ratio and heat mismatch held while they stay within this relative band (0: follow at once)");
+        /// Once PLP derates, the load ratio and the heat mismatch it derates by are held: the
+        /// mismatch moves only where its window's value leaves this relative band around it (a
+        /// play), the load ratio only down, once its windows' value falls this far below it
+        /// (PLP's own derating raises it), so a statistic that wobbles as bursts enter and
+        /// leave its window does not move the torque curve (0: follow at once) \[-\].
+        pub hold_band: f64 = 0.1 => ("1", 0.0, 1.0, "While latched: the heat mismatch held within this relative band, the load ratio held and only lowered once it falls this far below (0: both follow at once)");
         /// Beside the table's steady state, PLP lets the end windings endure the loss that,
         /// held over this horizon from the estimated temperatures, brings them to the settling
         /// target: while the stator and the rotor are still cooler than at steady state (the

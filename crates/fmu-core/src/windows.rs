@@ -203,6 +203,13 @@ impl Play {
         self.output
     }
 
+    /// As `follow_relative`, downward only: the output is dragged down once `input` falls
+    /// below output / e^band, and never raised.
+    pub fn follow_relative_downward(&mut self, input: f64, band: f64) -> f64 {
+        self.output = self.output.min(input * band.exp());
+        self.output
+    }
+
     pub fn output(&self) -> f64 {
         self.output
     }
@@ -354,6 +361,12 @@ mod tests {
         assert_eq!(ratio.follow_relative(0.63, 0.1), 0.6);
         assert_eq!(ratio.follow_relative(0.57, 0.1), 0.6);
         assert_eq!(ratio.follow_relative(0.6123456789, 0.0), 0.6123456789);
+        // Downward only: a rise of any size leaves it, a fall past the band drags it down.
+        let mut held = Play::new(0.6);
+        assert_eq!(held.follow_relative_downward(2.0, 0.1), 0.6);
+        assert_eq!(held.follow_relative_downward(0.57, 0.1), 0.6);
+        assert!((held.follow_relative_downward(0.5, 0.1) - 0.5 * 0.1f64.exp()).abs() < 1e-15);
+        assert_eq!(held.follow_relative_downward(f64::NAN, 0.1), held.output());
     }
 
     #[test]

@@ -43,8 +43,9 @@ pub struct ComponentState {
     peak: FloatingMax,
     /// The settling loop's factor on the table (1 = as generated).
     pub settle_factor: f64,
-    /// The load ratio PLP derates by: the windows' held within `plp.hold_band` (relatively)
-    /// while latched (`windows::Play`), the windows' own otherwise.
+    /// The load ratio PLP derates by: while latched, the windows' held from the latch on and
+    /// dragged down once they fall `plp.hold_band` (relatively) below it, never raised
+    /// (`windows::Play`); the windows' own otherwise, and with `hold_band = 0`.
     held_load_ratio: Play,
 }
 
@@ -100,9 +101,12 @@ impl ComponentState {
         }
         self.windows.push(step.loss_w, dt);
         let load_ratio = self.windows.load_ratio();
-        if self.latched {
-            // Relative: the allowed amplitude goes with 1/tau.
-            self.held_load_ratio.follow_relative(load_ratio, plp.hold_band);
+        if self.latched && plp.hold_band > 0.0 {
+            // Relative: the allowed amplitude goes with 1/tau. Downward only: once PLP
+            // derates, its own caps flatten the loss pattern (a capped burst peaks lower), so
+            // the windows' ratio rises because PLP derates, which would cut the curve further
+            // in a loop; a circuit that really loads the motor more is settling's to correct.
+            self.held_load_ratio.follow_relative_downward(load_ratio, plp.hold_band);
         } else {
             self.held_load_ratio = Play::new(load_ratio);
         }

@@ -175,8 +175,8 @@ impl DeratingController {
         self.tables.as_ref()
     }
 
-    /// Load ratio tau PLP derates by: its floating windows', held within `plp.hold_band`
-    /// while it derates (1 for strategies without windows).
+    /// Load ratio tau PLP derates by: its floating windows', held while it derates
+    /// (`component::ComponentState`; 1 for strategies without windows).
     pub fn load_ratio(&self) -> f64 {
         if self.strategy == Strategy::Plp {
             self.state.end_winding.load_ratio()
