@@ -86,6 +86,14 @@ pub struct Estimate {
     pub end_winding_capacity_factor: f64,
 }
 
+impl Estimate {
+    /// The controller's thermal network `model` with the end-winding capacity the estimate
+    /// believes the plant has: what the estimator steps and the predictions run on.
+    pub fn believed_plant(&self, model: &ThermalNetwork) -> ThermalNetwork {
+        model.with_end_winding_capacity(self.end_winding_capacity_factor)
+    }
+}
+
 /// The estimator's evolving part (what an FMU state captures): the prediction for the coming
 /// reading and its covariance.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -255,7 +263,7 @@ impl Estimator {
         let mut temps = now.temps;
         let heat = NodeLosses { end_winding: losses.end_winding + now.mismatch_w, ..losses };
         let factor = now.end_winding_capacity_factor;
-        let plant = self.net.with_end_winding_capacity(factor);
+        let plant = now.believed_plant(&self.net);
         plant.step(&mut temps, &heat, speed_rpm, inlet_c, h);
         let sensor = first_order_lag(mean[SENSOR], mean[END_WINDING], temps.end_winding_c, h, self.sensor_tau_s);
         state.mean = [temps.end_winding_c, temps.stator_c, temps.rotor_c, sensor, now.mismatch_w, mean[CAPACITY]];

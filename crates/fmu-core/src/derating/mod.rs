@@ -302,7 +302,7 @@ impl DeratingController {
     /// temperature stays `margin_k` below the critical one, from the estimate.
     fn guard_torque(&self, estimate: &Estimate, m: &Measurements, envelope: f64) -> f64 {
         let temps = estimate.temps;
-        let plant = self.net.with_end_winding_capacity(estimate.end_winding_capacity_factor);
+        let plant = estimate.believed_plant(&self.net);
         let prediction = Prediction {
             motor: &self.motor,
             net: &plant,
@@ -365,8 +365,7 @@ impl DeratingController {
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let latched = self.state.end_winding.latched;
         self.state.headroom.record(&self.plp, latched, dt, || {
-            let plant = self.net.with_end_winding_capacity(estimate.end_winding_capacity_factor);
-            headroom::headroom_w(&self.motor, &plant, &self.plp, table, estimate, m)
+            headroom::headroom_w(&self.motor, &estimate.believed_plant(&self.net), &self.plp, table, estimate, m)
         });
         if latched {
             let band = self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * self.state.end_winding.settle_factor;
