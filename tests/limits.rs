@@ -223,6 +223,34 @@ fn on_a_noisy_sensor_plp_stays_faster_and_calmer() {
     assert!(breaks.worst_fluctuation_ratio.unwrap() >= 5.0, "{breaks:?}");
 }
 
+/// The plant the model knows least, over a short stint: end windings of 70 % of the model's
+/// heat capacity and half its cooling (R12 x2), read through the noisy, lagging sensor. PLP
+/// is never slower than basic (0.35 % a lap slower on the hairpin circuit at 90 degC and 100 ms
+/// before the estimator learnt the capacity, which it read as heat) and keeps most of its
+/// calm (4.66x at 65 degC and 100 ms when this was written: the promise grid's one pair under
+/// 5x, docs/controller.md).
+#[test]
+fn a_plant_of_smaller_capacity_does_not_make_plp_slower() {
+    let params = Params::default();
+    let tracks = [Arc::new(full_load_oval()), Arc::new(hairpins())];
+    let grid = Grid {
+        coolants_c: &[65.0, 90.0],
+        r12_factors: &[2.0],
+        c2_factors: &[0.7],
+        sensor_noise_k: &[1.0],
+        sensor_lag_s: &[4.0],
+        dt_s: &[0.01, 0.1],
+        ..Grid::new(&tracks, 10, BOTH)
+    };
+    let rows = run_study(&params, &grid.cases(), &|_| {});
+    assert_finished_below_critical(&rows, &params, "smaller capacity");
+    let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
+    assert_eq!(breaks.pairs, 8, "{breaks:?}");
+    assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
+    assert!(breaks.pairs_where_basic_derates >= 4, "{breaks:?}");
+    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 4.5, "{breaks:?}");
+}
+
 #[test]
 fn plp_settles_faster_and_calmer_than_basic_over_long_stints() {
     let params = Params::default();
