@@ -35,6 +35,20 @@ fn tracks() -> Vec<Arc<Track>> {
     vec![Arc::new(Track::default_circuit()), Arc::new(Track::test_track()), Arc::new(full_load_oval()), Arc::new(hairpins())]
 }
 
+/// The plant the model knows least, read through the ECU's sensor: half the end windings'
+/// cooling (R12 x2), 70 % of their heat capacity, 1 K of noise and a 4 s lag.
+fn least_known_plant<'a>(tracks: &'a [Arc<Track>], laps: u32, coolants_c: &'a [f64], dt_s: &'a [f64]) -> Grid<'a> {
+    Grid {
+        coolants_c,
+        r12_factors: &[2.0],
+        c2_factors: &[0.7],
+        sensor_noise_k: &[1.0],
+        sensor_lag_s: &[4.0],
+        dt_s,
+        ..Grid::new(tracks, laps, BOTH)
+    }
+}
+
 fn describe(r: &StudyRow) -> String {
     format!(
         "{} {} laps, coolant {} degC, R12 x{}, C2 x{}, sensor {} K / {} s, dt {} s, {}",
@@ -168,15 +182,7 @@ fn a_binding_rotor_limit_never_strands_the_car() {
 fn a_long_stint_at_fine_and_coarse_steps_through_the_ecu_sensor_keeps_the_limits() {
     let params = Params::default();
     let tracks = [Arc::new(full_load_oval()), Arc::new(hairpins())];
-    let grid = Grid {
-        coolants_c: &[90.0],
-        r12_factors: &[2.0],
-        c2_factors: &[0.7],
-        sensor_noise_k: &[1.0],
-        sensor_lag_s: &[4.0],
-        dt_s: &[0.001, 0.1],
-        ..Grid::new(&tracks, 30, BOTH)
-    };
+    let grid = least_known_plant(&tracks, 30, &[90.0], &[0.001, 0.1]);
     let rows = run_study(&params, &grid.cases(), &|_| {});
     assert_eq!(rows.len(), 8);
     assert_finished_below_critical(&rows, &params, "30 laps, ECU sensor");
@@ -233,15 +239,7 @@ fn on_a_noisy_sensor_plp_stays_faster_and_calmer() {
 fn a_plant_of_smaller_capacity_does_not_make_plp_slower() {
     let params = Params::default();
     let tracks = [Arc::new(full_load_oval()), Arc::new(hairpins())];
-    let grid = Grid {
-        coolants_c: &[65.0, 90.0],
-        r12_factors: &[2.0],
-        c2_factors: &[0.7],
-        sensor_noise_k: &[1.0],
-        sensor_lag_s: &[4.0],
-        dt_s: &[0.01, 0.1],
-        ..Grid::new(&tracks, 10, BOTH)
-    };
+    let grid = least_known_plant(&tracks, 10, &[65.0, 90.0], &[0.01, 0.1]);
     let rows = run_study(&params, &grid.cases(), &|_| {});
     assert_finished_below_critical(&rows, &params, "smaller capacity");
     let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
