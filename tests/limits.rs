@@ -232,9 +232,9 @@ fn on_a_noisy_sensor_plp_stays_faster_and_calmer() {
 /// The plant the model knows least, over a short stint: end windings of 70 % of the model's
 /// heat capacity and half its cooling (R12 x2), read through the noisy, lagging sensor. PLP
 /// is never slower than basic (0.35 % a lap slower on the hairpin circuit at 90 degC and 100 ms
-/// before the estimator learnt the capacity, which it read as heat) and keeps most of its
-/// calm (4.66x at 65 degC and 100 ms when this was written: the promise grid's one pair under
-/// 5x, docs/controller.md).
+/// before the estimator learnt the capacity, which it read as heat) and stays 5x calmer
+/// (7.4x at worst when this was written; 4.66x before settling aimed the estimated peak below
+/// its target by the estimate's uncertainty, docs/controller.md).
 #[test]
 fn a_plant_of_smaller_capacity_does_not_make_plp_slower() {
     let params = Params::default();
@@ -246,7 +246,7 @@ fn a_plant_of_smaller_capacity_does_not_make_plp_slower() {
     assert_eq!(breaks.pairs, 8, "{breaks:?}");
     assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
     assert!(breaks.pairs_where_basic_derates >= 4, "{breaks:?}");
-    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 4.5, "{breaks:?}");
+    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 5.0, "{breaks:?}");
 }
 
 #[test]

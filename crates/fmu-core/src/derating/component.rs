@@ -55,6 +55,10 @@ pub struct ComponentStep {
     pub loss_w: f64,
     pub activation_c: f64,
     pub critical_c: f64,
+    /// How far the temperature estimate may be off \[K\] (the reserve the guard keeps too):
+    /// settling aims the estimated peak that much lower, so that the true peak, not only the
+    /// estimate, settles below the target (0 with a perfect sensor).
+    pub uncertainty_k: f64,
 }
 
 impl ComponentState {
@@ -113,7 +117,7 @@ impl ComponentState {
         let settle = &plp.settle;
         self.peak.push(step.temperature_c, dt);
         if settle.enabled && self.latched {
-            let target = step.critical_c - settle.margin_k;
+            let target = step.critical_c - settle.margin_k - step.uncertainty_k;
             // Down while the temperature itself is above the target (no hold, so no
             // wind-up); up only while the whole window's peak stays below it.
             let change = if step.temperature_c > target {
@@ -123,5 +127,39 @@ impl ComponentState {
             } * dt;
             self.settle_factor = (self.settle_factor + change).clamp(settle.min_factor, 1.0);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Settling aims the estimate's peak lower by the estimate's uncertainty: the same
+    /// estimated temperature, between the two targets, lowers the table only where the estimate
+    /// is uncertain.
+    #[test]
+    fn settling_keeps_the_estimates_uncertainty_below_its_target() {
+        let plp = PlpParams::default();
+        let target_c = plp.settling_target_c();
+        let factor_after = |uncertainty_k: f64| {
+            let mut state = ComponentState::new(&plp);
+            let step = ComponentStep {
+                temperature_c: target_c - 0.5,
+                loss_w: 1000.0,
+                activation_c: plp.activation_c,
+                critical_c: plp.critical_c,
+                uncertainty_k,
+            };
+            state.latched = true;
+            for _ in 0..100 {
+                state.record(&step, &plp, 0.1);
+            }
+            state.settle_factor
+        };
+        assert_eq!(factor_after(0.0), 1.0);
+        let uncertain = factor_after(1.0);
+        // 0.5 K above the lowered target for 10 s at `rate_down` per K and s.
+        let expected = 1.0 - plp.settle.rate_down * 0.5 * 10.0;
+        assert!((uncertain - expected).abs() < 1e-9, "{uncertain} against {expected}");
     }
 }

@@ -109,7 +109,8 @@ const BASIC_ROTOR_MARGIN_K: f64 = 2.0;
 /// temperature of the settling window stays this far below the settling target \[K\].
 const RELAX_BELOW_TARGET_K: f64 = 1.0;
 
-/// How many standard deviations of the end windings' estimate the guard keeps in reserve.
+/// How many standard deviations of the end windings' estimate the guard keeps in reserve, and
+/// settling below its target.
 const ESTIMATE_SIGMAS: f64 = 2.0;
 
 /// How many standard deviations of sensor noise the end-winding last resort allows for when
@@ -359,6 +360,7 @@ impl DeratingController {
             loss_w: losses.end_winding,
             activation_c: self.plp.activation_c,
             critical_c: self.plp.critical_c,
+            uncertainty_k: ESTIMATE_SIGMAS * estimate.end_winding_sigma_k,
         };
         self.state.end_winding.record(&step, &self.plp, dt);
         let mean = self.state.mismatch_mean.mean();
