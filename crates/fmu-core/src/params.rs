@@ -231,8 +231,9 @@ parameter_groups! {
     /// torque curve settles at a level the circuit and the stint can sustain.
     pub struct SettleParams at "plp.settle" {
         pub enabled: bool = true => ("1", 0.0, 1.0, "Settling loop on the peak temperatures on");
-        /// The target peak lies this far below the critical temperature \[K\].
-        pub margin_k: f64 = 2.0 => ("K", 0.0, 100.0, "Settling: the target peak lies this far below the critical temperature");
+        /// The target peak lies this far below the critical temperature \[K\]; the estimated
+        /// peak is aimed two standard deviations of the estimate lower still.
+        pub margin_k: f64 = 2.0 => ("K", 0.0, 100.0, "Settling: the target peak lies this far below the critical temperature (the estimate's, two of its sigmas lower still)");
         /// Window of the peak temperature \[s\]: a lap or more, so the peak does not dip between
         /// a lap's hot sections.
         pub window_s: f64 = 200.0 => ("s", 0.01, 100000.0, "Settling: window of the peak temperature");
@@ -337,8 +338,8 @@ parameter_groups! {
 }
 
 impl PlpParams {
-    /// Where settling puts the end windings' peak, and the transient headroom their mean
-    /// \[degC\].
+    /// Where settling puts the end windings' peak (the estimate's goes lower by its
+    /// uncertainty, `derating::component`), and the transient headroom their mean \[degC\].
     pub fn settling_target_c(&self) -> f64 {
         self.critical_c - self.settle.margin_k
     }
