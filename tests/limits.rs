@@ -177,7 +177,9 @@ fn a_binding_rotor_limit_never_strands_the_car() {
 /// The ECU's view at the grid's extremes (issue 18's 30-lap and 1 ms axes): 30 laps of the
 /// two harshest circuits at 90 degC coolant on the most aged plant, through the noisy,
 /// lagging sensor, at 1 ms and 100 ms steps. Both limits hold, every lap completes, and PLP
-/// stays 5x calmer than basic (12x or more when this was written).
+/// stays 10x calmer than basic, the promise's aim (14.2x at worst when this was written;
+/// 12x in session 8, 7.7x at worst on the 30-lap grid before settling kept the estimate's
+/// uncertainty below its target).
 #[test]
 fn a_long_stint_at_fine_and_coarse_steps_through_the_ecu_sensor_keeps_the_limits() {
     let params = Params::default();
@@ -188,7 +190,7 @@ fn a_long_stint_at_fine_and_coarse_steps_through_the_ecu_sensor_keeps_the_limits
     assert_finished_below_critical(&rows, &params, "30 laps, ECU sensor");
     let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
     assert_eq!(breaks.pairs_where_basic_derates, 4, "{breaks:?}");
-    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 5.0, "{breaks:?}");
+    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 10.0, "{breaks:?}");
 }
 
 /// The ECU's view: a noisy (1 K) and lagging (4 s) end-winding sensor, no rotor sensor, the
