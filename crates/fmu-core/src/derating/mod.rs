@@ -113,6 +113,13 @@ const RELAX_BELOW_TARGET_K: f64 = 1.0;
 /// settling below its target.
 const ESTIMATE_SIGMAS: f64 = 2.0;
 
+/// The room kept for the end windings' estimate being off \[K\]: the guard's and settling's
+/// alike, so settling's target stays where it was below the guard's limit (nothing with a
+/// perfect sensor).
+fn end_winding_reserve_k(estimate: &Estimate) -> f64 {
+    ESTIMATE_SIGMAS * estimate.end_winding_sigma_k
+}
+
 /// How many standard deviations of sensor noise the end-winding last resort allows for when
 /// it reads the sensor beside the estimate.
 const LAST_RESORT_NOISE_SIGMAS: f64 = 3.0;
@@ -327,7 +334,7 @@ impl DeratingController {
             .map(|(component, horizon)| {
                 // The end windings' estimate is uncertain by its standard deviation: the
                 // guard keeps that much more room (nothing with a perfect sensor).
-                let uncertainty = if component == Critical::EndWinding { ESTIMATE_SIGMAS * estimate.end_winding_sigma_k } else { 0.0 };
+                let uncertainty = if component == Critical::EndWinding { end_winding_reserve_k(estimate) } else { 0.0 };
                 let limit = component.critical_c(&self.plp) - guard.margin_k - uncertainty;
                 prediction.largest_torque_below(component, envelope, horizon, limit)
             })
@@ -360,7 +367,7 @@ impl DeratingController {
             loss_w: losses.end_winding,
             activation_c: self.plp.activation_c,
             critical_c: self.plp.critical_c,
-            uncertainty_k: ESTIMATE_SIGMAS * estimate.end_winding_sigma_k,
+            uncertainty_k: end_winding_reserve_k(estimate),
         };
         self.state.end_winding.record(&step, &self.plp, dt);
         let mean = self.state.mismatch_mean.mean();
