@@ -256,8 +256,13 @@ pub struct PromiseBreaks {
     pub pairs: usize,
     /// PLP's mean lap slower than basic's (equal where neither derates).
     pub plp_not_faster: usize,
+    /// Of those, the most PLP's mean lap is slower \[s\] and that relative to basic's \[%\].
+    pub largest_plp_slowdown_s: Option<f64>,
+    pub largest_plp_slowdown_percent: Option<f64>,
     pub pairs_where_basic_derates: usize,
     pub fluctuation_ratio_below_5: usize,
+    /// Below the promise's aim, 10x.
+    pub fluctuation_ratio_below_10: usize,
     /// The smallest basic/PLP motor fluctuation ratio where basic derates.
     pub worst_fluctuation_ratio: Option<f64>,
 }
@@ -288,13 +293,72 @@ pub fn promise_breaks(rows: &[StudyRow], params: &Params, tolerance_k: f64) -> P
         let Some(basic) = rows.iter().find(|b| b.strategy == "basic" && same_case(b, plp)) else { continue };
         breaks.pairs += 1;
         // Where neither derates both drive the same laps: slower is what breaks it.
-        breaks.plp_not_faster += usize::from(plp.mean_lap_s > basic.mean_lap_s * (1.0 + 1e-9));
+        if plp.mean_lap_s > basic.mean_lap_s * (1.0 + 1e-9) {
+            breaks.plp_not_faster += 1;
+            let slowdown_s = plp.mean_lap_s - basic.mean_lap_s;
+            if breaks.largest_plp_slowdown_s.is_none_or(|largest| slowdown_s > largest) {
+                breaks.largest_plp_slowdown_s = Some(slowdown_s);
+                breaks.largest_plp_slowdown_percent = Some(100.0 * slowdown_s / basic.mean_lap_s);
+            }
+        }
         if basic.fluctuation_motor > BASIC_DERATES_ABOVE {
             breaks.pairs_where_basic_derates += 1;
             let ratio = basic.fluctuation_motor / plp.fluctuation_motor;
             breaks.fluctuation_ratio_below_5 += usize::from(ratio < 5.0);
+            breaks.fluctuation_ratio_below_10 += usize::from(ratio < 10.0);
             breaks.worst_fluctuation_ratio = Some(breaks.worst_fluctuation_ratio.map_or(ratio, |w: f64| w.min(ratio)));
         }
     }
     breaks
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(circuit: &str, strategy: &str, mean_lap_s: f64, fluctuation_motor: f64) -> StudyRow {
+        StudyRow {
+            circuit: circuit.into(),
+            length_m: 3000.0,
+            laps: 10,
+            coolant_c: 65.0,
+            r12_factor: 1.0,
+            c2_factor: 1.0,
+            sensor_noise_k: 0.0,
+            sensor_lag_s: 0.0,
+            dt_s: 0.01,
+            strategy: strategy.into(),
+            completed: true,
+            mean_lap_s,
+            fluctuation_motor,
+            fluctuation_generator: fluctuation_motor,
+            energy_kwh_per_100km: 70.0,
+            max_end_winding_c: 178.0,
+            max_rotor_c: 140.0,
+            time_above_warning_s: 0.0,
+            time_safety_limiting_s: 0.0,
+        }
+    }
+
+    /// The breaks name how far the worst pair is off, not only how many pairs are.
+    #[test]
+    fn promise_breaks_count_and_measure_the_slower_and_less_calm_pairs() {
+        let rows = [
+            // PLP 2 ms a lap slower, 8x calmer: slower, under the aim of 10.
+            row("a", "basic", 60.000, 800.0),
+            row("a", "plp", 60.002, 100.0),
+            // PLP 1 ms a lap slower, 4x calmer.
+            row("b", "basic", 50.000, 400.0),
+            row("b", "plp", 50.001, 100.0),
+            // Neither derates: the same laps are no break.
+            row("c", "basic", 40.0, 0.0),
+            row("c", "plp", 40.0, 0.0),
+        ];
+        let breaks = promise_breaks(&rows, &Params::default(), 0.05);
+        assert_eq!((breaks.pairs, breaks.plp_not_faster, breaks.pairs_where_basic_derates), (3, 2, 2));
+        assert!((breaks.largest_plp_slowdown_s.unwrap() - 0.002).abs() < 1e-9);
+        assert!((breaks.largest_plp_slowdown_percent.unwrap() - 100.0 * 0.002 / 60.0).abs() < 1e-9);
+        assert_eq!((breaks.fluctuation_ratio_below_5, breaks.fluctuation_ratio_below_10), (1, 2));
+        assert_eq!(breaks.worst_fluctuation_ratio, Some(4.0));
+    }
 }

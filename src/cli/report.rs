@@ -124,9 +124,14 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
 /// The counts of cases that break each promise (`derating::study::promise_breaks`).
 pub fn promise_breaks(b: &derating::study::PromiseBreaks) -> String {
     let worst = b.worst_fluctuation_ratio.map_or("-".to_string(), |r| format!("{r:.1}"));
+    let slowdown = match (b.largest_plp_slowdown_s, b.largest_plp_slowdown_percent) {
+        (Some(s), Some(percent)) => format!(" (by at most {:.2} ms a lap, {percent:.4} %)", 1e3 * s),
+        _ => String::new(),
+    };
     format!(
         "\npromises broken, of {} cases: end windings above critical + 0.05 K: {}; rotor above its limit + 0.05 K: {}; \
-         stint not completed: {}\nof {} basic/PLP pairs: PLP not faster: {}; of the {} where basic derates, fluctuation ratio below 5: {} (worst {worst})\n",
+         stint not completed: {}\nof {} basic/PLP pairs: PLP not faster: {}{slowdown}; of the {} where basic derates, \
+         fluctuation ratio below 5: {} (worst {worst}), below the aim of 10: {}\n",
         b.cases,
         b.end_winding_above_limit,
         b.rotor_above_limit,
@@ -134,6 +139,7 @@ pub fn promise_breaks(b: &derating::study::PromiseBreaks) -> String {
         b.pairs,
         b.plp_not_faster,
         b.pairs_where_basic_derates,
-        b.fluctuation_ratio_below_5
+        b.fluctuation_ratio_below_5,
+        b.fluctuation_ratio_below_10
     )
 }
