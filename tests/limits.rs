@@ -14,21 +14,17 @@ use std::sync::Arc;
 
 use derating::study::{promise_breaks, run_study, Grid, StudyRow};
 use fmu_core::derating::Strategy;
-use fmu_core::track::{Segment, Track};
+use fmu_core::track::Track;
 use fmu_core::Params;
 
 /// Two 1.2 km straights joined by hairpins of 60 m radius: long sections at full power.
 fn full_load_oval() -> Track {
-    let hairpin = Segment { length: std::f64::consts::PI * 60.0, k0: 1.0 / 60.0, k1: 1.0 / 60.0 };
-    let straight = Segment { length: 1200.0, k0: 0.0, k1: 0.0 };
-    Track::from_segments("full-load oval", vec![straight, hairpin, straight, hairpin]).unwrap()
+    Track::from_json(include_str!("../assets/promise-tracks/full-load-oval.json")).unwrap()
 }
 
 /// Four 400 m straights joined by hairpins of 15 m radius: full-torque accelerations.
 fn hairpins() -> Track {
-    let hairpin = Segment { length: std::f64::consts::PI * 15.0, k0: 1.0 / 15.0, k1: 1.0 / 15.0 };
-    let straight = Segment { length: 400.0, k0: 0.0, k1: 0.0 };
-    Track::from_segments("hairpins", [straight, hairpin].repeat(4)).unwrap()
+    Track::from_json(include_str!("../assets/promise-tracks/hairpins.json")).unwrap()
 }
 
 fn tracks() -> Vec<Arc<Track>> {
