@@ -12,7 +12,7 @@ use fmu_core::sim::{simulate, RunOptions};
 use fmu_core::track::Track;
 use fmu_core::Params;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One stint to run.
 #[derive(Debug, Clone)]
@@ -34,7 +34,7 @@ pub struct StudyCase {
 }
 
 /// The figures of one case.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StudyRow {
     pub circuit: String,
     pub length_m: f64,
@@ -278,6 +278,9 @@ fn same_case(a: &StudyRow, b: &StudyRow) -> bool {
         && a.sensor_lag_s == b.sensor_lag_s
         && a.dt_s == b.dt_s
 }
+
+/// How far above a limit a temperature may go before the promise counts as broken \[K\].
+pub const PROMISE_TOLERANCE_K: f64 = 0.05;
 
 /// A basic row's motor fluctuation above this means it derated.
 pub const BASIC_DERATES_ABOVE: f64 = 100.0;

@@ -12,7 +12,7 @@
 
 use std::sync::Arc;
 
-use derating::study::{promise_breaks, run_study, Grid, StudyRow};
+use derating::study::{promise_breaks, run_study, Grid, StudyRow, PROMISE_TOLERANCE_K};
 use fmu_core::derating::Strategy;
 use fmu_core::track::Track;
 use fmu_core::Params;
@@ -54,20 +54,24 @@ fn describe(r: &StudyRow) -> String {
 
 const BOTH: &[Strategy] = &[Strategy::Basic, Strategy::Plp];
 
-const TOLERANCE_K: f64 = 0.05;
-
-/// Every run finished its laps and kept the true end windings and rotor within TOLERANCE_K
+/// Every run finished its laps and kept the true end windings and rotor within
+/// PROMISE_TOLERANCE_K
 /// of their limits.
 fn assert_finished_below_critical(rows: &[StudyRow], params: &Params, motor: &str) {
     for r in rows {
         assert!(r.completed, "{motor}, {}: did not finish", describe(r));
         assert!(
-            r.max_end_winding_c <= params.plp.critical_c + TOLERANCE_K,
+            r.max_end_winding_c <= params.plp.critical_c + PROMISE_TOLERANCE_K,
             "{motor}, {}: end windings at {:.3} degC",
             describe(r),
             r.max_end_winding_c
         );
-        assert!(r.max_rotor_c <= params.plp.rotor.critical_c + TOLERANCE_K, "{motor}, {}: rotor at {:.3} degC", describe(r), r.max_rotor_c);
+        assert!(
+            r.max_rotor_c <= params.plp.rotor.critical_c + PROMISE_TOLERANCE_K,
+            "{motor}, {}: rotor at {:.3} degC",
+            describe(r),
+            r.max_rotor_c
+        );
     }
 }
 
@@ -165,7 +169,7 @@ fn a_binding_rotor_limit_never_strands_the_car() {
         let grid = Grid { coolants_c: &[90.0], ..Grid::new(&tracks, 10, BOTH) };
         let rows = run_study(&params, &grid.cases(), &|_| {});
         assert_finished_below_critical(&rows, &params, &format!("rotor limit {critical} degC"));
-        let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
+        let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
         assert_eq!(breaks.plp_not_faster, 0, "rotor limit {critical} degC: {breaks:?}");
     }
 }
@@ -184,7 +188,7 @@ fn a_long_stint_at_fine_and_coarse_steps_through_the_ecu_sensor_keeps_the_limits
     let rows = run_study(&params, &grid.cases(), &|_| {});
     assert_eq!(rows.len(), 8);
     assert_finished_below_critical(&rows, &params, "30 laps, ECU sensor");
-    let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
+    let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
     assert_eq!(breaks.pairs_where_basic_derates, 4, "{breaks:?}");
     assert!(breaks.worst_fluctuation_ratio.unwrap() >= 10.0, "{breaks:?}");
 }
@@ -220,7 +224,7 @@ fn on_a_noisy_sensor_plp_stays_faster_and_calmer() {
     let tracks = tracks();
     let grid = Grid { coolants_c: &[65.0, 90.0], sensor_noise_k: &[1.0], sensor_lag_s: &[4.0], ..Grid::new(&tracks, 8, BOTH) };
     let rows = run_study(&params, &grid.cases(), &|_| {});
-    let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
+    let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
     assert_eq!(breaks.pairs, rows.len() / 2);
     assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
     assert!(breaks.pairs_where_basic_derates >= 4, "{breaks:?}");
@@ -240,7 +244,7 @@ fn a_plant_of_smaller_capacity_does_not_make_plp_slower() {
     let grid = least_known_plant(&tracks, 10, &[65.0, 90.0], &[0.01, 0.1]);
     let rows = run_study(&params, &grid.cases(), &|_| {});
     assert_finished_below_critical(&rows, &params, "smaller capacity");
-    let breaks = promise_breaks(&rows, &params, TOLERANCE_K);
+    let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
     assert_eq!(breaks.pairs, 8, "{breaks:?}");
     assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
     assert!(breaks.pairs_where_basic_derates >= 4, "{breaks:?}");
@@ -301,7 +305,7 @@ fn full_load_cycles(noise_k: f64, lag_s: f64) -> (f64, usize, f64) {
 fn a_noisy_lagging_sensor_does_not_make_the_torque_chatter() {
     let (calm, calm_drops, calm_hottest) = full_load_cycles(0.0, 0.0);
     let (noisy, drops, hottest) = full_load_cycles(1.0, 4.0);
-    let critical = Params::default().plp.critical_c + TOLERANCE_K;
+    let critical = Params::default().plp.critical_c + PROMISE_TOLERANCE_K;
     assert!(calm_hottest <= critical && hottest <= critical, "end windings at {calm_hottest:.3} / {hottest:.3} degC");
     assert_eq!((calm_drops, drops), (0, 0), "drops to zero under load");
     assert!(noisy <= 2.0 * calm, "total variation {noisy:.0} N*m a minute against {calm:.0} without noise");

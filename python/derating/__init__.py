@@ -15,7 +15,7 @@ from pathlib import Path
 
 from . import _native
 
-__all__ = ["simulate", "study", "run_system", "export", "default_params"]
+__all__ = ["simulate", "study", "promise_breaks", "run_system", "export", "default_params"]
 
 
 def _params_json(params):
@@ -115,6 +115,15 @@ def study(cases, params=None, threads=None):
         if "laps" in case:
             _count(f"case {i}: laps", case["laps"], 1, 1000)
     return _native.study(json.dumps(cases), _params_json(params), _threads(threads))
+
+
+def promise_breaks(rows, params=None):
+    """The counts `derating study` ends with, over rows `study` returned (None rows, cases
+    skipped by Ctrl-C, are left out): a dict with the cases, those above a limit by more than
+    0.05 K or not completed, and of the basic/PLP pairs of the same case, PLP not faster
+    (largest_plp_slowdown_s / _percent: by how much at most) and, where basic derates (its motor
+    fluctuation number above 100), under 5x and 10x calmer (worst_fluctuation_ratio)."""
+    return _native.promise_breaks(list(rows), _params_json(params))
 
 
 def run_system(path, stop_time, step, record=None, fmu_dir=None, interval=1, out=None, max_memory_bytes=None):

@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use derating::columns::{columns, Column};
 use derating::master::{Interrupt, RowSink};
-use derating::study::{run_case, StudyCase};
+use derating::study::{run_case, StudyCase, StudyRow, PROMISE_TOLERANCE_K};
 use fmu_core::derating::{PlpTables, Strategy};
 use fmu_core::sim::{simulate as simulate_laps, RunOptions};
 use fmu_core::track::Track;
@@ -239,6 +239,19 @@ fn study<'py>(py: Python<'py>, cases_json: &str, params_json: Option<&str>, thre
     pythonize::pythonize(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+/// The counts `derating study` ends with, over rows `study` returned (None, a case skipped by
+/// Ctrl-C, left out): cases breaking each promise, and of the basic/PLP pairs, PLP not faster
+/// (and by how much at most) and under 5x and 10x calmer where basic derates.
+#[pyfunction]
+#[pyo3(signature = (rows, params_json=None))]
+fn promise_breaks<'py>(py: Python<'py>, rows: &Bound<'py, PyAny>, params_json: Option<&str>) -> PyResult<Bound<'py, PyAny>> {
+    let params = params_from(params_json)?;
+    let rows: Vec<Option<StudyRow>> = pythonize::depythonize(rows).map_err(|e| value_error(format!("rows: {e}")))?;
+    let rows: Vec<StudyRow> = rows.into_iter().flatten().collect();
+    let breaks = derating::study::promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
+    pythonize::pythonize(py, &breaks).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
 /// Rows kept as columns: a vector per column, reserved for the rows the run plans, so that
 /// the arrays handed to Python are these vectors, never a copy.
 struct ColumnRows {
@@ -361,6 +374,7 @@ fn default_params() -> PyResult<String> {
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(study, m)?)?;
+    m.add_function(wrap_pyfunction!(promise_breaks, m)?)?;
     m.add_function(wrap_pyfunction!(run_system, m)?)?;
     m.add_function(wrap_pyfunction!(export, m)?)?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;

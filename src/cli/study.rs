@@ -11,9 +11,6 @@ use super::args::StrategyChoice;
 use super::session::{emit, tell, Session};
 use super::{files, plots, report};
 
-/// How far above a limit a temperature may go before the promise counts as broken \[K\].
-const PROMISE_TOLERANCE_K: f64 = 0.05;
-
 /// What `derating study` is asked besides the grid's axes.
 pub struct StudyRequest<'a> {
     pub track_paths: &'a [PathBuf],
@@ -69,7 +66,7 @@ pub fn study_command(session: &Session, request: &StudyRequest, grid: derating::
         return Ok(());
     }
     emit(&report::study_table(&rows, params.plp.critical_c - 1.0))?;
-    emit(&report::promise_breaks(&derating::study::promise_breaks(&rows, &params, PROMISE_TOLERANCE_K)))?;
+    emit(&report::promise_breaks(&derating::study::promise_breaks(&rows, &params, derating::study::PROMISE_TOLERANCE_K)))?;
     emit(&format!("\nresults in {}/\n", out.display()))
 }
 

@@ -47,6 +47,33 @@ def test_bad_parameters_raise_value_error_naming_the_field():
     assert derating.default_params()["plp"]["critical_c"] == 180.0
 
 
+def test_promise_breaks_equal_the_clis_counts(tmp_path):
+    """The counts from Python are the ones `derating study` prints, over the same cases."""
+    grid = {"laps": 8, "coolant_c": [65.0, 90.0], "r12_factor": [1.0, 2.0]}
+    cases = [
+        {"laps": grid["laps"], "coolant_c": c, "r12_factor": f, "strategy": s}
+        for c in grid["coolant_c"]
+        for f in grid["r12_factor"]
+        for s in ("basic", "plp")
+    ]
+    rows = derating.study(cases)
+    breaks = derating.promise_breaks(rows + [None])
+    assert (breaks["cases"], breaks["pairs"]) == (8, 4)
+    words = ["study", "--laps", "8", "--coolant", "65,90", "--r12-factor", "1,2", "--out", str(tmp_path)]
+    printed = subprocess.run([str(CLI), *words], check=True, capture_output=True, text=True).stdout
+    worst = "-" if breaks["worst_fluctuation_ratio"] is None else f"{breaks['worst_fluctuation_ratio']:.1f}"
+    expected = (
+        f"PLP not faster: {breaks['plp_not_faster']}"
+        + ("" if breaks["largest_plp_slowdown_s"] is None else f" (by at most {1e3 * breaks['largest_plp_slowdown_s']:.2f} ms a lap")
+    )
+    assert expected in printed
+    assert f"of the {breaks['pairs_where_basic_derates']} where basic derates" in printed
+    assert f"below 5: {breaks['fluctuation_ratio_below_5']} (worst {worst}), below the aim of 10: {breaks['fluctuation_ratio_below_10']}" in printed
+    assert f"stint not completed: {breaks['not_completed']}" in printed
+    with pytest.raises(ValueError, match="rows"):
+        derating.promise_breaks([{"circuit": "x"}])
+
+
 def test_threads_run_studies_side_by_side_with_the_same_rows():
     cases = [{"laps": 2, "coolant_c": c} for c in (50.0, 65.0, 80.0)]
     alone = derating.study(cases, threads=1)
