@@ -285,6 +285,10 @@ pub const PROMISE_TOLERANCE_K: f64 = 0.05;
 /// A basic row's motor fluctuation above this means it derated.
 pub const BASIC_DERATES_ABOVE: f64 = 100.0;
 
+/// How many times calmer than basic PLP is promised to be where basic derates, and aims to be.
+pub const CALM_PROMISE_RATIO: f64 = 5.0;
+pub const CALM_AIM_RATIO: f64 = 10.0;
+
 pub fn promise_breaks(rows: &[StudyRow], params: &Params, tolerance_k: f64) -> PromiseBreaks {
     let mut breaks = PromiseBreaks { cases: rows.len(), ..PromiseBreaks::default() };
     for r in rows {
@@ -307,8 +311,8 @@ pub fn promise_breaks(rows: &[StudyRow], params: &Params, tolerance_k: f64) -> P
         if basic.fluctuation_motor > BASIC_DERATES_ABOVE {
             breaks.pairs_where_basic_derates += 1;
             let ratio = basic.fluctuation_motor / plp.fluctuation_motor;
-            breaks.fluctuation_ratio_below_5 += usize::from(ratio < 5.0);
-            breaks.fluctuation_ratio_below_10 += usize::from(ratio < 10.0);
+            breaks.fluctuation_ratio_below_5 += usize::from(ratio < CALM_PROMISE_RATIO);
+            breaks.fluctuation_ratio_below_10 += usize::from(ratio < CALM_AIM_RATIO);
             breaks.worst_fluctuation_ratio = Some(breaks.worst_fluctuation_ratio.map_or(ratio, |w: f64| w.min(ratio)));
         }
     }

@@ -123,15 +123,16 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
 
 /// The counts of cases that break each promise (`derating::study::promise_breaks`).
 pub fn promise_breaks(b: &derating::study::PromiseBreaks) -> String {
+    use derating::study::{CALM_AIM_RATIO, CALM_PROMISE_RATIO, PROMISE_TOLERANCE_K};
     let worst = b.worst_fluctuation_ratio.map_or("-".to_string(), |r| format!("{r:.1}"));
     let slowdown = match (b.largest_plp_slowdown_s, b.largest_plp_slowdown_percent) {
         (Some(s), Some(percent)) => format!(" (by at most {:.2} ms a lap, {percent:.4} %)", 1e3 * s),
         _ => String::new(),
     };
     format!(
-        "\npromises broken, of {} cases: end windings above critical + 0.05 K: {}; rotor above its limit + 0.05 K: {}; \
-         stint not completed: {}\nof {} basic/PLP pairs: PLP not faster: {}{slowdown}; of the {} where basic derates, \
-         fluctuation ratio below 5: {} (worst {worst}), below the aim of 10: {}\n",
+        "\npromises broken, of {} cases: end windings above critical + {PROMISE_TOLERANCE_K} K: {}; rotor above its limit + \
+         {PROMISE_TOLERANCE_K} K: {}; stint not completed: {}\nof {} basic/PLP pairs: PLP not faster: {}{slowdown}; of the {} \
+         where basic derates, fluctuation ratio below {CALM_PROMISE_RATIO}: {} (worst {worst}), below the aim of {CALM_AIM_RATIO}: {}\n",
         b.cases,
         b.end_winding_above_limit,
         b.rotor_above_limit,
