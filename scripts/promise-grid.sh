@@ -3,7 +3,7 @@
 # circuits (the embedded handling circuit, the test track and the two of assets/promise-tracks)
 # x coolant 40/65/90 degC x plant R12 x1/x1.5/x2 x C2 x1/x0.7 x sensor noise 0/1 K x lag 0/4 s
 # x step 1/10/100 ms, both strategies: 1728 runs, the study's table and, at its end, the
-# counts of the pairs that break each promise. About 3 min for 10 laps, 11 min for 30 on two cores.
+# counts of the pairs that break each promise. About 3 min for 10 laps, 9 min for 30 on two cores (BENCHMARKS.md).
 #   scripts/promise-grid.sh [LAPS] [more `derating study` options, e.g. --json or --params FILE]
 set -euo pipefail
 cd "$(dirname "$0")/.."
