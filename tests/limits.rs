@@ -310,3 +310,22 @@ fn a_noisy_lagging_sensor_does_not_make_the_torque_chatter() {
     assert_eq!((calm_drops, drops), (0, 0), "drops to zero under load");
     assert!(noisy <= 2.0 * calm, "total variation {noisy:.0} N*m a minute against {calm:.0} without noise");
 }
+
+/// Where the speed promise breaks (docs/controller.md, "What the 20 slower pairs are"): a
+/// stint that ends within two laps of the first derating. On the hairpin circuit at 40 degC
+/// both latch in lap 9, and basic's cut never binds while PLP's curve takes up to 1.54 % off
+/// three accelerations. PLP is slower there, by 2 ms a lap (20 ms over the stint), and by no more
+/// than 3 ms: a known break, kept from growing.
+#[test]
+fn a_stint_ending_just_after_the_first_derating_costs_plp_at_most_3_ms_a_lap() {
+    let params = Params::default();
+    let tracks = [Arc::new(hairpins())];
+    let grid = Grid { coolants_c: &[40.0], c2_factors: &[1.0, 0.7], ..Grid::new(&tracks, 10, BOTH) };
+    let rows = run_study(&params, &grid.cases(), &|_| {});
+    assert_finished_below_critical(&rows, &params, "hairpins at 40 degC");
+    let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
+    assert_eq!(breaks.pairs, 2, "{breaks:?}");
+    assert!(breaks.largest_plp_slowdown_s.unwrap_or(0.0) <= 3e-3, "{breaks:?}");
+    // Both strategies derate in these stints (the break is not a stint neither derates in).
+    assert!(rows.iter().all(|r| r.max_end_winding_c >= params.plp.activation_c), "{rows:?}");
+}
