@@ -195,9 +195,10 @@ parameter_groups! {
         pub table_inlet_min_c: f64 = 40.0 => ("degC", -50.0, 200.0, "Lowest inlet temperature of the table");
         pub table_inlet_max_c: f64 = 90.0 => ("degC", -50.0, 200.0, "Highest inlet temperature of the table");
         pub table_inlet_step_c: f64 = 5.0 => ("K", 0.1, 250.0, "Inlet-temperature grid spacing of the table (a difference)");
-        /// A component's latch releases once its estimate has fallen this far below its
-        /// activation temperature, so a cooled motor derates no more \[K\].
-        pub release_hysteresis_k: f64 = 30.0 => ("K", 0.0, 1000.0, "A latch releases this far below its activation temperature");
+        /// A component's latch releases once its estimate has stayed this far below its
+        /// activation temperature for a whole settling window (`settle.window_s`), so a cooled
+        /// motor derates no more, and a lap's cool stretch does not drop the curve \[K\].
+        pub release_hysteresis_k: f64 = 30.0 => ("K", 0.0, 1000.0, "A latch releases once the estimate has stayed this far below its activation temperature for a settling window");
         /// Once PLP derates, the load ratio and the heat mismatch it derates by are held: the
         /// mismatch moves only where its window's value leaves this relative band around it (a
         /// play), the load ratio only down, once its windows' value falls this far below it

@@ -37,9 +37,10 @@ impl Critical {
 pub struct ComponentState {
     pub windows: LossWindows,
     /// PLP derates for the component: set at its activation temperature, released once its
-    /// estimate has cooled `release_hysteresis_k` below it.
+    /// estimate has stayed `release_hysteresis_k` below it for the settling window (`peak`).
     pub latched: bool,
-    /// Floating maximum of the estimated temperature over the settling window.
+    /// Floating maximum of the estimated temperature over the settling window: settling's
+    /// measure, and the latch's release.
     peak: FloatingMax,
     /// The settling loop's factor on the table (1 = as generated).
     pub settle_factor: f64,
@@ -98,9 +99,10 @@ impl ComponentState {
     /// Takes a step in: the loss into the windows, the latch, the held load ratio, the
     /// settling loop.
     pub fn record(&mut self, step: &ComponentStep, plp: &PlpParams, dt: f64) {
+        self.peak.push(step.temperature_c, dt);
         if step.temperature_c >= step.activation_c {
             self.latched = true;
-        } else if step.temperature_c < step.activation_c - plp.release_hysteresis_k {
+        } else if self.peak.max() < step.activation_c - plp.release_hysteresis_k {
             self.latched = false;
         }
         self.windows.push(step.loss_w, dt);
@@ -115,7 +117,6 @@ impl ComponentState {
             self.held_load_ratio = Play::new(load_ratio);
         }
         let settle = &plp.settle;
-        self.peak.push(step.temperature_c, dt);
         if settle.enabled && self.latched {
             let target = step.critical_c - settle.margin_k - step.uncertainty_k;
             // Down while the temperature itself is above the target (no hold, so no

@@ -37,16 +37,29 @@ fn plp_is_inactive_until_its_threshold_then_latched() {
     assert!(limit.safety_limiting());
 }
 
+/// A latch releases once the end windings have stayed 30 K below the activation temperature
+/// for a whole settling window, not at the first cool moment: on Monza with 70 % of the end
+/// windings' heat capacity they swing 138-179 degC within a lap, and releasing at each cool
+/// straight dropped PLP's curve and took it again every lap (3.6x calmer than basic instead
+/// of 12.9x, docs/controller.md).
 #[test]
-fn a_latch_releases_once_the_motor_has_cooled() {
+fn a_latch_releases_once_the_motor_has_stayed_cool_for_a_settling_window() {
     let params = Params::default();
     let mut c = DeratingController::new(Strategy::Plp, &params);
     c.record(&measured(5000.0, 177.0), &step(100.0), 0.01);
     assert!(c.limits(&measured(5000.0, 170.0)).derating_active);
-    c.record(&measured(5000.0, 147.0), &step(100.0), 0.01);
-    assert!(c.limits(&measured(5000.0, 147.0)).derating_active, "within the hysteresis the latch holds");
     c.record(&measured(5000.0, 145.0), &step(100.0), 0.01);
-    assert!(!c.limits(&measured(5000.0, 145.0)).derating_active, "30 K below activation it releases");
+    assert!(c.limits(&measured(5000.0, 145.0)).derating_active, "a cool moment holds the latch");
+    let dt = 0.1;
+    let window_steps = (params.plp.settle.window_s / dt).round() as usize;
+    for _ in 0..window_steps - 10 {
+        c.record(&measured(5000.0, 145.0), &step(100.0), dt);
+    }
+    assert!(c.limits(&measured(5000.0, 145.0)).derating_active, "within the window the latch holds");
+    for _ in 0..20 {
+        c.record(&measured(5000.0, 145.0), &step(100.0), dt);
+    }
+    assert!(!c.limits(&measured(5000.0, 145.0)).derating_active, "a window 30 K below activation releases it");
 }
 
 #[test]
