@@ -244,7 +244,7 @@ pub fn estimate_s(cases: &[StudyCase], params: &Params, threads: usize) -> f64 {
 }
 
 /// How many cases break each promise of the controller (docs/controller.md): the true end
-/// windings or rotor more than `tolerance_k` above their limits, a stint not completed, and
+/// windings or rotor more than `PROMISE_TOLERANCE_K` above their limits, a stint not completed, and
 /// of the basic/PLP pairs of the same case, PLP not faster or, where basic derates (its
 /// motor fluctuation number above 100), less than 5x calmer.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
@@ -289,11 +289,11 @@ pub const BASIC_DERATES_ABOVE: f64 = 100.0;
 pub const CALM_PROMISE_RATIO: f64 = 5.0;
 pub const CALM_AIM_RATIO: f64 = 10.0;
 
-pub fn promise_breaks(rows: &[StudyRow], params: &Params, tolerance_k: f64) -> PromiseBreaks {
+pub fn promise_breaks(rows: &[StudyRow], params: &Params) -> PromiseBreaks {
     let mut breaks = PromiseBreaks { cases: rows.len(), ..PromiseBreaks::default() };
     for r in rows {
-        breaks.end_winding_above_limit += usize::from(r.max_end_winding_c > params.plp.critical_c + tolerance_k);
-        breaks.rotor_above_limit += usize::from(r.max_rotor_c > params.plp.rotor.critical_c + tolerance_k);
+        breaks.end_winding_above_limit += usize::from(r.max_end_winding_c > params.plp.critical_c + PROMISE_TOLERANCE_K);
+        breaks.rotor_above_limit += usize::from(r.max_rotor_c > params.plp.rotor.critical_c + PROMISE_TOLERANCE_K);
         breaks.not_completed += usize::from(!r.completed);
     }
     for plp in rows.iter().filter(|r| r.strategy == "plp") {
@@ -361,7 +361,7 @@ mod tests {
             row("c", "basic", 40.0, 0.0),
             row("c", "plp", 40.0, 0.0),
         ];
-        let breaks = promise_breaks(&rows, &Params::default(), 0.05);
+        let breaks = promise_breaks(&rows, &Params::default());
         assert_eq!((breaks.pairs, breaks.plp_not_faster, breaks.pairs_where_basic_derates), (3, 2, 2));
         assert!((breaks.largest_plp_slowdown_s.unwrap() - 0.002).abs() < 1e-9);
         assert!((breaks.largest_plp_slowdown_percent.unwrap() - 100.0 * 0.002 / 60.0).abs() < 1e-9);

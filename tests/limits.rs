@@ -55,8 +55,7 @@ fn describe(r: &StudyRow) -> String {
 const BOTH: &[Strategy] = &[Strategy::Basic, Strategy::Plp];
 
 /// Every run finished its laps and kept the true end windings and rotor within
-/// PROMISE_TOLERANCE_K
-/// of their limits.
+/// PROMISE_TOLERANCE_K of their limits.
 fn assert_finished_below_critical(rows: &[StudyRow], params: &Params, motor: &str) {
     for r in rows {
         assert!(r.completed, "{motor}, {}: did not finish", describe(r));
@@ -169,7 +168,7 @@ fn a_binding_rotor_limit_never_strands_the_car() {
         let grid = Grid { coolants_c: &[90.0], ..Grid::new(&tracks, 10, BOTH) };
         let rows = run_study(&params, &grid.cases(), &|_| {});
         assert_finished_below_critical(&rows, &params, &format!("rotor limit {critical} degC"));
-        let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
+        let breaks = promise_breaks(&rows, &params);
         assert_eq!(breaks.plp_not_faster, 0, "rotor limit {critical} degC: {breaks:?}");
     }
 }
@@ -188,7 +187,7 @@ fn a_long_stint_at_fine_and_coarse_steps_through_the_ecu_sensor_keeps_the_limits
     let rows = run_study(&params, &grid.cases(), &|_| {});
     assert_eq!(rows.len(), 8);
     assert_finished_below_critical(&rows, &params, "30 laps, ECU sensor");
-    let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
+    let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs_where_basic_derates, 4, "{breaks:?}");
     assert!(breaks.worst_fluctuation_ratio.unwrap() >= 10.0, "{breaks:?}");
 }
@@ -224,7 +223,7 @@ fn on_a_noisy_sensor_plp_stays_faster_and_calmer() {
     let tracks = tracks();
     let grid = Grid { coolants_c: &[65.0, 90.0], sensor_noise_k: &[1.0], sensor_lag_s: &[4.0], ..Grid::new(&tracks, 8, BOTH) };
     let rows = run_study(&params, &grid.cases(), &|_| {});
-    let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
+    let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs, rows.len() / 2);
     assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
     assert!(breaks.pairs_where_basic_derates >= 4, "{breaks:?}");
@@ -244,7 +243,7 @@ fn a_plant_of_smaller_capacity_does_not_make_plp_slower() {
     let grid = least_known_plant(&tracks, 10, &[65.0, 90.0], &[0.01, 0.1]);
     let rows = run_study(&params, &grid.cases(), &|_| {});
     assert_finished_below_critical(&rows, &params, "smaller capacity");
-    let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
+    let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs, 8, "{breaks:?}");
     assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
     assert!(breaks.pairs_where_basic_derates >= 4, "{breaks:?}");
@@ -323,7 +322,7 @@ fn a_stint_ending_just_after_the_first_derating_costs_plp_at_most_3_ms_a_lap() {
     let grid = Grid { coolants_c: &[40.0], c2_factors: &[1.0, 0.7], ..Grid::new(&tracks, 10, BOTH) };
     let rows = run_study(&params, &grid.cases(), &|_| {});
     assert_finished_below_critical(&rows, &params, "hairpins at 40 degC");
-    let breaks = promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
+    let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs, 2, "{breaks:?}");
     assert!(breaks.largest_plp_slowdown_s.unwrap_or(0.0) <= 3e-3, "{breaks:?}");
     // Both strategies derate in these stints (the break is not a stint neither derates in).

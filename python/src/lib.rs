@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use derating::columns::{columns, Column};
 use derating::master::{Interrupt, RowSink};
-use derating::study::{run_case, StudyCase, StudyRow, PROMISE_TOLERANCE_K};
+use derating::study::{run_case, StudyCase, StudyRow};
 use fmu_core::derating::{PlpTables, Strategy};
 use fmu_core::sim::{simulate as simulate_laps, RunOptions};
 use fmu_core::track::Track;
@@ -248,7 +248,7 @@ fn promise_breaks<'py>(py: Python<'py>, rows: &Bound<'py, PyAny>, params_json: O
     let params = params_from(params_json)?;
     let rows: Vec<Option<StudyRow>> = pythonize::depythonize(rows).map_err(|e| value_error(format!("rows: {e}")))?;
     let rows: Vec<StudyRow> = rows.into_iter().flatten().collect();
-    let breaks = derating::study::promise_breaks(&rows, &params, PROMISE_TOLERANCE_K);
+    let breaks = derating::study::promise_breaks(&rows, &params);
     pythonize::pythonize(py, &breaks).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 

@@ -66,7 +66,7 @@ pub fn study_command(session: &Session, request: &StudyRequest, grid: derating::
         return Ok(());
     }
     emit(&report::study_table(&rows, params.plp.critical_c - 1.0))?;
-    emit(&report::promise_breaks(&derating::study::promise_breaks(&rows, &params, derating::study::PROMISE_TOLERANCE_K)))?;
+    emit(&report::promise_breaks(&derating::study::promise_breaks(&rows, &params)))?;
     emit(&format!("\nresults in {}/\n", out.display()))
 }
 
