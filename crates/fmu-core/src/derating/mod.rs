@@ -5,7 +5,8 @@
 //! The parts, each in its module: `inputs` (what the controller reads), `estimator` (the
 //! controller's thermal model corrected by the sensor: temperatures of every node and the
 //! one estimate of the plant-model mismatch, heat and capacity), `table` (the endurable
-//! losses), `component` (a critical component: floating windows, latch and settling),
+//! losses), `mismatch` (that mismatch as the table is corrected by: averaged and held),
+//! `component` (a critical component: floating windows, latch and settling),
 //! `headroom` (the table's transient headroom), `guard` (the predictive cap), `curves` (the
 //! basic strategy and the last resort), `limits` (the caps and who set them). This module
 //! combines them.
@@ -17,6 +18,7 @@ mod guard;
 mod headroom;
 mod inputs;
 mod limits;
+mod mismatch;
 mod table;
 
 use std::sync::Arc;
@@ -33,12 +35,12 @@ pub use table::{EnduranceTable, PlpTables};
 use crate::motor::{CopperTemps, Motor, NodeLosses};
 use crate::params::{BasicParams, Params, PlpParams};
 use crate::thermal::ThermalNetwork;
-use crate::windows::{FloatingMean, Play};
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
 use guard::Prediction;
 use headroom::HeadroomState;
 use limits::cap;
+use mismatch::TableMismatch;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -64,12 +66,9 @@ impl Strategy {
 pub struct ControllerState {
     end_winding: ComponentState,
     estimator: EstimatorState,
-    /// The estimated heat mismatch over the long window: what the table, a steady-state
-    /// quantity, is corrected by (the guard takes the estimate of the instant).
-    mismatch_mean: FloatingMean,
-    /// That mean as the table is corrected by: held within `plp.hold_band` of the table's
-    /// endurable loss while PLP derates (`windows::Play`), the mean itself otherwise.
-    held_mismatch: Play,
+    /// The heat mismatch the table, a steady-state quantity, is corrected by (the guard
+    /// takes the estimate of the instant).
+    table_mismatch: TableMismatch,
     /// The end windings' transient headroom over the table (`plp.headroom_horizon_s`).
     headroom: HeadroomState,
     /// Time at which derating first became active \[s\], if it has.
@@ -83,9 +82,7 @@ impl ControllerState {
     pub fn validate(&self) -> Result<(), String> {
         self.end_winding.validate()?;
         self.estimator.validate()?;
-        if !(self.mismatch_mean.mean().is_finite() && self.held_mismatch.output().is_finite()) {
-            return Err("the mean heat mismatch is not finite".into());
-        }
+        self.table_mismatch.validate()?;
         self.headroom.validate()?;
         if !self.time_s.is_finite() {
             return Err("the state's time is not finite".into());
@@ -104,10 +101,6 @@ const ROTOR_FREE_SPEED_SHARE: f64 = 0.05;
 /// the curve's end when this was written, a 110 degC limit at 90 degC coolant), and basic
 /// has no prediction to see it coming (PLP's guard has) \[K\].
 const BASIC_ROTOR_MARGIN_K: f64 = 2.0;
-
-/// The held heat mismatch relaxes toward its mean where it is the larger one and the peak
-/// temperature of the settling window stays this far below the settling target \[K\].
-const RELAX_BELOW_TARGET_K: f64 = 1.0;
 
 /// How many standard deviations of the end windings' estimate the guard keeps in reserve, and
 /// settling below its target.
@@ -152,8 +145,7 @@ impl DeratingController {
         let state = ControllerState {
             end_winding: ComponentState::new(&params.plp),
             estimator: estimator.initial_state(),
-            mismatch_mean: FloatingMean::new(params.plp.window_long_s),
-            held_mismatch: Play::new(0.0),
+            table_mismatch: TableMismatch::new(&params.plp),
             headroom: HeadroomState::new(),
             active_since_s: None,
             time_s: 0.0,
@@ -297,7 +289,7 @@ impl DeratingController {
         let steady = table.endurable_loss(m.speed_rpm, m.inlet_c);
         // An unreachable point (infinite) stays so: the headroom is a finite loss.
         let table_loss = (steady + self.state.headroom.output()) * state.settle_factor;
-        let mismatch = if self.state.mismatch_mean.is_empty() { estimate.mismatch_w } else { self.state.held_mismatch.output() };
+        let mismatch = self.state.table_mismatch.output(estimate.mismatch_w);
         // A cooler plant than the model may endure a little more, never much: the table's
         // steady state is the model's.
         let endurable = (table_loss - mismatch.max(-0.1 * (steady * state.settle_factor))).max(0.0);
@@ -348,7 +340,7 @@ impl DeratingController {
         if self.strategy != Strategy::None {
             let (estimate, losses) =
                 self.estimator.update(&mut self.state.estimator, &m.readings(), step.torque_nm, step.losses, m.speed_rpm, m.inlet_c, dt);
-            self.state.mismatch_mean.push(estimate.mismatch_w, dt);
+            self.state.table_mismatch.push(estimate.mismatch_w, dt);
             let active_now = match self.strategy {
                 Strategy::Basic => self.basic_limits(&estimate, m.speed_rpm).0 < 1.0,
                 _ => self.record_components(&estimate, &losses, m, dt),
@@ -370,26 +362,18 @@ impl DeratingController {
             uncertainty_k: end_winding_reserve_k(estimate),
         };
         self.state.end_winding.record(&step, &self.plp, dt);
-        let mean = self.state.mismatch_mean.mean();
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let latched = self.state.end_winding.latched;
         self.state.headroom.record(&self.plp, latched, dt, || {
             headroom::headroom_w(&self.motor, &estimate.believed_plant(&self.net), &self.plp, table, estimate, m)
         });
-        if latched {
-            let band = self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * self.state.end_winding.settle_factor;
-            self.state.held_mismatch.follow(mean, band);
-            // A held mismatch above the mean keeps the motor cooler than the table means to
-            // (one held from the warm-up, where a capacity error reads as heat, kept an aged
-            // plant 8-12 K below its target for a whole stint): where the peak stays well
-            // below the settling target, it relaxes toward the mean over the long window.
-            let held = self.state.held_mismatch.output();
-            if self.state.end_winding.peak_c() < self.plp.settling_target_c() - RELAX_BELOW_TARGET_K && mean < held {
-                self.state.held_mismatch = Play::new(held + (mean - held) * (dt / self.plp.window_long_s).min(1.0));
-            }
+        // The band is a table lookup, needed only while the mismatch is held.
+        let band_w = if latched {
+            self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * self.state.end_winding.settle_factor
         } else {
-            self.state.held_mismatch = Play::new(mean);
-        }
+            0.0
+        };
+        self.state.table_mismatch.hold(&self.plp, latched, band_w, self.state.end_winding.peak_c(), dt);
         self.state.end_winding.latched || estimate.temps.rotor_c >= self.plp.rotor.activation_c
     }
 }
