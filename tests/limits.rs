@@ -27,6 +27,12 @@ fn hairpins() -> Track {
     Track::from_json(include_str!("../assets/promise-tracks/hairpins.json")).unwrap()
 }
 
+/// Ninety seconds of hairpin accelerations, then a 3 km sweeper at the grip limit and low
+/// torque: phases longer than PLP's floating windows.
+fn hot_and_cool() -> Track {
+    Track::from_json(include_str!("../assets/stress-tracks/hot-and-cool.json")).unwrap()
+}
+
 fn tracks() -> Vec<Arc<Track>> {
     vec![Arc::new(Track::default_circuit()), Arc::new(Track::test_track()), Arc::new(full_load_oval()), Arc::new(hairpins())]
 }
@@ -327,4 +333,21 @@ fn a_stint_ending_just_after_the_first_derating_costs_plp_at_most_3_ms_a_lap() {
     assert!(breaks.largest_plp_slowdown_s.unwrap_or(0.0) <= 3e-3, "{breaks:?}");
     // Both strategies derate in these stints (the break is not a stint neither derates in).
     assert!(rows.iter().all(|r| r.max_end_winding_c >= params.plp.activation_c), "{rows:?}");
+}
+
+/// A lap of phases longer than the floating windows (the end windings swing 40 K within it)
+/// breaks PLP's calm (docs/controller.md, "Where it breaks": the held load ratio keeps the
+/// windows' dip at the cool-to-hot transition, so the table does not bind and the guard holds
+/// the limit), but not the limits: both hold for both strategies, and every stint completes.
+#[test]
+fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
+    let params = Params::default();
+    let tracks = [Arc::new(hot_and_cool())];
+    let nominal = Grid { coolants_c: &[65.0, 90.0], r12_factors: &[1.0, 2.0], ..Grid::new(&tracks, 8, BOTH) };
+    let rows = run_study(&params, &nominal.cases(), &|_| {});
+    assert_eq!(rows.len(), 8);
+    assert_finished_below_critical(&rows, &params, "hot and cool, nominal motor");
+    let rows = run_study(&params, &least_known_plant(&tracks, 8, &[65.0, 90.0], &[0.01, 0.1]).cases(), &|_| {});
+    assert_eq!(rows.len(), 8);
+    assert_finished_below_critical(&rows, &params, "hot and cool, least-known plant");
 }
