@@ -205,6 +205,13 @@ parameter_groups! {
         /// (PLP's own derating raises it), so a statistic that wobbles as bursts enter and
         /// leave its window does not move the torque curve (0: follow at once) \[-\].
         pub hold_band: f64 = 0.1 => ("1", 0.0, 1.0, "While latched: the heat mismatch held within this relative band, the load ratio held and only lowered once it falls this far below (0: both follow at once)");
+        /// While latched, the held load ratio is lowered only at moments of load, a loss at
+        /// least the mean the held ratio stands for (held ratio x the windows' mean of the
+        /// maxima): through a phase of low loss longer than the long window
+        /// the short window's maximum still carries the last burst, so the ratio reads far below
+        /// the circuit's, and the hold would keep that for good (docs/controller.md, "A lap of
+        /// long hot and cool phases"). Off by default until measured on every grid \[-\].
+        pub hold_reads_at_load: bool = false => ("1", 0.0, 1.0, "While latched: lower the held load ratio only at moments of load, a loss of at least the held ratio times the mean of the maxima (off: at every step)");
         /// Beside the table's steady state, PLP lets the end windings endure the loss that,
         /// held over this horizon from the estimated temperatures, brings them to the settling
         /// target: while the stator and the rotor are still cooler than at steady state (the

@@ -45,8 +45,9 @@ pub struct ComponentState {
     /// The settling loop's factor on the table (1 = as generated).
     pub settle_factor: f64,
     /// The load ratio PLP derates by: while latched, the windows' held from the latch on and
-    /// dragged down once they fall `plp.hold_band` (relatively) below it, never raised
-    /// (`windows::Play`); the windows' own otherwise, and with `hold_band = 0`.
+    /// dragged down once they fall `plp.hold_band` (relatively) below it (with
+    /// `plp.hold_reads_at_load`, only at moments of load), never raised (`windows::Play`); the
+    /// windows' own otherwise, and with `hold_band = 0`.
     held_load_ratio: Play,
 }
 
@@ -112,7 +113,13 @@ impl ComponentState {
             // derates, its own caps flatten the loss pattern (a capped burst peaks lower), so
             // the windows' ratio rises because PLP derates, which would cut the curve further
             // in a loop; a circuit that really loads the motor more is settling's to correct.
-            self.held_load_ratio.follow_relative_downward(load_ratio, plp.hold_band);
+            // With `plp.hold_reads_at_load`, lowered only at a moment of load, a loss at least
+            // the mean the held ratio stands for (held ratio x mean of the maxima): through a
+            // low phase the short window's maximum is a stale burst's, and the windows' ratio
+            // an artefact of it.
+            if !plp.hold_reads_at_load || step.loss_w >= self.load_ratio() * self.windows.mean_of_max() {
+                self.held_load_ratio.follow_relative_downward(load_ratio, plp.hold_band);
+            }
         } else {
             self.held_load_ratio = Play::new(load_ratio);
         }
@@ -162,5 +169,43 @@ mod tests {
         // 0.5 K above the lowered target for 10 s at `rate_down` per K and s.
         let expected = 1.0 - plp.settle.rate_down * 0.5 * 10.0;
         assert!((uncertain - expected).abs() < 1e-9, "{uncertain} against {expected}");
+    }
+
+    /// A low phase longer than the long window, after bursts: the windows' ratio dips there
+    /// (the short window's maximum carries the last burst while the mean falls), the default
+    /// hold keeps the dip, and with `hold_reads_at_load` the held ratio stays where the bursts
+    /// left it.
+    #[test]
+    fn a_long_low_phase_lowers_the_held_load_ratio_unless_it_is_read_at_load() {
+        let run = |reads_at_load: bool| {
+            let plp = PlpParams { hold_reads_at_load: reads_at_load, ..PlpParams::default() };
+            let mut state = ComponentState::new(&plp);
+            // At the activation temperature the latch stays set.
+            let step = |loss_w: f64| ComponentStep {
+                temperature_c: plp.activation_c,
+                loss_w,
+                activation_c: plp.activation_c,
+                critical_c: plp.critical_c,
+                uncertainty_k: 0.0,
+            };
+            let dt = 0.1;
+            // 120 s of bursts, 5 s at 5 kW and 5 s at 500 W, then 60 s at 150 W.
+            for i in 0..1200 {
+                state.record(&step(if (i / 50) % 2 == 0 { 5000.0 } else { 500.0 }), &plp, dt);
+            }
+            let after_bursts = state.load_ratio();
+            let mut lowest_windows_ratio = f64::INFINITY;
+            for _ in 0..600 {
+                state.record(&step(150.0), &plp, dt);
+                lowest_windows_ratio = lowest_windows_ratio.min(state.windows.load_ratio());
+            }
+            (after_bursts, state.load_ratio(), lowest_windows_ratio)
+        };
+        let band = (-PlpParams::default().hold_band).exp();
+        let (bursts, held, lowest) = run(false);
+        assert!(lowest < 0.5 * bursts, "the windows' ratio dips: {lowest} against {bursts}");
+        assert!((held - lowest / band).abs() < 1e-9, "the default hold keeps the dip: {held}, {lowest}");
+        let (bursts, held, _) = run(true);
+        assert_eq!(held, bursts, "read at load, the held ratio stays");
     }
 }
