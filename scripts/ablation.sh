@@ -3,7 +3,7 @@
 # its parts switched on one after another (the last resorts and the estimator's state estimate
 # always on), on the handling circuit over 20 laps and the four example circuits of
 # ../shared/tracks/tumftm over 10 laps, coolant 65 degC, plant R12 x1 and x1.5, an ideal sensor
-# and one of 1 K noise and 4 s lag. Prints the table's rows in Markdown. About 4 min on two cores.
+# and one of 1 K noise and 4 s lag. Prints the table's rows in Markdown. About 35 s on two cores.
 #   scripts/ablation.sh [EXAMPLE-CIRCUITS-DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,13 +14,14 @@ cargo build --release --quiet
 
 # Each row's switches, on top of the row before it.
 rows=(
-    "windows alone|estimator.learn_mismatch=false estimator.learn_capacity=false plp.settle.enabled=false plp.guard.enabled=false plp.hold_band=0 plp.headroom_horizon_s=0"
+    "windows alone|estimator.learn_mismatch=false estimator.learn_capacity=false plp.settle.enabled=false plp.guard.enabled=false plp.hold_band=0 plp.headroom_horizon_s=0 plp.hold_reads_at_load=false"
     "+ mismatch estimate|estimator.learn_mismatch=true"
     "+ settling|plp.settle.enabled=true"
     "+ guard|plp.guard.enabled=true"
     "+ hold|plp.hold_band=0.1"
     "+ headroom|plp.headroom_horizon_s=90"
-    "+ capacity state (default)|estimator.learn_capacity=true"
+    "+ capacity state|estimator.learn_capacity=true"
+    "+ hold read at load (default)|plp.hold_reads_at_load=true"
 )
 
 declare -A setting

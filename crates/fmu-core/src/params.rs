@@ -210,8 +210,9 @@ parameter_groups! {
         /// maxima): through a phase of low loss longer than the long window
         /// the short window's maximum still carries the last burst, so the ratio reads far below
         /// the circuit's, and the hold would keep that for good (docs/controller.md, "A lap of
-        /// long hot and cool phases"). Off by default until measured on every grid \[-\].
-        pub hold_reads_at_load: bool = false => ("1", 0.0, 1.0, "While latched: lower the held load ratio only at moments of load, a loss of at least the held ratio times the mean of the maxima (off: at every step)");
+        /// long hot and cool phases"). On by default since session 14, measured on every
+        /// grid; off is session 13's controller \[-\].
+        pub hold_reads_at_load: bool = true => ("1", 0.0, 1.0, "While latched: lower the held load ratio only at moments of load, a loss of at least the held ratio times the mean of the maxima (off: at every step)");
         /// Beside the table's steady state, PLP lets the end windings endure the loss that,
         /// held over this horizon from the estimated temperatures, brings them to the settling
         /// target: while the stator and the rotor are still cooler than at steady state (the
