@@ -172,9 +172,9 @@ mod tests {
     }
 
     /// A low phase longer than the long window, after bursts: the windows' ratio dips there
-    /// (the short window's maximum carries the last burst while the mean falls), the default
-    /// hold keeps the dip, and with `hold_reads_at_load` the held ratio stays where the bursts
-    /// left it.
+    /// (the short window's maximum carries the last burst while the mean falls), a hold lowered
+    /// at every step (`hold_reads_at_load = false`, session 13's) keeps the dip, and read at
+    /// load (the default) the held ratio stays where the bursts left it.
     #[test]
     fn a_long_low_phase_lowers_the_held_load_ratio_unless_it_is_read_at_load() {
         let run = |reads_at_load: bool| {
@@ -204,7 +204,7 @@ mod tests {
         let band = (-PlpParams::default().hold_band).exp();
         let (bursts, held, lowest) = run(false);
         assert!(lowest < 0.5 * bursts, "the windows' ratio dips: {lowest} against {bursts}");
-        assert!((held - lowest / band).abs() < 1e-9, "the default hold keeps the dip: {held}, {lowest}");
+        assert!((held - lowest / band).abs() < 1e-9, "a hold lowered at every step keeps the dip: {held}, {lowest}");
         let (bursts, held, _) = run(true);
         assert_eq!(held, bursts, "read at load, the held ratio stays");
     }
