@@ -336,9 +336,10 @@ fn a_stint_ending_just_after_the_first_derating_costs_plp_at_most_3_ms_a_lap() {
 }
 
 /// A lap of phases longer than the floating windows (the end windings swing 40 K within it)
-/// breaks PLP's calm (docs/controller.md, "Where it breaks": the held load ratio keeps the
-/// windows' dip in the sweeper, so the table does not bind and the guard holds
-/// the limit), but not the limits: both hold for both strategies, and every stint completes.
+/// strains PLP's calm over short stints (docs/controller.md, "A lap of long hot and cool
+/// phases": the held load ratio is still lowered at the sweeper's exit, and the guard and
+/// settling do the derating), but not the limits: both hold for both strategies, and every
+/// stint completes.
 #[test]
 fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     let params = Params::default();
