@@ -46,14 +46,16 @@ fn main() {
     p.plp.guard.enabled = false;
     p.plp.hold_band = 0.0;
     p.plp.headroom_horizon_s = 0.0;
-    let ladder: [Rung; 7] = [
+    p.plp.slow_mean_share = 0.0;
+    let ladder: [Rung; 8] = [
         ("plp: windows alone", |_, _| {}),
         ("plp: + mismatch estimate", |p, _| p.estimator.learn_mismatch = true),
         ("plp: + settling", |p, _| p.plp.settle.enabled = true),
         ("plp: + guard", |p, _| p.plp.guard.enabled = true),
         ("plp: + hold", |p, d| p.plp.hold_band = d.plp.hold_band),
         ("plp: + headroom", |p, d| p.plp.headroom_horizon_s = d.plp.headroom_horizon_s),
-        ("plp: + capacity state (default)", |p, _| p.estimator.learn_capacity = true),
+        ("plp: + capacity state", |p, _| p.estimator.learn_capacity = true),
+        ("plp: + slow mean (default)", |p, d| p.plp.slow_mean_share = d.plp.slow_mean_share),
     ];
     for (name, switch_on) in ladder {
         switch_on(&mut p, &defaults);

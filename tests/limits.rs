@@ -335,20 +335,31 @@ fn a_stint_ending_just_after_the_first_derating_costs_plp_at_most_3_ms_a_lap() {
     assert!(rows.iter().all(|r| r.max_end_winding_c >= params.plp.activation_c), "{rows:?}");
 }
 
-/// A lap of phases longer than the floating windows (the end windings swing 40 K within it)
-/// strains PLP's calm over short stints (docs/controller.md, "A lap of long hot and cool
-/// phases": the held load ratio is still lowered at the sweeper's exit, and the guard and
-/// settling do the derating), but not the limits: both hold for both strategies, and every
-/// stint completes.
+/// A lap of phases longer than the floating windows (the end windings swing 40 K within it):
+/// both limits hold for both strategies and every stint completes, and PLP keeps its promises
+/// there (faster, 5x calmer where basic derates) because its load ratio blends in the mean
+/// over the stator's time constant (docs/controller.md, "Why the load ratio remembers the
+/// cool phase"). With the paper's ratio alone the held ratio is lowered at the sweeper's
+/// exit, the guard and settling do the derating, and the calm breaks in 5 of these 7 pairs.
 #[test]
 fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
-    let params = Params::default();
     let tracks = [Arc::new(hot_and_cool())];
     let nominal = Grid { coolants_c: &[65.0, 90.0], r12_factors: &[1.0, 2.0], ..Grid::new(&tracks, 8, BOTH) };
-    let rows = run_study(&params, &nominal.cases(), &|_| {});
-    assert_eq!(rows.len(), 8);
-    assert_finished_below_critical(&rows, &params, "hot and cool, nominal motor");
-    let rows = run_study(&params, &least_known_plant(&tracks, 8, &[65.0, 90.0], &[0.01, 0.1]).cases(), &|_| {});
-    assert_eq!(rows.len(), 8);
-    assert_finished_below_critical(&rows, &params, "hot and cool, least-known plant");
+    let least_known = least_known_plant(&tracks, 8, &[65.0, 90.0], &[0.01, 0.1]);
+    let breaks = |params: &Params| {
+        let mut rows = run_study(params, &nominal.cases(), &|_| {});
+        assert_finished_below_critical(&rows, params, "hot and cool, nominal motor");
+        let least = run_study(params, &least_known.cases(), &|_| {});
+        assert_finished_below_critical(&least, params, "hot and cool, least-known plant");
+        rows.extend(least);
+        assert_eq!(rows.len(), 16);
+        promise_breaks(&rows, params)
+    };
+    let default = breaks(&Params::default());
+    assert_eq!((default.plp_not_faster, default.fluctuation_ratio_below_5), (0, 0), "{default:?}");
+    assert!(default.pairs_where_basic_derates >= 6, "{default:?}");
+    let mut paper_ratio = Params::default();
+    paper_ratio.plp.slow_mean_share = 0.0;
+    let paper = breaks(&paper_ratio);
+    assert!(paper.fluctuation_ratio_below_5 >= 3, "the paper's ratio alone breaks the calm here: {paper:?}");
 }

@@ -213,6 +213,12 @@ parameter_groups! {
         /// long hot and cool phases"). On by default since session 14, measured on every
         /// grid; off is session 13's controller \[-\].
         pub hold_reads_at_load: bool = true => ("1", 0.0, 1.0, "While latched: lower the held load ratio only at moments of load, a loss of at least the held ratio times the mean of the maxima (off: at every step)");
+        /// Share of the loss's mean over the stator's time constant in the mean of the load
+        /// ratio (eq. 5), the rest the long window's: the end windings follow the loss of the
+        /// last minute, but a part of their rise comes through the stator, which has seen the
+        /// circuit's longer run, a lap's cool phase too (docs/controller.md, "Why the load
+        /// ratio remembers the cool phase"; 0: the paper's ratio) \[-\].
+        pub slow_mean_share: f64 = 0.6 => ("1", 0.0, 1.0, "Share of the loss's mean over the stator's time constant in the load ratio's mean (0: the long window's alone, as in the paper)");
         /// Beside the table's steady state, PLP lets the end windings endure the loss that,
         /// held over this horizon from the estimated temperatures, brings them to the settling
         /// target: while the stator and the rotor are still cooler than at steady state (the
@@ -351,6 +357,15 @@ impl PlpParams {
     /// uncertainty, `derating::component`), and the transient headroom their mean \[degC\].
     pub fn settling_target_c(&self) -> f64 {
         self.critical_c - self.settle.margin_k
+    }
+}
+
+impl ThermalParams {
+    /// The stator's time constant to the coolant, C3 (R13 || (R12 + R23)) \[s\]: how long a
+    /// phase of loss takes to warm the stator (132 s on the default motor).
+    pub fn stator_time_constant_s(&self) -> f64 {
+        let to_coolant = 1.0 / (1.0 / self.r13 + 1.0 / (self.r12 + self.r23));
+        self.c3 * to_coolant
     }
 }
 

@@ -175,6 +175,42 @@ impl FloatingMax {
     }
 }
 
+/// Exponentially weighted mean with a time constant, normalised by the weight seen so far
+/// (so before a time constant has passed it is the mean of what has been seen).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ExponentialMean {
+    time_constant: f64,
+    weighted: f64,
+    weight: f64,
+}
+
+impl ExponentialMean {
+    pub fn new(time_constant: f64) -> Self {
+        Self { time_constant, weighted: 0.0, weight: 0.0 }
+    }
+
+    pub fn push(&mut self, value: f64, dt: f64) {
+        let keep = (-dt / self.time_constant).exp();
+        self.weighted = self.weighted * keep + value * (1.0 - keep);
+        self.weight = self.weight * keep + (1.0 - keep);
+    }
+
+    /// Whether a run could have reached this state (for a deserialized one): a positive time
+    /// constant, a weight in [0, 1], a finite sum.
+    pub fn is_reachable(&self) -> bool {
+        self.time_constant > 0.0 && self.time_constant.is_finite() && (0.0..=1.0).contains(&self.weight) && self.weighted.is_finite()
+    }
+
+    /// The mean; 0 before any sample.
+    pub fn mean(&self) -> f64 {
+        if self.weight > 0.0 {
+            self.weighted / self.weight
+        } else {
+            0.0
+        }
+    }
+}
+
 /// A play (backlash) operator: its output stays where it is while the input moves within
 /// `half_width` of it, and is dragged along at that distance once the input goes further.
 /// A signal that only wobbles (a window's statistic as bursts enter and leave it) comes out
@@ -376,5 +412,34 @@ mod tests {
             w.push(1234.0, 0.01);
         }
         assert!((w.load_ratio() - 1.0).abs() < 1e-12);
+    }
+
+    /// Before a time constant has passed it is the mean of what it has seen; after a step it
+    /// closes 1 - 1/e of the gap in one time constant; the step size does not matter.
+    #[test]
+    fn exponential_mean_is_normalised_and_independent_of_the_step() {
+        let mut fine = ExponentialMean::new(100.0);
+        let mut coarse = ExponentialMean::new(100.0);
+        assert_eq!(fine.mean(), 0.0);
+        for _ in 0..1000 {
+            fine.push(500.0, 0.01);
+        }
+        coarse.push(500.0, 10.0);
+        assert!((fine.mean() - 500.0).abs() < 1e-9 && (coarse.mean() - 500.0).abs() < 1e-9);
+        for _ in 0..1_000_000 {
+            fine.push(500.0, 0.01);
+        }
+        for _ in 0..10_000 {
+            fine.push(1500.0, 0.01);
+        }
+        for _ in 0..10 {
+            coarse.push(500.0, 1000.0);
+        }
+        for _ in 0..10 {
+            coarse.push(1500.0, 10.0);
+        }
+        let expected = 500.0 + 1000.0 * (1.0 - (-1.0f64).exp());
+        assert!((fine.mean() - expected).abs() < 1e-6, "{} against {expected}", fine.mean());
+        assert!((coarse.mean() - expected).abs() < 1e-6, "{} against {expected}", coarse.mean());
     }
 }

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::PlpParams;
 use crate::thermal::NodeTemps;
-use crate::windows::{FloatingMax, LossWindows, Play};
+use crate::windows::{ExponentialMean, FloatingMax, LossWindows, Play};
 
 /// A critical component the controller derates for (paper 3.3.1: "end windings,
 /// rotor/magnets").
@@ -44,11 +44,14 @@ pub struct ComponentState {
     peak: FloatingMax,
     /// The settling loop's factor on the table (1 = as generated).
     pub settle_factor: f64,
-    /// The load ratio PLP derates by: while latched, the windows' held from the latch on and
+    /// The load ratio PLP derates by: while latched, the windows' (`load_ratio_of_windows`) held from the latch on and
     /// dragged down once they fall `plp.hold_band` (relatively) below it (with
     /// `plp.hold_reads_at_load`, only at moments of load), never raised (`windows::Play`); the
     /// windows' own otherwise, and with `hold_band = 0`.
     held_load_ratio: Play,
+    /// The loss's mean over the stator's time constant: what the stator, and through it the
+    /// end windings' slow part, has seen (`plp.slow_mean_share`).
+    slow_mean: ExponentialMean,
 }
 
 /// What one step tells a component.
@@ -64,13 +67,15 @@ pub struct ComponentStep {
 }
 
 impl ComponentState {
-    pub fn new(plp: &PlpParams) -> Self {
+    /// `stator_time_constant_s`: the controller's model's (`ThermalParams::stator_time_constant_s`).
+    pub fn new(plp: &PlpParams, stator_time_constant_s: f64) -> Self {
         Self {
             windows: LossWindows::new(plp.window_long_s, plp.window_short_s),
             latched: false,
             peak: FloatingMax::new(plp.settle.window_s),
             settle_factor: 1.0,
             held_load_ratio: Play::new(1.0),
+            slow_mean: ExponentialMean::new(stator_time_constant_s),
         }
     }
 
@@ -84,6 +89,24 @@ impl ComponentState {
         self.held_load_ratio.output().min(1.0)
     }
 
+    /// The load ratio of the windows: the paper's eq. (5), the long window's mean over its mean
+    /// of the maxima, with that mean blended with the loss's mean over the stator's time
+    /// constant by `plp.slow_mean_share` (docs/controller.md, "Why the load ratio remembers
+    /// the cool phase").
+    pub fn load_ratio_of_windows(&self, plp: &PlpParams) -> f64 {
+        let share = plp.slow_mean_share;
+        if share <= 0.0 {
+            return self.windows.load_ratio();
+        }
+        let amplitude = self.windows.mean_of_max();
+        if amplitude > 0.0 {
+            let mean = (1.0 - share) * self.windows.mean() + share * self.slow_mean.mean();
+            (mean / amplitude).clamp(f64::MIN_POSITIVE, 1.0)
+        } else {
+            1.0
+        }
+    }
+
     /// Whether the state is one a run could reach (for a deserialized state).
     pub fn validate(&self) -> Result<(), String> {
         let settle = self.settle_factor;
@@ -93,6 +116,9 @@ impl ComponentState {
         let held = self.held_load_ratio.output();
         if !(held.is_finite() && held > 0.0) {
             return Err("the held load ratio is not a positive number".into());
+        }
+        if !self.slow_mean.is_reachable() {
+            return Err("the slow mean loss is not one a run could reach".into());
         }
         Ok(())
     }
@@ -107,7 +133,8 @@ impl ComponentState {
             self.latched = false;
         }
         self.windows.push(step.loss_w, dt);
-        let load_ratio = self.windows.load_ratio();
+        self.slow_mean.push(step.loss_w, dt);
+        let load_ratio = self.load_ratio_of_windows(plp);
         if self.latched && plp.hold_band > 0.0 {
             // Relative: the allowed amplitude goes with 1/tau. Downward only: once PLP
             // derates, its own caps flatten the loss pattern (a capped burst peaks lower), so
@@ -141,6 +168,7 @@ impl ComponentState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::ThermalParams;
 
     /// Settling aims the estimate's peak lower by the estimate's uncertainty: the same
     /// estimated temperature, between the two targets, lowers the table only where the estimate
@@ -150,7 +178,7 @@ mod tests {
         let plp = PlpParams::default();
         let target_c = plp.settling_target_c();
         let factor_after = |uncertainty_k: f64| {
-            let mut state = ComponentState::new(&plp);
+            let mut state = ComponentState::new(&plp, ThermalParams::default().stator_time_constant_s());
             let step = ComponentStep {
                 temperature_c: target_c - 0.5,
                 loss_w: 1000.0,
@@ -178,8 +206,9 @@ mod tests {
     #[test]
     fn a_long_low_phase_lowers_the_held_load_ratio_unless_it_is_read_at_load() {
         let run = |reads_at_load: bool| {
-            let plp = PlpParams { hold_reads_at_load: reads_at_load, ..PlpParams::default() };
-            let mut state = ComponentState::new(&plp);
+            // The paper's ratio, whose dip this is (the slow mean keeps most of it away, below).
+            let plp = PlpParams { hold_reads_at_load: reads_at_load, slow_mean_share: 0.0, ..PlpParams::default() };
+            let mut state = ComponentState::new(&plp, ThermalParams::default().stator_time_constant_s());
             // At the activation temperature the latch stays set.
             let step = |loss_w: f64| ComponentStep {
                 temperature_c: plp.activation_c,
@@ -207,5 +236,44 @@ mod tests {
         assert!((held - lowest / band).abs() < 1e-9, "a hold lowered at every step keeps the dip: {held}, {lowest}");
         let (bursts, held, _) = run(true);
         assert_eq!(held, bursts, "read at load, the held ratio stays");
+    }
+
+    /// Bursts after a cool phase longer than the long window: the paper's ratio reads the
+    /// bursts alone, the blended one remembers, through the stator's time constant, the cool
+    /// phase the stator has seen (a lower ratio, a larger amplitude). And after the bursts,
+    /// through a long low phase, the paper's ratio dips to the artefact of the stale maximum
+    /// while the blended one stays above it.
+    #[test]
+    fn the_load_ratio_remembers_a_cool_phase_through_the_stators_time_constant() {
+        let stator_s = ThermalParams::default().stator_time_constant_s();
+        assert!((stator_s - 131.6).abs() < 0.1, "{stator_s}");
+        let plp = PlpParams::default();
+        assert!(plp.slow_mean_share > 0.0);
+        let mut state = ComponentState::new(&plp, stator_s);
+        let step = |loss_w: f64| ComponentStep {
+            temperature_c: 100.0,
+            loss_w,
+            activation_c: plp.activation_c,
+            critical_c: plp.critical_c,
+            uncertainty_k: 0.0,
+        };
+        let dt = 0.1;
+        for _ in 0..1200 {
+            state.record(&step(150.0), &plp, dt);
+        }
+        for i in 0..900 {
+            state.record(&step(if (i / 50) % 2 == 0 { 5000.0 } else { 500.0 }), &plp, dt);
+        }
+        let (paper, blended) = (state.windows.load_ratio(), state.load_ratio_of_windows(&plp));
+        assert!(blended < 0.9 * paper, "after a cool phase: blended {blended}, paper's {paper}");
+        let (mut lowest_paper, mut lowest_blended) = (f64::INFINITY, f64::INFINITY);
+        for _ in 0..700 {
+            state.record(&step(150.0), &plp, dt);
+            lowest_paper = lowest_paper.min(state.windows.load_ratio());
+            lowest_blended = lowest_blended.min(state.load_ratio_of_windows(&plp));
+        }
+        assert!(lowest_blended > 1.5 * lowest_paper, "through a low phase: blended {lowest_blended}, paper's {lowest_paper}");
+        let paper_only = PlpParams { slow_mean_share: 0.0, ..plp.clone() };
+        assert_eq!(state.load_ratio_of_windows(&paper_only), state.windows.load_ratio());
     }
 }

@@ -143,7 +143,7 @@ impl DeratingController {
         let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
         let estimator = Estimator::new(&motor, &net, &params.estimator, &params.sensor, params.sim.initial_temp_c);
         let state = ControllerState {
-            end_winding: ComponentState::new(&params.plp),
+            end_winding: ComponentState::new(&params.plp, params.thermal.stator_time_constant_s()),
             estimator: estimator.initial_state(),
             table_mismatch: TableMismatch::new(&params.plp),
             headroom: HeadroomState::new(),
