@@ -170,6 +170,24 @@ mod tests {
     use super::*;
     use crate::params::ThermalParams;
 
+    const DT: f64 = 0.1;
+
+    fn new_state(plp: &PlpParams) -> ComponentState {
+        ComponentState::new(plp, ThermalParams::default().stator_time_constant_s())
+    }
+
+    /// A step of this loss at this estimated temperature, the estimate certain.
+    fn step(plp: &PlpParams, temperature_c: f64, loss_w: f64) -> ComponentStep {
+        ComponentStep { temperature_c, loss_w, activation_c: plp.activation_c, critical_c: plp.critical_c, uncertainty_k: 0.0 }
+    }
+
+    /// Bursts for `steps` steps: 5 s at 5 kW, 5 s at 500 W.
+    fn record_bursts(state: &mut ComponentState, plp: &PlpParams, temperature_c: f64, steps: usize) {
+        for i in 0..steps {
+            state.record(&step(plp, temperature_c, if (i / 50) % 2 == 0 { 5000.0 } else { 500.0 }), plp, DT);
+        }
+    }
+
     /// Settling aims the estimate's peak lower by the estimate's uncertainty: the same
     /// estimated temperature, between the two targets, lowers the table only where the estimate
     /// is uncertain.
@@ -178,17 +196,11 @@ mod tests {
         let plp = PlpParams::default();
         let target_c = plp.settling_target_c();
         let factor_after = |uncertainty_k: f64| {
-            let mut state = ComponentState::new(&plp, ThermalParams::default().stator_time_constant_s());
-            let step = ComponentStep {
-                temperature_c: target_c - 0.5,
-                loss_w: 1000.0,
-                activation_c: plp.activation_c,
-                critical_c: plp.critical_c,
-                uncertainty_k,
-            };
+            let mut state = new_state(&plp);
+            let step = ComponentStep { uncertainty_k, ..step(&plp, target_c - 0.5, 1000.0) };
             state.latched = true;
             for _ in 0..100 {
-                state.record(&step, &plp, 0.1);
+                state.record(&step, &plp, DT);
             }
             state.settle_factor
         };
@@ -208,24 +220,14 @@ mod tests {
         let run = |reads_at_load: bool| {
             // The paper's ratio, whose dip this is (the slow mean keeps most of it away, below).
             let plp = PlpParams { hold_reads_at_load: reads_at_load, slow_mean_share: 0.0, ..PlpParams::default() };
-            let mut state = ComponentState::new(&plp, ThermalParams::default().stator_time_constant_s());
-            // At the activation temperature the latch stays set.
-            let step = |loss_w: f64| ComponentStep {
-                temperature_c: plp.activation_c,
-                loss_w,
-                activation_c: plp.activation_c,
-                critical_c: plp.critical_c,
-                uncertainty_k: 0.0,
-            };
-            let dt = 0.1;
-            // 120 s of bursts, 5 s at 5 kW and 5 s at 500 W, then 60 s at 150 W.
-            for i in 0..1200 {
-                state.record(&step(if (i / 50) % 2 == 0 { 5000.0 } else { 500.0 }), &plp, dt);
-            }
+            let mut state = new_state(&plp);
+            // At the activation temperature the latch stays set. 120 s of bursts, then 60 s
+            // at 150 W.
+            record_bursts(&mut state, &plp, plp.activation_c, 1200);
             let after_bursts = state.load_ratio();
             let mut lowest_windows_ratio = f64::INFINITY;
             for _ in 0..600 {
-                state.record(&step(150.0), &plp, dt);
+                state.record(&step(&plp, plp.activation_c, 150.0), &plp, DT);
                 lowest_windows_ratio = lowest_windows_ratio.min(state.windows.load_ratio());
             }
             (after_bursts, state.load_ratio(), lowest_windows_ratio)
@@ -249,26 +251,17 @@ mod tests {
         assert!((stator_s - 131.6).abs() < 0.1, "{stator_s}");
         let plp = PlpParams::default();
         assert!(plp.slow_mean_share > 0.0);
-        let mut state = ComponentState::new(&plp, stator_s);
-        let step = |loss_w: f64| ComponentStep {
-            temperature_c: 100.0,
-            loss_w,
-            activation_c: plp.activation_c,
-            critical_c: plp.critical_c,
-            uncertainty_k: 0.0,
-        };
-        let dt = 0.1;
+        let mut state = new_state(&plp);
+        let cool = step(&plp, 100.0, 150.0);
         for _ in 0..1200 {
-            state.record(&step(150.0), &plp, dt);
+            state.record(&cool, &plp, DT);
         }
-        for i in 0..900 {
-            state.record(&step(if (i / 50) % 2 == 0 { 5000.0 } else { 500.0 }), &plp, dt);
-        }
+        record_bursts(&mut state, &plp, 100.0, 900);
         let (paper, blended) = (state.windows.load_ratio(), state.load_ratio_of_windows(&plp));
         assert!(blended < 0.9 * paper, "after a cool phase: blended {blended}, paper's {paper}");
         let (mut lowest_paper, mut lowest_blended) = (f64::INFINITY, f64::INFINITY);
         for _ in 0..700 {
-            state.record(&step(150.0), &plp, dt);
+            state.record(&cool, &plp, DT);
             lowest_paper = lowest_paper.min(state.windows.load_ratio());
             lowest_blended = lowest_blended.min(state.load_ratio_of_windows(&plp));
         }
