@@ -22,7 +22,7 @@ rows=(
     "+ headroom|plp.headroom_horizon_s=90"
     "+ capacity state|estimator.learn_capacity=true"
     "+ hold read at load|plp.hold_reads_at_load=true"
-    "+ slow mean (default)|plp.slow_mean_share=0.6"
+    "+ slow mean (default)|plp.slow_mean_share=0.5"
 )
 
 declare -A setting

@@ -218,7 +218,7 @@ parameter_groups! {
         /// last minute, but a part of their rise comes through the stator, which has seen the
         /// circuit's longer run, a lap's cool phase too (docs/controller.md, "Why the load
         /// ratio remembers the cool phase"; 0: the paper's ratio) \[-\].
-        pub slow_mean_share: f64 = 0.6 => ("1", 0.0, 1.0, "Share of the loss's mean over the stator's time constant in the load ratio's mean (0: the long window's alone, as in the paper)");
+        pub slow_mean_share: f64 = 0.5 => ("1", 0.0, 1.0, "Share of the loss's mean over the stator's time constant in the load ratio's mean (0: the long window's alone, as in the paper)");
         /// Beside the table's steady state, PLP lets the end windings endure the loss that,
         /// held over this horizon from the estimated temperatures, brings them to the settling
         /// target: while the stator and the rotor are still cooler than at steady state (the
