@@ -286,9 +286,14 @@ impl LossWindows {
 
     /// tau = P_V,fl / P^_V,fl in (0, 1]; 1 before any loss was seen.
     pub fn load_ratio(&self) -> f64 {
+        self.load_ratio_of_mean(self.mean())
+    }
+
+    /// As `load_ratio`, with another mean loss over the windows' mean of the maxima.
+    pub fn load_ratio_of_mean(&self, mean: f64) -> f64 {
         let amplitude = self.mean_of_max();
         if amplitude > 0.0 {
-            (self.mean() / amplitude).clamp(f64::MIN_POSITIVE, 1.0)
+            (mean / amplitude).clamp(f64::MIN_POSITIVE, 1.0)
         } else {
             1.0
         }

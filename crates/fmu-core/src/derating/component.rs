@@ -95,16 +95,8 @@ impl ComponentState {
     /// the cool phase").
     pub fn load_ratio_of_windows(&self, plp: &PlpParams) -> f64 {
         let share = plp.slow_mean_share;
-        if share <= 0.0 {
-            return self.windows.load_ratio();
-        }
-        let amplitude = self.windows.mean_of_max();
-        if amplitude > 0.0 {
-            let mean = (1.0 - share) * self.windows.mean() + share * self.slow_mean.mean();
-            (mean / amplitude).clamp(f64::MIN_POSITIVE, 1.0)
-        } else {
-            1.0
-        }
+        // A share of 0 gives the paper's ratio bit for bit (1 x mean + 0 x a finite mean).
+        self.windows.load_ratio_of_mean((1.0 - share) * self.windows.mean() + share * self.slow_mean.mean())
     }
 
     /// Whether the state is one a run could reach (for a deserialized state).
