@@ -44,10 +44,10 @@ pub struct ComponentState {
     peak: FloatingMax,
     /// The settling loop's factor on the table (1 = as generated).
     pub settle_factor: f64,
-    /// The load ratio PLP derates by: while latched, the windows' (`load_ratio_of_windows`) held from the latch on and
-    /// dragged down once they fall `plp.hold_band` (relatively) below it (with
-    /// `plp.hold_reads_at_load`, only at moments of load), never raised (`windows::Play`); the
-    /// windows' own otherwise, and with `hold_band = 0`.
+    /// The load ratio PLP derates by: while latched, the windows' (`load_ratio_of_windows`)
+    /// held from the latch on and dragged down once they fall `plp.hold_band` (relatively)
+    /// below it (with `plp.hold_reads_at_load`, only at moments of load), never raised
+    /// (`windows::Play`); the windows' own otherwise, and with `hold_band = 0`.
     held_load_ratio: Play,
     /// The loss's mean over the stator's time constant: what the stator, and through it the
     /// end windings' slow part, has seen (`plp.slow_mean_share`).
