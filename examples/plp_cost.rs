@@ -36,7 +36,7 @@ fn main() {
     let params = Params::default();
     println!("tables (end windings): {:.2} ms", median_ms(|| drop(PlpTables::generate(&params))));
     let tables = Arc::new(PlpTables::generate(&params));
-    println!("{:<32} {:.2} ms", "basic", run_ms(&params, Strategy::Basic, &tables, &track));
+    println!("{:<42} {:.2} ms", "basic", run_ms(&params, Strategy::Basic, &tables, &track));
     // PLP with every mechanism off, then each switched on in turn (the last is the default).
     let defaults = params.clone();
     let mut p = params.clone();
@@ -47,7 +47,8 @@ fn main() {
     p.plp.hold_band = 0.0;
     p.plp.headroom_horizon_s = 0.0;
     p.plp.slow_mean_share = 0.0;
-    let ladder: [Rung; 8] = [
+    p.plp.headroom_restarts_when_cooled = false;
+    let ladder: [Rung; 9] = [
         ("plp: windows alone", |_, _| {}),
         ("plp: + mismatch estimate", |p, _| p.estimator.learn_mismatch = true),
         ("plp: + settling", |p, _| p.plp.settle.enabled = true),
@@ -55,10 +56,11 @@ fn main() {
         ("plp: + hold", |p, d| p.plp.hold_band = d.plp.hold_band),
         ("plp: + headroom", |p, d| p.plp.headroom_horizon_s = d.plp.headroom_horizon_s),
         ("plp: + capacity state", |p, _| p.estimator.learn_capacity = true),
-        ("plp: + slow mean (default)", |p, d| p.plp.slow_mean_share = d.plp.slow_mean_share),
+        ("plp: + slow mean", |p, d| p.plp.slow_mean_share = d.plp.slow_mean_share),
+        ("plp: + first cool-down restart (default)", |p, _| p.plp.headroom_restarts_when_cooled = true),
     ];
     for (name, switch_on) in ladder {
         switch_on(&mut p, &defaults);
-        println!("{name:<32} {:.2} ms", run_ms(&p, Strategy::Plp, &tables, &track));
+        println!("{name:<42} {:.2} ms", run_ms(&p, Strategy::Plp, &tables, &track));
     }
 }

@@ -225,6 +225,14 @@ parameter_groups! {
         /// first derating laps) that is more than the table, and it falls to the table as they
         /// warm \[s\] (0: the table alone, as in the paper).
         pub headroom_horizon_s: f64 = 90.0 => ("s", 0.0, 100000.0, "Horizon of the transient headroom over the table's endurable loss (0: the table alone)");
+        /// Within the first settling window of a derating phase (`settle.window_s`), a moment
+        /// at which the end windings' estimate lies `release_hysteresis_k` below the activation
+        /// temperature restarts the held headroom from its prediction there: the latch's first
+        /// prediction is made at the activation temperature, where the headroom is smallest,
+        /// and a phase whose first cool-down goes as deep as a release would need holds no
+        /// lesson from that moment (docs/controller.md, "A derating phase's first cool-down");
+        /// off: held from the latch on (session 15's controller) \[-\].
+        pub headroom_restarts_when_cooled: bool = true => ("1", 0.0, 1.0, "Within a derating phase's first settling window, restart the held headroom from its prediction while the end windings' estimate lies release_hysteresis_k below the activation temperature (off: held from the latch on)");
         /// The settling loop on the peak temperatures (beyond the paper).
         pub settle: SettleParams = SettleParams::default();
         /// The predictive guard (beyond the paper).

@@ -26,19 +26,22 @@ pub struct HeadroomState {
     /// The headroom PLP derates by while latched (None before a derating phase): the first
     /// prediction of the phase, then the lowest since \[W\]. Within a phase it only falls: the
     /// headroom shrinks as the motor warms, a rise is a noisy estimate or a cooler stretch
-    /// (where the table alone is safe), so neither moves the curve back and forth.
+    /// (where the table alone is safe), so neither moves the curve back and forth; only the
+    /// phase's first cool-down may restart it (`plp.headroom_restarts_when_cooled`).
     held_w: Option<f64>,
     /// Time since the last prediction \[s\].
     age_s: f64,
+    /// Time since the derating phase began \[s\] (0 outside one).
+    phase_s: f64,
 }
 
 impl HeadroomState {
     pub fn new() -> Self {
-        Self { held_w: None, age_s: 0.0 }
+        Self { held_w: None, age_s: 0.0, phase_s: 0.0 }
     }
 
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.held_w.is_none_or(|w| w.is_finite() && w >= 0.0) && self.age_s.is_finite()) {
+        if !(self.held_w.is_none_or(|w| w.is_finite() && w >= 0.0) && self.age_s.is_finite() && self.phase_s.is_finite()) {
             return Err("the transient headroom is not a finite loss".into());
         }
         Ok(())
@@ -51,17 +54,29 @@ impl HeadroomState {
     }
 
     /// Takes a step in: while latched, a prediction (`predict`) once a second, which the held
-    /// headroom follows down; a new derating phase starts from its own first prediction.
-    pub fn record(&mut self, plp: &PlpParams, latched: bool, dt: f64, predict: impl FnOnce() -> f64) {
+    /// headroom follows down; a new derating phase starts from its own first prediction, and
+    /// so does a moment of its first settling window at which the end windings have `cooled`
+    /// (their estimate `release_hysteresis_k` below the activation temperature).
+    pub fn record(&mut self, plp: &PlpParams, latched: bool, cooled: bool, dt: f64, predict: impl FnOnce() -> f64) {
         if plp.headroom_horizon_s <= 0.0 {
             return;
         }
         self.age_s += dt;
         if !latched {
             self.held_w = None;
-        } else if self.held_w.is_none() || self.age_s >= SAMPLE_S * (1.0 - SAMPLE_TOLERANCE) {
+            self.phase_s = 0.0;
+            return;
+        }
+        // A restart later in the phase would move the curve with every lap's cool stretch (a
+        // sawtooth: the stress circuit's median calm ratio fell from 22.8x to 10.0x with it).
+        let restart = plp.headroom_restarts_when_cooled && cooled && self.phase_s < plp.settle.window_s;
+        self.phase_s += dt;
+        if self.held_w.is_none() || self.age_s >= SAMPLE_S * (1.0 - SAMPLE_TOLERANCE) {
             let predicted = predict();
-            self.held_w = Some(self.held_w.map_or(predicted, |held| held.min(predicted)));
+            self.held_w = Some(match self.held_w {
+                Some(held) if !restart => held.min(predicted),
+                _ => predicted,
+            });
             self.age_s = 0.0;
         }
     }
@@ -94,4 +109,45 @@ pub fn headroom_w(
     };
     let torque = prediction.largest_torque_below(Critical::EndWinding, envelope, plp.headroom_horizon_s, plp.settling_target_c());
     (motor.end_winding_loss(torque, m.speed_rpm, critical) - table.endurable_loss(m.speed_rpm, m.inlet_c)).max(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Predictions once a second, latched throughout: the held headroom only falls, except
+    /// at a cool moment of the phase's first settling window, which restarts it from its
+    /// prediction; a cool moment later, or with the restart off, leaves it.
+    #[test]
+    fn only_the_phases_first_cool_down_restarts_the_held_headroom() {
+        let run = |restarts: bool| {
+            let plp = PlpParams { headroom_restarts_when_cooled: restarts, ..PlpParams::default() };
+            let mut state = HeadroomState::new();
+            let mut at = |predicted_w: f64, cooled: bool| {
+                state.record(&plp, true, cooled, SAMPLE_S, || predicted_w);
+                state.output()
+            };
+            let latch = at(100.0, false);
+            let warm_rise = at(500.0, false);
+            let first_cool_down = at(800.0, true);
+            let warming = at(300.0, false);
+            for _ in 0..(plp.settle.window_s / SAMPLE_S) as usize {
+                at(1000.0, false);
+            }
+            let later_cool_down = at(900.0, true);
+            (latch, warm_rise, first_cool_down, warming, later_cool_down)
+        };
+        assert_eq!(run(true), (100.0, 100.0, 800.0, 300.0, 300.0));
+        assert_eq!(run(false), (100.0, 100.0, 100.0, 100.0, 100.0));
+        // A new phase counts its window afresh.
+        let plp = PlpParams::default();
+        let mut state = HeadroomState::new();
+        for _ in 0..(2.0 * plp.settle.window_s) as usize {
+            state.record(&plp, true, false, SAMPLE_S, || 100.0);
+        }
+        state.record(&plp, false, false, SAMPLE_S, || 100.0);
+        state.record(&plp, true, false, SAMPLE_S, || 100.0);
+        state.record(&plp, true, true, SAMPLE_S, || 700.0);
+        assert_eq!(state.output(), 700.0);
+    }
 }

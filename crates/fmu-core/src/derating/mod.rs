@@ -364,7 +364,8 @@ impl DeratingController {
         self.state.end_winding.record(&step, &self.plp, dt);
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let latched = self.state.end_winding.latched;
-        self.state.headroom.record(&self.plp, latched, dt, || {
+        let cooled = estimate.temps.end_winding_c < self.plp.activation_c - self.plp.release_hysteresis_k;
+        self.state.headroom.record(&self.plp, latched, cooled, dt, || {
             headroom::headroom_w(&self.motor, &estimate.believed_plant(&self.net), &self.plp, table, estimate, m)
         });
         // The band is a table lookup, needed only while the mismatch is held.
