@@ -340,7 +340,10 @@ fn a_stint_ending_just_after_the_first_derating_costs_plp_at_most_3_ms_a_lap() {
 /// basic wherever basic derates because its load ratio blends in the mean over the stator's
 /// time constant (docs/controller.md, "Why the load ratio remembers the cool phase"). With the
 /// paper's ratio alone the held ratio is lowered at the sweeper's exit, the guard and settling
-/// do the derating, and the calm breaks in 5 of these 7 pairs.
+/// do the derating, and the calm breaks in 5 of these 7 pairs. PLP is faster than basic in
+/// every pair because the held headroom restarts in a derating phase's first cool-down
+/// (docs/controller.md, "A derating phase's first cool-down"); held from the latch on, it
+/// leaves one pair slower (5.5 ms a lap).
 #[test]
 fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     let tracks = [Arc::new(hot_and_cool())];
@@ -357,11 +360,12 @@ fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     };
     let default = breaks(&Params::default());
     assert_eq!(default.fluctuation_ratio_below_5, 0, "{default:?}");
-    // The speed promise breaks in one of these pairs, by 5.5 ms a lap (0.004 %): kept from
-    // growing.
-    assert!(default.plp_not_faster <= 1, "{default:?}");
-    assert!(default.largest_plp_slowdown_percent.unwrap_or(0.0) <= 0.01, "{default:?}");
+    assert_eq!(default.plp_not_faster, 0, "{default:?}");
     assert!(default.pairs_where_basic_derates >= 6, "{default:?}");
+    let mut held_from_the_latch = Params::default();
+    held_from_the_latch.plp.headroom_restarts_when_cooled = false;
+    let held = breaks(&held_from_the_latch);
+    assert!(held.plp_not_faster >= 1, "held from the latch on, PLP is slower in a pair: {held:?}");
     let mut paper_ratio = Params::default();
     paper_ratio.plp.slow_mean_share = 0.0;
     let paper = breaks(&paper_ratio);
