@@ -66,6 +66,14 @@ pub struct ComponentStep {
     pub uncertainty_k: f64,
 }
 
+impl ComponentStep {
+    /// Below this temperature the component has cooled as far as a latch's release needs
+    /// (`plp.release_hysteresis_k` below its activation temperature) \[degC\].
+    pub fn release_c(&self, plp: &PlpParams) -> f64 {
+        self.activation_c - plp.release_hysteresis_k
+    }
+}
+
 impl ComponentState {
     /// `stator_time_constant_s`: the controller's model's (`ThermalParams::stator_time_constant_s`).
     pub fn new(plp: &PlpParams, stator_time_constant_s: f64) -> Self {
@@ -121,7 +129,7 @@ impl ComponentState {
         self.peak.push(step.temperature_c, dt);
         if step.temperature_c >= step.activation_c {
             self.latched = true;
-        } else if self.peak.max() < step.activation_c - plp.release_hysteresis_k {
+        } else if self.peak.max() < step.release_c(plp) {
             self.latched = false;
         }
         self.windows.push(step.loss_w, dt);

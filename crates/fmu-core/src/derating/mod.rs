@@ -364,7 +364,7 @@ impl DeratingController {
         self.state.end_winding.record(&step, &self.plp, dt);
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let latched = self.state.end_winding.latched;
-        let cooled = estimate.temps.end_winding_c < self.plp.activation_c - self.plp.release_hysteresis_k;
+        let cooled = step.temperature_c < step.release_c(&self.plp);
         self.state.headroom.record(&self.plp, latched, cooled, dt, || {
             headroom::headroom_w(&self.motor, &estimate.believed_plant(&self.net), &self.plp, table, estimate, m)
         });
