@@ -245,7 +245,7 @@ pub fn estimate_s(cases: &[StudyCase], params: &Params, threads: usize) -> f64 {
 
 /// How many cases break each promise of the controller (docs/controller.md): the true end
 /// windings or rotor more than `PROMISE_TOLERANCE_K` above their limits, a stint not completed, and
-/// of the basic/PLP pairs of the same case, PLP not faster or, where basic derates (its
+/// of the basic/PLP pairs of the same case, PLP slower or, where basic derates (its
 /// motor fluctuation number above 100), less than 5x calmer.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct PromiseBreaks {
@@ -254,8 +254,10 @@ pub struct PromiseBreaks {
     pub rotor_above_limit: usize,
     pub not_completed: usize,
     pub pairs: usize,
-    /// PLP's mean lap slower than basic's (equal where neither derates).
-    pub plp_not_faster: usize,
+    /// PLP's mean lap slower than basic's (a tie, where neither derates and both drive the
+    /// same laps, is none). Serialized under its first name, which Python callers read.
+    #[serde(rename = "plp_not_faster")]
+    pub plp_slower: usize,
     /// Of those, the most PLP's mean lap is slower \[s\] and that relative to basic's \[%\].
     pub largest_plp_slowdown_s: Option<f64>,
     pub largest_plp_slowdown_percent: Option<f64>,
@@ -301,7 +303,7 @@ pub fn promise_breaks(rows: &[StudyRow], params: &Params) -> PromiseBreaks {
         breaks.pairs += 1;
         // Where neither derates both drive the same laps: slower is what breaks it.
         if plp.mean_lap_s > basic.mean_lap_s * (1.0 + 1e-9) {
-            breaks.plp_not_faster += 1;
+            breaks.plp_slower += 1;
             let slowdown_s = plp.mean_lap_s - basic.mean_lap_s;
             if breaks.largest_plp_slowdown_s.is_none_or(|largest| slowdown_s > largest) {
                 breaks.largest_plp_slowdown_s = Some(slowdown_s);
@@ -362,7 +364,7 @@ mod tests {
             row("c", "plp", 40.0, 0.0),
         ];
         let breaks = promise_breaks(&rows, &Params::default());
-        assert_eq!((breaks.pairs, breaks.plp_not_faster, breaks.pairs_where_basic_derates), (3, 2, 2));
+        assert_eq!((breaks.pairs, breaks.plp_slower, breaks.pairs_where_basic_derates), (3, 2, 2));
         assert!((breaks.largest_plp_slowdown_s.unwrap() - 0.002).abs() < 1e-9);
         assert!((breaks.largest_plp_slowdown_percent.unwrap() - 100.0 * 0.002 / 60.0).abs() < 1e-9);
         assert_eq!((breaks.fluctuation_ratio_below_5, breaks.fluctuation_ratio_below_10), (1, 2));

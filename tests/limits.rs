@@ -175,7 +175,7 @@ fn a_binding_rotor_limit_never_strands_the_car() {
         let rows = run_study(&params, &grid.cases(), &|_| {});
         assert_finished_below_critical(&rows, &params, &format!("rotor limit {critical} degC"));
         let breaks = promise_breaks(&rows, &params);
-        assert_eq!(breaks.plp_not_faster, 0, "rotor limit {critical} degC: {breaks:?}");
+        assert_eq!(breaks.plp_slower, 0, "rotor limit {critical} degC: {breaks:?}");
     }
 }
 
@@ -231,7 +231,7 @@ fn on_a_noisy_sensor_plp_stays_faster_and_calmer() {
     let rows = run_study(&params, &grid.cases(), &|_| {});
     let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs, rows.len() / 2);
-    assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
+    assert_eq!(breaks.plp_slower, 0, "{breaks:?}");
     assert!(breaks.pairs_where_basic_derates >= 4, "{breaks:?}");
     assert!(breaks.worst_fluctuation_ratio.unwrap() >= 5.0, "{breaks:?}");
 }
@@ -251,7 +251,7 @@ fn a_plant_of_smaller_capacity_does_not_make_plp_slower() {
     assert_finished_below_critical(&rows, &params, "smaller capacity");
     let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs, 8, "{breaks:?}");
-    assert_eq!(breaks.plp_not_faster, 0, "{breaks:?}");
+    assert_eq!(breaks.plp_slower, 0, "{breaks:?}");
     assert!(breaks.pairs_where_basic_derates >= 4, "{breaks:?}");
     assert!(breaks.worst_fluctuation_ratio.unwrap() >= 5.0, "{breaks:?}");
 }
@@ -360,12 +360,12 @@ fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     };
     let default = breaks(&Params::default());
     assert_eq!(default.fluctuation_ratio_below_5, 0, "{default:?}");
-    assert_eq!(default.plp_not_faster, 0, "{default:?}");
+    assert_eq!(default.plp_slower, 0, "{default:?}");
     assert!(default.pairs_where_basic_derates >= 6, "{default:?}");
     let mut held_from_the_latch = Params::default();
     held_from_the_latch.plp.headroom_restarts_when_cooled = false;
     let held = breaks(&held_from_the_latch);
-    assert!(held.plp_not_faster >= 1, "held from the latch on, PLP is slower in a pair: {held:?}");
+    assert!(held.plp_slower >= 1, "held from the latch on, PLP is slower in a pair: {held:?}");
     let mut paper_ratio = Params::default();
     paper_ratio.plp.slow_mean_share = 0.0;
     let paper = breaks(&paper_ratio);

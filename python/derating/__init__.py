@@ -120,9 +120,10 @@ def study(cases, params=None, threads=None):
 def promise_breaks(rows, params=None):
     """The counts `derating study` ends with, over rows `study` returned (None rows, cases
     skipped by Ctrl-C, are left out): a dict with the cases, those above a limit by more than
-    0.05 K or not completed, and of the basic/PLP pairs of the same case, PLP not faster
-    (largest_plp_slowdown_s / _percent: by how much at most) and, where basic derates (its motor
-    fluctuation number above 100), under 5x and 10x calmer (worst_fluctuation_ratio)."""
+    0.05 K or not completed, and of the basic/PLP pairs of the same case, PLP slower
+    (plp_not_faster, where a tie does not count; largest_plp_slowdown_s / _percent: by how
+    much at most) and, where basic derates (its motor fluctuation number above 100), under 5x
+    and 10x calmer (worst_fluctuation_ratio)."""
     return _native.promise_breaks(list(rows), _params_json(params))
 
 

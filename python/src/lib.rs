@@ -240,7 +240,7 @@ fn study<'py>(py: Python<'py>, cases_json: &str, params_json: Option<&str>, thre
 }
 
 /// The counts `derating study` ends with, over rows `study` returned (None, a case skipped by
-/// Ctrl-C, left out): cases breaking each promise, and of the basic/PLP pairs, PLP not faster
+/// Ctrl-C, left out): cases breaking each promise, and of the basic/PLP pairs, PLP slower
 /// (and by how much at most) and under 5x and 10x calmer where basic derates.
 #[pyfunction]
 #[pyo3(signature = (rows, params_json=None))]

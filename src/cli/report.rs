@@ -131,14 +131,14 @@ pub fn promise_breaks(b: &derating::study::PromiseBreaks) -> String {
     };
     format!(
         "\npromises broken, of {} cases: end windings above critical + {PROMISE_TOLERANCE_K} K: {}; rotor above its limit + \
-         {PROMISE_TOLERANCE_K} K: {}; stint not completed: {}\nof {} basic/PLP pairs: PLP not faster: {}{slowdown}; of the {} \
+         {PROMISE_TOLERANCE_K} K: {}; stint not completed: {}\nof {} basic/PLP pairs: PLP slower than basic: {}{slowdown}; of the {} \
          where basic derates, fluctuation ratio below {CALM_PROMISE_RATIO}: {} (worst {worst}), below the aim of {CALM_AIM_RATIO}: {}\n",
         b.cases,
         b.end_winding_above_limit,
         b.rotor_above_limit,
         b.not_completed,
         b.pairs,
-        b.plp_not_faster,
+        b.plp_slower,
         b.pairs_where_basic_derates,
         b.fluctuation_ratio_below_5,
         b.fluctuation_ratio_below_10

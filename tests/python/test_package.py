@@ -63,7 +63,7 @@ def test_promise_breaks_equal_the_clis_counts(tmp_path):
     printed = subprocess.run([str(CLI), *words], check=True, capture_output=True, text=True).stdout
     worst = "-" if breaks["worst_fluctuation_ratio"] is None else f"{breaks['worst_fluctuation_ratio']:.1f}"
     expected = (
-        f"PLP not faster: {breaks['plp_not_faster']}"
+        f"PLP slower than basic: {breaks['plp_not_faster']}"
         + ("" if breaks["largest_plp_slowdown_s"] is None else f" (by at most {1e3 * breaks['largest_plp_slowdown_s']:.2f} ms a lap")
     )
     assert expected in printed
