@@ -48,7 +48,8 @@ fn main() {
     p.plp.headroom_horizon_s = 0.0;
     p.plp.slow_mean_share = 0.0;
     p.plp.headroom_restarts_when_cooled = false;
-    let ladder: [Rung; 9] = [
+    p.plp.hold_start_lowered = false;
+    let ladder: [Rung; 10] = [
         ("plp: windows alone", |_, _| {}),
         ("plp: + mismatch estimate", |p, _| p.estimator.learn_mismatch = true),
         ("plp: + settling", |p, _| p.plp.settle.enabled = true),
@@ -57,7 +58,8 @@ fn main() {
         ("plp: + headroom", |p, d| p.plp.headroom_horizon_s = d.plp.headroom_horizon_s),
         ("plp: + capacity state", |p, _| p.estimator.learn_capacity = true),
         ("plp: + slow mean", |p, d| p.plp.slow_mean_share = d.plp.slow_mean_share),
-        ("plp: + first cool-down restart (default)", |p, _| p.plp.headroom_restarts_when_cooled = true),
+        ("plp: + first cool-down restart", |p, _| p.plp.headroom_restarts_when_cooled = true),
+        ("plp: + hold started low (default)", |p, _| p.plp.hold_start_lowered = true),
     ];
     for (name, switch_on) in ladder {
         switch_on(&mut p, &defaults);

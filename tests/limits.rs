@@ -316,23 +316,30 @@ fn a_noisy_lagging_sensor_does_not_make_the_torque_chatter() {
     assert!(noisy <= 2.0 * calm, "total variation {noisy:.0} N*m a minute against {calm:.0} without noise");
 }
 
-/// Where the speed promise breaks (docs/controller.md, "What the 20 slower pairs are"): a
-/// stint that ends within two laps of the first derating. On the hairpin circuit at 40 degC
-/// both latch in lap 9, and basic's cut never binds while PLP's curve takes up to 1.54 % off
-/// three accelerations. PLP is slower there, by 2 ms a lap (20 ms over the stint), and by no more
-/// than 3 ms: a known break, kept from growing.
+/// A stint that ends within two laps of the first derating (docs/controller.md, "Where the
+/// held load ratio starts"): on the hairpin circuit at 40 degC both latch in lap 9, and
+/// basic's cut never binds. The latch reads the windows' load ratio at the lap's most loaded
+/// moment; held there, PLP's curve takes up to 1.5 % off three accelerations and PLP is slower
+/// by about 2 ms a lap. Started at the band's bottom, as it is for a plant the model knows,
+/// PLP is no slower.
 #[test]
-fn a_stint_ending_just_after_the_first_derating_costs_plp_at_most_3_ms_a_lap() {
-    let params = Params::default();
+fn a_stint_ending_just_after_the_first_derating_does_not_make_plp_slower() {
     let tracks = [Arc::new(hairpins())];
     let grid = Grid { coolants_c: &[40.0], c2_factors: &[1.0, 0.7], ..Grid::new(&tracks, 10, BOTH) };
-    let rows = run_study(&params, &grid.cases(), &|_| {});
-    assert_finished_below_critical(&rows, &params, "hairpins at 40 degC");
-    let breaks = promise_breaks(&rows, &params);
-    assert_eq!(breaks.pairs, 2, "{breaks:?}");
-    assert!(breaks.largest_plp_slowdown_s.unwrap_or(0.0) <= 3e-3, "{breaks:?}");
-    // Both strategies derate in these stints (the break is not a stint neither derates in).
-    assert!(rows.iter().all(|r| r.max_end_winding_c >= params.plp.activation_c), "{rows:?}");
+    let breaks = |params: &Params| {
+        let rows = run_study(params, &grid.cases(), &|_| {});
+        assert_finished_below_critical(&rows, params, "hairpins at 40 degC");
+        // Both strategies derate in these stints (not stints neither derates in).
+        assert!(rows.iter().all(|r| r.max_end_winding_c >= params.plp.activation_c), "{rows:?}");
+        promise_breaks(&rows, params)
+    };
+    let default = breaks(&Params::default());
+    assert_eq!(default.pairs, 2, "{default:?}");
+    assert_eq!(default.plp_slower, 0, "{default:?}");
+    let mut at_the_windows = Params::default();
+    at_the_windows.plp.hold_start_lowered = false;
+    let held = breaks(&at_the_windows);
+    assert!(held.plp_slower >= 1, "held from the windows' ratio at the latch, PLP is slower: {held:?}");
 }
 
 /// A lap of phases longer than the floating windows (the end windings swing 40 K within it):
@@ -341,9 +348,10 @@ fn a_stint_ending_just_after_the_first_derating_costs_plp_at_most_3_ms_a_lap() {
 /// time constant (docs/controller.md, "Why the load ratio remembers the cool phase"). With the
 /// paper's ratio alone the held ratio is lowered at the sweeper's exit, the guard and settling
 /// do the derating, and the calm breaks in 5 of these 7 pairs. PLP is faster than basic in
-/// every pair because the held headroom restarts in a derating phase's first cool-down
-/// (docs/controller.md, "A derating phase's first cool-down"); held from the latch on, it
-/// leaves one pair slower (5.5 ms a lap).
+/// every pair, and over 10 laps at 40 degC on R12 x2, where basic barely derates, because the
+/// held headroom restarts in a derating phase's first cool-down (docs/controller.md, "A
+/// derating phase's first cool-down"); held from the latch on, PLP is slower there (41 ms a
+/// lap).
 #[test]
 fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     let tracks = [Arc::new(hot_and_cool())];
@@ -362,10 +370,18 @@ fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     assert_eq!(default.fluctuation_ratio_below_5, 0, "{default:?}");
     assert_eq!(default.plp_slower, 0, "{default:?}");
     assert!(default.pairs_where_basic_derates >= 6, "{default:?}");
+    let first_cool_down = Grid { coolants_c: &[40.0], r12_factors: &[2.0], ..Grid::new(&tracks, 10, BOTH) };
+    let first_cool_down_breaks = |params: &Params| {
+        let rows = run_study(params, &first_cool_down.cases(), &|_| {});
+        assert_finished_below_critical(&rows, params, "hot and cool at 40 degC, R12 x2");
+        promise_breaks(&rows, params)
+    };
+    let restarted = first_cool_down_breaks(&Params::default());
+    assert_eq!((restarted.pairs, restarted.plp_slower), (1, 0), "{restarted:?}");
     let mut held_from_the_latch = Params::default();
     held_from_the_latch.plp.headroom_restarts_when_cooled = false;
-    let held = breaks(&held_from_the_latch);
-    assert!(held.plp_slower >= 1, "held from the latch on, PLP is slower in a pair: {held:?}");
+    let held = first_cool_down_breaks(&held_from_the_latch);
+    assert_eq!(held.plp_slower, 1, "held from the latch on, PLP is slower: {held:?}");
     let mut paper_ratio = Params::default();
     paper_ratio.plp.slow_mean_share = 0.0;
     let paper = breaks(&paper_ratio);

@@ -213,6 +213,14 @@ parameter_groups! {
         /// long hot and cool phases"). On by default since session 14, measured on every
         /// grid; off is session 13's controller \[-\].
         pub hold_reads_at_load: bool = true => ("1", 0.0, 1.0, "While latched: lower the held load ratio only at moments of load, a loss of at least the held ratio times the mean of the maxima (off: at every step)");
+        /// At the latch the held load ratio starts at the lowest the windows' ratio read over
+        /// the settling window before it, but at most the share of `hold_band` the table's heat
+        /// mismatch leaves unused below the ratio of the instant (all of the band for a plant
+        /// as the model, none once the mismatch fills it): the latch comes at a lap's most
+        /// loaded moment, near the top of the ratio's swing, and only on a plant the model
+        /// knows does settling not have to undo a lower start (docs/controller.md, "Where the
+        /// held load ratio starts"); off: at the windows' ratio (session 17's controller) \[-\].
+        pub hold_start_lowered: bool = true => ("1", 0.0, 1.0, "At the latch, start the held load ratio at the windows' lowest over the settling window, at most the share of hold_band the table's heat mismatch leaves unused below the windows' ratio (off: at the windows' ratio)");
         /// Share of the loss's mean over the stator's time constant in the mean of the load
         /// ratio (eq. 5), the rest the long window's: the end windings follow the loss of the
         /// last minute, but a part of their rise comes through the stator, which has seen the

@@ -173,6 +173,10 @@ impl FloatingMax {
     pub fn max(&self) -> f64 {
         self.candidates.front().map_or(0.0, |&(_, v)| v)
     }
+
+    pub fn is_empty(&self) -> bool {
+        self.candidates.is_empty()
+    }
 }
 
 /// Exponentially weighted mean with a time constant, normalised by the weight seen so far

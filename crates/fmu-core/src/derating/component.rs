@@ -52,6 +52,9 @@ pub struct ComponentState {
     /// The loss's mean over the stator's time constant: what the stator, and through it the
     /// end windings' slow part, has seen (`plp.slow_mean_share`).
     slow_mean: ExponentialMean,
+    /// While not latched, the windows' load ratio, negated, over the settling window: its
+    /// lowest is where a latch may start the hold (`plp.hold_start_lowered`).
+    unlatched_ratio_low: FloatingMax,
 }
 
 /// What one step tells a component.
@@ -64,6 +67,9 @@ pub struct ComponentStep {
     /// settling aims the estimated peak that much lower, so that the true peak, not only the
     /// estimate, settles below the target (0 with a perfect sensor).
     pub uncertainty_k: f64,
+    /// Where the held load ratio starts if this step latches: this share of `plp.hold_band`
+    /// below the windows' ratio (0: at it).
+    pub hold_start_share: f64,
 }
 
 impl ComponentStep {
@@ -84,6 +90,7 @@ impl ComponentState {
             settle_factor: 1.0,
             held_load_ratio: Play::new(1.0),
             slow_mean: ExponentialMean::new(stator_time_constant_s),
+            unlatched_ratio_low: FloatingMax::new(plp.settle.window_s),
         }
     }
 
@@ -107,6 +114,17 @@ impl ComponentState {
         self.windows.load_ratio_of_mean((1.0 - share) * self.windows.mean() + share * self.slow_mean.mean())
     }
 
+    /// Where a latch starts the held load ratio: the lowest the windows' ratio has read over
+    /// the settling window before it, but at most `relative_depth` (relatively) below the
+    /// ratio of the instant. The latch comes at a lap's hottest moment, after its most loaded
+    /// minute, where the ratio is near the top of its swing; on a load that does not swing
+    /// the lowest is the ratio itself.
+    fn hold_start(&self, load_ratio: f64, relative_depth: f64) -> f64 {
+        // An empty window (a latch at the first step) has seen no lower ratio.
+        let lowest = if self.unlatched_ratio_low.is_empty() { load_ratio } else { (-self.unlatched_ratio_low.max()).min(load_ratio) };
+        (load_ratio * (-relative_depth).exp()).max(lowest)
+    }
+
     /// Whether the state is one a run could reach (for a deserialized state).
     pub fn validate(&self) -> Result<(), String> {
         let settle = self.settle_factor;
@@ -127,6 +145,7 @@ impl ComponentState {
     /// settling loop.
     pub fn record(&mut self, step: &ComponentStep, plp: &PlpParams, dt: f64) {
         self.peak.push(step.temperature_c, dt);
+        let was_latched = self.latched;
         if step.temperature_c >= step.activation_c {
             self.latched = true;
         } else if self.peak.max() < step.release_c(plp) {
@@ -144,11 +163,17 @@ impl ComponentState {
             // the mean the held ratio stands for (held ratio x mean of the maxima): through a
             // low phase the short window's maximum is a stale burst's, and the windows' ratio
             // an artefact of it.
-            if !plp.hold_reads_at_load || step.loss_w >= self.load_ratio() * self.windows.mean_of_max() {
+            if !was_latched {
+                self.held_load_ratio = Play::new(self.hold_start(load_ratio, plp.hold_band * step.hold_start_share));
+                self.unlatched_ratio_low = FloatingMax::new(plp.settle.window_s);
+            } else if !plp.hold_reads_at_load || step.loss_w >= self.load_ratio() * self.windows.mean_of_max() {
                 self.held_load_ratio.follow_relative_downward(load_ratio, plp.hold_band);
             }
         } else {
             self.held_load_ratio = Play::new(load_ratio);
+        }
+        if !self.latched {
+            self.unlatched_ratio_low.push(-load_ratio, dt);
         }
         let settle = &plp.settle;
         if settle.enabled && self.latched {
@@ -178,7 +203,14 @@ mod tests {
 
     /// A step of this loss at this estimated temperature, the estimate certain.
     fn step(plp: &PlpParams, temperature_c: f64, loss_w: f64) -> ComponentStep {
-        ComponentStep { temperature_c, loss_w, activation_c: plp.activation_c, critical_c: plp.critical_c, uncertainty_k: 0.0 }
+        ComponentStep {
+            temperature_c,
+            loss_w,
+            activation_c: plp.activation_c,
+            critical_c: plp.critical_c,
+            uncertainty_k: 0.0,
+            hold_start_share: 0.0,
+        }
     }
 
     /// Bursts for `steps` steps: 5 s at 5 kW, 5 s at 500 W.
@@ -209,6 +241,53 @@ mod tests {
         // 0.5 K above the lowered target for 10 s at `rate_down` per K and s.
         let expected = 1.0 - plp.settle.rate_down * 0.5 * 10.0;
         assert!((uncertain - expected).abs() < 1e-9, "{uncertain} against {expected}");
+    }
+
+    /// The step that latches starts the held load ratio at the lowest the windows' ratio
+    /// read over the settling window before it, at most its `hold_start_share` of the band
+    /// below the ratio of the instant; after it the hold goes on as before.
+    #[test]
+    fn the_latch_starts_the_held_load_ratio_at_the_windows_lowest_within_its_share_of_the_band() {
+        // Bursts, then `low_s` at 150 W and 30 s of bursts again, below the activation
+        // temperature; then the latching step with this share: (the held ratio, the windows'
+        // ratio at the latch, their lowest before it), and the held ratio 10 s later.
+        let run = |plp: &PlpParams, low_s: f64, share: f64| {
+            let mut state = new_state(plp);
+            let mut lowest = f64::INFINITY;
+            let mut record = |state: &mut ComponentState, loss_w: Option<f64>, steps: usize| {
+                for i in 0..steps {
+                    let loss = loss_w.unwrap_or(if (i / 50) % 2 == 0 { 5000.0 } else { 500.0 });
+                    state.record(&step(plp, plp.activation_c - 1.0, loss), plp, DT);
+                    lowest = lowest.min(state.load_ratio_of_windows(plp));
+                }
+            };
+            record(&mut state, None, 1200);
+            record(&mut state, Some(150.0), (low_s / DT) as usize);
+            record(&mut state, None, 300);
+            assert!(!state.latched);
+            state.record(&ComponentStep { hold_start_share: share, ..step(plp, plp.activation_c, 5000.0) }, plp, DT);
+            assert!(state.latched);
+            let at_latch = (state.load_ratio(), state.load_ratio_of_windows(plp), lowest);
+            record_bursts(&mut state, plp, plp.activation_c, 100);
+            (at_latch, state.load_ratio())
+        };
+        let plp = PlpParams::default();
+        let bottom = (-plp.hold_band).exp();
+        // Bursts alone: the ratio swings less than the band, so its lowest is the start.
+        let ((start, windows, _), later) = run(&plp, 0.0, 0.0);
+        assert_eq!(start, windows, "share 0: at the windows' ratio");
+        assert_eq!(later, start);
+        let ((start, windows, lowest), later) = run(&plp, 0.0, 1.0);
+        assert!(windows * bottom < lowest && lowest < windows, "{lowest} against {windows}");
+        assert_eq!(start, lowest, "share 1: the lowest of the window");
+        assert_eq!(later, start);
+        // A low phase in the window (the paper's ratio, which dips there): the band bounds it.
+        let paper = PlpParams { slow_mean_share: 0.0, ..plp.clone() };
+        let ((start, windows, lowest), _) = run(&paper, 60.0, 1.0);
+        assert!(lowest < windows * bottom, "{lowest} against {windows}");
+        assert!((start - windows * bottom).abs() < 1e-12, "share 1: the band's bottom, {start} against {windows}");
+        let ((start, windows, _), _) = run(&paper, 60.0, 0.5);
+        assert!((start - windows * (-0.5 * plp.hold_band).exp()).abs() < 1e-12);
     }
 
     /// A low phase longer than the long window, after bursts: the windows' ratio dips there

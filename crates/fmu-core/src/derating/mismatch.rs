@@ -42,6 +42,18 @@ impl TableMismatch {
         }
     }
 
+    /// The share of a band of `band_w` the mismatch the table is corrected by leaves unused,
+    /// in \[0, 1\]: 1 for a plant as the model (or a cooler one), 0 once the mismatch fills
+    /// the band (and for an empty band). Where the held load ratio starts at a latch.
+    pub fn unused_band_share(&self, instant_w: f64, band_w: f64) -> f64 {
+        let share = 1.0 - self.output(instant_w) / band_w;
+        if share.is_finite() {
+            share.clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    }
+
     /// Takes the step's estimate in (`instant_w`).
     pub fn push(&mut self, instant_w: f64, dt: f64) {
         self.mean.push(instant_w, dt);
@@ -64,5 +76,22 @@ impl TableMismatch {
         if peak_c < plp.settling_target_c() - RELAX_BELOW_TARGET_K && mean < held {
             self.held = Play::new(held + (mean - held) * (dt / plp.window_long_s).min(1.0));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_unused_share_of_the_band_falls_with_the_mismatch() {
+        let mismatch = TableMismatch::new(&PlpParams::default());
+        // Before the window holds anything, the instant's estimate counts.
+        assert_eq!(mismatch.unused_band_share(0.0, 300.0), 1.0);
+        assert_eq!(mismatch.unused_band_share(-200.0, 300.0), 1.0);
+        assert!((mismatch.unused_band_share(75.0, 300.0) - 0.75).abs() < 1e-15);
+        assert_eq!(mismatch.unused_band_share(565.0, 300.0), 0.0);
+        assert_eq!(mismatch.unused_band_share(0.0, 0.0), 0.0);
+        assert_eq!(mismatch.unused_band_share(f64::NAN, 300.0), 0.0);
     }
 }

@@ -354,27 +354,34 @@ impl DeratingController {
 
     /// PLP's end windings take the step in; whether PLP derates (for them or the rotor).
     fn record_components(&mut self, estimate: &Estimate, losses: &NodeLosses, m: &Measurements, dt: f64) -> bool {
+        let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
+        let band_w = |settle_factor: f64| self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * settle_factor;
+        // The latch reads the windows' ratio at a lap's most loaded moment, near the top of
+        // its swing; the hold starts lower where the plant is as the model, so that settling
+        // has nothing to undo (docs/controller.md, "Where the held load ratio starts").
+        let latching = !self.state.end_winding.latched && estimate.temps.end_winding_c >= self.plp.activation_c;
+        let hold_start_share = if latching && self.plp.hold_start_lowered {
+            self.state.table_mismatch.unused_band_share(estimate.mismatch_w, band_w(self.state.end_winding.settle_factor))
+        } else {
+            0.0
+        };
         let step = ComponentStep {
             temperature_c: estimate.temps.end_winding_c,
             loss_w: losses.end_winding,
             activation_c: self.plp.activation_c,
             critical_c: self.plp.critical_c,
             uncertainty_k: end_winding_reserve_k(estimate),
+            hold_start_share,
         };
         self.state.end_winding.record(&step, &self.plp, dt);
-        let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let latched = self.state.end_winding.latched;
         let cooled = step.temperature_c < step.release_c(&self.plp);
         self.state.headroom.record(&self.plp, latched, cooled, dt, || {
             headroom::headroom_w(&self.motor, &estimate.believed_plant(&self.net), &self.plp, table, estimate, m)
         });
         // The band is a table lookup, needed only while the mismatch is held.
-        let band_w = if latched {
-            self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * self.state.end_winding.settle_factor
-        } else {
-            0.0
-        };
-        self.state.table_mismatch.hold(&self.plp, latched, band_w, self.state.end_winding.peak_c(), dt);
+        let held_band_w = if latched { band_w(self.state.end_winding.settle_factor) } else { 0.0 };
+        self.state.table_mismatch.hold(&self.plp, latched, held_band_w, self.state.end_winding.peak_c(), dt);
         self.state.end_winding.latched || estimate.temps.rotor_c >= self.plp.rotor.activation_c
     }
 }
