@@ -164,9 +164,13 @@ impl ComponentState {
             // low phase the short window's maximum is a stale burst's, and the windows' ratio
             // an artefact of it.
             if !was_latched {
-                self.held_load_ratio = Play::new(self.hold_start(load_ratio, plp.hold_band * step.hold_start_share));
+                // From the ratio held up to now, the last unlatched step's (so a share of 0
+                // starts where the hold always has).
+                let start = self.hold_start(self.held_load_ratio.output(), plp.hold_band * step.hold_start_share);
+                self.held_load_ratio = Play::new(start);
                 self.unlatched_ratio_low = FloatingMax::new(plp.settle.window_s);
-            } else if !plp.hold_reads_at_load || step.loss_w >= self.load_ratio() * self.windows.mean_of_max() {
+            }
+            if !plp.hold_reads_at_load || step.loss_w >= self.load_ratio() * self.windows.mean_of_max() {
                 self.held_load_ratio.follow_relative_downward(load_ratio, plp.hold_band);
             }
         } else {
@@ -250,7 +254,7 @@ mod tests {
     fn the_latch_starts_the_held_load_ratio_at_the_windows_lowest_within_its_share_of_the_band() {
         // Bursts, then `low_s` at 150 W and 30 s of bursts again, below the activation
         // temperature; then the latching step with this share: (the held ratio, the windows'
-        // ratio at the latch, their lowest before it), and the held ratio 10 s later.
+        // ratio before the latch, their lowest), and the held ratio 10 s later.
         let run = |plp: &PlpParams, low_s: f64, share: f64| {
             let mut state = new_state(plp);
             let mut lowest = f64::INFINITY;
@@ -265,9 +269,10 @@ mod tests {
             record(&mut state, Some(150.0), (low_s / DT) as usize);
             record(&mut state, None, 300);
             assert!(!state.latched);
+            let before_latch = state.load_ratio_of_windows(plp);
             state.record(&ComponentStep { hold_start_share: share, ..step(plp, plp.activation_c, 5000.0) }, plp, DT);
             assert!(state.latched);
-            let at_latch = (state.load_ratio(), state.load_ratio_of_windows(plp), lowest);
+            let at_latch = (state.load_ratio(), before_latch, lowest);
             record_bursts(&mut state, plp, plp.activation_c, 100);
             (at_latch, state.load_ratio())
         };
