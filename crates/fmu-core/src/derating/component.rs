@@ -73,6 +73,11 @@ pub struct ComponentStep {
 }
 
 impl ComponentStep {
+    /// Whether the temperature has reached the activation temperature: what sets a latch.
+    pub fn reaches_activation(&self) -> bool {
+        self.temperature_c >= self.activation_c
+    }
+
     /// Below this temperature the component has cooled as far as a latch's release needs
     /// (`plp.release_hysteresis_k` below its activation temperature) \[degC\].
     pub fn release_c(&self, plp: &PlpParams) -> f64 {
@@ -92,6 +97,11 @@ impl ComponentState {
             slow_mean: ExponentialMean::new(stator_time_constant_s),
             unlatched_ratio_low: FloatingMax::new(plp.settle.window_s),
         }
+    }
+
+    /// Whether this step sets a latch that was not set.
+    pub fn latches(&self, step: &ComponentStep) -> bool {
+        !self.latched && step.reaches_activation()
     }
 
     /// The highest estimated temperature over the settling window \[degC\].
@@ -119,10 +129,10 @@ impl ComponentState {
     /// ratio of the instant. The latch comes at a lap's hottest moment, after its most loaded
     /// minute, where the ratio is near the top of its swing; on a load that does not swing
     /// the lowest is the ratio itself.
-    fn hold_start(&self, load_ratio: f64, relative_depth: f64) -> f64 {
+    fn hold_start(&self, windows_ratio: f64, relative_depth: f64) -> f64 {
         // An empty window (a latch at the first step) has seen no lower ratio.
-        let lowest = if self.unlatched_ratio_low.is_empty() { load_ratio } else { (-self.unlatched_ratio_low.max()).min(load_ratio) };
-        (load_ratio * (-relative_depth).exp()).max(lowest)
+        let lowest = if self.unlatched_ratio_low.is_empty() { windows_ratio } else { (-self.unlatched_ratio_low.max()).min(windows_ratio) };
+        (windows_ratio * (-relative_depth).exp()).max(lowest)
     }
 
     /// Whether the state is one a run could reach (for a deserialized state).
@@ -146,7 +156,7 @@ impl ComponentState {
     pub fn record(&mut self, step: &ComponentStep, plp: &PlpParams, dt: f64) {
         self.peak.push(step.temperature_c, dt);
         let was_latched = self.latched;
-        if step.temperature_c >= step.activation_c {
+        if step.reaches_activation() {
             self.latched = true;
         } else if self.peak.max() < step.release_c(plp) {
             self.latched = false;

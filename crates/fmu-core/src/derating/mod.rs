@@ -356,23 +356,21 @@ impl DeratingController {
     fn record_components(&mut self, estimate: &Estimate, losses: &NodeLosses, m: &Measurements, dt: f64) -> bool {
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let band_w = |settle_factor: f64| self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * settle_factor;
-        // The latch reads the windows' ratio at a lap's most loaded moment, near the top of
-        // its swing; the hold starts lower where the plant is as the model, so that settling
-        // has nothing to undo (docs/controller.md, "Where the held load ratio starts").
-        let latching = !self.state.end_winding.latched && estimate.temps.end_winding_c >= self.plp.activation_c;
-        let hold_start_share = if latching && self.plp.hold_start_lowered {
-            self.state.table_mismatch.unused_band_share(estimate.mismatch_w, band_w(self.state.end_winding.settle_factor))
-        } else {
-            0.0
-        };
-        let step = ComponentStep {
+        let mut step = ComponentStep {
             temperature_c: estimate.temps.end_winding_c,
             loss_w: losses.end_winding,
             activation_c: self.plp.activation_c,
             critical_c: self.plp.critical_c,
             uncertainty_k: end_winding_reserve_k(estimate),
-            hold_start_share,
+            hold_start_share: 0.0,
         };
+        // The latch reads the windows' ratio at a lap's most loaded moment, near the top of
+        // its swing; the hold starts lower where the plant is as the model, so that settling
+        // has nothing to undo (docs/controller.md, "Where the held load ratio starts").
+        if self.plp.hold_start_lowered && self.state.end_winding.latches(&step) {
+            step.hold_start_share =
+                self.state.table_mismatch.unused_band_share(estimate.mismatch_w, band_w(self.state.end_winding.settle_factor));
+        }
         self.state.end_winding.record(&step, &self.plp, dt);
         let latched = self.state.end_winding.latched;
         let cooled = step.temperature_c < step.release_c(&self.plp);
