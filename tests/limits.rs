@@ -320,8 +320,8 @@ fn a_noisy_lagging_sensor_does_not_make_the_torque_chatter() {
 /// held load ratio starts"): on the hairpin circuit at 40 degC both latch in lap 9, and
 /// basic's cut never binds. The latch reads the windows' load ratio at the lap's most loaded
 /// moment; held there, PLP's curve takes up to 1.5 % off three accelerations and PLP is slower
-/// by about 2 ms a lap. Started at the band's bottom, as it is for a plant the model knows,
-/// PLP is no slower.
+/// by about 2 ms a lap. Started at the windows' lowest before the latch (within the hold band,
+/// all of which a plant the model knows may use), PLP is no slower.
 #[test]
 fn a_stint_ending_just_after_the_first_derating_does_not_make_plp_slower() {
     let tracks = [Arc::new(hairpins())];
