@@ -60,24 +60,27 @@ fn describe(r: &StudyRow) -> String {
 
 const BOTH: &[Strategy] = &[Strategy::Basic, Strategy::Plp];
 
-/// Every run finished its laps and kept the true end windings and rotor within
-/// PROMISE_TOLERANCE_K of their limits.
-fn assert_finished_below_critical(rows: &[StudyRow], params: &Params, motor: &str) {
-    for r in rows {
-        assert!(r.completed, "{motor}, {}: did not finish", describe(r));
+/// Runs the grid's cases with `params` and asserts that every run finished its laps and kept
+/// the true end windings and rotor within PROMISE_TOLERANCE_K of their limits (`what` names
+/// the runs in a failure).
+fn run_within_limits(params: &Params, grid: &Grid, what: &str) -> Vec<StudyRow> {
+    let rows = run_study(params, &grid.cases(), &|_| {});
+    for r in &rows {
+        assert!(r.completed, "{what}, {}: did not finish", describe(r));
         assert!(
             r.max_end_winding_c <= params.plp.critical_c + PROMISE_TOLERANCE_K,
-            "{motor}, {}: end windings at {:.3} degC",
+            "{what}, {}: end windings at {:.3} degC",
             describe(r),
             r.max_end_winding_c
         );
         assert!(
             r.max_rotor_c <= params.plp.rotor.critical_c + PROMISE_TOLERANCE_K,
-            "{motor}, {}: rotor at {:.3} degC",
+            "{what}, {}: rotor at {:.3} degC",
             describe(r),
             r.max_rotor_c
         );
     }
+    rows
 }
 
 #[test]
@@ -86,9 +89,8 @@ fn end_windings_stay_below_critical_on_any_circuit_coolant_and_aged_motor() {
     let tracks = tracks();
     let grid =
         Grid { coolants_c: &[40.0, 65.0, 90.0], r12_factors: &[1.0, 1.5, 2.0], c2_factors: &[1.0, 0.7], ..Grid::new(&tracks, 8, BOTH) };
-    let rows = run_study(&params, &grid.cases(), &|_| {});
+    let rows = run_within_limits(&params, &grid, "nominal motor");
     assert_eq!(rows.len(), 4 * 3 * 3 * 2 * 2);
-    assert_finished_below_critical(&rows, &params, "nominal motor");
 }
 
 /// A different motor, which plant and controller both know (its tables are made from its own
@@ -119,8 +121,7 @@ fn a_different_motor_that_both_know_stays_below_critical() {
         params.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
         let tracks = tracks();
         let grid = Grid { coolants_c: &[65.0, 90.0], ..Grid::new(&tracks, 8, BOTH) };
-        let rows = run_study(&params, &grid.cases(), &|_| {});
-        assert_finished_below_critical(&rows, &params, name);
+        let rows = run_within_limits(&params, &grid, name);
         // Where basic derates, PLP's torque curve is the calmer one (by 4.6x or more when this
         // test was written; a third is asked).
         let derating_basic: Vec<_> = rows.iter().filter(|r| r.strategy == "basic" && r.fluctuation_motor > 100.0).collect();
@@ -143,7 +144,7 @@ fn a_long_stint_on_an_aged_motor_stays_below_critical() {
     let params = Params::default();
     let tracks = [Arc::new(Track::default_circuit())];
     let grid = Grid { r12_factors: &[1.0, 2.0], c2_factors: &[1.0, 0.7], ..Grid::new(&tracks, 30, BOTH) };
-    assert_finished_below_critical(&run_study(&params, &grid.cases(), &|_| {}), &params, "aged motor");
+    run_within_limits(&params, &grid, "aged motor");
 }
 
 #[test]
@@ -152,14 +153,13 @@ fn a_low_rotor_limit_binds_and_holds() {
     params.plp.rotor.critical_c = 110.0;
     params.plp.rotor.activation_c = 106.0;
     let tracks = tracks();
-    let grid = Grid { coolants_c: &[80.0, 90.0], ..Grid::new(&tracks, 8, BOTH) }.cases();
-    let unlimited = run_study(&Params::default(), &grid, &|_| {});
-    let limited = run_study(&params, &grid, &|_| {});
+    let grid = Grid { coolants_c: &[80.0, 90.0], ..Grid::new(&tracks, 8, BOTH) };
+    let unlimited = run_study(&Params::default(), &grid.cases(), &|_| {});
     for free in &unlimited {
         assert!(free.max_rotor_c > 112.0, "{}: the rotor limit would not bind ({:.1} degC)", describe(free), free.max_rotor_c);
     }
     // Both strategies keep both limits, and neither strands the car: every lap completes.
-    assert_finished_below_critical(&limited, &params, "rotor limit 110 degC");
+    run_within_limits(&params, &grid, "rotor limit 110 degC");
 }
 
 /// The rotor limits of issue 18 (140 degC at 90 degC coolant stranded PLP for good): every
@@ -172,8 +172,7 @@ fn a_binding_rotor_limit_never_strands_the_car() {
         params.plp.rotor.activation_c = critical - 4.0;
         let tracks = tracks();
         let grid = Grid { coolants_c: &[90.0], ..Grid::new(&tracks, 10, BOTH) };
-        let rows = run_study(&params, &grid.cases(), &|_| {});
-        assert_finished_below_critical(&rows, &params, &format!("rotor limit {critical} degC"));
+        let rows = run_within_limits(&params, &grid, &format!("rotor limit {critical} degC"));
         let breaks = promise_breaks(&rows, &params);
         assert_eq!(breaks.plp_slower, 0, "rotor limit {critical} degC: {breaks:?}");
     }
@@ -190,9 +189,8 @@ fn a_long_stint_at_fine_and_coarse_steps_through_the_ecu_sensor_keeps_the_limits
     let params = Params::default();
     let tracks = [Arc::new(full_load_oval()), Arc::new(hairpins())];
     let grid = least_known_plant(&tracks, 30, &[90.0], &[0.001, 0.1]);
-    let rows = run_study(&params, &grid.cases(), &|_| {});
+    let rows = run_within_limits(&params, &grid, "30 laps, ECU sensor");
     assert_eq!(rows.len(), 8);
-    assert_finished_below_critical(&rows, &params, "30 laps, ECU sensor");
     let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs_where_basic_derates, 4, "{breaks:?}");
     assert!(breaks.worst_fluctuation_ratio.unwrap() >= 10.0, "{breaks:?}");
@@ -214,9 +212,8 @@ fn a_noisy_lagging_sensor_on_aged_motors_keeps_the_limits() {
         dt_s: &[0.01, 0.1],
         ..Grid::new(&tracks, 8, BOTH)
     };
-    let rows = run_study(&params, &grid.cases(), &|_| {});
+    let rows = run_within_limits(&params, &grid, "noisy sensor");
     assert_eq!(rows.len(), 4 * 3 * 2 * 2 * 2 * 2);
-    assert_finished_below_critical(&rows, &params, "noisy sensor");
 }
 
 /// On the motor the controller knows, read through the noisy, lagging sensor: PLP is never
@@ -228,7 +225,7 @@ fn on_a_noisy_sensor_plp_stays_faster_and_calmer() {
     let params = Params::default();
     let tracks = tracks();
     let grid = Grid { coolants_c: &[65.0, 90.0], sensor_noise_k: &[1.0], sensor_lag_s: &[4.0], ..Grid::new(&tracks, 8, BOTH) };
-    let rows = run_study(&params, &grid.cases(), &|_| {});
+    let rows = run_within_limits(&params, &grid, "noisy sensor, known motor");
     let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs, rows.len() / 2);
     assert_eq!(breaks.plp_slower, 0, "{breaks:?}");
@@ -247,8 +244,7 @@ fn a_plant_of_smaller_capacity_does_not_make_plp_slower() {
     let params = Params::default();
     let tracks = [Arc::new(full_load_oval()), Arc::new(hairpins())];
     let grid = least_known_plant(&tracks, 10, &[65.0, 90.0], &[0.01, 0.1]);
-    let rows = run_study(&params, &grid.cases(), &|_| {});
-    assert_finished_below_critical(&rows, &params, "smaller capacity");
+    let rows = run_within_limits(&params, &grid, "smaller capacity");
     let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs, 8, "{breaks:?}");
     assert_eq!(breaks.plp_slower, 0, "{breaks:?}");
@@ -260,9 +256,9 @@ fn a_plant_of_smaller_capacity_does_not_make_plp_slower() {
 fn plp_settles_faster_and_calmer_than_basic_over_long_stints() {
     let params = Params::default();
     let handling = [Arc::new(Track::default_circuit())];
-    let mut rows = run_study(&params, &Grid::new(&handling, 20, BOTH).cases(), &|_| {});
+    let mut rows = run_within_limits(&params, &Grid::new(&handling, 20, BOTH), "20 laps");
     let others = [Arc::new(Track::test_track()), Arc::new(hairpins())];
-    rows.extend(run_study(&params, &Grid::new(&others, 10, BOTH).cases(), &|_| {}));
+    rows.extend(run_within_limits(&params, &Grid::new(&others, 10, BOTH), "10 laps"));
     for pair in rows.chunks(2) {
         let (basic, plp) = (&pair[0], &pair[1]);
         assert!(plp.mean_lap_s < basic.mean_lap_s, "{}: PLP {:.2} s, basic {:.2} s a lap", describe(plp), plp.mean_lap_s, basic.mean_lap_s);
@@ -327,8 +323,7 @@ fn a_stint_ending_just_after_the_first_derating_does_not_make_plp_slower() {
     let tracks = [Arc::new(hairpins())];
     let grid = Grid { coolants_c: &[40.0], c2_factors: &[1.0, 0.7], ..Grid::new(&tracks, 10, BOTH) };
     let breaks = |params: &Params| {
-        let rows = run_study(params, &grid.cases(), &|_| {});
-        assert_finished_below_critical(&rows, params, "hairpins at 40 degC");
+        let rows = run_within_limits(params, &grid, "hairpins at 40 degC");
         // Both strategies derate in these stints (not stints neither derates in).
         assert!(rows.iter().all(|r| r.max_end_winding_c >= params.plp.activation_c), "{rows:?}");
         promise_breaks(&rows, params)
@@ -358,11 +353,8 @@ fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     let nominal = Grid { coolants_c: &[65.0, 90.0], r12_factors: &[1.0, 2.0], ..Grid::new(&tracks, 8, BOTH) };
     let least_known = least_known_plant(&tracks, 8, &[65.0, 90.0], &[0.01, 0.1]);
     let breaks = |params: &Params| {
-        let mut rows = run_study(params, &nominal.cases(), &|_| {});
-        assert_finished_below_critical(&rows, params, "hot and cool, nominal motor");
-        let least = run_study(params, &least_known.cases(), &|_| {});
-        assert_finished_below_critical(&least, params, "hot and cool, least-known plant");
-        rows.extend(least);
+        let mut rows = run_within_limits(params, &nominal, "hot and cool, nominal motor");
+        rows.extend(run_within_limits(params, &least_known, "hot and cool, least-known plant"));
         assert_eq!(rows.len(), 16);
         promise_breaks(&rows, params)
     };
@@ -371,11 +363,8 @@ fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     assert_eq!(default.plp_slower, 0, "{default:?}");
     assert!(default.pairs_where_basic_derates >= 6, "{default:?}");
     let first_cool_down = Grid { coolants_c: &[40.0], r12_factors: &[2.0], ..Grid::new(&tracks, 10, BOTH) };
-    let first_cool_down_breaks = |params: &Params| {
-        let rows = run_study(params, &first_cool_down.cases(), &|_| {});
-        assert_finished_below_critical(&rows, params, "hot and cool at 40 degC, R12 x2");
-        promise_breaks(&rows, params)
-    };
+    let first_cool_down_breaks =
+        |params: &Params| promise_breaks(&run_within_limits(params, &first_cool_down, "hot and cool at 40 degC, R12 x2"), params);
     let restarted = first_cool_down_breaks(&Params::default());
     assert_eq!((restarted.pairs, restarted.plp_slower), (1, 0), "{restarted:?}");
     let mut held_from_the_latch = Params::default();
