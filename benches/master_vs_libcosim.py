@@ -69,5 +69,5 @@ with tempfile.TemporaryDirectory() as tmp:
 
 libcosim_s = statistics.median(t for t, _ in theirs)
 master_s = statistics.median(t for t, _ in ours)
-print(f"LapSystem.ssp, {stop_s:g} s at 10 ms, PLP, Jacobi step, median of {repeats}; distance {ours[-1][1]:.6f} m both")
+print(f"LapSystem.ssp, {stop_s:g} s at 10 ms, PLP, Jacobi step, median of {repeats}; distance {theirs[-1][1]!r} m (libcosim), {ours[-1][1]!r} m (ours)")
 print(f"libcosim (from_ssp_file + simulate_until) {libcosim_s:.3f} s   `derating run-system` process {master_s:.3f} s   ratio {libcosim_s / master_s:.1f}x")
