@@ -345,8 +345,9 @@ fn a_stint_ending_just_after_the_first_derating_does_not_make_plp_slower() {
 /// do the derating, and the calm breaks in 5 of these 7 pairs. PLP is faster than basic in
 /// every pair, and over 10 laps at 40 degC on R12 x2, where basic barely derates, because the
 /// held headroom restarts in a derating phase's first cool-down (docs/controller.md, "A
-/// derating phase's first cool-down"); held from the latch on, PLP is slower there (41 ms a
-/// lap).
+/// derating phase's first cool-down"); held from the latch on, PLP is slower there (with 1 K
+/// of sensor noise, 8.9 ms a lap). Through the lagging sensor at 100 ms it is not slower
+/// either, because the headroom is not read where the envelope bounds the torque.
 #[test]
 fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     let tracks = [Arc::new(hot_and_cool())];
@@ -362,11 +363,19 @@ fn on_a_lap_of_long_hot_and_cool_phases_both_limits_hold() {
     assert_eq!(default.fluctuation_ratio_below_5, 0, "{default:?}");
     assert_eq!(default.plp_slower, 0, "{default:?}");
     assert!(default.pairs_where_basic_derates >= 6, "{default:?}");
-    let first_cool_down = Grid { coolants_c: &[40.0], r12_factors: &[2.0], ..Grid::new(&tracks, 10, BOTH) };
+    let first_cool_down = Grid { coolants_c: &[40.0], r12_factors: &[2.0], sensor_noise_k: &[1.0], ..Grid::new(&tracks, 10, BOTH) };
     let first_cool_down_breaks =
         |params: &Params| promise_breaks(&run_within_limits(params, &first_cool_down, "hot and cool at 40 degC, R12 x2"), params);
     let restarted = first_cool_down_breaks(&Params::default());
     assert_eq!((restarted.pairs, restarted.plp_slower), (1, 0), "{restarted:?}");
+    // With a lagging sensor at 100 ms steps PLP was slower (by 0.08 ms a lap) while a sample at
+    // high speed, where the envelope bounds the torque, was held as a headroom of 0 W.
+    let ecu_sensor = Grid { sensor_lag_s: &[4.0], dt_s: &[0.1], ..first_cool_down };
+    let ecu = promise_breaks(
+        &run_within_limits(&Params::default(), &ecu_sensor, "hot and cool at 40 degC, R12 x2, ECU sensor"),
+        &Params::default(),
+    );
+    assert_eq!((ecu.pairs, ecu.plp_slower), (1, 0), "{ecu:?}");
     let mut held_from_the_latch = Params::default();
     held_from_the_latch.plp.headroom_restarts_when_cooled = false;
     let held = first_cool_down_breaks(&held_from_the_latch);

@@ -56,8 +56,9 @@ impl HeadroomState {
     /// Takes a step in: while latched, a prediction (`predict`) once a second, which the held
     /// headroom follows down; a new derating phase starts from its own first prediction, and
     /// so does a moment of its first settling window at which the end windings have `cooled`
-    /// (their estimate `release_hysteresis_k` below the activation temperature).
-    pub fn record(&mut self, plp: &PlpParams, latched: bool, cooled: bool, dt: f64, predict: impl FnOnce() -> f64) {
+    /// (their estimate `release_hysteresis_k` below the activation temperature). A prediction
+    /// of None (no headroom to read, `headroom_w`) leaves the held headroom as it is.
+    pub fn record(&mut self, plp: &PlpParams, latched: bool, cooled: bool, dt: f64, predict: impl FnOnce() -> Option<f64>) {
         if plp.headroom_horizon_s <= 0.0 {
             return;
         }
@@ -70,13 +71,15 @@ impl HeadroomState {
         // A restart later in the phase would move the curve with every lap's cool stretch (a
         // sawtooth: the stress circuit's median calm ratio fell from 22.8x to 10.0x with it).
         let restart = plp.headroom_restarts_when_cooled && cooled && self.phase_s < plp.settle.window_s;
+        let phase_starts = self.phase_s == 0.0;
         self.phase_s += dt;
-        if self.held_w.is_none() || self.age_s >= SAMPLE_S * (1.0 - SAMPLE_TOLERANCE) {
-            let predicted = predict();
-            self.held_w = Some(match self.held_w {
-                Some(held) if !restart => held.min(predicted),
-                _ => predicted,
-            });
+        if phase_starts || self.age_s >= SAMPLE_S * (1.0 - SAMPLE_TOLERANCE) {
+            if let Some(predicted) = predict() {
+                self.held_w = Some(match self.held_w {
+                    Some(held) if !restart => held.min(predicted),
+                    _ => predicted,
+                });
+            }
             self.age_s = 0.0;
         }
     }
@@ -87,6 +90,7 @@ impl HeadroomState {
 /// prediction from the estimate reaches the settling target at the horizon, as a loss, less
 /// the table's. Positive while the stator and the rotor are cooler than at steady state; it
 /// vanishes as they warm (over an infinite horizon the prediction is the table's steady state).
+/// None where the envelope keeps the prediction below the target: no headroom to read there.
 pub fn headroom_w(
     motor: &Motor,
     net: &ThermalNetwork,
@@ -94,7 +98,7 @@ pub fn headroom_w(
     table: &EnduranceTable,
     estimate: &Estimate,
     m: &Measurements,
-) -> f64 {
+) -> Option<f64> {
     let envelope = motor.max_torque(m.speed_rpm);
     let critical = plp.critical_c;
     let prediction = Prediction {
@@ -108,7 +112,16 @@ pub fn headroom_w(
         mismatch_w: 0.0,
     };
     let torque = prediction.largest_torque_below(Critical::EndWinding, envelope, plp.headroom_horizon_s, plp.settling_target_c());
-    (motor.end_winding_loss(torque, m.speed_rpm, critical) - table.endurable_loss(m.speed_rpm, m.inlet_c)).max(0.0)
+    // Where even the envelope stays below the target (high speed, power-limited), the
+    // temperature does not bound the torque: the sample says the end windings endure all the
+    // motor gives there, nothing about the headroom at speeds where it matters. Its loss less
+    // the table's (0 W, or less) would become the held minimum and apply at every speed
+    // (session 19: on the stress circuit it took a 300 W headroom to 0 W in one second at
+    // 11 000 rpm, and PLP slower than basic).
+    if torque >= envelope {
+        return None;
+    }
+    Some((motor.end_winding_loss(torque, m.speed_rpm, critical) - table.endurable_loss(m.speed_rpm, m.inlet_c)).max(0.0))
 }
 
 #[cfg(test)]
@@ -124,7 +137,7 @@ mod tests {
             let plp = PlpParams { headroom_restarts_when_cooled: restarts, ..PlpParams::default() };
             let mut state = HeadroomState::new();
             let mut at = |predicted_w: f64, cooled: bool| {
-                state.record(&plp, true, cooled, SAMPLE_S, || predicted_w);
+                state.record(&plp, true, cooled, SAMPLE_S, || Some(predicted_w));
                 state.output()
             };
             let latch = at(100.0, false);
@@ -143,11 +156,11 @@ mod tests {
         let plp = PlpParams::default();
         let mut state = HeadroomState::new();
         for _ in 0..(2.0 * plp.settle.window_s) as usize {
-            state.record(&plp, true, false, SAMPLE_S, || 100.0);
+            state.record(&plp, true, false, SAMPLE_S, || Some(100.0));
         }
-        state.record(&plp, false, false, SAMPLE_S, || 100.0);
-        state.record(&plp, true, false, SAMPLE_S, || 100.0);
-        state.record(&plp, true, true, SAMPLE_S, || 700.0);
+        state.record(&plp, false, false, SAMPLE_S, || Some(100.0));
+        state.record(&plp, true, false, SAMPLE_S, || Some(100.0));
+        state.record(&plp, true, true, SAMPLE_S, || Some(700.0));
         assert_eq!(state.output(), 700.0);
     }
 }

@@ -188,10 +188,39 @@ fn the_headroom_is_what_a_cool_stator_allows_beyond_the_table() {
     let steady = crate::thermal::steady_state(&c.motor, &c.net, torque, n, inlet).unwrap().temps;
     assert!((steady.end_winding_c - params.plp.critical_c).abs() < 1e-6);
     let cooler = |k: f64| NodeTemps { end_winding_c: 176.0, stator_c: steady.stator_c - k, rotor_c: steady.rotor_c - k };
-    let headroom = |temps| headroom::headroom_w(&c.motor, &c.net, &c.plp, table, &at(temps), &m);
+    let headroom =
+        |temps| headroom::headroom_w(&c.motor, &c.net, &c.plp, table, &at(temps), &m).expect("the temperature bounds the torque");
     let (slightly, much) = (headroom(cooler(10.0)), headroom(cooler(40.0)));
     assert!(slightly > 0.0 && much > 2.0 * slightly, "10 K cooler: {slightly} W, 40 K cooler: {much} W");
     assert_eq!(headroom(steady), 0.0);
+}
+
+/// Where the envelope keeps even a full-torque prediction below the target (high speed, power
+/// limited), the headroom is not read there, and the held headroom stays what the speeds where
+/// the temperature bounds the torque gave (session 19: such a sample's 0 W had become the
+/// held minimum and applied at every speed).
+#[test]
+fn a_speed_where_the_envelope_bounds_the_torque_leaves_the_held_headroom() {
+    let params = Params::default();
+    let c = DeratingController::new(Strategy::Plp, &params);
+    let table = &c.tables().unwrap().end_winding;
+    let estimate = Estimate {
+        temps: NodeTemps { end_winding_c: 150.0, stator_c: 95.0, rotor_c: 90.0 },
+        mismatch_w: 0.0,
+        end_winding_sigma_k: 0.0,
+        end_winding_capacity_factor: 1.0,
+    };
+    let at = |speed_rpm: f64| {
+        let m = Measurements { speed_rpm, end_winding_c: 150.0, inlet_c: 40.0, rotor_c: None };
+        headroom::headroom_w(&c.motor, &c.net, &c.plp, table, &estimate, &m)
+    };
+    let low_speed = at(4000.0).expect("the temperature bounds the torque at 4000 rpm");
+    assert!(low_speed > 0.0, "a cool stator leaves headroom: {low_speed} W");
+    assert_eq!(at(11_000.0), None, "at 11000 rpm the envelope bounds the torque");
+    let mut state = headroom::HeadroomState::new();
+    state.record(&c.plp, true, false, 1.0, || Some(low_speed));
+    state.record(&c.plp, true, false, 1.0, || at(11_000.0));
+    assert_eq!(state.output(), low_speed);
 }
 
 /// Latched on a motor whose stator is still cool (full torque from a soak), PLP allows more
