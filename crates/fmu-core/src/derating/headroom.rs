@@ -116,8 +116,8 @@ pub fn headroom_w(
     // temperature does not bound the torque: the sample says the end windings endure all the
     // motor gives there, nothing about the headroom at speeds where it matters. Its loss less
     // the table's (0 W, or less) would become the held minimum and apply at every speed
-    // (session 19: on the stress circuit it took a 300 W headroom to 0 W in one second at
-    // 11 000 rpm, and PLP slower than basic).
+    // (session 19: on the stress circuit it took the held headroom from 302 W to 0 W within
+    // two seconds at 11 000-12 000 rpm, and PLP slower than basic).
     if torque >= envelope {
         return None;
     }
