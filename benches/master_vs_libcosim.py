@@ -19,34 +19,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from libcosimpy.CosimExecution import CosimExecution
-from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-from libcosimpy.CosimObserver import CosimObserver
-
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests" / "fmpy"))
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
+from libcosim_run import jacobi_system, run_libcosim, run_master  # noqa: E402
+
 stop_s = float(sys.argv[1]) if len(sys.argv) > 1 else 300.0
 repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 3
 derating = ROOT / "target" / "release" / "derating"
-
-
-def run_libcosim(ssp):
-    execution = CosimExecution.from_ssp_file(ssp_path=str(ssp))
-    index = {s.name.decode(): s.index for s in execution.slave_infos()}
-    ref = {v.name.decode(): v.reference for v in execution.slave_variables(index["vehicle"])}["distance"]
-    observer = CosimObserver.create_last_value()
-    execution.add_observer(observer=observer)
-    assert execution.simulate_until(target_time=int(round(stop_s * 1e9)))
-    return observer.last_real_values(slave_index=index["vehicle"], variable_references=[ref])[0]
-
-
-def run_master(system, fmus, out):
-    steps = int(round(stop_s / 0.01))
-    subprocess.run(
-        [str(derating), "run-system", str(system), "--fmus", str(fmus), "--stop-time", str(stop_s), "--step", "0.01",
-         "--record", "vehicle.distance", "--interval", str(steps), "--out", str(out)],
-        check=True, capture_output=True,
-    )
-    return float(out.read_text().strip().split("\n")[-1].split(",")[1])
+DISTANCE = [("vehicle", "distance")]
 
 
 def timed(run):
@@ -59,12 +40,9 @@ log_output_level(CosimLogLevel.ERROR)
 with tempfile.TemporaryDirectory() as tmp:
     fmus = Path(tmp) / "fmus"
     subprocess.run([str(derating), "export", "--out", str(fmus)], check=True, stdout=subprocess.DEVNULL)
-    system = (ROOT / "assets" / "lap-system.toml").read_text().replace('algorithm = "jacobi-feedthrough"', 'algorithm = "jacobi"')
-    assert 'algorithm = "jacobi"' in system
-    jacobi = Path(tmp) / "jacobi.toml"
-    jacobi.write_text(system)
-    theirs = [timed(lambda: run_libcosim(fmus / "LapSystem.ssp")) for _ in range(repeats)]
-    ours = [timed(lambda: run_master(jacobi, fmus, Path(tmp) / "rs.csv")) for _ in range(repeats)]
+    jacobi = jacobi_system(tmp)
+    theirs = [timed(lambda: run_libcosim(fmus / "LapSystem.ssp", stop_s, DISTANCE)[0]) for _ in range(repeats)]
+    ours = [timed(lambda: run_master(derating, jacobi, fmus, stop_s, DISTANCE, Path(tmp) / "rs.csv")[0]) for _ in range(repeats)]
     assert abs(theirs[-1][1] - ours[-1][1]) <= 1e-9 * abs(ours[-1][1]), (theirs[-1][1], ours[-1][1])
 
 libcosim_s = statistics.median(t for t, _ in theirs)
