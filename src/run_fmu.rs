@@ -140,8 +140,12 @@ pub fn run_fmu(options: &RunFmuOptions) -> Result<FmuRun> {
 /// early, if it did. An error part way is `Stopped` with its time, the rows before it
 /// delivered.
 pub fn run_fmu_into(options: &RunFmuOptions, sink: &mut dyn RowSink) -> Result<Option<String>> {
-    if !(options.step.is_finite() && options.step > 0.0 && options.stop_time.is_finite() && options.stop_time >= 0.0) {
-        return Err(MasterError::Argument(format!("step {} and stop time {} must be positive", options.step, options.stop_time)));
+    if !(options.step.is_finite() && options.step > 0.0) {
+        return Err(MasterError::Argument(format!("the step ({} s) must be finite and positive", options.step)));
+    }
+    // Runs start at 0 s.
+    if !(options.stop_time.is_finite() && options.stop_time >= 0.0) {
+        return Err(MasterError::Argument(format!("the stop time ({} s) must be finite and not negative", options.stop_time)));
     }
     let (full, last) = step_plan(options.stop_time, options.step)?;
     check_work(full + last.is_some() as u64, 1)?;

@@ -233,6 +233,35 @@ fn runs_beyond_the_step_limit_are_refused_at_any_size() {
     }
 }
 
+/// A step or stop time that is not a finite number in range is refused with exit 2 and a
+/// message that says what it must be, before anything is loaded or run.
+#[test]
+fn steps_and_stop_times_out_of_range_are_refused_saying_what_they_must_be() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = dir.path().join("fmus");
+    assert!(derating().args(["export", "--out"]).arg(&fmus).output().unwrap().status.success());
+    let system = fmus.join("LapSystem.ssp");
+    let fmu = fmus.join("MotorThermal.fmu");
+    let cases = [
+        ("inf", "0.1", "stop time (inf s) must be finite"),
+        ("NaN", "0.1", "stop time (NaN s) must be finite"),
+        ("-1", "0.1", "stop time (-1 s) must be finite and not "),
+        ("10", "0", "step (0 s) must be finite and positive"),
+        ("10", "inf", "step (inf s) must be finite and positive"),
+        ("10", "-0.1", "step (-0.1 s) must be finite and positive"),
+    ];
+    for (stop, step, expected) in cases {
+        for (command, file) in [("run-system", &system), ("run-fmu", &fmu)] {
+            let output =
+                derating().arg(command).arg(file).arg(format!("--stop-time={stop}")).arg(format!("--step={step}")).output().unwrap();
+            let stderr = String::from_utf8_lossy(&output.stderr);
+            assert_eq!(output.status.code(), Some(2), "{command} {stop} {step}: {stderr}");
+            assert!(stderr.contains(expected) && stderr.lines().count() == 1, "{command} {stop} {step}: {stderr}");
+            assert!(output.stdout.is_empty(), "{command} {stop} {step}: no rows");
+        }
+    }
+}
+
 /// Files the user names are regular files of bounded size: `/dev/zero` as parameters or
 /// track is refused at once, exit 2 (it once read until the memory ran out).
 #[test]

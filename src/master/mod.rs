@@ -83,7 +83,7 @@ impl System {
         starts: &StartValues<'_>,
     ) -> Result<System> {
         if !(step.is_finite() && step > 0.0) {
-            return Err(MasterError::Argument(format!("step {step} must be positive")));
+            return Err(MasterError::Argument(format!("the step ({step} s) must be finite and positive")));
         }
         file.check()?;
         let mut components = Vec::new();
@@ -463,7 +463,7 @@ impl System {
     fn check_stop_time(&self, stop_time: f64) -> Result<()> {
         if !(stop_time.is_finite() && stop_time >= self.start_time) {
             return Err(MasterError::Argument(format!(
-                "stop time {stop_time} must be a number not before the start time {}",
+                "the stop time ({stop_time} s) must be finite and not before the start time ({} s)",
                 self.start_time
             )));
         }
