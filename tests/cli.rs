@@ -210,25 +210,33 @@ fn results_are_replaced_whole_or_not_at_all() {
     // on SIGKILL. The results folder itself is never broken.)
 }
 
+/// The lap system and MotorThermal, exported into `dir`, for the runners' argument checks.
+fn exported_system_and_fmu(dir: &std::path::Path) -> [(&'static str, std::path::PathBuf); 2] {
+    let fmus = dir.join("fmus");
+    assert!(derating().args(["export", "--out"]).arg(&fmus).output().unwrap().status.success());
+    [("run-system", fmus.join("LapSystem.ssp")), ("run-fmu", fmus.join("MotorThermal.fmu"))]
+}
+
+/// Runs `command` on `file` to `stop` in steps of `step`, asserts that it is refused (exit 2,
+/// no rows) and returns what it said.
+fn refused_run(command: &str, file: &std::path::Path, stop: &str, step: &str) -> String {
+    let output = derating().arg(command).arg(file).arg(format!("--stop-time={stop}")).arg(format!("--step={step}")).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert_eq!(output.status.code(), Some(2), "{command} {stop} {step}: {stderr}");
+    assert!(output.stdout.is_empty(), "{command} {stop} {step}: no rows");
+    stderr
+}
+
 /// Runs of more steps than a run may take are refused with exit 2 and a readable count, at
 /// any size: 1e20 steps once saturated the step count and wrapped to a run of one row.
 #[test]
 fn runs_beyond_the_step_limit_are_refused_at_any_size() {
     let dir = tempfile::tempdir().unwrap();
-    let fmus = dir.path().join("fmus");
-    assert!(derating().args(["export", "--out"]).arg(&fmus).output().unwrap().status.success());
-    let system = fmus.join("LapSystem.ssp");
-    let fmu = fmus.join("MotorThermal.fmu");
+    let runners = exported_system_and_fmu(dir.path());
     for (stop, step) in [("1e20", "1"), ("1e300", "0.1"), ("1", "5e-324"), ("1.9e19", "1"), ("1", "1e-320")] {
-        for args in [
-            vec!["run-system", system.to_str().unwrap(), "--stop-time", stop, "--step", step],
-            vec!["run-fmu", fmu.to_str().unwrap(), "--stop-time", stop, "--step", step],
-        ] {
-            let output = derating().args(&args).output().unwrap();
-            let stderr = String::from_utf8_lossy(&output.stderr);
-            assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
-            assert!(stderr.contains("more than 100000000") && stderr.len() < 300, "{args:?}: {stderr}");
-            assert!(output.stdout.is_empty(), "{args:?}: no rows");
+        for (command, file) in &runners {
+            let stderr = refused_run(command, file, stop, step);
+            assert!(stderr.contains("more than 100000000") && stderr.len() < 300, "{command} {stop} {step}: {stderr}");
         }
     }
 }
@@ -238,10 +246,7 @@ fn runs_beyond_the_step_limit_are_refused_at_any_size() {
 #[test]
 fn steps_and_stop_times_out_of_range_are_refused_saying_what_they_must_be() {
     let dir = tempfile::tempdir().unwrap();
-    let fmus = dir.path().join("fmus");
-    assert!(derating().args(["export", "--out"]).arg(&fmus).output().unwrap().status.success());
-    let system = fmus.join("LapSystem.ssp");
-    let fmu = fmus.join("MotorThermal.fmu");
+    let runners = exported_system_and_fmu(dir.path());
     let cases = [
         ("inf", "0.1", "stop time (inf s) must be finite"),
         ("NaN", "0.1", "stop time (NaN s) must be finite"),
@@ -251,13 +256,9 @@ fn steps_and_stop_times_out_of_range_are_refused_saying_what_they_must_be() {
         ("10", "-0.1", "step (-0.1 s) must be finite and positive"),
     ];
     for (stop, step, expected) in cases {
-        for (command, file) in [("run-system", &system), ("run-fmu", &fmu)] {
-            let output =
-                derating().arg(command).arg(file).arg(format!("--stop-time={stop}")).arg(format!("--step={step}")).output().unwrap();
-            let stderr = String::from_utf8_lossy(&output.stderr);
-            assert_eq!(output.status.code(), Some(2), "{command} {stop} {step}: {stderr}");
+        for (command, file) in &runners {
+            let stderr = refused_run(command, file, stop, step);
             assert!(stderr.contains(expected) && stderr.lines().count() == 1, "{command} {stop} {step}: {stderr}");
-            assert!(output.stdout.is_empty(), "{command} {stop} {step}: no rows");
         }
     }
 }
