@@ -1,11 +1,10 @@
 #!/usr/bin/env python3
 """Writes random circuits in the project's segment format (assets/handling-circuit.json):
 straights of 80-1200 m (one in five 20-80 m) and corners of 15-250 m radius turning 20-200
-degrees, each entered and left over a clothoid, laps of about 2.5-7 km. Seeded, so a circuit is
-reproducible
-from its seed; new seeds give circuits no strategy was looked at on (docs/controller.md,
-"The promise, and where it holds"). The model is longitudinal: only the curvature along
-the lap matters, so the centre line need not close.
+degrees, each entered and left over a clothoid, laps of about 2.5-7 km. Seeded, so a circuit
+is reproducible from its seed; new seeds give circuits no strategy was looked at on
+(docs/controller.md, "The promise, and where it holds"). The model is longitudinal: only the
+curvature along the lap matters, so the centre line need not close.
 
 usage: scripts/random-circuits.py OUTDIR [--seed N] [--count N]
 """
