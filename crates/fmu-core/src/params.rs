@@ -273,8 +273,12 @@ parameter_groups! {
         /// Factor increase per kelvin below the target and second [1/(K*s)]: slower than the
         /// decrease, so the factor settles at a level the stint sustains instead of cycling.
         pub rate_up: f64 = 1e-4 => ("1/(K.s)", 0.0, 1.0, "Settling: factor increase per kelvin below the target and second");
-        /// Lower bound of the factor \[-\] (the upper bound is 1: the table as generated).
+        /// Lower bound of the factor \[-\].
         pub min_factor: f64 = 0.5 => ("1", 0.01, 1.0, "Settling: lower bound of the factor");
+        /// Upper bound of the factor \[-\]: above 1 settling may raise the table where the
+        /// plant endures more than the model's steady state credits it with (paper 3.3.5: the
+        /// learning factor alters the tables "slightly", either way).
+        pub max_factor: f64 = 1.02 => ("1", 1.0, 2.0, "Settling: upper bound of the factor (1: never above the table as generated)");
     }
 
     /// The predictive guard: the controller's own thermal model, started from the estimated

@@ -44,6 +44,8 @@ pub struct ComponentState {
     peak: FloatingMax,
     /// The settling loop's factor on the table (1 = as generated).
     pub settle_factor: f64,
+    /// How long the latch has been set \[s\] (0 while it is not).
+    latched_s: f64,
     /// The load ratio PLP derates by: while latched, the windows' (`load_ratio_of_windows`)
     /// held from the latch on and dragged down once they fall `plp.hold_band` (relatively)
     /// below it (with `plp.hold_reads_at_load`, only at moments of load), never raised
@@ -93,6 +95,7 @@ impl ComponentState {
             latched: false,
             peak: FloatingMax::new(plp.settle.window_s),
             settle_factor: 1.0,
+            latched_s: 0.0,
             held_load_ratio: Play::new(1.0),
             slow_mean: ExponentialMean::new(stator_time_constant_s),
             unlatched_ratio_low: FloatingMax::new(plp.settle.window_s),
@@ -136,10 +139,13 @@ impl ComponentState {
     }
 
     /// Whether the state is one a run could reach (for a deserialized state).
-    pub fn validate(&self) -> Result<(), String> {
-        let settle = self.settle_factor;
-        if !(settle.is_finite() && settle > 0.0 && settle <= 1.0) {
-            return Err(format!("the settling factor {settle} is outside (0, 1]"));
+    pub fn validate(&self, plp: &PlpParams) -> Result<(), String> {
+        let (settle, upper) = (self.settle_factor, plp.settle.max_factor.max(1.0));
+        if !(settle.is_finite() && settle > 0.0 && settle <= upper) {
+            return Err(format!("the settling factor {settle} is outside (0, {upper}]"));
+        }
+        if !(self.latched_s.is_finite() && self.latched_s >= 0.0) {
+            return Err("the time since the latch is not a finite duration".into());
         }
         let held = self.held_load_ratio.output();
         if !(held.is_finite() && held > 0.0) {
@@ -161,6 +167,7 @@ impl ComponentState {
         } else if self.peak.max() < step.release_c(plp) {
             self.latched = false;
         }
+        self.latched_s = if self.latched { self.latched_s + dt } else { 0.0 };
         self.windows.push(step.loss_w, dt);
         self.slow_mean.push(step.loss_w, dt);
         let load_ratio = self.load_ratio_of_windows(plp);
@@ -199,7 +206,12 @@ impl ComponentState {
             } else {
                 settle.rate_up * (target - self.peak.max()).max(0.0)
             } * dt;
-            self.settle_factor = (self.settle_factor + change).clamp(settle.min_factor, 1.0);
+            // Above the table as generated only once the settling window holds the latch's
+            // own peaks: before that its peak is partly the motor's before PLP derated, which
+            // says nothing of what the table lets it reach (a factor an earlier phase raised
+            // stays where it is, it is not cut).
+            let upper = if self.latched_s >= settle.window_s { settle.max_factor } else { self.settle_factor.max(1.0) };
+            self.settle_factor = (self.settle_factor + change).clamp(settle.min_factor, upper);
         }
     }
 }
@@ -207,7 +219,7 @@ impl ComponentState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::ThermalParams;
+    use crate::params::{SettleParams, ThermalParams};
 
     const DT: f64 = 0.1;
 
@@ -255,6 +267,39 @@ mod tests {
         // 0.5 K above the lowered target for 10 s at `rate_down` per K and s.
         let expected = 1.0 - plp.settle.rate_down * 0.5 * 10.0;
         assert!((uncertain - expected).abs() < 1e-9, "{uncertain} against {expected}");
+    }
+
+    /// Settling raises the table above its generated value (up to `max_factor`) only once
+    /// the latch has lasted a settling window, whose peak is then the latch's own; a factor
+    /// so raised stays through a release and the next latch's first window.
+    #[test]
+    fn settling_raises_the_table_above_one_only_after_a_settling_window_latched() {
+        let run = |max_factor: f64| {
+            let plp = PlpParams { settle: SettleParams { max_factor, ..SettleParams::default() }, ..PlpParams::default() };
+            let mut state = new_state(&plp);
+            // Latched and 1.5 K below the settling target: the peak asks for a higher table.
+            let warm = step(&plp, plp.settling_target_c() - 1.5, 1000.0);
+            assert!(warm.reaches_activation());
+            let record = |state: &mut ComponentState, step: &ComponentStep, seconds: f64| {
+                for _ in 0..(seconds / DT).round() as usize {
+                    state.record(step, &plp, DT);
+                }
+                state.settle_factor
+            };
+            let first_window = record(&mut state, &warm, plp.settle.window_s - 1.0);
+            let later = record(&mut state, &warm, 1000.0);
+            // Cooled for longer than a settling window: released; then latched again.
+            let cool = step(&plp, step(&plp, 0.0, 0.0).release_c(&plp) - 5.0, 100.0);
+            record(&mut state, &cool, plp.settle.window_s + 10.0);
+            assert!(!state.latched);
+            let relatched = record(&mut state, &warm, 10.0);
+            assert!(state.latched);
+            (first_window, later, relatched)
+        };
+        let max_factor = PlpParams::default().settle.max_factor;
+        assert!(max_factor > 1.0);
+        assert_eq!(run(max_factor), (1.0, max_factor, max_factor));
+        assert_eq!(run(1.0), (1.0, 1.0, 1.0));
     }
 
     /// The step that latches starts the held load ratio at the lowest the windows' ratio

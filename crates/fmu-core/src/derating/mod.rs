@@ -77,10 +77,10 @@ pub struct ControllerState {
 }
 
 impl ControllerState {
-    /// Whether a run could have reached this state: the check a deserialized state needs
-    /// (its shape is all serde checks).
-    pub fn validate(&self) -> Result<(), String> {
-        self.end_winding.validate()?;
+    /// Whether a run of a controller with these settings could have reached this state: the
+    /// check a deserialized state needs (its shape is all serde checks).
+    pub fn validate(&self, plp: &PlpParams) -> Result<(), String> {
+        self.end_winding.validate(plp)?;
         self.estimator.validate()?;
         self.table_mismatch.validate()?;
         self.headroom.validate()?;
@@ -165,6 +165,13 @@ impl DeratingController {
             estimator,
             state,
         }
+    }
+
+    /// Takes a deserialized state in, if a run of this controller could have reached it.
+    pub fn set_state(&mut self, state: ControllerState) -> Result<(), String> {
+        state.validate(&self.plp)?;
+        self.state = state;
+        Ok(())
     }
 
     pub fn strategy(&self) -> Strategy {

@@ -133,8 +133,6 @@ impl FmuModel for DeratingControllerFmu {
     }
 
     fn set_state(&mut self, state: ControllerState) -> Result<(), ModelError> {
-        state.validate().map_err(ModelError::State)?;
-        self.core.state = state;
-        Ok(())
+        self.core.set_state(state).map_err(ModelError::State)
     }
 }
