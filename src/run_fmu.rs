@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use model_description::{Causality, ScalarVariable, VariableKind};
 
 use crate::importer::{Fmu, Instance, LogTarget, StepStatus};
-use crate::master::{check_work, fixed_step_refusal, set_start, step_plan, Interrupt, MasterError, Result, RowSink};
+use crate::master::{check_step, check_work, fixed_step_refusal, set_start, step_plan, Interrupt, MasterError, Result, RowSink};
 
 /// One input column: numbers (Real, Integer, Boolean as 0/1, Enumeration) or text (String).
 pub enum Signal {
@@ -140,9 +140,7 @@ pub fn run_fmu(options: &RunFmuOptions) -> Result<FmuRun> {
 /// early, if it did. An error part way is `Stopped` with its time, the rows before it
 /// delivered.
 pub fn run_fmu_into(options: &RunFmuOptions, sink: &mut dyn RowSink) -> Result<Option<String>> {
-    if !(options.step.is_finite() && options.step > 0.0) {
-        return Err(MasterError::Argument(format!("the step ({} s) must be finite and positive", options.step)));
-    }
+    check_step(options.step)?;
     // Runs start at 0 s.
     if !(options.stop_time.is_finite() && options.stop_time >= 0.0) {
         return Err(MasterError::Argument(format!("the stop time ({} s) must be finite and not negative", options.stop_time)));

@@ -25,7 +25,7 @@ pub use file::{Algorithm, ComponentFile, ConnectionFile, SystemFile};
 use io::{read_outputs, read_type, write_inputs};
 pub use io::{set_start, StartValue};
 use plan::{Action, Connection, Node, Plan, ReadType};
-pub use rows::{check_work, shortest, step_plan, Interrupt, RowSink, Run, MAX_ROWS, MAX_STEPS};
+pub use rows::{check_step, check_work, shortest, step_plan, Interrupt, RowSink, Run, MAX_ROWS, MAX_STEPS};
 
 /// The three-FMU lap system the main job runs.
 pub const LAP_SYSTEM_TOML: &str = include_str!("../../assets/lap-system.toml");
@@ -82,9 +82,7 @@ impl System {
         log: LogTarget,
         starts: &StartValues<'_>,
     ) -> Result<System> {
-        if !(step.is_finite() && step > 0.0) {
-            return Err(MasterError::Argument(format!("the step ({step} s) must be finite and positive")));
-        }
+        check_step(step)?;
         file.check()?;
         let mut components = Vec::new();
         // One FMU file used by several components is unpacked and loaded once, its instances

@@ -57,6 +57,14 @@ pub struct Run {
 pub const MAX_STEPS: u64 = 100_000_000;
 pub const MAX_ROWS: u64 = 10_000_000;
 
+/// Refuses a communication step no run can take (a system's or a single FMU's).
+pub fn check_step(step: f64) -> Result<()> {
+    if !(step.is_finite() && step > 0.0) {
+        return Err(MasterError::Argument(format!("the step ({step} s) must be finite and positive")));
+    }
+    Ok(())
+}
+
 /// Refuses a run of `steps` steps recording every `interval`-th before it starts.
 pub fn check_work(steps: u64, interval: u64) -> Result<()> {
     if steps > MAX_STEPS {
