@@ -163,18 +163,22 @@ fn a_low_rotor_limit_binds_and_holds() {
 }
 
 /// The rotor limits of issue 18 (140 degC at 90 degC coolant stranded PLP for good): every
-/// stint completes, on every circuit, with both strategies, and PLP is not the slower one.
+/// stint completes, on every circuit, with both strategies, and PLP is not the slower one;
+/// so too with the rotor's cap held near its limit (`plp.guard.rotor_rise_per_s`; held
+/// wherever the rotor's guard ran, it made PLP 2.4 % a lap slower here).
 #[test]
 fn a_binding_rotor_limit_never_strands_the_car() {
-    for critical in [120.0, 140.0] {
+    for (critical, rotor_rise_per_s) in [(120.0, 0.0), (140.0, 0.0), (120.0, 3e-4), (140.0, 3e-4)] {
         let mut params = Params::default();
         params.plp.rotor.critical_c = critical;
         params.plp.rotor.activation_c = critical - 4.0;
+        params.plp.guard.rotor_rise_per_s = rotor_rise_per_s;
         let tracks = tracks();
         let grid = Grid { coolants_c: &[90.0], ..Grid::new(&tracks, 10, BOTH) };
-        let rows = run_within_limits(&params, &grid, &format!("rotor limit {critical} degC"));
+        let what = format!("rotor limit {critical} degC, its cap rising {rotor_rise_per_s}/s");
+        let rows = run_within_limits(&params, &grid, &what);
         let breaks = promise_breaks(&rows, &params);
-        assert_eq!(breaks.plp_slower, 0, "rotor limit {critical} degC: {breaks:?}");
+        assert_eq!(breaks.plp_slower, 0, "{what}: {breaks:?}");
     }
 }
 

@@ -296,6 +296,11 @@ parameter_groups! {
         pub band_k: f64 = 15.0 => ("K", 0.0, 1000.0, "Guard: a component's guard runs this close to its critical temperature");
         /// The prediction stays this far below the critical temperature \[K\].
         pub margin_k: f64 = 0.5 => ("K", 0.0, 100.0, "Guard: the prediction stays this far below the critical temperature");
+        /// While the rotor is near its limit, its cap, held as a share of the envelope,
+        /// follows the guard's prediction down at once and up at most this fast [1/s] (0: the
+        /// prediction of the moment; docs/controller.md, "A held rotor cap"; off by default
+        /// until every 30-lap grid has been run with it).
+        pub rotor_rise_per_s: f64 = 0.0 => ("1/s", 0.0, 1.0, "Guard: near the rotor's limit its cap, a share of the envelope, rises at most this fast (0: not held)");
     }
 
     /// The rotor's critical temperature and when PLP starts to derate for it.

@@ -2,6 +2,8 @@
 //! with the estimated heat mismatch, run over a horizon at constant torque; the largest
 //! torque whose prediction stays below a limit.
 
+use serde::{Deserialize, Serialize};
+
 use super::Critical;
 use crate::motor::{CopperTemps, Motor};
 use crate::thermal::{NodeTemps, ThermalNetwork};
@@ -58,5 +60,87 @@ impl Prediction<'_> {
         } else {
             0.0
         }
+    }
+}
+
+/// The rotor's cap as a share of the envelope, held (`plp.guard.rotor_rise_per_s`): the
+/// guard's rotor prediction at the speed of the moment differs from corner to corner while
+/// the rotor, minutes slow, hardly moves, and a cap that followed it would change with every
+/// visit of a speed. Held, it goes down with the prediction at once (and applies as the
+/// minimum with it, so the limit stays as hard) and up only at its rate; it lets go once the
+/// held share has risen to 1, or the rotor's guard stops running, or the controller clears
+/// it (the rotor has cooled away from its limit).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct HeldRotorCap {
+    share: Option<f64>,
+}
+
+impl HeldRotorCap {
+    /// The held share of the envelope, if one is held.
+    pub fn share(&self) -> Option<f64> {
+        self.share
+    }
+
+    pub fn clear(&mut self) {
+        self.share = None;
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        match self.share {
+            Some(share) if !(share.is_finite() && (0.0..1.0).contains(&share)) => {
+                Err(format!("the held rotor cap {share} is outside [0, 1)"))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Takes a step's prediction in: the share of the envelope the rotor's guard allows now
+    /// (None where it does not run).
+    pub fn record(&mut self, predicted_share: Option<f64>, rise_per_s: f64, dt: f64) {
+        self.share = match (predicted_share, self.share) {
+            (None, _) => None,
+            (Some(predicted), None) => (predicted < 1.0).then_some(predicted),
+            (Some(predicted), Some(held)) => {
+                let risen = held + rise_per_s * dt;
+                if predicted <= held {
+                    Some(predicted)
+                } else if risen >= 1.0 {
+                    None
+                } else {
+                    Some(risen.min(predicted))
+                }
+            }
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::HeldRotorCap;
+
+    /// Down at once, up at its rate and never above the prediction; let go at 1, when the
+    /// guard stops, or cleared.
+    #[test]
+    fn the_held_rotor_cap_falls_at_once_and_rises_at_its_rate() {
+        let mut cap = HeldRotorCap::default();
+        let mut at = |predicted: Option<f64>| {
+            cap.record(predicted, 0.01, 1.0);
+            cap.share()
+        };
+        assert_eq!(at(Some(1.0)), None);
+        assert_eq!(at(Some(0.5)), Some(0.5));
+        assert_eq!(at(Some(0.9)), Some(0.51));
+        assert_eq!(at(Some(0.505)), Some(0.505));
+        assert_eq!(at(Some(0.4)), Some(0.4));
+        assert_eq!(at(None), None);
+        let mut cap = HeldRotorCap { share: Some(0.995) };
+        cap.record(Some(1.0), 0.01, 1.0);
+        assert_eq!(cap.share(), None);
+        let mut cap = HeldRotorCap { share: Some(0.5) };
+        cap.clear();
+        assert_eq!(cap.share(), None);
+        assert!(HeldRotorCap { share: Some(f64::NAN) }.validate().is_err());
+        assert!(HeldRotorCap { share: Some(1.0) }.validate().is_err());
+        assert!(HeldRotorCap { share: Some(0.5) }.validate().is_ok());
     }
 }

@@ -37,7 +37,7 @@ use crate::params::{BasicParams, Params, PlpParams};
 use crate::thermal::ThermalNetwork;
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
-use guard::Prediction;
+use guard::{HeldRotorCap, Prediction};
 use headroom::HeadroomState;
 use limits::cap;
 use mismatch::TableMismatch;
@@ -71,6 +71,8 @@ pub struct ControllerState {
     table_mismatch: TableMismatch,
     /// The end windings' transient headroom over the table (`plp.headroom_horizon_s`).
     headroom: HeadroomState,
+    /// The rotor's cap, held near its limit (`plp.guard.rotor_rise_per_s`).
+    rotor_cap: HeldRotorCap,
     /// Time at which derating first became active \[s\], if it has.
     pub active_since_s: Option<f64>,
     time_s: f64,
@@ -84,6 +86,7 @@ impl ControllerState {
         self.estimator.validate()?;
         self.table_mismatch.validate()?;
         self.headroom.validate()?;
+        self.rotor_cap.validate()?;
         if !self.time_s.is_finite() {
             return Err("the state's time is not finite".into());
         }
@@ -95,6 +98,12 @@ impl ControllerState {
 /// passes it within a second, in which no torque moves the rotor (minutes of time
 /// constant) by a measurable amount, and a cap there would keep a hot car from pulling away.
 const ROTOR_FREE_SPEED_SHARE: f64 = 0.05;
+
+/// The rotor's cap is held only while the rotor's estimate stays within this of the guard's
+/// limit (`plp.guard.rotor_rise_per_s`): near it the rotor hardly moves and a steady cap is
+/// what it takes; cooler, the prediction of the moment is what the car may use, and a held
+/// cap kept PLP 2.4 % a lap slower than basic at a 120 degC rotor limit (session 22) \[K\].
+const ROTOR_HOLD_BAND_K: f64 = 2.0;
 
 /// Basic's rotor curve ends this far below the rotor's critical temperature: at speed the
 /// rotor keeps warming from its no-load loss after the torque is gone (up to 1.45 K above
@@ -147,6 +156,7 @@ impl DeratingController {
             estimator: estimator.initial_state(),
             table_mismatch: TableMismatch::new(&params.plp),
             headroom: HeadroomState::new(),
+            rotor_cap: HeldRotorCap::default(),
             active_since_s: None,
             time_s: 0.0,
         };
@@ -306,13 +316,48 @@ impl DeratingController {
     }
 
     /// The largest torque, held constant over each component's horizon, whose predicted
-    /// temperature stays `margin_k` below the critical one, from the estimate.
+    /// temperature stays `margin_k` below the critical one, from the estimate; the rotor's
+    /// held cap too, where one is held.
     fn guard_torque(&self, estimate: &Estimate, m: &Measurements, envelope: f64) -> f64 {
+        // The believed plant is made once, and only if a guard runs.
+        let mut plant = None;
+        let predicted = [Critical::EndWinding, Critical::Rotor]
+            .into_iter()
+            .filter(|&component| self.guard_runs(component, estimate, m.speed_rpm))
+            .map(|component| {
+                let plant = plant.get_or_insert_with(|| estimate.believed_plant(&self.net));
+                self.component_guard_torque(component, estimate, plant, m, envelope)
+            })
+            .fold(envelope, f64::min);
+        match self.state.rotor_cap.share() {
+            Some(share) if !self.rotor_free(m.speed_rpm) => predicted.min(share * envelope),
+            _ => predicted,
+        }
+    }
+
+    /// Whether a component's guard runs: predictions cost a step each (the rotor's a scaled
+    /// and squared one), so only within `band_k` of the critical temperature, and the
+    /// rotor's not at speeds where its limits leave the torque free.
+    fn guard_runs(&self, component: Critical, estimate: &Estimate, speed_rpm: f64) -> bool {
+        component.temperature(&estimate.temps) >= component.critical_c(&self.plp) - self.plp.guard.band_k
+            && !(component == Critical::Rotor && self.rotor_free(speed_rpm))
+    }
+
+    /// One component's guard: the largest constant torque over its horizon whose prediction
+    /// on the believed `plant` stays `margin_k` below its critical temperature.
+    fn component_guard_torque(
+        &self,
+        component: Critical,
+        estimate: &Estimate,
+        plant: &ThermalNetwork,
+        m: &Measurements,
+        envelope: f64,
+    ) -> f64 {
         let temps = estimate.temps;
-        let plant = estimate.believed_plant(&self.net);
+        let guard = &self.plp.guard;
         let prediction = Prediction {
             motor: &self.motor,
-            net: &plant,
+            net: plant,
             start: temps,
             speed_rpm: m.speed_rpm,
             inlet_c: m.inlet_c,
@@ -323,21 +368,14 @@ impl DeratingController {
             },
             mismatch_w: estimate.mismatch_w,
         };
-        let guard = &self.plp.guard;
-        [(Critical::EndWinding, guard.horizon_s), (Critical::Rotor, guard.rotor_horizon_s)]
-            .into_iter()
-            // Predictions cost a step each (the rotor's a scaled and squared one): a
-            // component's guard runs only within `band_k` of its critical temperature.
-            .filter(|&(component, _)| component.temperature(&temps) >= component.critical_c(&self.plp) - guard.band_k)
-            .filter(|&(component, _)| component == Critical::EndWinding || !self.rotor_free(m.speed_rpm))
-            .map(|(component, horizon)| {
-                // The end windings' estimate is uncertain by its standard deviation: the
-                // guard keeps that much more room (nothing with a perfect sensor).
-                let uncertainty = if component == Critical::EndWinding { end_winding_reserve_k(estimate) } else { 0.0 };
-                let limit = component.critical_c(&self.plp) - guard.margin_k - uncertainty;
-                prediction.largest_torque_below(component, envelope, horizon, limit)
-            })
-            .fold(envelope, f64::min)
+        // The end windings' estimate is uncertain by its standard deviation: the guard keeps
+        // that much more room (nothing with a perfect sensor).
+        let (horizon, uncertainty) = match component {
+            Critical::EndWinding => (guard.horizon_s, end_winding_reserve_k(estimate)),
+            Critical::Rotor => (guard.rotor_horizon_s, 0.0),
+        };
+        let critical = component.critical_c(&self.plp);
+        prediction.largest_torque_below(component, envelope, horizon, critical - guard.margin_k - uncertainty)
     }
 
     /// Takes one step's measurements and torque in after the step was computed: the
@@ -379,6 +417,19 @@ impl DeratingController {
                 self.state.table_mismatch.unused_band_share(estimate.mismatch_w, band_w(self.state.end_winding.settle_factor));
         }
         self.state.end_winding.record(&step, &self.plp, dt);
+        let rise_per_s = self.plp.guard.rotor_rise_per_s;
+        // Where the rotor's limits leave the torque free the cap stays as held.
+        if self.plp.guard.enabled && rise_per_s > 0.0 && !self.rotor_free(m.speed_rpm) {
+            if estimate.temps.rotor_c < self.plp.rotor.critical_c - self.plp.guard.margin_k - ROTOR_HOLD_BAND_K {
+                self.state.rotor_cap.clear();
+            } else {
+                let envelope = self.motor.max_torque(m.speed_rpm);
+                let predicted = self.guard_runs(Critical::Rotor, estimate, m.speed_rpm).then(|| {
+                    self.component_guard_torque(Critical::Rotor, estimate, &estimate.believed_plant(&self.net), m, envelope) / envelope
+                });
+                self.state.rotor_cap.record(predicted, rise_per_s, dt);
+            }
+        }
         let latched = self.state.end_winding.latched;
         let cooled = step.temperature_c < step.release_c(&self.plp);
         self.state.headroom.record(&self.plp, latched, cooled, dt, || {
