@@ -85,11 +85,14 @@ impl HeldRotorCap {
         self.share = None;
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    /// Whether a run with this rate could hold this cap (none is held at a rate of 0: the
+    /// cap would never move again).
+    pub fn validate(&self, rise_per_s: f64) -> Result<(), String> {
         match self.share {
             Some(share) if !(share.is_finite() && (0.0..1.0).contains(&share)) => {
                 Err(format!("the held rotor cap {share} is outside [0, 1)"))
             }
+            Some(_) if rise_per_s <= 0.0 => Err("a held rotor cap, but plp.guard.rotor_rise_per_s is 0".into()),
             _ => Ok(()),
         }
     }
@@ -139,8 +142,10 @@ mod tests {
         let mut cap = HeldRotorCap { share: Some(0.5) };
         cap.clear();
         assert_eq!(cap.share(), None);
-        assert!(HeldRotorCap { share: Some(f64::NAN) }.validate().is_err());
-        assert!(HeldRotorCap { share: Some(1.0) }.validate().is_err());
-        assert!(HeldRotorCap { share: Some(0.5) }.validate().is_ok());
+        assert!(HeldRotorCap { share: Some(f64::NAN) }.validate(0.01).is_err());
+        assert!(HeldRotorCap { share: Some(1.0) }.validate(0.01).is_err());
+        assert!(HeldRotorCap { share: Some(0.5) }.validate(0.01).is_ok());
+        assert!(HeldRotorCap { share: Some(0.5) }.validate(0.0).is_err());
+        assert!(HeldRotorCap::default().validate(0.0).is_ok());
     }
 }

@@ -86,7 +86,7 @@ impl ControllerState {
         self.estimator.validate()?;
         self.table_mismatch.validate()?;
         self.headroom.validate()?;
-        self.rotor_cap.validate()?;
+        self.rotor_cap.validate(plp.guard.rotor_rise_per_s)?;
         if !self.time_s.is_finite() {
             return Err("the state's time is not finite".into());
         }
