@@ -397,8 +397,30 @@ impl DeratingController {
         self.state.time_s += dt;
     }
 
-    /// PLP's end windings take the step in; whether PLP derates (for them or the rotor).
+    /// The rotor's held cap takes the step in (`plp.guard.rotor_rise_per_s`; nothing at a
+    /// rate of 0): cleared once the rotor has cooled `ROTOR_HOLD_BAND_K` below the guard's
+    /// limit, kept as it is where the rotor's limits leave the torque free, else following
+    /// the guard's rotor prediction.
+    fn record_rotor_cap(&mut self, estimate: &Estimate, m: &Measurements, dt: f64) {
+        let rise_per_s = self.plp.guard.rotor_rise_per_s;
+        if !(self.plp.guard.enabled && rise_per_s > 0.0) || self.rotor_free(m.speed_rpm) {
+            return;
+        }
+        if estimate.temps.rotor_c < self.plp.rotor.critical_c - self.plp.guard.margin_k - ROTOR_HOLD_BAND_K {
+            self.state.rotor_cap.clear();
+            return;
+        }
+        let envelope = self.motor.max_torque(m.speed_rpm);
+        let predicted = self
+            .guard_runs(Critical::Rotor, estimate, m.speed_rpm)
+            .then(|| self.component_guard_torque(Critical::Rotor, estimate, &estimate.believed_plant(&self.net), m, envelope) / envelope);
+        self.state.rotor_cap.record(predicted, rise_per_s, dt);
+    }
+
+    /// PLP's end windings take the step in, and the rotor's held cap; whether PLP derates
+    /// (for them or the rotor).
     fn record_components(&mut self, estimate: &Estimate, losses: &NodeLosses, m: &Measurements, dt: f64) -> bool {
+        self.record_rotor_cap(estimate, m, dt);
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let band_w = |settle_factor: f64| self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * settle_factor;
         let mut step = ComponentStep {
@@ -417,19 +439,6 @@ impl DeratingController {
                 self.state.table_mismatch.unused_band_share(estimate.mismatch_w, band_w(self.state.end_winding.settle_factor));
         }
         self.state.end_winding.record(&step, &self.plp, dt);
-        let rise_per_s = self.plp.guard.rotor_rise_per_s;
-        // Where the rotor's limits leave the torque free the cap stays as held.
-        if self.plp.guard.enabled && rise_per_s > 0.0 && !self.rotor_free(m.speed_rpm) {
-            if estimate.temps.rotor_c < self.plp.rotor.critical_c - self.plp.guard.margin_k - ROTOR_HOLD_BAND_K {
-                self.state.rotor_cap.clear();
-            } else {
-                let envelope = self.motor.max_torque(m.speed_rpm);
-                let predicted = self.guard_runs(Critical::Rotor, estimate, m.speed_rpm).then(|| {
-                    self.component_guard_torque(Critical::Rotor, estimate, &estimate.believed_plant(&self.net), m, envelope) / envelope
-                });
-                self.state.rotor_cap.record(predicted, rise_per_s, dt);
-            }
-        }
         let latched = self.state.end_winding.latched;
         let cooled = step.temperature_c < step.release_c(&self.plp);
         self.state.headroom.record(&self.plp, latched, cooled, dt, || {
