@@ -63,89 +63,106 @@ impl Prediction<'_> {
     }
 }
 
-/// The rotor's cap as a share of the envelope, held (`plp.guard.rotor_rise_per_s`): the
-/// guard's rotor prediction at the speed of the moment differs from corner to corner while
-/// the rotor, minutes slow, hardly moves, and a cap that followed it would change with every
-/// visit of a speed. Held, it goes down with the prediction at once (and applies as the
-/// minimum with it, so the limit stays as hard) and up only at its rate; it lets go once the
-/// held share has risen to 1, or the rotor's guard stops running, or the controller clears
-/// it (the rotor has cooled away from its limit).
+/// How many bands of the speed range the rotor's held cap has, each its own share: one share
+/// for every speed cut the slow corners' exits as deep as the fast straights' and made a
+/// mixed circuit rougher than no hold (session 23); an oval's speeds share one band.
+pub const ROTOR_CAP_BANDS: usize = 8;
+
+/// The rotor's cap as a share of the envelope, held per band of the speed range
+/// (`plp.guard.rotor_rise_per_s`): the guard's rotor prediction at the speed of the moment
+/// differs from visit to visit of a speed while the rotor, minutes slow, hardly moves, and a
+/// cap that followed it would change with every visit. Held, a band's share goes down with
+/// the prediction at once (and applies as the minimum with it, so the limit stays as hard)
+/// and up only at its rate, visited or not; it lets go once it has risen to 1, or the
+/// rotor's guard stops running, or the controller clears it (the rotor has cooled away
+/// from its limit).
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct HeldRotorCap {
-    share: Option<f64>,
+    shares: [Option<f64>; ROTOR_CAP_BANDS],
 }
 
 impl HeldRotorCap {
-    /// The held share of the envelope, if one is held.
-    pub fn share(&self) -> Option<f64> {
-        self.share
+    /// The held share of the envelope in a band, if one is held.
+    pub fn share(&self, band: usize) -> Option<f64> {
+        self.shares.get(band).copied().flatten()
     }
 
     pub fn clear(&mut self) {
-        self.share = None;
+        self.shares = Default::default();
     }
 
     /// Whether a run with this rate could hold this cap (none is held at a rate of 0: the
     /// cap would never move again).
     pub fn validate(&self, rise_per_s: f64) -> Result<(), String> {
-        match self.share {
-            Some(share) if !(share.is_finite() && (0.0..1.0).contains(&share)) => {
-                Err(format!("the held rotor cap {share} is outside [0, 1)"))
+        for share in self.shares.iter().flatten() {
+            if !(share.is_finite() && (0.0..1.0).contains(share)) {
+                return Err(format!("a held rotor cap of {share} is outside [0, 1)"));
             }
-            Some(_) if rise_per_s <= 0.0 => Err("a held rotor cap, but plp.guard.rotor_rise_per_s is 0".into()),
-            _ => Ok(()),
+            if rise_per_s <= 0.0 {
+                return Err("a held rotor cap, but plp.guard.rotor_rise_per_s is 0".into());
+            }
         }
+        Ok(())
     }
 
     /// Takes a step's prediction in: the share of the envelope the rotor's guard allows now
-    /// (None where it does not run).
-    pub fn record(&mut self, predicted_share: Option<f64>, rise_per_s: f64, dt: f64) {
-        self.share = match (predicted_share, self.share) {
-            (None, _) => None,
-            (Some(predicted), None) => (predicted < 1.0).then_some(predicted),
-            (Some(predicted), Some(held)) => {
-                let risen = held + rise_per_s * dt;
-                if predicted <= held {
-                    Some(predicted)
-                } else if risen >= 1.0 {
-                    None
-                } else {
-                    Some(risen.min(predicted))
-                }
-            }
+    /// in the band of the speed of the moment (None where it does not run).
+    pub fn record(&mut self, predicted_share: Option<f64>, band: usize, rise_per_s: f64, dt: f64) {
+        let Some(predicted) = predicted_share else {
+            return self.clear();
         };
+        for (i, slot) in self.shares.iter_mut().enumerate() {
+            let risen = slot.map(|held| held + rise_per_s * dt).filter(|&risen| risen < 1.0);
+            *slot = if i != band {
+                risen
+            } else if slot.is_some_and(|held| predicted <= held) || slot.is_none() {
+                (predicted < 1.0).then_some(predicted)
+            } else {
+                risen.map(|risen| risen.min(predicted))
+            };
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::HeldRotorCap;
+    use super::{HeldRotorCap, ROTOR_CAP_BANDS};
 
-    /// Down at once, up at its rate and never above the prediction; let go at 1, when the
-    /// guard stops, or cleared.
+    /// Down at once, up at its rate and never above the prediction, each band its own and
+    /// rising visited or not; let go at 1, when the guard stops, or cleared.
     #[test]
     fn the_held_rotor_cap_falls_at_once_and_rises_at_its_rate() {
+        // A rate of 1/64 keeps the sums exact.
+        const RATE: f64 = 1.0 / 64.0;
         let mut cap = HeldRotorCap::default();
-        let mut at = |predicted: Option<f64>| {
-            cap.record(predicted, 0.01, 1.0);
-            cap.share()
+        let mut at = |predicted: Option<f64>, band: usize| {
+            cap.record(predicted, band, RATE, 1.0);
+            (cap.share(band), cap.share(1 - band))
         };
-        assert_eq!(at(Some(1.0)), None);
-        assert_eq!(at(Some(0.5)), Some(0.5));
-        assert_eq!(at(Some(0.9)), Some(0.51));
-        assert_eq!(at(Some(0.505)), Some(0.505));
-        assert_eq!(at(Some(0.4)), Some(0.4));
-        assert_eq!(at(None), None);
-        let mut cap = HeldRotorCap { share: Some(0.995) };
-        cap.record(Some(1.0), 0.01, 1.0);
-        assert_eq!(cap.share(), None);
-        let mut cap = HeldRotorCap { share: Some(0.5) };
+        assert_eq!(at(Some(1.0), 0), (None, None));
+        assert_eq!(at(Some(0.5), 0), (Some(0.5), None));
+        assert_eq!(at(Some(0.9), 0), (Some(0.515625), None));
+        assert_eq!(at(Some(0.505), 0), (Some(0.505), None));
+        assert_eq!(at(Some(0.375), 0), (Some(0.375), None));
+        assert_eq!(at(Some(0.7), 1), (Some(0.7), Some(0.390625)), "another band holds its own, the first still rises");
+        assert_eq!(at(None, 1), (None, None));
+        let mut cap = HeldRotorCap::default();
+        cap.record(Some(0.995), 0, RATE, 1.0);
+        cap.record(Some(1.0), 0, RATE, 1.0);
+        assert_eq!(cap.share(0), None);
+        cap.record(Some(0.5), 0, RATE, 1.0);
         cap.clear();
-        assert_eq!(cap.share(), None);
-        assert!(HeldRotorCap { share: Some(f64::NAN) }.validate(0.01).is_err());
-        assert!(HeldRotorCap { share: Some(1.0) }.validate(0.01).is_err());
-        assert!(HeldRotorCap { share: Some(0.5) }.validate(0.01).is_ok());
-        assert!(HeldRotorCap { share: Some(0.5) }.validate(0.0).is_err());
+        assert_eq!(cap.share(0), None);
+        assert_eq!(cap.share(ROTOR_CAP_BANDS), None, "no band beyond the speed range");
+        let held = |share: f64| {
+            let mut cap = HeldRotorCap::default();
+            cap.shares[3] = Some(share);
+            cap
+        };
+        assert!(held(f64::NAN).validate(0.01).is_err());
+        assert!(held(1.0).validate(0.01).is_err());
+        assert!(held(0.5).validate(0.01).is_ok());
+        assert!(held(0.5).validate(0.0).is_err());
         assert!(HeldRotorCap::default().validate(0.0).is_ok());
     }
 }

@@ -37,7 +37,7 @@ use crate::params::{BasicParams, Params, PlpParams};
 use crate::thermal::ThermalNetwork;
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
-use guard::{HeldRotorCap, Prediction};
+use guard::{HeldRotorCap, Prediction, ROTOR_CAP_BANDS};
 use headroom::HeadroomState;
 use limits::cap;
 use mismatch::TableMismatch;
@@ -207,6 +207,13 @@ impl DeratingController {
         self.state.end_winding.settle_factor
     }
 
+    /// The band of the speed range whose held rotor cap applies at this speed.
+    fn rotor_cap_band(&self, speed_rpm: f64) -> usize {
+        let share = speed_rpm.abs() / self.motor.p.max_speed_rpm;
+        // The cast saturates: a NaN speed gives band 0, never an index out of range.
+        ((share * ROTOR_CAP_BANDS as f64) as usize).min(ROTOR_CAP_BANDS - 1)
+    }
+
     /// Whether the rotor's limits leave the torque free at this speed.
     fn rotor_free(&self, speed_rpm: f64) -> bool {
         speed_rpm.abs() < ROTOR_FREE_SPEED_SHARE * self.motor.p.max_speed_rpm
@@ -329,7 +336,7 @@ impl DeratingController {
                 self.component_guard_torque(component, estimate, plant, m, envelope)
             })
             .fold(envelope, f64::min);
-        match self.state.rotor_cap.share() {
+        match self.state.rotor_cap.share(self.rotor_cap_band(m.speed_rpm)) {
             Some(share) if !self.rotor_free(m.speed_rpm) => predicted.min(share * envelope),
             _ => predicted,
         }
@@ -414,7 +421,7 @@ impl DeratingController {
         let predicted = self
             .guard_runs(Critical::Rotor, estimate, m.speed_rpm)
             .then(|| self.component_guard_torque(Critical::Rotor, estimate, &estimate.believed_plant(&self.net), m, envelope) / envelope);
-        self.state.rotor_cap.record(predicted, rise_per_s, dt);
+        self.state.rotor_cap.record(predicted, self.rotor_cap_band(m.speed_rpm), rise_per_s, dt);
     }
 
     /// PLP's end windings take the step in, and the rotor's held cap; whether PLP derates
