@@ -273,6 +273,12 @@ parameter_groups! {
         /// Factor increase per kelvin below the target and second [1/(K*s)]: slower than the
         /// decrease, so the factor settles at a level the stint sustains instead of cycling.
         pub rate_up: f64 = 1e-4 => ("1/(K.s)", 0.0, 1.0, "Settling: factor increase per kelvin below the target and second");
+        /// The raise counts the window's peak at most this far below its target \[K\]: after a
+        /// deep cut the laps run cool because of the cut, and a raise in proportion to that
+        /// overshot into the next cut, a cycle of laps (Silverstone at 90 degC on R12 x2 over
+        /// 30 laps, 100 ms: laps of 165.8, 167.8 and 169.2 s over and over; session 23).
+        /// 1000 (the default until every grid has been run with 2) limits nothing.
+        pub raise_span_k: f64 = 1000.0 => ("K", 0.0, 1000.0, "Settling: the raise counts the window's peak at most this far below its target (1000: no limit)");
         /// Lower bound of the factor \[-\].
         pub min_factor: f64 = 0.5 => ("1", 0.01, 1.0, "Settling: lower bound of the factor");
         /// Upper bound of the factor \[-\]: above 1 settling may raise the table where the

@@ -200,11 +200,12 @@ impl ComponentState {
         if settle.enabled && self.latched {
             let target = step.critical_c - settle.margin_k - step.uncertainty_k;
             // Down while the temperature itself is above the target (no hold, so no
-            // wind-up); up only while the whole window's peak stays below it.
+            // wind-up); up only while the whole window's peak stays below it, and no faster
+            // than `raise_span_k` below it would raise.
             let change = if step.temperature_c > target {
                 settle.rate_down * (target - step.temperature_c)
             } else {
-                settle.rate_up * (target - self.peak.max()).max(0.0)
+                settle.rate_up * (target - self.peak.max()).max(0.0).min(settle.raise_span_k)
             } * dt;
             // Above the table as generated only once the settling window holds the latch's
             // own peaks: before that its peak is partly the motor's before PLP derated, which
@@ -300,6 +301,32 @@ mod tests {
         assert!(max_factor > 1.0);
         assert_eq!(run(max_factor), (1.0, max_factor, max_factor));
         assert_eq!(run(1.0), (1.0, 1.0, 1.0));
+    }
+
+    /// Settling raises the table in proportion to how far the window's peak lies below its
+    /// target, counting at most `raise_span_k` of it: a peak 10 K below raises as one 2 K
+    /// below with a span of 2 K, five times slower than without a limit.
+    #[test]
+    fn settlings_raise_counts_at_most_its_span_below_the_target() {
+        let raise_over = |raise_span_k: f64, below_k: f64| {
+            let settle = SettleParams { raise_span_k, max_factor: 2.0, ..SettleParams::default() };
+            let plp = PlpParams { settle, ..PlpParams::default() };
+            let mut state = new_state(&plp);
+            state.latched = true;
+            state.settle_factor = 0.8;
+            let cool = step(&plp, plp.settling_target_c() - below_k, 1000.0);
+            for _ in 0..100 {
+                state.record(&cool, &plp, DT);
+            }
+            state.settle_factor - 0.8
+        };
+        let rate_up = SettleParams::default().rate_up;
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        // 10 s at `rate_up` per K and s.
+        assert!(close(raise_over(1000.0, 10.0), rate_up * 10.0 * 10.0));
+        assert!(close(raise_over(2.0, 10.0), rate_up * 2.0 * 10.0));
+        assert!(close(raise_over(2.0, 1.0), rate_up * 1.0 * 10.0), "within the span as before");
+        assert_eq!(raise_over(0.0, 10.0), 0.0, "a span of 0 never raises");
     }
 
     /// The step that latches starts the held load ratio at the lowest the windows' ratio
