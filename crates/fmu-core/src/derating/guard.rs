@@ -113,12 +113,10 @@ impl HeldRotorCap {
         };
         for (i, slot) in self.shares.iter_mut().enumerate() {
             let risen = slot.map(|held| held + rise_per_s * dt).filter(|&risen| risen < 1.0);
-            *slot = if i != band {
-                risen
-            } else if slot.is_some_and(|held| predicted <= held) || slot.is_none() {
-                (predicted < 1.0).then_some(predicted)
-            } else {
-                risen.map(|risen| risen.min(predicted))
+            *slot = match *slot {
+                _ if i != band => risen,
+                Some(held) if predicted > held => risen.map(|risen| risen.min(predicted)),
+                _ => (predicted < 1.0).then_some(predicted),
             };
         }
     }
