@@ -97,7 +97,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                     inlet_c: row[inlet] - K,
                 };
                 let losses = MeasuredLosses { end_winding_w: loss.map_or(0.0, |c| row[c]), rotor_w: rotor_loss.map_or(0.0, |c| row[c]) };
-                controller.record(&m, &StepInputs { torque_nm: torque.map_or(0.0, |c| row[c]), losses: Some(losses) }, h);
+                controller.record(&m, &StepInputs { torque_nm: torque.map_or(0.0, |c| row[c]), losses: Some(losses), limits: None }, h);
                 let l = controller.limits(&m);
                 let values = [
                     row[0] + h,

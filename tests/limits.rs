@@ -296,7 +296,7 @@ fn full_load_cycles(noise_k: f64, lag_s: f64) -> (f64, usize, f64) {
         }
         previous = Some(allowed);
         let torque = if asking { allowed } else { 0.0 };
-        controller.record(&m, &StepInputs { torque_nm: torque, losses: None }, dt);
+        controller.record(&m, &StepInputs { torque_nm: torque, losses: None, limits: None }, dt);
         plant.step(torque, n, 90.0, dt);
         hottest = hottest.max(plant.temps.end_winding_c);
     }

@@ -165,7 +165,11 @@ impl LapSystem {
             fluctuation_generator: 0.0,
         };
         let measured_losses = MeasuredLosses { end_winding_w: losses.end_winding, rotor_w: losses.rotor };
-        self.controller.record(&measured, &StepInputs { torque_nm: plan.motor_torque, losses: Some(measured_losses) }, dt);
+        self.controller.record(
+            &measured,
+            &StepInputs { torque_nm: plan.motor_torque, losses: Some(measured_losses), limits: Some(limits) },
+            dt,
+        );
         self.motor.advance(&losses, speed_rpm, self.inlet_c, dt);
         self.vehicle.apply(&plan);
         self.ticks += 1;

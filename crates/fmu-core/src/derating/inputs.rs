@@ -2,6 +2,7 @@
 //! step that follows.
 
 use super::estimator::{MeasuredLosses, Readings};
+use super::limits::TorqueLimits;
 
 /// What the controller reads at an instant: its inputs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,4 +28,8 @@ pub struct StepInputs {
     pub torque_nm: f64,
     /// Measured losses, used where `estimator.measured_losses` says the motor has them.
     pub losses: Option<MeasuredLosses>,
+    /// The limits computed from the same measurements at the step's start, where the caller
+    /// kept them: recording takes their rotor prediction instead of making it again (None:
+    /// it is made again, to the same result).
+    pub limits: Option<TorqueLimits>,
 }

@@ -30,6 +30,9 @@ pub struct TorqueLimits {
     pub load_ratio: f64,
     /// What limits the motoring torque.
     pub limiter: Limiter,
+    /// The rotor guard's prediction as a share of the envelope, where it ran: the held rotor
+    /// cap follows it when the step is recorded.
+    pub rotor_guard_share: Option<f64>,
 }
 
 impl TorqueLimits {

@@ -241,6 +241,7 @@ impl DeratingController {
             derating_active: false,
             load_ratio: 1.0,
             limiter: Limiter::Envelope,
+            rotor_guard_share: None,
         };
         if self.strategy == Strategy::None {
             return limits;
@@ -260,8 +261,9 @@ impl DeratingController {
                     cap(&mut limits, positive, negative, Limiter::Strategy);
                 }
                 if self.plp.guard.enabled {
-                    let guard = self.guard_torque(estimate, m, envelope);
+                    let (guard, rotor_share) = self.guard_torque(estimate, m, envelope);
                     cap(&mut limits, guard, guard, Limiter::Guard);
+                    limits.rotor_guard_share = rotor_share;
                 }
                 // The end windings' last resort reads the sensor beside the estimate, so a
                 // model that is wrong cannot hide a hot winding (noise allowed for).
@@ -324,22 +326,25 @@ impl DeratingController {
 
     /// The largest torque, held constant over each component's horizon, whose predicted
     /// temperature stays `margin_k` below the critical one, from the estimate; the rotor's
-    /// held cap too, where one is held.
-    fn guard_torque(&self, estimate: &Estimate, m: &Measurements, envelope: f64) -> f64 {
+    /// held cap too, where one is held. Also the rotor's prediction as a share of the
+    /// envelope, where its guard ran.
+    fn guard_torque(&self, estimate: &Estimate, m: &Measurements, envelope: f64) -> (f64, Option<f64>) {
         // The believed plant is made once, and only if a guard runs.
         let mut plant = None;
-        let predicted = [Critical::EndWinding, Critical::Rotor]
-            .into_iter()
-            .filter(|&component| self.guard_runs(component, estimate, m.speed_rpm))
-            .map(|component| {
+        let mut predict = |component| {
+            self.guard_runs(component, estimate, m.speed_rpm).then(|| {
                 let plant = plant.get_or_insert_with(|| estimate.believed_plant(&self.net));
                 self.component_guard_torque(component, estimate, plant, m, envelope)
             })
-            .fold(envelope, f64::min);
-        match self.state.rotor_cap.share(self.rotor_cap_band(m.speed_rpm)) {
+        };
+        let end_winding = predict(Critical::EndWinding);
+        let rotor = predict(Critical::Rotor);
+        let predicted = end_winding.into_iter().chain(rotor).fold(envelope, f64::min);
+        let torque = match self.state.rotor_cap.share(self.rotor_cap_band(m.speed_rpm)) {
             Some(share) if !self.rotor_free(m.speed_rpm) => predicted.min(share * envelope),
             _ => predicted,
-        }
+        };
+        (torque, rotor.map(|torque| torque / envelope))
     }
 
     /// Whether a component's guard runs: predictions cost a step each (the rotor's a scaled
@@ -395,7 +400,7 @@ impl DeratingController {
             self.state.table_mismatch.push(estimate.mismatch_w, dt);
             let active_now = match self.strategy {
                 Strategy::Basic => self.basic_limits(&estimate, m.speed_rpm).0 < 1.0,
-                _ => self.record_components(&estimate, &losses, m, dt),
+                _ => self.record_components(&estimate, &losses, m, step.limits.as_ref(), dt),
             };
             if active_now && self.state.active_since_s.is_none() {
                 self.state.active_since_s = Some(self.state.time_s);
@@ -408,7 +413,7 @@ impl DeratingController {
     /// rate of 0): cleared once the rotor has cooled `ROTOR_HOLD_BAND_K` below the guard's
     /// limit, kept as it is where the rotor's limits leave the torque free, else following
     /// the guard's rotor prediction.
-    fn record_rotor_cap(&mut self, estimate: &Estimate, m: &Measurements, dt: f64) {
+    fn record_rotor_cap(&mut self, estimate: &Estimate, m: &Measurements, kept: Option<&TorqueLimits>, dt: f64) {
         let rise_per_s = self.plp.guard.rotor_rise_per_s;
         if !(self.plp.guard.enabled && rise_per_s > 0.0) || self.rotor_free(m.speed_rpm) {
             return;
@@ -417,17 +422,27 @@ impl DeratingController {
             self.state.rotor_cap.clear();
             return;
         }
-        let envelope = self.motor.max_torque(m.speed_rpm);
-        let predicted = self
-            .guard_runs(Critical::Rotor, estimate, m.speed_rpm)
-            .then(|| self.component_guard_torque(Critical::Rotor, estimate, &estimate.believed_plant(&self.net), m, envelope) / envelope);
+        let predicted = match kept {
+            Some(limits) => limits.rotor_guard_share,
+            None => self.guard_runs(Critical::Rotor, estimate, m.speed_rpm).then(|| {
+                let envelope = self.motor.max_torque(m.speed_rpm);
+                self.component_guard_torque(Critical::Rotor, estimate, &estimate.believed_plant(&self.net), m, envelope) / envelope
+            }),
+        };
         self.state.rotor_cap.record(predicted, self.rotor_cap_band(m.speed_rpm), rise_per_s, dt);
     }
 
     /// PLP's end windings take the step in, and the rotor's held cap; whether PLP derates
     /// (for them or the rotor).
-    fn record_components(&mut self, estimate: &Estimate, losses: &NodeLosses, m: &Measurements, dt: f64) -> bool {
-        self.record_rotor_cap(estimate, m, dt);
+    fn record_components(
+        &mut self,
+        estimate: &Estimate,
+        losses: &NodeLosses,
+        m: &Measurements,
+        kept: Option<&TorqueLimits>,
+        dt: f64,
+    ) -> bool {
+        self.record_rotor_cap(estimate, m, kept, dt);
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let band_w = |settle_factor: f64| self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * settle_factor;
         let mut step = ComponentStep {

@@ -15,7 +15,7 @@ fn measured(speed_rpm: f64, end_winding_c: f64) -> Measurements {
 }
 
 fn step(torque_nm: f64) -> StepInputs {
-    StepInputs { torque_nm, losses: None }
+    StepInputs { torque_nm, losses: None, limits: None }
 }
 
 #[test]
@@ -248,4 +248,29 @@ fn with_a_cool_stator_the_headroom_allows_more_than_the_table() {
     assert!(temps.stator_c < 110.0, "the stator is still cool: {temps:?}");
     // 5.5 % more when this was written (185 against 175 N*m).
     assert!(with.positive > 1.03 * table_alone.positive, "{with:?} vs {table_alone:?}");
+}
+
+/// Recording a step with the limits kept from its start (as the lap simulation does) takes
+/// their rotor prediction in; without them the prediction is made again: the same limits at
+/// every instant, and a held rotor cap that acted.
+#[test]
+fn recording_with_the_kept_limits_is_recording_without_them() {
+    let mut params = Params::default();
+    params.plp.rotor.critical_c = 120.0;
+    params.plp.guard.rotor_rise_per_s = 3e-4;
+    let mut plant = MotorThermal::new(&params);
+    let (mut kept, mut remade) = (DeratingController::new(Strategy::Plp, &params), DeratingController::new(Strategy::Plp, &params));
+    let mut held_steps = 0;
+    for k in 0..200_000 {
+        // 60 s at speed, 20 s slow: the rotor heats, the cap holds, the band changes.
+        let speed_rpm = if (k / 2000) % 4 == 3 { 3000.0 } else { 9000.0 + (k % 700) as f64 };
+        let m = Measurements { speed_rpm, end_winding_c: plant.sensor.reading_c(), inlet_c: 90.0, rotor_c: None };
+        let limits = kept.limits(&m);
+        assert_eq!(limits, remade.limits(&m), "step {k}");
+        held_steps += usize::from(kept.state.rotor_cap.share(kept.rotor_cap_band(speed_rpm)).is_some());
+        kept.record(&m, &StepInputs { torque_nm: limits.positive, losses: None, limits: Some(limits) }, 0.01);
+        remade.record(&m, &step(limits.positive), 0.01);
+        plant.step(limits.positive, speed_rpm, 90.0, 0.01);
+    }
+    assert!(held_steps > 1000, "the cap held in {held_steps} steps");
 }

@@ -123,7 +123,11 @@ impl FmuModel for DeratingControllerFmu {
     fn do_step(&mut self, values: &Values, time: f64, h: f64) -> Result<Option<String>, ModelError> {
         let was_active = self.core.state.active_since_s.is_some();
         let losses = MeasuredLosses { end_winding_w: values.get(V::EndWindingLoss), rotor_w: values.get(V::RotorLoss) };
-        self.core.record(&measurements(values), &StepInputs { torque_nm: values.get(V::MotorTorque), losses: Some(losses) }, h);
+        self.core.record(
+            &measurements(values),
+            &StepInputs { torque_nm: values.get(V::MotorTorque), losses: Some(losses), limits: None },
+            h,
+        );
         let became_active = !was_active && self.core.state.active_since_s.is_some();
         Ok(became_active.then(|| format!("{} derating became active at t = {time} s", self.core.strategy().name())))
     }
