@@ -7,9 +7,10 @@
 //! one estimate of the plant-model mismatch, heat and capacity), `table` (the endurable
 //! losses), `mismatch` (that mismatch as the table is corrected by: averaged and held),
 //! `component` (a critical component: floating windows, latch and settling),
-//! `headroom` (the table's transient headroom), `guard` (the predictive cap), `curves` (the
-//! basic strategy and the last resort), `limits` (the caps and who set them). This module
-//! combines them.
+//! `headroom` (the table's transient headroom), `guard` (the predictive cap and the rotor's
+//! held cap), `curves` (the basic strategy and the last resort), `safety` (the guard and the
+//! rotor's curves as this controller applies them), `limits` (the caps and who set them).
+//! This module combines them.
 
 mod component;
 mod curves;
@@ -19,6 +20,7 @@ mod headroom;
 mod inputs;
 mod limits;
 mod mismatch;
+mod safety;
 mod table;
 
 use std::sync::Arc;
@@ -32,12 +34,12 @@ pub use inputs::{Measurements, StepInputs};
 pub use limits::{Limiter, TorqueLimits};
 pub use table::{EnduranceTable, PlpTables};
 
-use crate::motor::{CopperTemps, Motor, NodeLosses};
+use crate::motor::{Motor, NodeLosses};
 use crate::params::{BasicParams, Params, PlpParams};
 use crate::thermal::ThermalNetwork;
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
-use guard::{HeldRotorCap, Prediction, ROTOR_CAP_BANDS};
+use guard::HeldRotorCap;
 use headroom::HeadroomState;
 use limits::cap;
 use mismatch::TableMismatch;
@@ -93,17 +95,6 @@ impl ControllerState {
         Ok(())
     }
 }
-
-/// Below this share of the maximum speed the rotor's limits leave the torque free: a car
-/// passes it within a second, in which no torque moves the rotor (minutes of time
-/// constant) by a measurable amount, and a cap there would keep a hot car from pulling away.
-const ROTOR_FREE_SPEED_SHARE: f64 = 0.05;
-
-/// The rotor's cap is held only while the rotor's estimate stays within this of the guard's
-/// limit (`plp.guard.rotor_rise_per_s`): near it the rotor hardly moves and a steady cap is
-/// what it takes; cooler, the prediction of the moment is what the car may use, and a held
-/// cap kept PLP 2.4 % a lap slower than basic at a 120 degC rotor limit (session 22) \[K\].
-const ROTOR_HOLD_BAND_K: f64 = 2.0;
 
 /// Basic's rotor curve ends this far below the rotor's critical temperature: at speed the
 /// rotor keeps warming from its no-load loss after the torque is gone (up to 1.45 K above
@@ -207,18 +198,6 @@ impl DeratingController {
         self.state.end_winding.settle_factor
     }
 
-    /// The band of the speed range whose held rotor cap applies at this speed.
-    fn rotor_cap_band(&self, speed_rpm: f64) -> usize {
-        let share = speed_rpm.abs() / self.motor.p.max_speed_rpm;
-        // The cast saturates: a NaN speed gives band 0, never an index out of range.
-        ((share * ROTOR_CAP_BANDS as f64) as usize).min(ROTOR_CAP_BANDS - 1)
-    }
-
-    /// Whether the rotor's limits leave the torque free at this speed.
-    fn rotor_free(&self, speed_rpm: f64) -> bool {
-        speed_rpm.abs() < ROTOR_FREE_SPEED_SHARE * self.motor.p.max_speed_rpm
-    }
-
     /// The estimate at this instant from these measurements.
     pub fn estimate(&self, m: &Measurements) -> Estimate {
         self.estimator.estimate(&self.state.estimator, &m.readings())
@@ -289,16 +268,6 @@ impl DeratingController {
         (torque / envelope, torque)
     }
 
-    /// The torque a linear curve (basic's or the last resort's, moved to end at `end_c`)
-    /// allows for the rotor, as a loss budget (`curves::rotor_torque`).
-    fn rotor_curve_torque(&self, curve: &BasicParams, end_c: f64, estimate: &Estimate, speed_rpm: f64, envelope: f64) -> f64 {
-        if self.rotor_free(speed_rpm) {
-            return envelope;
-        }
-        let factor = linear_curve(&curves::shifted(curve, end_c), estimate.temps.rotor_c);
-        curves::rotor_torque(&self.motor, &self.net, factor, &estimate.temps, speed_rpm, envelope)
-    }
-
     /// PLP's limits from the end windings' table, once it derates for them (paper Fig. 8):
     /// the endurable mean loss (less the heat the plant gets beyond the model) over the load
     /// ratio is the endurable amplitude, turned into a torque at the worst-case (critical)
@@ -324,72 +293,6 @@ impl DeratingController {
         Some((torque_for(amplitude), torque_for(self.plp.negative_power_factor * amplitude)))
     }
 
-    /// The largest torque, held constant over each component's horizon, whose predicted
-    /// temperature stays `margin_k` below the critical one, from the estimate; the rotor's
-    /// held cap too, where one is held. Also the rotor's prediction as a share of the
-    /// envelope, where its guard ran.
-    fn guard_torque(&self, estimate: &Estimate, m: &Measurements, envelope: f64) -> (f64, Option<f64>) {
-        // The believed plant is made once, and only if a guard runs.
-        let mut plant = None;
-        let mut predict = |component| {
-            self.guard_runs(component, estimate, m.speed_rpm).then(|| {
-                let plant = plant.get_or_insert_with(|| estimate.believed_plant(&self.net));
-                self.component_guard_torque(component, estimate, plant, m, envelope)
-            })
-        };
-        let end_winding = predict(Critical::EndWinding);
-        let rotor = predict(Critical::Rotor);
-        let predicted = end_winding.into_iter().chain(rotor).fold(envelope, f64::min);
-        let torque = match self.state.rotor_cap.share(self.rotor_cap_band(m.speed_rpm)) {
-            Some(share) if !self.rotor_free(m.speed_rpm) => predicted.min(share * envelope),
-            _ => predicted,
-        };
-        (torque, rotor.map(|torque| torque / envelope))
-    }
-
-    /// Whether a component's guard runs: predictions cost a step each (the rotor's a scaled
-    /// and squared one), so only within `band_k` of the critical temperature, and the
-    /// rotor's not at speeds where its limits leave the torque free.
-    fn guard_runs(&self, component: Critical, estimate: &Estimate, speed_rpm: f64) -> bool {
-        component.temperature(&estimate.temps) >= component.critical_c(&self.plp) - self.plp.guard.band_k
-            && !(component == Critical::Rotor && self.rotor_free(speed_rpm))
-    }
-
-    /// One component's guard: the largest constant torque over its horizon whose prediction
-    /// on the believed `plant` stays `margin_k` below its critical temperature.
-    fn component_guard_torque(
-        &self,
-        component: Critical,
-        estimate: &Estimate,
-        plant: &ThermalNetwork,
-        m: &Measurements,
-        envelope: f64,
-    ) -> f64 {
-        let temps = estimate.temps;
-        let guard = &self.plp.guard;
-        let prediction = Prediction {
-            motor: &self.motor,
-            net: plant,
-            start: temps,
-            speed_rpm: m.speed_rpm,
-            inlet_c: m.inlet_c,
-            // The copper at the limit temperature over the horizon: the worst case.
-            copper: CopperTemps {
-                end_winding_c: self.plp.critical_c.max(temps.end_winding_c),
-                stator_c: temps.stator_c.max(temps.end_winding_c),
-            },
-            mismatch_w: estimate.mismatch_w,
-        };
-        // The end windings' estimate is uncertain by its standard deviation: the guard keeps
-        // that much more room (nothing with a perfect sensor).
-        let (horizon, uncertainty) = match component {
-            Critical::EndWinding => (guard.horizon_s, end_winding_reserve_k(estimate)),
-            Critical::Rotor => (guard.rotor_horizon_s, 0.0),
-        };
-        let critical = component.critical_c(&self.plp);
-        prediction.largest_torque_below(component, envelope, horizon, critical - guard.margin_k - uncertainty)
-    }
-
     /// Takes one step's measurements and torque in after the step was computed: the
     /// estimator corrects and predicts, the losses go into the floating windows, latches and
     /// settling adapt.
@@ -407,29 +310,6 @@ impl DeratingController {
             }
         }
         self.state.time_s += dt;
-    }
-
-    /// The rotor's held cap takes the step in (`plp.guard.rotor_rise_per_s`; nothing at a
-    /// rate of 0): cleared once the rotor has cooled `ROTOR_HOLD_BAND_K` below the guard's
-    /// limit, kept as it is where the rotor's limits leave the torque free, else following
-    /// the guard's rotor prediction.
-    fn record_rotor_cap(&mut self, estimate: &Estimate, m: &Measurements, kept: Option<&TorqueLimits>, dt: f64) {
-        let rise_per_s = self.plp.guard.rotor_rise_per_s;
-        if !(self.plp.guard.enabled && rise_per_s > 0.0) || self.rotor_free(m.speed_rpm) {
-            return;
-        }
-        if estimate.temps.rotor_c < self.plp.rotor.critical_c - self.plp.guard.margin_k - ROTOR_HOLD_BAND_K {
-            self.state.rotor_cap.clear();
-            return;
-        }
-        let predicted = match kept {
-            Some(limits) => limits.rotor_guard_share,
-            None => self.guard_runs(Critical::Rotor, estimate, m.speed_rpm).then(|| {
-                let envelope = self.motor.max_torque(m.speed_rpm);
-                self.component_guard_torque(Critical::Rotor, estimate, &estimate.believed_plant(&self.net), m, envelope) / envelope
-            }),
-        };
-        self.state.rotor_cap.record(predicted, self.rotor_cap_band(m.speed_rpm), rise_per_s, dt);
     }
 
     /// PLP's end windings take the step in, and the rotor's held cap; whether PLP derates

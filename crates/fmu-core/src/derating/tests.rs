@@ -1,4 +1,6 @@
+use super::guard::Prediction;
 use super::*;
+use crate::motor::CopperTemps;
 use crate::thermal::{MotorThermal, NodeTemps};
 
 #[test]
