@@ -277,8 +277,8 @@ parameter_groups! {
         /// deep cut the laps run cool because of the cut, and a raise in proportion to that
         /// overshot into the next cut, a cycle of laps (Silverstone at 90 degC on R12 x2 over
         /// 30 laps, 100 ms: laps of 165.8, 167.8 and 169.2 s over and over; session 23).
-        /// 1000 (the default until every grid has been run with 2) limits nothing.
-        pub raise_span_k: f64 = 1000.0 => ("K", 0.0, 1000.0, "Settling: the raise counts the window's peak at most this far below its target (1000: no limit)");
+        /// 1000 limits nothing.
+        pub raise_span_k: f64 = 2.0 => ("K", 0.0, 1000.0, "Settling: the raise counts the window's peak at most this far below its target (1000: no limit)");
         /// Lower bound of the factor \[-\].
         pub min_factor: f64 = 0.5 => ("1", 0.01, 1.0, "Settling: lower bound of the factor");
         /// Upper bound of the factor \[-\]: above 1 settling may raise the table where the
@@ -304,9 +304,8 @@ parameter_groups! {
         pub margin_k: f64 = 0.5 => ("K", 0.0, 100.0, "Guard: the prediction stays this far below the critical temperature");
         /// While the rotor is near its limit, its cap, held as a share of the envelope,
         /// follows the guard's prediction down at once and up at most this fast [1/s] (0: the
-        /// prediction of the moment; docs/controller.md, "A held rotor cap"; off by default
-        /// until every 30-lap grid has been run with it).
-        pub rotor_rise_per_s: f64 = 0.0 => ("1/s", 0.0, 1.0, "Guard: near the rotor's limit its cap, a share of the envelope, rises at most this fast (0: not held)");
+        /// prediction of the moment; docs/controller.md, "A held rotor cap").
+        pub rotor_rise_per_s: f64 = 3e-4 => ("1/s", 0.0, 1.0, "Guard: near the rotor's limit its cap, a share of the envelope, rises at most this fast (0: not held)");
     }
 
     /// The rotor's critical temperature and when PLP starts to derate for it.
