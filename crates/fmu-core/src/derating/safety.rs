@@ -128,10 +128,8 @@ impl DeratingController {
         }
         let predicted = match kept {
             Some(limits) => limits.rotor_guard_share,
-            None => self.guard_runs(Critical::Rotor, estimate, m.speed_rpm).then(|| {
-                let envelope = self.motor.max_torque(m.speed_rpm);
-                self.component_guard_torque(Critical::Rotor, estimate, &estimate.believed_plant(&self.net), m, envelope) / envelope
-            }),
+            // The limits of these measurements again, as a caller without them would get.
+            None => self.limits_from(m, estimate).rotor_guard_share,
         };
         self.state.rotor_cap.record(predicted, self.rotor_cap_band(m.speed_rpm), rise_per_s, dt);
     }
