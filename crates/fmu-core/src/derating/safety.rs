@@ -33,7 +33,7 @@ impl DeratingController {
     }
 
     /// Whether the rotor's limits leave the torque free at this speed.
-    pub(super) fn rotor_free(&self, speed_rpm: f64) -> bool {
+    fn rotor_free(&self, speed_rpm: f64) -> bool {
         speed_rpm.abs() < ROTOR_FREE_SPEED_SHARE * self.motor.p.max_speed_rpm
     }
 
@@ -73,14 +73,14 @@ impl DeratingController {
     /// Whether a component's guard runs: predictions cost a step each (the rotor's a scaled
     /// and squared one), so only within `band_k` of the critical temperature, and the
     /// rotor's not at speeds where its limits leave the torque free.
-    pub(super) fn guard_runs(&self, component: Critical, estimate: &Estimate, speed_rpm: f64) -> bool {
+    fn guard_runs(&self, component: Critical, estimate: &Estimate, speed_rpm: f64) -> bool {
         component.temperature(&estimate.temps) >= component.critical_c(&self.plp) - self.plp.guard.band_k
             && !(component == Critical::Rotor && self.rotor_free(speed_rpm))
     }
 
     /// One component's guard: the largest constant torque over its horizon whose prediction
     /// on the believed `plant` stays `margin_k` below its critical temperature.
-    pub(super) fn component_guard_torque(
+    fn component_guard_torque(
         &self,
         component: Critical,
         estimate: &Estimate,
