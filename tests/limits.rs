@@ -182,6 +182,28 @@ fn a_binding_rotor_limit_never_strands_the_car() {
     }
 }
 
+/// A stint the rotor limits (a magnet limit of 150 degC, activation 146 degC, on the oval's
+/// full-load straights over 30 laps at 90 degC coolant): from lap 15 on the rotor, not the
+/// end windings, decides. PLP holds its rotor cap per speed band and stays faster and calmer
+/// than basic, whose rotor curve follows every wobble of the rotor's temperature (3.0x at
+/// worst when this was written; 0.85x, PLP the rougher, with the cap following the guard's
+/// prediction of the moment, `plp.guard.rotor_rise_per_s = 0`). Not the promise's 5x: the
+/// first cut at the latch alone costs PLP 53 of the 62 that 5x would leave it
+/// (docs/controller.md, "Where it breaks").
+#[test]
+fn a_stint_the_rotor_limits_keeps_plp_faster_and_calmer_than_basic() {
+    let mut params = Params::default();
+    params.plp.rotor.critical_c = 150.0;
+    params.plp.rotor.activation_c = 146.0;
+    let tracks = [Arc::new(full_load_oval())];
+    let grid = Grid { coolants_c: &[90.0], r12_factors: &[1.0, 2.0], c2_factors: &[1.0, 0.7], ..Grid::new(&tracks, 30, BOTH) };
+    let rows = run_within_limits(&params, &grid, "rotor-limited stint");
+    let breaks = promise_breaks(&rows, &params);
+    assert_eq!(breaks.pairs_where_basic_derates, 4, "{breaks:?}");
+    assert_eq!(breaks.plp_slower, 0, "{breaks:?}");
+    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 2.5, "{breaks:?}");
+}
+
 /// The ECU's view at the grid's extremes (issue 18's 30-lap and 1 ms axes): 30 laps of the
 /// two harshest circuits at 90 degC coolant on the most aged plant, through the noisy,
 /// lagging sensor, at 1 ms and 100 ms steps. Both limits hold, every lap completes, and PLP
