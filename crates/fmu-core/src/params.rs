@@ -306,6 +306,13 @@ parameter_groups! {
         /// follows the guard's prediction down at once and up at most this fast [1/s] (0: the
         /// prediction of the moment; docs/controller.md, "A held rotor cap").
         pub rotor_rise_per_s: f64 = 3e-4 => ("1/s", 0.0, 1.0, "Guard: near the rotor's limit its cap, a share of the envelope, rises at most this fast (0: not held)");
+        /// The rotor's cap is held only while the rotor's estimate stays within this of the
+        /// guard's limit \[K\]: near it the rotor hardly moves and a steady cap is what it
+        /// takes; cooler, the prediction of the moment is what the car may use. Wider is calmer
+        /// where the rotor decides a stint at a moderate limit and slower where it binds hard
+        /// (5 K: 1.9x instead of 1.1x calmer than basic on the full-load oval at a 140 degC
+        /// limit, 2.7 s a lap slower on the handling circuit at 120 degC; docs/controller.md).
+        pub rotor_hold_band_k: f64 = 2.0 => ("K", 0.0, 100.0, "Guard: the rotor's cap is held while its estimate is within this of the guard's limit");
     }
 
     /// The rotor's critical temperature and when PLP starts to derate for it.

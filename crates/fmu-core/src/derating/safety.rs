@@ -18,12 +18,6 @@ use crate::thermal::ThermalNetwork;
 /// constant) by a measurable amount, and a cap there would keep a hot car from pulling away.
 const ROTOR_FREE_SPEED_SHARE: f64 = 0.05;
 
-/// The rotor's cap is held only while the rotor's estimate stays within this of the guard's
-/// limit (`plp.guard.rotor_rise_per_s`): near it the rotor hardly moves and a steady cap is
-/// what it takes; cooler, the prediction of the moment is what the car may use, and a held
-/// cap kept PLP 2.4 % a lap slower than basic at a 120 degC rotor limit (session 22) \[K\].
-const ROTOR_HOLD_BAND_K: f64 = 2.0;
-
 impl DeratingController {
     /// The band of the speed range whose held rotor cap applies at this speed.
     pub(super) fn rotor_cap_band(&self, speed_rpm: f64) -> usize {
@@ -114,15 +108,16 @@ impl DeratingController {
     }
 
     /// The rotor's held cap takes the step in (`plp.guard.rotor_rise_per_s`; nothing at a
-    /// rate of 0): cleared once the rotor has cooled `ROTOR_HOLD_BAND_K` below the guard's
-    /// limit, kept as it is where the rotor's limits leave the torque free, else following
-    /// the guard's rotor prediction.
+    /// rate of 0): cleared once the rotor has cooled `plp.guard.rotor_hold_band_k` below the
+    /// guard's limit, kept as it is where the rotor's limits leave the torque free, else
+    /// following the guard's rotor prediction.
     pub(super) fn record_rotor_cap(&mut self, estimate: &Estimate, m: &Measurements, kept: Option<&TorqueLimits>, dt: f64) {
-        let rise_per_s = self.plp.guard.rotor_rise_per_s;
-        if !(self.plp.guard.enabled && rise_per_s > 0.0) || self.rotor_free(m.speed_rpm) {
+        let guard = &self.plp.guard;
+        let rise_per_s = guard.rotor_rise_per_s;
+        if !(guard.enabled && rise_per_s > 0.0) || self.rotor_free(m.speed_rpm) {
             return;
         }
-        if estimate.temps.rotor_c < self.plp.rotor.critical_c - self.plp.guard.margin_k - ROTOR_HOLD_BAND_K {
+        if estimate.temps.rotor_c < self.plp.rotor.critical_c - guard.margin_k - guard.rotor_hold_band_k {
             self.state.rotor_cap.clear();
             return;
         }
