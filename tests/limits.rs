@@ -184,12 +184,12 @@ fn a_binding_rotor_limit_never_strands_the_car() {
 
 /// A stint the rotor limits (a magnet limit of 150 degC, activation 146 degC, on the oval's
 /// full-load straights over 30 laps at 90 degC coolant): in the stint's second half the
-/// rotor, not the end windings, decides. PLP holds its rotor cap per speed band and stays faster and calmer
-/// than basic, whose rotor curve follows every wobble of the rotor's temperature (3.0x at
-/// worst when this was written; 0.85x, PLP the rougher, with the cap following the guard's
-/// prediction of the moment, `plp.guard.rotor_rise_per_s = 0`). Not the promise's 5x: the
-/// first cut at the latch alone costs PLP 53 of the 62 that 5x would leave it
-/// (docs/controller.md, "Where it breaks").
+/// rotor, not the end windings, decides. PLP holds its rotor cap per speed band and stays
+/// faster and calmer than basic, whose rotor curve follows every wobble of the rotor's
+/// temperature (3.0x at worst when this was written; 0.85x, PLP the rougher, with the cap
+/// following the guard's prediction of the moment, `plp.guard.rotor_rise_per_s = 0`). Not
+/// the promise's 5x: the first cut at the latch alone costs PLP 53 of the 62 that 5x would
+/// leave it (docs/controller.md, "Where it breaks").
 #[test]
 fn a_stint_the_rotor_limits_keeps_plp_faster_and_calmer_than_basic() {
     let mut params = Params::default();
