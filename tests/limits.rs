@@ -184,11 +184,12 @@ fn a_binding_rotor_limit_never_strands_the_car() {
 
 /// A stint the rotor limits (a magnet limit of 150 degC, activation 146 degC, on the oval's
 /// full-load straights over 30 laps at 90 degC coolant): in the stint's second half the
-/// rotor, not the end windings, decides. PLP holds its rotor cap per speed band and stays
-/// faster and calmer than basic, whose rotor curve follows every wobble of the rotor's
-/// temperature (3.0x at worst when this was written; 0.85x, PLP the rougher, with the cap
-/// following the guard's prediction of the moment, `plp.guard.rotor_rise_per_s = 0`). Not
-/// the promise's 5x: the first cut at the latch alone costs PLP 53 of the 62 that 5x would
+/// rotor, not the end windings, decides. PLP's rotor part makes the cut at its latch the
+/// lasting one and its cap is held per speed band; it stays faster and calmer than basic,
+/// whose rotor curve follows every wobble of the rotor's temperature (4.34x at worst when
+/// this was written; 3.0x without the rotor part, `plp.rotor.derates_by_load = false`, and
+/// 0.85x, PLP the rougher, without either, `plp.guard.rotor_rise_per_s = 0` too). Not the
+/// promise's 5x everywhere: the latch's first cut still costs PLP most of what 5x would
 /// leave it (docs/controller.md, "Where it breaks").
 #[test]
 fn a_stint_the_rotor_limits_keeps_plp_faster_and_calmer_than_basic() {
@@ -201,7 +202,7 @@ fn a_stint_the_rotor_limits_keeps_plp_faster_and_calmer_than_basic() {
     let breaks = promise_breaks(&rows, &params);
     assert_eq!(breaks.pairs_where_basic_derates, 4, "{breaks:?}");
     assert_eq!(breaks.plp_slower, 0, "{breaks:?}");
-    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 2.5, "{breaks:?}");
+    assert!(breaks.worst_fluctuation_ratio.unwrap() >= 4.0, "{breaks:?}");
 }
 
 /// The ECU's view at the grid's extremes (issue 18's 30-lap and 1 ms axes): 30 laps of the

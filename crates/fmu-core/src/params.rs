@@ -321,6 +321,10 @@ parameter_groups! {
         pub critical_c: f64 = 160.0 => ("degC", 0.0, 1000.0, "Critical rotor (magnet) temperature");
         /// PLP derates for the rotor (latched) from this rotor temperature \[degC\].
         pub activation_c: f64 = 156.0 => ("degC", -50.0, 1000.0, "PLP derates for the rotor from this rotor temperature");
+        /// From its activation on, PLP derates for the rotor as for the end windings: floating
+        /// windows of the rotor's heating, a load ratio, the endurable rise (off: the guard and
+        /// the last resort alone hold the rotor; docs/controller.md, "The rotor's part").
+        pub derates_by_load: bool = true => ("1", 0.0, 1.0, "From the rotor's activation temperature, PLP derates for it by floating windows of its heating and a load ratio (off: its guard and last resort alone)");
     }
 
     /// The end-winding temperature sensor: what the plant reports (MotorThermal) and what the

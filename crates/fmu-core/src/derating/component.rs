@@ -72,6 +72,8 @@ pub struct ComponentStep {
     /// Where the held load ratio starts if this step latches: this share of `plp.hold_band`
     /// below the windows' ratio (0: at it).
     pub hold_start_share: f64,
+    /// Whether the settling loop corrects the component's table.
+    pub settles: bool,
 }
 
 impl ComponentStep {
@@ -100,6 +102,11 @@ impl ComponentState {
             slow_mean: ExponentialMean::new(stator_time_constant_s),
             unlatched_ratio_low: FloatingMax::new(plp.settle.window_s),
         }
+    }
+
+    /// Whether no step has been recorded yet.
+    pub fn is_fresh(&self) -> bool {
+        self.peak.is_empty()
     }
 
     /// Whether this step sets a latch that was not set.
@@ -197,7 +204,7 @@ impl ComponentState {
             self.unlatched_ratio_low.push(-load_ratio, dt);
         }
         let settle = &plp.settle;
-        if settle.enabled && self.latched {
+        if settle.enabled && step.settles && self.latched {
             let target = step.critical_c - settle.margin_k - step.uncertainty_k;
             // Down while the temperature itself is above the target (no hold, so no
             // wind-up); up only while the whole window's peak stays below it, and no faster
@@ -237,6 +244,7 @@ mod tests {
             critical_c: plp.critical_c,
             uncertainty_k: 0.0,
             hold_start_share: 0.0,
+            settles: true,
         }
     }
 

@@ -30,36 +30,42 @@ impl Prediction<'_> {
         component.temperature(&temps)
     }
 
-    /// Solves prediction(T) = limit on \[0, envelope\]. With the copper at fixed temperatures
-    /// every loss is a quadratic in |T| and, the network being linear, so is the predicted
-    /// temperature: three predictions give it. Where the torque does not change the
-    /// prediction (the rotor at standstill), capping it would only strand the car.
+    /// Solves prediction(T) = limit on \[0, envelope\] (`largest_torque_within`): with the
+    /// copper at fixed temperatures every loss is a quadratic in |T| and, the network being
+    /// linear, so is the predicted temperature.
     pub fn largest_torque_below(&self, component: Critical, envelope: f64, horizon: f64, limit: f64) -> f64 {
-        let full = self.temperature(component, envelope, horizon);
-        if full <= limit {
-            return envelope;
-        }
-        let none = self.temperature(component, 0.0, horizon);
-        if (full - none).abs() <= 1e-9 * full.abs().max(1.0) {
-            return envelope;
-        }
-        // Already past the limit without torque (or a NaN prediction): no torque.
-        if none >= limit || none.is_nan() {
-            return 0.0;
-        }
-        // q(x) = a + b x + c x^2 for x = T / envelope, through q(0), q(1/2), q(1).
-        let half = self.temperature(component, 0.5 * envelope, horizon);
-        let a = none;
-        let c = 2.0 * (full - 2.0 * half + none);
-        let b = full - none - c;
-        let room = limit - a;
-        // The root of c x^2 + b x - room in (0, 1), written without cancellation.
-        let x = 2.0 * room / (b + (b * b + 4.0 * c * room).max(0.0).sqrt());
-        if x.is_finite() {
-            envelope * x.clamp(0.0, 1.0)
-        } else {
-            0.0
-        }
+        largest_torque_within(|torque| self.temperature(component, torque, horizon), envelope, limit)
+    }
+}
+
+/// The largest torque in \[0, envelope\] whose `temperature` stays at most `limit`, for a
+/// temperature quadratic in the torque: three evaluations give it. Where the torque does not
+/// change the temperature (the rotor at standstill), capping it would only strand the car.
+pub fn largest_torque_within(temperature: impl Fn(f64) -> f64, envelope: f64, limit: f64) -> f64 {
+    let full = temperature(envelope);
+    if full <= limit {
+        return envelope;
+    }
+    let none = temperature(0.0);
+    if (full - none).abs() <= 1e-9 * full.abs().max(1.0) {
+        return envelope;
+    }
+    // Already past the limit without torque (or a NaN prediction): no torque.
+    if none >= limit || none.is_nan() {
+        return 0.0;
+    }
+    // q(x) = a + b x + c x^2 for x = T / envelope, through q(0), q(1/2), q(1).
+    let half = temperature(0.5 * envelope);
+    let a = none;
+    let c = 2.0 * (full - 2.0 * half + none);
+    let b = full - none - c;
+    let room = limit - a;
+    // The root of c x^2 + b x - room in (0, 1), written without cancellation.
+    let x = 2.0 * room / (b + (b * b + 4.0 * c * room).max(0.0).sqrt());
+    if x.is_finite() {
+        envelope * x.clamp(0.0, 1.0)
+    } else {
+        0.0
     }
 }
 

@@ -20,6 +20,7 @@ mod headroom;
 mod inputs;
 mod limits;
 mod mismatch;
+mod rotor_load;
 mod safety;
 mod table;
 
@@ -75,6 +76,9 @@ pub struct ControllerState {
     headroom: HeadroomState,
     /// The rotor's cap, held near its limit (`plp.guard.rotor_rise_per_s`).
     rotor_cap: HeldRotorCap,
+    /// The rotor's windows and latch, where its part runs (`plp.rotor.derates_by_load`).
+    #[serde(default)]
+    rotor: Option<ComponentState>,
     /// Time at which derating first became active \[s\], if it has.
     pub active_since_s: Option<f64>,
     time_s: f64,
@@ -89,6 +93,9 @@ impl ControllerState {
         self.table_mismatch.validate()?;
         self.headroom.validate()?;
         self.rotor_cap.validate(plp.guard.rotor_rise_per_s)?;
+        if let Some(rotor) = &self.rotor {
+            rotor.validate(plp)?;
+        }
         if !self.time_s.is_finite() {
             return Err("the state's time is not finite".into());
         }
@@ -148,6 +155,7 @@ impl DeratingController {
             table_mismatch: TableMismatch::new(&params.plp),
             headroom: HeadroomState::new(),
             rotor_cap: HeldRotorCap::default(),
+            rotor: rotor_load::new_state(&params.plp, params.thermal.stator_time_constant_s()),
             active_since_s: None,
             time_s: 0.0,
         };
@@ -239,6 +247,10 @@ impl DeratingController {
                     limits.derating_active = true;
                     cap(&mut limits, positive, negative, Limiter::Strategy);
                 }
+                if let Some((positive, negative)) = self.rotor_load_limits(m, envelope) {
+                    limits.derating_active = true;
+                    cap(&mut limits, positive, negative, Limiter::Strategy);
+                }
                 if self.plp.guard.enabled {
                     let (guard, rotor_share) = self.guard_torque(estimate, m, envelope);
                     cap(&mut limits, guard, guard, Limiter::Guard);
@@ -323,6 +335,7 @@ impl DeratingController {
         dt: f64,
     ) -> bool {
         self.record_rotor_cap(estimate, m, kept, dt);
+        self.record_rotor(estimate, losses, m, dt);
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let band_w = |settle_factor: f64| self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * settle_factor;
         let mut step = ComponentStep {
@@ -332,6 +345,7 @@ impl DeratingController {
             critical_c: self.plp.critical_c,
             uncertainty_k: end_winding_reserve_k(estimate),
             hold_start_share: 0.0,
+            settles: true,
         };
         // The latch reads the windows' ratio at a lap's most loaded moment, near the top of
         // its swing; the hold starts lower where the plant is as the model, so that settling

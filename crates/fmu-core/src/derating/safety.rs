@@ -27,7 +27,7 @@ impl DeratingController {
     }
 
     /// Whether the rotor's limits leave the torque free at this speed.
-    fn rotor_free(&self, speed_rpm: f64) -> bool {
+    pub(super) fn rotor_free(&self, speed_rpm: f64) -> bool {
         speed_rpm.abs() < ROTOR_FREE_SPEED_SHARE * self.motor.p.max_speed_rpm
     }
 
