@@ -75,17 +75,20 @@ pub(super) fn new_state(plp: &PlpParams, stator_time_constant_s: f64) -> Option<
 
 #[cfg(test)]
 mod tests {
-    use super::super::{DeratingController, Measurements, Strategy};
+    use super::super::{DeratingController, Estimate, Measurements, Strategy};
+    use super::new_state;
     use crate::motor::{CopperTemps, Motor};
-    use crate::thermal::ThermalNetwork;
+    use crate::thermal::{NodeTemps, ThermalNetwork};
     use crate::Params;
 
     /// Latched, with the windows' load ratio of 1 (a fresh latch), the rotor's part allows the
     /// torque whose steady heating, copper at the end windings' critical temperature, is the
     /// rotor's critical temperature less the inlet's: at steady state it would reach its
     /// limit and no further. Not before the latch, not at pulling-away speeds, not when off.
+    /// It records within the guard's band of its limit or latched, and starts afresh once it
+    /// leaves the band unlatched.
     #[test]
-    fn latched_the_rotor_is_allowed_the_torque_whose_steady_state_is_its_limit() {
+    fn latched_the_rotor_is_allowed_the_torque_whose_steady_state_is_its_limit_and_it_records_near_it() {
         let mut params = Params::default();
         params.plp.rotor.critical_c = 140.0;
         params.plp.rotor.activation_c = 136.0;
@@ -103,6 +106,25 @@ mod tests {
             assert!((rotor_c - 140.0).abs() < 1e-6, "n={speed_rpm}: {rotor_c}");
         }
         assert_eq!(c.rotor_load_limits(&at(100.0), envelope(&c, 100.0)), None, "the car pulls away");
+        // Recording within the guard's band, or latched; out of the band unlatched, afresh.
+        let estimate = |rotor_c: f64| Estimate {
+            temps: NodeTemps { rotor_c, ..NodeTemps::uniform(100.0) },
+            mismatch_w: 0.0,
+            end_winding_sigma_k: 0.0,
+            end_winding_capacity_factor: 1.0,
+        };
+        let losses = motor.losses(100.0, 9000.0, CopperTemps::uniform(100.0));
+        c.state.rotor = new_state(&params.plp, 132.0);
+        c.record_rotor(&estimate(120.0), &losses, &at(9000.0), 0.01);
+        assert!(c.state.rotor.as_ref().unwrap().is_fresh(), "15 K or more below its limit: nothing recorded");
+        c.record_rotor(&estimate(130.0), &losses, &at(9000.0), 0.01);
+        assert!(!c.state.rotor.as_ref().unwrap().is_fresh());
+        c.record_rotor(&estimate(120.0), &losses, &at(9000.0), 0.01);
+        assert!(c.state.rotor.as_ref().unwrap().is_fresh(), "left the band unlatched: afresh");
+        c.record_rotor(&estimate(137.0), &losses, &at(9000.0), 0.01);
+        c.record_rotor(&estimate(120.0), &losses, &at(9000.0), 0.01);
+        let rotor = c.state.rotor.as_ref().unwrap();
+        assert!(rotor.latched && !rotor.is_fresh(), "latched, it records out of the band too");
         params.plp.rotor.derates_by_load = false;
         assert!(DeratingController::new(Strategy::Plp, &params).state.rotor.is_none());
     }
