@@ -59,7 +59,7 @@ impl DeratingController {
             // The rotor's latch comes with minutes of warming still stored in the stator:
             // settling, which lowers the table while the temperature is above its target,
             // cut it to its floor on that momentum and raised it again only over laps (on
-            // the full-load oval at a 140 degC limit, 2.6 s a lap slower than without).
+            // the full-load oval at a 140 degC limit, 1.8-3.1 s a lap slower than without).
             settles: false,
         };
         if let Some(rotor) = &mut self.state.rotor {
