@@ -147,16 +147,22 @@ fn a_long_stint_on_an_aged_motor_stays_below_critical() {
     run_within_limits(&params, &grid, "aged motor");
 }
 
+/// A 110 degC rotor limit at hot coolant, on the model's plant and on one with half the end
+/// windings' cooling (R12 x2), where the rotor's estimate (it has no sensor) runs below the
+/// truth: its limits keep the estimate's reserve (without it the true rotor passed its limit
+/// by 0.11 K on the test track when this was written).
 #[test]
 fn a_low_rotor_limit_binds_and_holds() {
     let mut params = Params::default();
     params.plp.rotor.critical_c = 110.0;
     params.plp.rotor.activation_c = 106.0;
     let tracks = tracks();
-    let grid = Grid { coolants_c: &[80.0, 90.0], ..Grid::new(&tracks, 8, BOTH) };
+    let grid = Grid { coolants_c: &[80.0, 90.0], r12_factors: &[1.0, 2.0], ..Grid::new(&tracks, 8, BOTH) };
     let unlimited = run_study(&Params::default(), &grid.cases(), &|_| {});
     for free in &unlimited {
-        assert!(free.max_rotor_c > 112.0, "{}: the rotor limit would not bind ({:.1} degC)", describe(free), free.max_rotor_c);
+        // The aged plant's end windings derate earlier and hold some of its rotors near 110 degC.
+        let binds_above_c = if free.r12_factor == 1.0 { 112.0 } else { 110.0 };
+        assert!(free.max_rotor_c > binds_above_c, "{}: the rotor limit would not bind ({:.2} degC)", describe(free), free.max_rotor_c);
     }
     // Both strategies keep both limits, and neither strands the car: every lap completes.
     run_within_limits(&params, &grid, "rotor limit 110 degC");

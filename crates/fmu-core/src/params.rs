@@ -325,6 +325,10 @@ parameter_groups! {
         /// windows of the rotor's heating, a load ratio, the endurable rise (off: the guard and
         /// the last resort alone hold the rotor; docs/controller.md, "The rotor's part").
         pub derates_by_load: bool = true => ("1", 0.0, 1.0, "From the rotor's activation temperature, PLP derates for it by floating windows of its heating and a load ratio (off: its guard and last resort alone)");
+        /// The rotor has no sensor: its limits (PLP's guard, part and last resort, basic's
+        /// curve) keep this many standard deviations of its estimate in reserve below the
+        /// critical temperature (docs/controller.md, "Why both limits are hard").
+        pub estimate_sigmas: f64 = 2.0 => ("1", 0.0, 10.0, "The rotor's limits keep this many standard deviations of its estimate (it has no sensor) in reserve");
     }
 
     /// The end-winding temperature sensor: what the plant reports (MotorThermal) and what the

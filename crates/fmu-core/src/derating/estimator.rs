@@ -82,6 +82,9 @@ pub struct Estimate {
     pub mismatch_w: f64,
     /// Standard deviation of the end windings' estimate \[K\]: how far the truth may be.
     pub end_winding_sigma_k: f64,
+    /// Standard deviation of the rotor's estimate \[K\] (it has no sensor: this is how well
+    /// the end windings' readings pin it down through the model).
+    pub rotor_sigma_k: f64,
     /// The plant's end-winding heat capacity over the model's \[-\].
     pub end_winding_capacity_factor: f64,
 }
@@ -175,19 +178,30 @@ impl Estimator {
     /// The estimate corrected by the readings at this instant (the prediction is not changed).
     pub fn estimate(&self, state: &EstimatorState, readings: &Readings) -> Estimate {
         let (mean, _) = self.corrected(state, readings, false);
-        to_estimate(&mean, self.end_winding_variance(state))
+        to_estimate(&mean, self.corrected_variances(state, readings))
     }
 
-    /// The end windings' variance after the end-winding reading's update \[K^2\].
-    fn end_winding_variance(&self, state: &EstimatorState) -> f64 {
-        let p = &state.covariance;
-        let h = self.reading_index();
-        let innovation = p[h][h] + self.reading_variance;
-        if innovation > 0.0 {
-            (p[END_WINDING][END_WINDING] - p[END_WINDING][h] * p[END_WINDING][h] / innovation).max(0.0)
-        } else {
-            p[END_WINDING][END_WINDING]
+    /// The end windings' and the rotor's variances after the readings' updates \[K^2\]: the
+    /// updates on the covariance's entries of these two and the read state only (a scalar
+    /// update's entries on a set of states holding the states it reads depend on that set's
+    /// alone), 9 where the whole covariance would be 36.
+    fn corrected_variances(&self, state: &EstimatorState, readings: &Readings) -> [f64; 2] {
+        let watched = [END_WINDING, ROTOR, self.reading_index()];
+        let mut p = watched.map(|a| watched.map(|b| state.covariance[a][b]));
+        for (index, reading, variance) in self.updates(readings) {
+            let Some(read) = watched.iter().position(|&w| w == index) else { continue };
+            let innovation_variance = p[read][read] + variance;
+            if !(innovation_variance > 0.0 && reading.is_finite()) {
+                continue;
+            }
+            let column = p.map(|row| row[read]);
+            for (a, row) in p.iter_mut().enumerate() {
+                for (b, entry) in row.iter_mut().enumerate() {
+                    *entry -= column[a] * column[b] / innovation_variance;
+                }
+            }
         }
+        [p[0][0], p[1][1]].map(|variance| variance.max(0.0))
     }
 
     /// The Kalman update of the prediction with the readings: the mean, and the covariance
@@ -254,7 +268,7 @@ impl Estimator {
     ) -> (Estimate, NodeLosses) {
         let (mean, p) = self.corrected(state, readings, true);
         let p = p.expect("asked for");
-        let now = to_estimate(&mean, p[(END_WINDING, END_WINDING)].max(0.0));
+        let now = to_estimate(&mean, [END_WINDING, ROTOR].map(|i| p[(i, i)].max(0.0)));
         let mut losses = self.motor.losses(torque, speed_rpm, CopperTemps { end_winding_c: mean[END_WINDING], stator_c: mean[STATOR] });
         if let Some(m) = measured.filter(|_| self.p.measured_losses) {
             losses.end_winding = m.end_winding_w;
@@ -348,11 +362,13 @@ impl Estimator {
     }
 }
 
-fn to_estimate(mean: &Vector, end_winding_variance: f64) -> Estimate {
+/// The estimate of a corrected mean with the end windings' and the rotor's variances.
+fn to_estimate(mean: &Vector, [end_winding_variance, rotor_variance]: [f64; 2]) -> Estimate {
     Estimate {
         temps: NodeTemps { end_winding_c: mean[END_WINDING], stator_c: mean[STATOR], rotor_c: mean[ROTOR] },
         mismatch_w: mean[MISMATCH],
         end_winding_sigma_k: end_winding_variance.sqrt(),
+        rotor_sigma_k: rotor_variance.sqrt(),
         end_winding_capacity_factor: 1.0 + mean[CAPACITY],
     }
 }

@@ -60,3 +60,28 @@ fn a_smaller_capacity_is_learnt_as_capacity_not_as_heat() {
     assert!(last.mismatch_w.abs() < 100.0, "mismatch {} W", last.mismatch_w);
     assert!(ew < 1.5, "end windings off by {ew} K");
 }
+
+/// The variances of an instant's estimate (updated on a few entries) are the full
+/// covariance update's, with a lagging noisy sensor and a rotor sensor too; the rotor,
+/// never read, stays uncertain.
+#[test]
+fn the_estimates_variances_are_the_full_updates() {
+    for measured_rotor in [false, true] {
+        let mut params = Params { sensor: SensorParams { time_constant_s: 4.0, noise_k: 1.0, seed: 3 }, ..Params::default() };
+        params.estimator.measured_rotor = measured_rotor;
+        let motor = Motor::new(params.motor.clone());
+        let net = ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm);
+        let mut estimator = Estimator::new(&motor, &net, &params.estimator, &params.sensor, 65.0);
+        let mut state = estimator.initial_state();
+        for k in 0..2000 {
+            let readings = Readings { end_winding_c: 65.0 + 0.01 * k as f64, rotor_c: Some(65.0) };
+            let instant = estimator.estimate(&state, &readings);
+            let (updated, _) = estimator.update(&mut state, &readings, 150.0, None, 6000.0, 65.0, 0.01);
+            for (a, b) in [(instant.end_winding_sigma_k, updated.end_winding_sigma_k), (instant.rotor_sigma_k, updated.rotor_sigma_k)] {
+                assert!((a - b).abs() <= 1e-12 * b.max(1.0), "step {k}, rotor read {measured_rotor}: {a} against {b}");
+            }
+        }
+        let last = estimator.estimate(&state, &Readings { end_winding_c: 85.0, rotor_c: Some(65.0) });
+        assert!(measured_rotor || last.rotor_sigma_k > 0.1, "an unread rotor's sigma {} K", last.rotor_sigma_k);
+    }
+}

@@ -111,14 +111,7 @@ const BASIC_ROTOR_MARGIN_K: f64 = 2.0;
 
 /// How many standard deviations of the end windings' estimate the guard keeps in reserve, and
 /// settling below its target.
-const ESTIMATE_SIGMAS: f64 = 2.0;
-
-/// The room kept for the end windings' estimate being off \[K\]: the guard's and settling's
-/// alike, so settling's target stays where it was below the guard's limit (nothing with a
-/// perfect sensor).
-fn end_winding_reserve_k(estimate: &Estimate) -> f64 {
-    ESTIMATE_SIGMAS * estimate.end_winding_sigma_k
-}
+const END_WINDING_ESTIMATE_SIGMAS: f64 = 2.0;
 
 /// How many standard deviations of sensor noise the end-winding last resort allows for when
 /// it reads the sensor beside the estimate.
@@ -206,6 +199,17 @@ impl DeratingController {
         self.state.end_winding.settle_factor
     }
 
+    /// The room kept for a component's estimate being off \[K\]: the end windings' alike for
+    /// the guard and settling, so settling's target stays where it was below the guard's
+    /// limit (nothing with a perfect sensor); the rotor's, never measured, for each of its
+    /// limits (`plp.rotor.estimate_sigmas`).
+    fn estimate_reserve_k(&self, component: Critical, estimate: &Estimate) -> f64 {
+        match component {
+            Critical::EndWinding => END_WINDING_ESTIMATE_SIGMAS * estimate.end_winding_sigma_k,
+            Critical::Rotor => self.plp.rotor.estimate_sigmas * estimate.rotor_sigma_k,
+        }
+    }
+
     /// The estimate at this instant from these measurements.
     pub fn estimate(&self, m: &Measurements) -> Estimate {
         self.estimator.estimate(&self.state.estimator, &m.readings())
@@ -247,7 +251,7 @@ impl DeratingController {
                     limits.derating_active = true;
                     cap(&mut limits, positive, negative, Limiter::Strategy);
                 }
-                if let Some((positive, negative)) = self.rotor_load_limits(m, envelope) {
+                if let Some((positive, negative)) = self.rotor_load_limits(estimate, m, envelope) {
                     limits.derating_active = true;
                     cap(&mut limits, positive, negative, Limiter::Strategy);
                 }
@@ -343,7 +347,7 @@ impl DeratingController {
             loss_w: losses.end_winding,
             activation_c: self.plp.activation_c,
             critical_c: self.plp.critical_c,
-            uncertainty_k: end_winding_reserve_k(estimate),
+            uncertainty_k: self.estimate_reserve_k(Critical::EndWinding, estimate),
             hold_start_share: 0.0,
             settles: true,
         };

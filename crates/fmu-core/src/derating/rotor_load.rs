@@ -11,7 +11,7 @@ use super::component::{ComponentState, ComponentStep};
 use super::estimator::Estimate;
 use super::guard::largest_torque_within;
 use super::inputs::Measurements;
-use super::DeratingController;
+use super::{Critical, DeratingController};
 use crate::motor::{CopperTemps, NodeLosses};
 use crate::params::PlpParams;
 
@@ -22,12 +22,14 @@ impl DeratingController {
     }
 
     /// PLP's limits for the rotor, once latched for it: the torque whose heating is the
-    /// endurable rise (critical less inlet) over the load ratio, with the copper at the end
-    /// windings' critical temperature (the worst case). The guard, its held cap and the last
-    /// resort keep the limit hard; this part makes the cut at the latch the lasting one.
-    pub(super) fn rotor_load_limits(&self, m: &Measurements, envelope: f64) -> Option<(f64, f64)> {
+    /// endurable rise (critical, less the room kept for the estimate being off, less inlet)
+    /// over the load ratio, with the copper at the end windings' critical temperature (the
+    /// worst case). The guard, its held cap and the last resort keep the limit hard; this
+    /// part makes the cut at the latch the lasting one.
+    pub(super) fn rotor_load_limits(&self, estimate: &Estimate, m: &Measurements, envelope: f64) -> Option<(f64, f64)> {
         let state = self.state.rotor.as_ref().filter(|state| state.latched && !self.rotor_free(m.speed_rpm))?;
-        let endurable_k = (self.plp.rotor.critical_c - m.inlet_c).max(0.0);
+        let critical_c = self.plp.rotor.critical_c - self.estimate_reserve_k(Critical::Rotor, estimate);
+        let endurable_k = (critical_c - m.inlet_c).max(0.0);
         let amplitude_k = endurable_k / state.load_ratio();
         let copper = CopperTemps::uniform(self.plp.critical_c);
         let heating = |torque: f64| self.rotor_heating_k(&self.motor.losses(torque, m.speed_rpm, copper), m.speed_rpm);
@@ -83,8 +85,9 @@ mod tests {
 
     /// Latched, with the windows' load ratio of 1 (a fresh latch), the rotor's part allows the
     /// torque whose steady heating, copper at the end windings' critical temperature, is the
-    /// rotor's critical temperature less the inlet's: at steady state it would reach its
-    /// limit and no further. Not before the latch, not at pulling-away speeds, not when off.
+    /// rotor's critical temperature, less the estimate's reserve, less the inlet's: at steady
+    /// state it would reach that and no further. Not before the latch, not at pulling-away
+    /// speeds, not when off.
     /// It records within the guard's band of its limit or latched, and starts afresh once it
     /// leaves the band unlatched.
     #[test]
@@ -95,24 +98,32 @@ mod tests {
         let mut c = DeratingController::new(Strategy::Plp, &params);
         let at = |speed_rpm: f64| Measurements { speed_rpm, end_winding_c: 120.0, inlet_c: 90.0, rotor_c: None };
         let envelope = |c: &DeratingController, speed_rpm: f64| c.motor.max_torque(speed_rpm);
-        assert_eq!(c.rotor_load_limits(&at(9000.0), envelope(&c, 9000.0)), None, "not latched");
-        c.state.rotor.as_mut().unwrap().latched = true;
-        let (motor, net) = (Motor::new(params.motor.clone()), ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm));
-        for speed_rpm in [3000.0, 9000.0, 13500.0] {
-            let (positive, negative) = c.rotor_load_limits(&at(speed_rpm), envelope(&c, speed_rpm)).unwrap();
-            assert!(positive < envelope(&c, speed_rpm) && negative < positive, "n={speed_rpm}: {positive} {negative}");
-            let losses = motor.losses(positive, speed_rpm, CopperTemps::uniform(180.0));
-            let rotor_c = net.steady_state_fixed(&losses, speed_rpm, 90.0).rotor_c;
-            assert!((rotor_c - 140.0).abs() < 1e-6, "n={speed_rpm}: {rotor_c}");
-        }
-        assert_eq!(c.rotor_load_limits(&at(100.0), envelope(&c, 100.0)), None, "the car pulls away");
-        // Recording within the guard's band, or latched; out of the band unlatched, afresh.
-        let estimate = |rotor_c: f64| Estimate {
+        let uncertain = |rotor_c: f64, rotor_sigma_k: f64| Estimate {
             temps: NodeTemps { rotor_c, ..NodeTemps::uniform(100.0) },
             mismatch_w: 0.0,
             end_winding_sigma_k: 0.0,
+            rotor_sigma_k,
             end_winding_capacity_factor: 1.0,
         };
+        let estimate = |rotor_c: f64| uncertain(rotor_c, 0.0);
+        let limits = |c: &DeratingController, estimate: &Estimate, speed_rpm: f64| {
+            c.rotor_load_limits(estimate, &at(speed_rpm), envelope(c, speed_rpm))
+        };
+        assert_eq!(limits(&c, &estimate(137.0), 9000.0), None, "not latched");
+        c.state.rotor.as_mut().unwrap().latched = true;
+        let (motor, net) = (Motor::new(params.motor.clone()), ThermalNetwork::new(params.thermal.clone(), params.motor.max_speed_rpm));
+        // Two standard deviations in reserve (the default): 0.5 K of sigma, a degree lower.
+        for (sigma_k, reached_c) in [(0.0, 140.0), (0.5, 139.0)] {
+            for speed_rpm in [3000.0, 9000.0, 13500.0] {
+                let (positive, negative) = limits(&c, &uncertain(137.0, sigma_k), speed_rpm).unwrap();
+                assert!(positive < envelope(&c, speed_rpm) && negative < positive, "n={speed_rpm}: {positive} {negative}");
+                let losses = motor.losses(positive, speed_rpm, CopperTemps::uniform(180.0));
+                let rotor_c = net.steady_state_fixed(&losses, speed_rpm, 90.0).rotor_c;
+                assert!((rotor_c - reached_c).abs() < 1e-6, "n={speed_rpm}, sigma {sigma_k} K: {rotor_c}");
+            }
+        }
+        assert_eq!(limits(&c, &estimate(137.0), 100.0), None, "the car pulls away");
+        // Recording within the guard's band, or latched; out of the band unlatched, afresh.
         let losses = motor.losses(100.0, 9000.0, CopperTemps::uniform(100.0));
         c.state.rotor = new_state(&params.plp, 132.0);
         c.record_rotor(&estimate(120.0), &losses, &at(9000.0), 0.01);

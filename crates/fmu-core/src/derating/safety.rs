@@ -8,7 +8,7 @@ use super::estimator::Estimate;
 use super::guard::{Prediction, ROTOR_CAP_BANDS};
 use super::inputs::Measurements;
 use super::limits::TorqueLimits;
-use super::{end_winding_reserve_k, DeratingController};
+use super::DeratingController;
 use crate::motor::CopperTemps;
 use crate::params::BasicParams;
 use crate::thermal::ThermalNetwork;
@@ -31,12 +31,14 @@ impl DeratingController {
         speed_rpm.abs() < ROTOR_FREE_SPEED_SHARE * self.motor.p.max_speed_rpm
     }
 
-    /// The torque a linear curve (basic's or the last resort's, moved to end at `end_c`)
-    /// allows for the rotor, as a loss budget (`curves::rotor_torque`).
+    /// The torque a linear curve (basic's or the last resort's, moved to end at `end_c`
+    /// less the room kept for the rotor's estimate being off) allows for the rotor, as a
+    /// loss budget (`curves::rotor_torque`).
     pub(super) fn rotor_curve_torque(&self, curve: &BasicParams, end_c: f64, estimate: &Estimate, speed_rpm: f64, envelope: f64) -> f64 {
         if self.rotor_free(speed_rpm) {
             return envelope;
         }
+        let end_c = end_c - self.estimate_reserve_k(Critical::Rotor, estimate);
         let factor = linear_curve(&curves::shifted(curve, end_c), estimate.temps.rotor_c);
         curves::rotor_torque(&self.motor, &self.net, factor, &estimate.temps, speed_rpm, envelope)
     }
@@ -72,6 +74,21 @@ impl DeratingController {
             && !(component == Critical::Rotor && self.rotor_free(speed_rpm))
     }
 
+    /// The temperature a component's guard keeps its prediction below: the critical one less
+    /// the margin and room for the estimate being off (its standard deviations). The end
+    /// windings' room comes on top of the margin; the rotor's is the larger of the two, the
+    /// margin having been the rotor's only room for its estimate before it had one (on top,
+    /// the guard cut below the rotor's part: the full-load oval's stint at a 150 degC limit
+    /// went from 4.3x to 2.0x calmer than basic; docs/controller.md).
+    pub(super) fn guard_limit_c(&self, component: Critical, estimate: &Estimate) -> f64 {
+        let (margin, reserve) = (self.plp.guard.margin_k, self.estimate_reserve_k(component, estimate));
+        let room = match component {
+            Critical::EndWinding => margin + reserve,
+            Critical::Rotor => margin.max(reserve),
+        };
+        component.critical_c(&self.plp) - room
+    }
+
     /// One component's guard: the largest constant torque over its horizon whose prediction
     /// on the believed `plant` stays `margin_k` below its critical temperature.
     fn component_guard_torque(
@@ -97,19 +114,19 @@ impl DeratingController {
             },
             mismatch_w: estimate.mismatch_w,
         };
-        // The end windings' estimate is uncertain by its standard deviation: the guard keeps
-        // that much more room (nothing with a perfect sensor).
-        let (horizon, uncertainty) = match component {
-            Critical::EndWinding => (guard.horizon_s, end_winding_reserve_k(estimate)),
-            Critical::Rotor => (guard.rotor_horizon_s, 0.0),
+        let horizon = match component {
+            Critical::EndWinding => guard.horizon_s,
+            Critical::Rotor => guard.rotor_horizon_s,
         };
-        let critical = component.critical_c(&self.plp);
-        prediction.largest_torque_below(component, envelope, horizon, critical - guard.margin_k - uncertainty)
+        let limit = self.guard_limit_c(component, estimate);
+        prediction.largest_torque_below(component, envelope, horizon, limit)
     }
 
     /// The rotor's held cap takes the step in (`plp.guard.rotor_rise_per_s`; nothing at a
-    /// rate of 0): cleared once the rotor has cooled `plp.guard.rotor_hold_band_k` below the
-    /// guard's limit, kept as it is where the rotor's limits leave the torque free, else
+    /// rate of 0): cleared once the rotor has cooled `plp.guard.rotor_hold_band_k` below its
+    /// critical temperature less the guard's margin (below the guard's limit less its
+    /// estimate's reserve instead, it was held longer: 4.1x instead of 4.7x calmer than basic
+    /// on the full-load oval at a 150 degC limit), kept as it is where the rotor's limits leave the torque free, else
     /// following the guard's rotor prediction.
     pub(super) fn record_rotor_cap(&mut self, estimate: &Estimate, m: &Measurements, kept: Option<&TorqueLimits>, dt: f64) {
         let guard = &self.plp.guard;

@@ -181,7 +181,7 @@ fn the_headroom_is_what_a_cool_stator_allows_beyond_the_table() {
     let params = Params::default();
     let c = DeratingController::new(Strategy::Plp, &params);
     let (n, inlet) = (5000.0, 65.0);
-    let at = |temps| Estimate { temps, mismatch_w: 0.0, end_winding_sigma_k: 0.0, end_winding_capacity_factor: 1.0 };
+    let at = |temps| Estimate { temps, mismatch_w: 0.0, end_winding_sigma_k: 0.0, rotor_sigma_k: 0.0, end_winding_capacity_factor: 1.0 };
     let m = Measurements { speed_rpm: n, end_winding_c: 176.0, inlet_c: inlet, rotor_c: None };
     // The table's own operating point: the end windings at critical, every node steady.
     let table = &c.tables().unwrap().end_winding;
@@ -210,6 +210,7 @@ fn a_speed_where_the_envelope_bounds_the_torque_leaves_the_held_headroom() {
         temps: NodeTemps { end_winding_c: 150.0, stator_c: 95.0, rotor_c: 90.0 },
         mismatch_w: 0.0,
         end_winding_sigma_k: 0.0,
+        rotor_sigma_k: 0.0,
         end_winding_capacity_factor: 1.0,
     };
     let at = |speed_rpm: f64| {
@@ -275,4 +276,29 @@ fn recording_with_the_kept_limits_is_recording_without_them() {
         plant.step(limits.positive, speed_rpm, 90.0, 0.01);
     }
     assert!(held_steps > 1000, "the cap held in {held_steps} steps");
+}
+
+/// The guard's limits keep room for the estimates being off: the end windings' two sigmas on
+/// top of the margin, the rotor's the larger of its two sigmas and the margin; the rotor's
+/// reserve is `plp.rotor.estimate_sigmas` (0: the margin alone).
+#[test]
+fn the_guard_keeps_room_for_each_estimates_uncertainty() {
+    let mut params = Params::default();
+    let with_sigmas = |end_winding_sigma_k: f64, rotor_sigma_k: f64| Estimate {
+        temps: NodeTemps::uniform(100.0),
+        mismatch_w: 0.0,
+        end_winding_sigma_k,
+        rotor_sigma_k,
+        end_winding_capacity_factor: 1.0,
+    };
+    let limits = |params: &Params, sigma_k: f64| {
+        let c = DeratingController::new(Strategy::Plp, params);
+        let estimate = with_sigmas(sigma_k, sigma_k);
+        (c.guard_limit_c(Critical::EndWinding, &estimate), c.guard_limit_c(Critical::Rotor, &estimate))
+    };
+    assert_eq!(limits(&params, 0.0), (179.5, 159.5));
+    assert_eq!(limits(&params, 0.125), (179.25, 159.5), "the rotor's 0.25 K is within its margin");
+    assert_eq!(limits(&params, 0.5), (178.5, 159.0));
+    params.plp.rotor.estimate_sigmas = 0.0;
+    assert_eq!(limits(&params, 0.5), (178.5, 159.5));
 }
