@@ -43,8 +43,7 @@ impl DeratingController {
     /// comes near). Leaving that band unlatched starts the next approach afresh.
     pub(super) fn record_rotor(&mut self, estimate: &Estimate, losses: &NodeLosses, m: &Measurements, dt: f64) {
         let Some(rotor) = &self.state.rotor else { return };
-        let near = estimate.temps.rotor_c >= self.plp.rotor.critical_c - self.plp.guard.band_k;
-        if !(near || rotor.latched) {
+        if !(self.within_guard_band(Critical::Rotor, estimate) || rotor.latched) {
             if !rotor.is_fresh() {
                 self.state.rotor = new_state(&self.plp, self.net.p.stator_time_constant_s());
             }

@@ -70,8 +70,13 @@ impl DeratingController {
     /// and squared one), so only within `band_k` of the critical temperature, and the
     /// rotor's not at speeds where its limits leave the torque free.
     fn guard_runs(&self, component: Critical, estimate: &Estimate, speed_rpm: f64) -> bool {
+        self.within_guard_band(component, estimate) && !(component == Critical::Rotor && self.rotor_free(speed_rpm))
+    }
+
+    /// Whether a component's estimate is within `plp.guard.band_k` of its critical
+    /// temperature: where its guard runs, and the rotor's part records.
+    pub(super) fn within_guard_band(&self, component: Critical, estimate: &Estimate) -> bool {
         component.temperature(&estimate.temps) >= component.critical_c(&self.plp) - self.plp.guard.band_k
-            && !(component == Critical::Rotor && self.rotor_free(speed_rpm))
     }
 
     /// The temperature a component's guard keeps its prediction below: the critical one less
