@@ -129,10 +129,10 @@ impl DeratingController {
 
     /// The rotor's held cap takes the step in (`plp.guard.rotor_rise_per_s`; nothing at a
     /// rate of 0): cleared once the rotor has cooled `plp.guard.rotor_hold_band_k` below its
-    /// critical temperature less the guard's margin (below the guard's limit less its
-    /// estimate's reserve instead, it was held longer: 4.1x instead of 4.7x calmer than basic
-    /// on the full-load oval at a 150 degC limit), kept as it is where the rotor's limits leave the torque free, else
-    /// following the guard's rotor prediction.
+    /// critical temperature less the guard's margin, kept as it is where the rotor's limits
+    /// leave the torque free, else following the guard's rotor prediction. (Cleared below the
+    /// guard's limit with the estimate's reserve instead, it was held longer and the
+    /// full-load oval's stint at a 150 degC limit was 4.1x calmer than basic, not 4.7x.)
     pub(super) fn record_rotor_cap(&mut self, estimate: &Estimate, m: &Measurements, kept: Option<&TorqueLimits>, dt: f64) {
         let guard = &self.plp.guard;
         let rise_per_s = guard.rotor_rise_per_s;
