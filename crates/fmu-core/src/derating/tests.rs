@@ -302,3 +302,33 @@ fn the_guard_keeps_room_for_each_estimates_uncertainty() {
     params.plp.rotor.estimate_sigmas = 0.0;
     assert_eq!(limits(&params, 0.5), (178.5, 159.5));
 }
+
+/// The rotor's linear curves (basic's and the last resort's) end the estimate's reserve lower:
+/// with a sigma of 0.5 K (two sigmas, the default), as the curve of a perfect estimate ending
+/// 1 K lower; with `plp.rotor.estimate_sigmas = 0`, where it was asked to end.
+#[test]
+fn the_rotor_curves_end_the_estimates_reserve_lower() {
+    let mut params = Params::default();
+    let c = DeratingController::new(Strategy::Basic, &params);
+    let (speed_rpm, end_c) = (9000.0, 158.0);
+    let envelope = c.motor.max_torque(speed_rpm);
+    let at = |rotor_c: f64, rotor_sigma_k: f64| Estimate {
+        // A rotor as warm as the stator sheds nothing: the budget is the curve's share alone.
+        temps: NodeTemps::uniform(rotor_c),
+        mismatch_w: 0.0,
+        end_winding_sigma_k: 0.0,
+        rotor_sigma_k,
+        end_winding_capacity_factor: 1.0,
+    };
+    let torque =
+        |c: &DeratingController, end_c: f64, estimate: &Estimate| c.rotor_curve_torque(&c.basic, end_c, estimate, speed_rpm, envelope);
+    // Over the curve's fall at this speed (the rotor's speed loss leaves it steep).
+    for rotor_c in [154.0, 154.5, 155.0] {
+        let reserved = torque(&c, end_c, &at(rotor_c, 0.5));
+        assert_eq!(reserved, torque(&c, end_c - 1.0, &at(rotor_c, 0.0)), "rotor at {rotor_c} degC");
+        assert!(reserved < torque(&c, end_c, &at(rotor_c, 0.0)), "rotor at {rotor_c} degC: the reserve costs torque");
+    }
+    params.plp.rotor.estimate_sigmas = 0.0;
+    let unreserved = DeratingController::new(Strategy::Basic, &params);
+    assert_eq!(torque(&unreserved, end_c, &at(154.5, 0.5)), torque(&unreserved, end_c, &at(154.5, 0.0)));
+}
