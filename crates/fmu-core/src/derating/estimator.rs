@@ -97,6 +97,20 @@ impl Estimate {
     }
 }
 
+#[cfg(test)]
+impl Estimate {
+    /// An estimate of these temperatures that is certain and finds the plant to be the model
+    /// (no heat mismatch, the model's capacity): what the parts' unit tests start from.
+    pub fn exact(temps: NodeTemps) -> Self {
+        Self { temps, mismatch_w: 0.0, end_winding_sigma_k: 0.0, rotor_sigma_k: 0.0, end_winding_capacity_factor: 1.0 }
+    }
+
+    /// This estimate with the standard deviations of its end windings and rotor \[K\].
+    pub fn with_sigmas(self, end_winding_sigma_k: f64, rotor_sigma_k: f64) -> Self {
+        Self { end_winding_sigma_k, rotor_sigma_k, ..self }
+    }
+}
+
 /// The estimator's evolving part (what an FMU state captures): the prediction for the coming
 /// reading and its covariance.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -97,12 +97,8 @@ mod tests {
         let mut c = DeratingController::new(Strategy::Plp, &params);
         let at = |speed_rpm: f64| Measurements { speed_rpm, end_winding_c: 120.0, inlet_c: 90.0, rotor_c: None };
         let envelope = |c: &DeratingController, speed_rpm: f64| c.motor.max_torque(speed_rpm);
-        let uncertain = |rotor_c: f64, rotor_sigma_k: f64| Estimate {
-            temps: NodeTemps { rotor_c, ..NodeTemps::uniform(100.0) },
-            mismatch_w: 0.0,
-            end_winding_sigma_k: 0.0,
-            rotor_sigma_k,
-            end_winding_capacity_factor: 1.0,
+        let uncertain = |rotor_c: f64, rotor_sigma_k: f64| {
+            Estimate::exact(NodeTemps { rotor_c, ..NodeTemps::uniform(100.0) }).with_sigmas(0.0, rotor_sigma_k)
         };
         let estimate = |rotor_c: f64| uncertain(rotor_c, 0.0);
         let limits = |c: &DeratingController, estimate: &Estimate, speed_rpm: f64| {

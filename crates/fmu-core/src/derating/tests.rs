@@ -181,7 +181,6 @@ fn the_headroom_is_what_a_cool_stator_allows_beyond_the_table() {
     let params = Params::default();
     let c = DeratingController::new(Strategy::Plp, &params);
     let (n, inlet) = (5000.0, 65.0);
-    let at = |temps| Estimate { temps, mismatch_w: 0.0, end_winding_sigma_k: 0.0, rotor_sigma_k: 0.0, end_winding_capacity_factor: 1.0 };
     let m = Measurements { speed_rpm: n, end_winding_c: 176.0, inlet_c: inlet, rotor_c: None };
     // The table's own operating point: the end windings at critical, every node steady.
     let table = &c.tables().unwrap().end_winding;
@@ -190,8 +189,9 @@ fn the_headroom_is_what_a_cool_stator_allows_beyond_the_table() {
     let steady = crate::thermal::steady_state(&c.motor, &c.net, torque, n, inlet).unwrap().temps;
     assert!((steady.end_winding_c - params.plp.critical_c).abs() < 1e-6);
     let cooler = |k: f64| NodeTemps { end_winding_c: 176.0, stator_c: steady.stator_c - k, rotor_c: steady.rotor_c - k };
-    let headroom =
-        |temps| headroom::headroom_w(&c.motor, &c.net, &c.plp, table, &at(temps), &m).expect("the temperature bounds the torque");
+    let headroom = |temps| {
+        headroom::headroom_w(&c.motor, &c.net, &c.plp, table, &Estimate::exact(temps), &m).expect("the temperature bounds the torque")
+    };
     let (slightly, much) = (headroom(cooler(10.0)), headroom(cooler(40.0)));
     assert!(slightly > 0.0 && much > 2.0 * slightly, "10 K cooler: {slightly} W, 40 K cooler: {much} W");
     assert_eq!(headroom(steady), 0.0);
@@ -206,13 +206,7 @@ fn a_speed_where_the_envelope_bounds_the_torque_leaves_the_held_headroom() {
     let params = Params::default();
     let c = DeratingController::new(Strategy::Plp, &params);
     let table = &c.tables().unwrap().end_winding;
-    let estimate = Estimate {
-        temps: NodeTemps { end_winding_c: 150.0, stator_c: 95.0, rotor_c: 90.0 },
-        mismatch_w: 0.0,
-        end_winding_sigma_k: 0.0,
-        rotor_sigma_k: 0.0,
-        end_winding_capacity_factor: 1.0,
-    };
+    let estimate = Estimate::exact(NodeTemps { end_winding_c: 150.0, stator_c: 95.0, rotor_c: 90.0 });
     let at = |speed_rpm: f64| {
         let m = Measurements { speed_rpm, end_winding_c: 150.0, inlet_c: 40.0, rotor_c: None };
         headroom::headroom_w(&c.motor, &c.net, &c.plp, table, &estimate, &m)
@@ -284,16 +278,9 @@ fn recording_with_the_kept_limits_is_recording_without_them() {
 #[test]
 fn the_guard_keeps_room_for_each_estimates_uncertainty() {
     let mut params = Params::default();
-    let with_sigmas = |end_winding_sigma_k: f64, rotor_sigma_k: f64| Estimate {
-        temps: NodeTemps::uniform(100.0),
-        mismatch_w: 0.0,
-        end_winding_sigma_k,
-        rotor_sigma_k,
-        end_winding_capacity_factor: 1.0,
-    };
     let limits = |params: &Params, sigma_k: f64| {
         let c = DeratingController::new(Strategy::Plp, params);
-        let estimate = with_sigmas(sigma_k, sigma_k);
+        let estimate = Estimate::exact(NodeTemps::uniform(100.0)).with_sigmas(sigma_k, sigma_k);
         (c.guard_limit_c(Critical::EndWinding, &estimate), c.guard_limit_c(Critical::Rotor, &estimate))
     };
     assert_eq!(limits(&params, 0.0), (179.5, 159.5));
@@ -312,14 +299,8 @@ fn the_rotor_curves_end_the_estimates_reserve_lower() {
     let c = DeratingController::new(Strategy::Basic, &params);
     let (speed_rpm, end_c) = (9000.0, 158.0);
     let envelope = c.motor.max_torque(speed_rpm);
-    let at = |rotor_c: f64, rotor_sigma_k: f64| Estimate {
-        // A rotor as warm as the stator sheds nothing: the budget is the curve's share alone.
-        temps: NodeTemps::uniform(rotor_c),
-        mismatch_w: 0.0,
-        end_winding_sigma_k: 0.0,
-        rotor_sigma_k,
-        end_winding_capacity_factor: 1.0,
-    };
+    // A rotor as warm as the stator sheds nothing: the budget is the curve's share alone.
+    let at = |rotor_c: f64, rotor_sigma_k: f64| Estimate::exact(NodeTemps::uniform(rotor_c)).with_sigmas(0.0, rotor_sigma_k);
     let torque =
         |c: &DeratingController, end_c: f64, estimate: &Estimate| c.rotor_curve_torque(&c.basic, end_c, estimate, speed_rpm, envelope);
     // Over the curve's fall at this speed (the rotor's speed loss leaves it steep).
