@@ -50,6 +50,11 @@ pub struct StudyRow {
     pub mean_lap_s: f64,
     pub fluctuation_motor: f64,
     pub fluctuation_generator: f64,
+    /// The least motor fluctuation number a run with the same lowest and highest normalised
+    /// torque at every speed could have: what the depth of the derating alone costs (0 in
+    /// rows written before it was: unknown).
+    #[serde(default)]
+    pub fluctuation_motor_floor: f64,
     pub energy_kwh_per_100km: f64,
     pub max_end_winding_c: f64,
     pub max_rotor_c: f64,
@@ -192,6 +197,7 @@ pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase) -> S
         mean_lap_s: s.lap_times_s.iter().sum::<f64>() / laps_done,
         fluctuation_motor: s.fluctuation_motor,
         fluctuation_generator: s.fluctuation_generator,
+        fluctuation_motor_floor: s.fluctuation_motor_floor,
         energy_kwh_per_100km: s.energy_kwh_per_100km,
         max_end_winding_c: s.max_temp_c.end_winding,
         max_rotor_c: s.max_temp_c.rotor,
@@ -263,6 +269,9 @@ pub struct PromiseBreaks {
     pub largest_plp_slowdown_percent: Option<f64>,
     pub pairs_where_basic_derates: usize,
     pub fluctuation_ratio_below_5: usize,
+    /// Of those, the pairs where 5x asks PLP for less than its own floor (basic's number over
+    /// 5 below PLP's `fluctuation_motor_floor`): only a shallower cut could meet the promise.
+    pub fluctuation_ratio_below_5_under_floor: usize,
     /// Below the promise's aim, 10x.
     pub fluctuation_ratio_below_10: usize,
     /// The smallest basic/PLP motor fluctuation ratio where basic derates.
@@ -314,6 +323,8 @@ pub fn promise_breaks(rows: &[StudyRow], params: &Params) -> PromiseBreaks {
             breaks.pairs_where_basic_derates += 1;
             let ratio = basic.fluctuation_motor / plp.fluctuation_motor;
             breaks.fluctuation_ratio_below_5 += usize::from(ratio < CALM_PROMISE_RATIO);
+            breaks.fluctuation_ratio_below_5_under_floor +=
+                usize::from(ratio < CALM_PROMISE_RATIO && basic.fluctuation_motor / CALM_PROMISE_RATIO < plp.fluctuation_motor_floor);
             breaks.fluctuation_ratio_below_10 += usize::from(ratio < CALM_AIM_RATIO);
             breaks.worst_fluctuation_ratio = Some(breaks.worst_fluctuation_ratio.map_or(ratio, |w: f64| w.min(ratio)));
         }
@@ -341,6 +352,7 @@ mod tests {
             mean_lap_s,
             fluctuation_motor,
             fluctuation_generator: fluctuation_motor,
+            fluctuation_motor_floor: 0.0,
             energy_kwh_per_100km: 70.0,
             max_end_winding_c: 178.0,
             max_rotor_c: 140.0,
@@ -362,12 +374,16 @@ mod tests {
             // Neither derates: the same laps are no break.
             row("c", "basic", 40.0, 0.0),
             row("c", "plp", 40.0, 0.0),
+            // 4.5x calmer, and 5x (90) asks less than the depth of PLP's cut alone (95).
+            row("d", "basic", 70.0, 450.0),
+            StudyRow { fluctuation_motor_floor: 95.0, ..row("d", "plp", 69.0, 100.0) },
         ];
         let breaks = promise_breaks(&rows, &Params::default());
-        assert_eq!((breaks.pairs, breaks.plp_slower, breaks.pairs_where_basic_derates), (3, 2, 2));
+        assert_eq!((breaks.pairs, breaks.plp_slower, breaks.pairs_where_basic_derates), (4, 2, 3));
         assert!((breaks.largest_plp_slowdown_s.unwrap() - 0.002).abs() < 1e-9);
         assert!((breaks.largest_plp_slowdown_percent.unwrap() - 100.0 * 0.002 / 60.0).abs() < 1e-9);
-        assert_eq!((breaks.fluctuation_ratio_below_5, breaks.fluctuation_ratio_below_10), (1, 2));
+        assert_eq!((breaks.fluctuation_ratio_below_5, breaks.fluctuation_ratio_below_10), (2, 3));
+        assert_eq!(breaks.fluctuation_ratio_below_5_under_floor, 1, "b's PLP (floor 0) could meet 5x");
         assert_eq!(breaks.worst_fluctuation_ratio, Some(4.0));
     }
 }

@@ -125,6 +125,10 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
 pub fn promise_breaks(b: &derating::study::PromiseBreaks) -> String {
     use derating::study::{CALM_AIM_RATIO, CALM_PROMISE_RATIO, PROMISE_TOLERANCE_K};
     let worst = b.worst_fluctuation_ratio.map_or("-".to_string(), |r| format!("{r:.1}"));
+    let under_floor = match b.fluctuation_ratio_below_5_under_floor {
+        0 => String::new(),
+        n => format!("; in {n} of them {CALM_PROMISE_RATIO}x asks for less than PLP's floor, the depth of its cut alone"),
+    };
     let slowdown = match (b.largest_plp_slowdown_s, b.largest_plp_slowdown_percent) {
         (Some(s), Some(percent)) => format!(" (by at most {:.2} ms a lap, {percent:.4} %)", 1e3 * s),
         _ => String::new(),
@@ -132,7 +136,7 @@ pub fn promise_breaks(b: &derating::study::PromiseBreaks) -> String {
     format!(
         "\npromises broken, of {} cases: end windings above critical + {PROMISE_TOLERANCE_K} K: {}; rotor above its limit + \
          {PROMISE_TOLERANCE_K} K: {}; stint not completed: {}\nof {} basic/PLP pairs: PLP slower than basic: {}{slowdown}; of the {} \
-         where basic derates, fluctuation ratio below {CALM_PROMISE_RATIO}: {} (worst {worst}), below the aim of {CALM_AIM_RATIO}: {}\n",
+         where basic derates, fluctuation ratio below {CALM_PROMISE_RATIO}: {} (worst {worst}{under_floor}), below the aim of {CALM_AIM_RATIO}: {}\n",
         b.cases,
         b.end_winding_above_limit,
         b.rotor_above_limit,

@@ -62,6 +62,8 @@ def test_promise_breaks_equal_the_clis_counts(tmp_path):
     words = ["study", "--laps", "8", "--coolant", "65,90", "--r12-factor", "1,2", "--out", str(tmp_path)]
     printed = subprocess.run([str(CLI), *words], check=True, capture_output=True, text=True).stdout
     worst = "-" if breaks["worst_fluctuation_ratio"] is None else f"{breaks['worst_fluctuation_ratio']:.1f}"
+    if breaks["fluctuation_ratio_below_5_under_floor"]:
+        worst += f"; in {breaks['fluctuation_ratio_below_5_under_floor']} of them 5x asks for less than PLP's floor, the depth of its cut alone"
     expected = (
         f"PLP slower than basic: {breaks['plp_not_faster']}"
         + ("" if breaks["largest_plp_slowdown_s"] is None else f" (by at most {1e3 * breaks['largest_plp_slowdown_s']:.2f} ms a lap")

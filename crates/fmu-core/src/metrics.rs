@@ -11,13 +11,25 @@ use crate::thermal::NodeTemps;
 #[derive(Debug, Clone, PartialEq)]
 pub struct FluctuationNumber {
     bin_rpm: f64,
-    last_by_bin: Vec<f64>,
+    bins: Vec<Bin>,
     value: f64,
+}
+
+/// What a bin has seen: its last normalised torque, and the lowest and highest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Bin {
+    last: f64,
+    lowest: f64,
+    highest: f64,
+}
+
+impl Bin {
+    const UNVISITED: Bin = Bin { last: f64::NAN, lowest: f64::INFINITY, highest: f64::NEG_INFINITY };
 }
 
 impl FluctuationNumber {
     pub fn new(bin_rpm: f64) -> Self {
-        Self { bin_rpm, last_by_bin: Vec::new(), value: 0.0 }
+        Self { bin_rpm, bins: Vec::new(), value: 0.0 }
     }
 
     pub fn record(&mut self, speed_rpm: f64, normalised_torque: f64) {
@@ -25,19 +37,29 @@ impl FluctuationNumber {
             return;
         }
         // Truncation is floor for the non-negative quotient.
-        let bin = (speed_rpm.abs() / self.bin_rpm) as usize;
-        if bin >= self.last_by_bin.len() {
-            self.last_by_bin.resize(bin + 1, f64::NAN);
+        let index = (speed_rpm.abs() / self.bin_rpm) as usize;
+        if index >= self.bins.len() {
+            self.bins.resize(index + 1, Bin::UNVISITED);
         }
-        let last = self.last_by_bin[bin];
-        if !last.is_nan() {
-            self.value += (last - normalised_torque).abs();
+        let bin = &mut self.bins[index];
+        if !bin.last.is_nan() {
+            self.value += (bin.last - normalised_torque).abs();
         }
-        self.last_by_bin[bin] = normalised_torque;
+        bin.last = normalised_torque;
+        bin.lowest = bin.lowest.min(normalised_torque);
+        bin.highest = bin.highest.max(normalised_torque);
     }
 
     pub fn value(&self) -> f64 {
         self.value
+    }
+
+    /// The least number a run could have that reaches the same lowest and highest normalised
+    /// torque in every bin: the sum of each bin's range, which its visits must travel at least
+    /// once. What the depth of a derating costs, whatever the controller does between visits;
+    /// the number less its floor is what the curve's moving back and forth costs.
+    pub fn floor(&self) -> f64 {
+        self.bins.iter().filter(|b| b.highest > b.lowest).map(|b| b.highest - b.lowest).sum()
     }
 }
 
@@ -57,6 +79,9 @@ pub struct Summary {
     pub total_time_s: f64,
     pub fluctuation_motor: f64,
     pub fluctuation_generator: f64,
+    /// The least motor fluctuation number a run with the same lowest and highest normalised
+    /// torque at every speed could have (`FluctuationNumber::floor`).
+    pub fluctuation_motor_floor: f64,
     pub energy_kwh_per_100km: f64,
     pub max_temp_c: MaxTemps,
     pub derating_active_since_s: Option<f64>,
@@ -230,6 +255,7 @@ impl MetricsRecorder {
             total_time_s: self.laps.crossings().last().copied().unwrap_or(f64::NAN),
             fluctuation_motor: self.fluct_motor.value(),
             fluctuation_generator: self.fluct_generator.value(),
+            fluctuation_motor_floor: self.fluct_motor.floor(),
             energy_kwh_per_100km: if km > 0.0 { self.energy_j / 3.6e6 / km * 100.0 } else { 0.0 },
             max_temp_c: MaxTemps {
                 end_winding: self.max_temps.end_winding_c,
@@ -272,6 +298,21 @@ mod tests {
         }
         // bin 20: 1.0 -> 0.8 (0.2) -> 0.9 (0.1) -> 0.4 (0.5); bin 40: 0.5 -> 0.5 (0)
         assert!((f.value() - 0.8).abs() < 1e-12, "{}", f.value());
+        // Its floor: bin 20's range 1.0 - 0.4; bin 40 and the once-visited bin 60 none. The
+        // rise 0.8 -> 0.9 and its way down again are what the number has above it.
+        assert!((f.floor() - 0.6).abs() < 1e-12, "{}", f.floor());
+    }
+
+    /// A curve that only falls in every bin costs its floor and no more, however it is sampled.
+    #[test]
+    fn a_curve_that_only_falls_costs_its_floor() {
+        let mut f = FluctuationNumber::new(50.0);
+        for lap in 0..20 {
+            for speed_rpm in [1000.0, 3000.0, 6000.0] {
+                f.record(speed_rpm, 1.0 - 0.01 * f64::from(lap) * speed_rpm / 6000.0);
+            }
+        }
+        assert!((f.value() - f.floor()).abs() < 1e-12 && f.floor() > 0.0, "{} against {}", f.value(), f.floor());
     }
 
     #[test]
