@@ -30,7 +30,8 @@ fn five_laps(c: &mut Criterion) {
         group.bench_function(format!("in_process/{}", strategy.name()), |b| {
             b.iter(|| black_box(simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary.total_time_s))
         });
-        let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: LogTarget::Stderr };
+        let fmu_options =
+            FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: LogTarget::Stderr, plant_thermal: None };
         group.bench_function(format!("through_fmus/{}", strategy.name()), |b| {
             b.iter(|| {
                 black_box(

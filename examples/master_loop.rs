@@ -31,7 +31,7 @@ fn main() -> anyhow::Result<()> {
     let steps: usize = args.next().expect("number of steps").parse()?;
     let repeats: usize = args.next().map_or(Ok(5), |r| r.parse())?;
     let params = Params::default();
-    let options = FmuRunOptions { fmu_dir: &dir, track_file: None, record_every: 0, log: LogTarget::Stderr };
+    let options = FmuRunOptions { fmu_dir: &dir, track_file: None, record_every: 0, log: LogTarget::Stderr, plant_thermal: None };
     let (mut setups, mut loops) = (Vec::new(), Vec::new());
     let mut last = 0.0;
     for _ in 0..repeats {

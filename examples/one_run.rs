@@ -18,7 +18,13 @@ fn main() {
         options.record_every = 0;
         simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary
     } else {
-        let options = FmuRunOptions { fmu_dir: std::path::Path::new(&path), track_file: None, record_every: 0, log: LogTarget::Stderr };
+        let options = FmuRunOptions {
+            fmu_dir: std::path::Path::new(&path),
+            track_file: None,
+            record_every: 0,
+            log: LogTarget::Stderr,
+            plant_thermal: None,
+        };
         simulate_through_fmus(&params, &track, strategy, &options, &mut fmu_core::sim::keep_going).unwrap().summary
     };
     println!("{} s", summary.total_time_s);

@@ -11,7 +11,7 @@ use fmu_core::Params;
 fn main() {
     let dir = std::path::PathBuf::from(std::env::args().nth(1).expect("FMU folder"));
     let params = Params::default();
-    let options = FmuRunOptions { fmu_dir: &dir, track_file: None, record_every: 0, log: LogTarget::Stderr };
+    let options = FmuRunOptions { fmu_dir: &dir, track_file: None, record_every: 0, log: LogTarget::Stderr, plant_thermal: None };
     let n: usize = std::env::var("RUNS").ok().and_then(|v| v.parse().ok()).unwrap_or(10);
     let loads: f64 = (0..n).map(|_| load_only(&dir)).sum::<f64>() / n as f64;
     println!("unpack + dlopen of the three FMUs (one shared library): {:.1} ms", loads * 1e3);

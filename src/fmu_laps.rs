@@ -7,7 +7,7 @@ use crate::master::StartValue;
 use std::path::Path;
 
 use fmu_core::derating::Strategy;
-use fmu_core::params::{leaves, parameter_info, quantity_name};
+use fmu_core::params::{leaves, parameter_info, quantity_name, ThermalParams};
 use fmu_core::sim::{time_limit_s, LapRecorder, Sample, SimResult};
 use fmu_core::thermal::NodeTemps;
 use fmu_core::track::Track;
@@ -70,6 +70,9 @@ pub struct FmuRunOptions<'a> {
     pub track_file: Option<&'a Path>,
     pub record_every: usize,
     pub log: LogTarget,
+    /// The plant's (MotorThermal's) thermal parameters where they differ from the
+    /// controller's (an aged motor); None: both are `params.thermal`.
+    pub plant_thermal: Option<&'a ThermalParams>,
 }
 
 /// Names the outputs a lap study reads at each communication point: `W::X` is the index
@@ -167,9 +170,14 @@ pub fn lap_system(params: &Params, strategy: Strategy, options: &FmuRunOptions) 
         .track_file
         .map(|t| std::fs::canonicalize(t).map_err(|e| MasterError::InputFile(format!("{}: {e}", t.display()))))
         .transpose()?;
+    let plant = options.plant_thermal.map(|thermal| Params { thermal: thermal.clone(), ..params.clone() });
     let starts = |component: &str, fmu: &Fmu| -> Result<Vec<(String, StartValue)>> {
         let description = &fmu.description;
-        let mut starts = parameter_starts(description, params)?;
+        let component_params = match (component, &plant) {
+            ("motor", Some(plant)) => plant,
+            _ => params,
+        };
+        let mut starts = parameter_starts(description, component_params)?;
         let inlet = || -> Result<StartValue> {
             let variable = fmu.variable("coolant_inlet_temperature")?;
             Ok(StartValue::Float(to_declared_unit(description, variable, params.sim.coolant_inlet_c, "degC")?))

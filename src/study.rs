@@ -148,25 +148,29 @@ impl StudyCase {
     /// Whether the case can run: its stint and coolant within the parameters' ranges, its
     /// plant factors positive. A message naming the field otherwise.
     pub fn check(&self, params: &Params) -> Result<(), String> {
-        case_params(params, self).validate().map_err(|e| e.to_string())?;
-        for (name, factor) in [("r12_factor", self.r12_factor), ("c2_factor", self.c2_factor)] {
-            if !(factor.is_finite() && factor > 0.0) {
-                return Err(format!("{name} {factor} is not a positive factor"));
-            }
-        }
-        // The aged plant must be a motor the model can mean too.
-        let mut plant = case_params(params, self);
-        plant.thermal = self.plant_thermal(params);
-        plant.validate().map_err(|e| format!("the aged plant (r12_factor {}, c2_factor {}): {e}", self.r12_factor, self.c2_factor))
+        let params = case_params(params, self);
+        params.validate().map_err(|e| e.to_string())?;
+        aged_plant(&params, self.r12_factor, self.c2_factor).map(|_| ())
     }
 
     /// The plant's thermal parameters: the controller's, aged by the case's factors.
     fn plant_thermal(&self, params: &Params) -> fmu_core::params::ThermalParams {
-        let mut plant = params.thermal.clone();
-        plant.r12 *= self.r12_factor;
-        plant.c2 *= self.c2_factor;
-        plant
+        params.thermal.aged(self.r12_factor, self.c2_factor)
     }
+}
+
+/// The thermal parameters of a plant aged by these factors (`ThermalParams::aged`), the
+/// controller keeping `params`; a message naming the factor where it is not positive or the
+/// aged plant is no motor the model could mean.
+pub fn aged_plant(params: &Params, r12_factor: f64, c2_factor: f64) -> Result<fmu_core::params::ThermalParams, String> {
+    for (name, factor) in [("r12_factor", r12_factor), ("c2_factor", c2_factor)] {
+        if !(factor.is_finite() && factor > 0.0) {
+            return Err(format!("{name} {factor} is not a positive factor"));
+        }
+    }
+    let plant = Params { thermal: params.thermal.aged(r12_factor, c2_factor), ..params.clone() };
+    plant.validate().map_err(|e| format!("the aged plant (r12_factor {r12_factor}, c2_factor {c2_factor}): {e}"))?;
+    Ok(plant.thermal)
 }
 
 /// One case: the controller's parameters are `params` with the case's stint and coolant; the

@@ -253,7 +253,7 @@ fn the_lap_study_through_fmus_agrees_with_the_in_process_run() {
         let mut options = RunOptions::new(strategy);
         options.record_every = 0;
         let direct = simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary;
-        let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log() };
+        let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log(), plant_thermal: None };
         let coupled = simulate_through_fmus(&params, &track, strategy, &fmu_options, &mut fmu_core::sim::keep_going).unwrap().summary;
         let close = |a: f64, b: f64, what: &str| assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-12), "{strategy:?} {what}: {a} vs {b}");
         assert_eq!(coupled.lap_times_s.len(), direct.lap_times_s.len());
@@ -269,6 +269,36 @@ fn the_lap_study_through_fmus_agrees_with_the_in_process_run() {
         close(coupled.max_temp_c.rotor, direct.max_temp_c.rotor, "max rotor");
         close(coupled.derating_active_since_s.unwrap(), direct.derating_active_since_s.unwrap(), "derating start");
     }
+}
+
+/// An aged motor through the FMUs: MotorThermal gets the aged network, the controller keeps
+/// its parameters, as in the in-process run with `plant_thermal` (to 1e-9); the plant really
+/// is hotter than the controller's model.
+#[test]
+fn an_aged_plant_through_fmus_agrees_with_the_in_process_run() {
+    let fmus = exported_fmus();
+    let mut params = Params::default();
+    params.sim.laps = 3;
+    let track = Track::default_circuit();
+    let plant = params.thermal.aged(2.0, 0.7);
+    let mut options = RunOptions::new(Strategy::Plp);
+    options.record_every = 0;
+    let nominal = simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary;
+    options.plant_thermal = Some(plant.clone());
+    let direct = simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary;
+    let fmu_options =
+        FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log(), plant_thermal: Some(&plant) };
+    let coupled = simulate_through_fmus(&params, &track, Strategy::Plp, &fmu_options, &mut fmu_core::sim::keep_going).unwrap().summary;
+    assert!(direct.completed && coupled.completed);
+    let close = |a: f64, b: f64, what: &str| assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-12), "{what}: {a} vs {b}");
+    close(coupled.total_time_s, direct.total_time_s, "total time");
+    close(coupled.fluctuation_motor, direct.fluctuation_motor, "fluctuation motor");
+    close(coupled.max_temp_c.end_winding, direct.max_temp_c.end_winding, "max end winding");
+    close(coupled.max_temp_c.rotor, direct.max_temp_c.rotor, "max rotor");
+    assert!(direct.max_temp_c.end_winding <= params.plp.critical_c + 0.05, "{}", direct.max_temp_c.end_winding);
+    // The aged plant derates sooner than the motor the controller was made for.
+    let (aged_start, nominal_start) = (direct.derating_active_since_s.unwrap(), nominal.derating_active_since_s.unwrap());
+    assert!(aged_start < nominal_start - 10.0, "derating from {aged_start} s on the aged plant, {nominal_start} s on the nominal one");
 }
 
 /// The lap system's plan: feedthrough resolved at the same point in four reads and five
@@ -303,7 +333,7 @@ fn parameters_reach_the_fmus() {
     let mut options = RunOptions::new(Strategy::Basic);
     options.record_every = 0;
     let direct = simulate(&params, &track, &options, &mut fmu_core::sim::keep_going).summary;
-    let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log() };
+    let fmu_options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log(), plant_thermal: None };
     let coupled = simulate_through_fmus(&params, &track, Strategy::Basic, &fmu_options, &mut fmu_core::sim::keep_going).unwrap().summary;
     assert!((coupled.max_temp_c.end_winding - direct.max_temp_c.end_winding).abs() < 1e-9 * direct.max_temp_c.end_winding);
     assert!(direct.max_temp_c.end_winding != run_default_max(&track));
@@ -404,7 +434,7 @@ fn lap_systems_in_parallel_threads_match_sequential_runs() {
     params.sim.laps = 3;
     let track = Track::default_circuit();
     let run = |strategy: Strategy| {
-        let options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log() };
+        let options = FmuRunOptions { fmu_dir: fmus.path(), track_file: None, record_every: 0, log: memory_log(), plant_thermal: None };
         simulate_through_fmus(&params, &track, strategy, &options, &mut fmu_core::sim::keep_going).unwrap().summary
     };
     let alone: Vec<_> = [Strategy::Basic, Strategy::Plp].into_iter().map(run).collect();

@@ -86,6 +86,13 @@ pub enum Command {
         /// Write FMU log messages to this file instead of stderr.
         #[arg(long, value_name = "FILE")]
         log: Option<PathBuf>,
+        /// Factor on the plant's R12, end windings to coolant (an aged motor: MotorThermal
+        /// changes, the controller keeps its parameters) [-].
+        #[arg(long, default_value_t = 1.0)]
+        r12_factor: f64,
+        /// Factor on the plant's C2, the end windings' heat capacity (an aged motor) [-].
+        #[arg(long, default_value_t = 1.0)]
+        c2_factor: f64,
     },
     /// Steady node temperatures and losses per node at a constant operating point.
     SteadyState {

@@ -62,6 +62,12 @@ pub enum Engine {
     },
 }
 
+/// The plant's factors of `derating simulate` (an aged motor; 1 and 1: the controller's).
+pub struct PlantAging {
+    pub r12_factor: f64,
+    pub c2_factor: f64,
+}
+
 pub fn simulate_command(
     session: &Session,
     args: &LapArgs,
@@ -69,8 +75,13 @@ pub fn simulate_command(
     out: &Path,
     no_plots: bool,
     engine: &Engine,
+    aging: &PlantAging,
 ) -> Result<()> {
     let (params, track) = load(args)?;
+    let aged = aging.r12_factor != 1.0 || aging.c2_factor != 1.0;
+    let plant_thermal = derating::study::aged_plant(&params, aging.r12_factor, aging.c2_factor)
+        .map_err(|message| files::InputError { path: "command line".into(), message })?;
+    let plant_thermal = aged.then_some(&plant_thermal);
     let results = results::ResultsFolder::new(out)?;
     let written = results.path();
     // FMUs exported on the fly live in a temporary folder for this run only.
@@ -92,11 +103,17 @@ pub fn simulate_command(
     let one = |strategy: Strategy| -> Result<Summary> {
         let bar = session.bar_in(Some(&bars), args.json, strategy.name());
         let mut progress = |fraction: f64| bar.set_fraction(fraction);
-        let options = RunOptions::new(strategy);
+        let mut options = RunOptions::new(strategy);
+        options.plant_thermal = plant_thermal.cloned();
         let result = match (engine, &fmu_dir) {
             (Engine::Fmus { log, .. }, Some(dir)) => {
-                let fmu_options =
-                    FmuRunOptions { fmu_dir: dir, track_file: args.track.as_deref(), record_every: options.record_every, log: log.clone() };
+                let fmu_options = FmuRunOptions {
+                    fmu_dir: dir,
+                    track_file: args.track.as_deref(),
+                    record_every: options.record_every,
+                    log: log.clone(),
+                    plant_thermal,
+                };
                 simulate_through_fmus(&params, &track, strategy, &fmu_options, &mut progress)?
             }
             _ => simulate(&params, &track, &options, &mut progress),
@@ -128,15 +145,16 @@ pub fn simulate_command(
         return say!("{}", serde_json::to_string_pretty(&summaries)?);
     }
     let how = if fmu_dir.is_some() { "through MotorThermal, DeratingController and Vehicle FMUs" } else { "in-process (fmu-core)" };
-    say!("{} laps of {} ({:.1} m), dt = {} s, {how}", params.sim.laps, track.name, track.length(), params.sim.dt)?;
+    let plant = if aged { format!(", the plant's R12 x {} and C2 x {}", aging.r12_factor, aging.c2_factor) } else { String::new() };
+    say!("{} laps of {} ({:.1} m), dt = {} s, {how}{plant}", params.sim.laps, track.name, track.length(), params.sim.dt)?;
     say!("{}", report::summary_table(&summaries))?;
     say!("results in {}/", out.display())
 }
 
 pub fn aging_command(session: &Session, args: &LapArgs, r12_factor: f64) -> Result<()> {
     let (params, track) = load(args)?;
-    let mut aged = params.thermal.clone();
-    aged.r12 *= r12_factor;
+    let aged = derating::study::aged_plant(&params, r12_factor, 1.0)
+        .map_err(|message| files::InputError { path: "command line".into(), message })?;
     let cases: [(&str, bool, bool); 3] = [("nominal", false, false), ("aged", true, false), ("aged+learn", true, true)];
     let mut rows: Vec<(Summary, f64, f64)> = Vec::new();
     for (label, is_aged, learning) in cases {

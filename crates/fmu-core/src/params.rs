@@ -412,6 +412,12 @@ impl ThermalParams {
         let to_coolant = 1.0 / (1.0 / self.r13 + 1.0 / (self.r12 + self.r23));
         self.c3 * to_coolant
     }
+
+    /// An aged motor's network: R12 (end windings to coolant) and C2 (the end windings' heat
+    /// capacity) times these factors, the rest as it is.
+    pub fn aged(&self, r12_factor: f64, c2_factor: f64) -> Self {
+        Self { r12: self.r12 * r12_factor, c2: self.c2 * c2_factor, ..self.clone() }
+    }
 }
 
 impl EstimatorParams {
