@@ -90,16 +90,18 @@ def default_params():
     return json.loads(_native.default_params())
 
 
-def simulate(params=None, track=None, laps=5, strategy="both", dt=0.01, record_every=1):
+def simulate(params=None, track=None, laps=5, strategy="both", dt=0.01, record_every=1, r12_factor=1.0, c2_factor=1.0):
     """Drives `laps` laps with each strategy ("basic", "plp", "none" or "both") on `track`
     (None or "handling": the embedded circuit; "test-track"; or a TUMFTM CSV / JSON segment
     file). Returns {"summaries": {strategy: summary dict}, "series": {strategy: columns}},
     the summaries as `derating simulate --json` prints them, the series one NumPy array per
-    column (a pandas DataFrame if pandas is installed)."""
+    column (a pandas DataFrame if pandas is installed). An aged motor (r12_factor,
+    c2_factor) changes the plant only, as in `study`: one study case again, with its series."""
     laps = _count("laps (sim.laps)", laps, 1, 1000)
     record_every = _count("record_every", record_every, 0, 2**31 - 1)
     dt = _number("dt", dt)
-    out = _native.simulate(_params_json(params), None if track is None else str(track), laps, strategy, dt, record_every)
+    r12_factor, c2_factor = _number("r12_factor", r12_factor), _number("c2_factor", c2_factor)
+    out = _native.simulate(_params_json(params), None if track is None else str(track), laps, strategy, dt, record_every, r12_factor, c2_factor)
     return {"summaries": out["summaries"], "series": {name: _frame(columns) for name, columns in out["series"].items()}}
 
 

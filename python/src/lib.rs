@@ -109,9 +109,11 @@ fn series_dict<'py>(py: Python<'py>, series: Vec<(&'static str, Column)>) -> PyR
 }
 
 /// Laps with each strategy, in parallel: `{"summaries": {strategy: dict}, "series":
-/// {strategy: {column: array}}}`.
+/// {strategy: {column: array}}}`. The plant's R12 and C2 times the factors (an aged motor),
+/// the controller keeping `params`.
 #[pyfunction]
-#[pyo3(signature = (params_json=None, track=None, laps=5, strategy="both", dt=0.01, record_every=1))]
+#[pyo3(signature = (params_json=None, track=None, laps=5, strategy="both", dt=0.01, record_every=1, r12_factor=1.0, c2_factor=1.0))]
+#[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
     params_json: Option<&str>,
@@ -120,11 +122,15 @@ fn simulate<'py>(
     strategy: &str,
     dt: f64,
     record_every: usize,
+    r12_factor: f64,
+    c2_factor: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut params = params_from(params_json)?;
     params.sim.laps = laps;
     params.sim.dt = dt;
     params.validate().map_err(value_error)?;
+    let plant_thermal = derating::study::aged_plant(&params, r12_factor, c2_factor).map_err(value_error)?;
+    let plant_thermal = (r12_factor != 1.0 || c2_factor != 1.0).then_some(plant_thermal);
     let track = track_from(track)?;
     fmu_core::sim::check_series_size(&params, &track, record_every).map_err(value_error)?;
     let strategies = strategies_from(strategy)?;
@@ -134,6 +140,7 @@ fn simulate<'py>(
             .map(|&s| {
                 let mut options = RunOptions::new(s);
                 options.record_every = record_every;
+                options.plant_thermal = plant_thermal.clone();
                 simulate_laps(&params, &track, &options, &mut fmu_core::sim::keep_going)
             })
             .collect();

@@ -33,6 +33,20 @@ def test_simulate_equals_the_cli_json(tmp_path):
     assert len(series["time_s"]) > 10_000
 
 
+def test_an_aged_plant_simulated_equals_its_study_row():
+    """simulate's r12_factor and c2_factor run one study case again, series included."""
+    case = {"laps": 2, "coolant_c": 65.0, "r12_factor": 2.0, "c2_factor": 0.7, "strategy": "plp"}
+    (row,) = derating.study([case])
+    ours = derating.simulate(laps=2, strategy="plp", r12_factor=2.0, c2_factor=0.7)
+    mine = ours["summaries"]["plp"]
+    assert abs(sum(mine["lap_times_s"]) / 2 - row["mean_lap_s"]) <= 1e-12 * row["mean_lap_s"]
+    assert abs(mine["fluctuation_motor"] - row["fluctuation_motor"]) <= 1e-12 * max(row["fluctuation_motor"], 1.0)
+    nominal = derating.simulate(laps=2, strategy="plp")["summaries"]["plp"]
+    assert mine["max_temp_c"]["end_winding"] != nominal["max_temp_c"]["end_winding"]
+    with pytest.raises(ValueError, match="c2_factor"):
+        derating.simulate(laps=1, c2_factor=0.0)
+
+
 def test_bad_parameters_raise_value_error_naming_the_field():
     with pytest.raises(ValueError, match="r99"):
         derating.simulate(params={"thermal": {"r99": 1.0}}, laps=1)
