@@ -295,15 +295,39 @@ fn a_series_too_large_for_memory_is_refused_with_its_size() {
 #[test]
 fn plant_factors_beyond_the_parameter_ranges_are_refused() {
     let dir = tempfile::tempdir().unwrap();
-    for factor in ["--r12-factor", "--c2-factor"] {
-        let output = derating().args(["study", "--laps", "1", factor, "1e-300", "--out", dir.path().to_str().unwrap()]).output().unwrap();
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{factor}: {stderr}");
-        assert!(
-            stderr.contains("aged plant") && stderr.contains(if factor == "--r12-factor" { "thermal.r12" } else { "thermal.c2" }),
-            "{stderr}"
-        );
+    for command in ["study", "simulate"] {
+        for factor in ["--r12-factor", "--c2-factor"] {
+            let output =
+                derating().args([command, "--laps", "1", factor, "1e-300", "--out", dir.path().to_str().unwrap()]).output().unwrap();
+            let stderr = String::from_utf8_lossy(&output.stderr);
+            assert_eq!(output.status.code(), Some(2), "{command} {factor}: {stderr}");
+            assert!(
+                stderr.contains("aged plant") && stderr.contains(if factor == "--r12-factor" { "thermal.r12" } else { "thermal.c2" }),
+                "{command}: {stderr}"
+            );
+        }
     }
+}
+
+/// `simulate` with a case's coolant, sensor and plant factors runs one `study` case again:
+/// the same figures to the last digit, with the series written.
+#[test]
+fn simulate_runs_a_study_case_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = ["--laps", "2", "--coolant", "90", "--sensor-noise", "1", "--sensor-lag", "4", "--r12-factor", "1.5", "--c2-factor", "0.7"];
+    let json = |args: &[&str]| -> serde_json::Value {
+        let output = derating().args(args).args(case).args(["--json", "--out"]).arg(dir.path().join(args[0])).output().unwrap();
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        serde_json::from_slice(&output.stdout).unwrap()
+    };
+    let rows = json(&["study", "--tracks", "handling", "--strategy", "plp"]);
+    let summaries = json(&["simulate", "--in-process", "--strategy", "plp", "--no-plots"]);
+    let (row, summary) = (&rows[0], &summaries[0]);
+    let laps: Vec<f64> = summary["lap_times_s"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert_eq!(laps.iter().sum::<f64>() / laps.len() as f64, row["mean_lap_s"].as_f64().unwrap());
+    assert_eq!(summary["fluctuation_motor"], row["fluctuation_motor"]);
+    assert_eq!(summary["max_temp_c"]["end_winding"], row["max_end_winding_c"]);
+    assert!(dir.path().join("simulate").join("plp.csv").is_file());
 }
 
 /// In-range but extreme parameters that drive the nodes out of the model's range stop the

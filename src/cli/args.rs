@@ -93,6 +93,15 @@ pub enum Command {
         /// Factor on the plant's C2, the end windings' heat capacity (an aged motor) [-].
         #[arg(long, default_value_t = 1.0)]
         c2_factor: f64,
+        /// Coolant inlet temperature [degC; default: from the parameters, 65].
+        #[arg(long, value_name = "DEGC")]
+        coolant: Option<f64>,
+        /// End-winding sensor noise, its standard deviation [K; default: from the parameters, 0].
+        #[arg(long, value_name = "K")]
+        sensor_noise: Option<f64>,
+        /// End-winding sensor lag, its time constant [s; default: from the parameters, 0].
+        #[arg(long, value_name = "S")]
+        sensor_lag: Option<f64>,
     },
     /// Steady node temperatures and losses per node at a constant operating point.
     SteadyState {

@@ -62,10 +62,14 @@ pub enum Engine {
     },
 }
 
-/// The plant's factors of `derating simulate` (an aged motor; 1 and 1: the controller's).
-pub struct PlantAging {
+/// What `derating simulate` takes of a study case beyond the laps: the plant's factors (an
+/// aged motor; 1 and 1: the controller's), and the coolant and sensor where given.
+pub struct CaseArgs {
     pub r12_factor: f64,
     pub c2_factor: f64,
+    pub coolant_c: Option<f64>,
+    pub sensor_noise_k: Option<f64>,
+    pub sensor_lag_s: Option<f64>,
 }
 
 pub fn simulate_command(
@@ -75,12 +79,22 @@ pub fn simulate_command(
     out: &Path,
     no_plots: bool,
     engine: &Engine,
-    aging: &PlantAging,
+    case: &CaseArgs,
 ) -> Result<()> {
-    let (params, track) = load(args)?;
-    let aged = aging.r12_factor != 1.0 || aging.c2_factor != 1.0;
-    let plant_thermal = derating::study::aged_plant(&params, aging.r12_factor, aging.c2_factor)
-        .map_err(|message| files::InputError { path: "command line".into(), message })?;
+    let (mut params, track) = load(args)?;
+    let command_line = |message: String| files::InputError { path: "command line".into(), message };
+    for (field, value) in [
+        (&mut params.sim.coolant_inlet_c, case.coolant_c),
+        (&mut params.sensor.noise_k, case.sensor_noise_k),
+        (&mut params.sensor.time_constant_s, case.sensor_lag_s),
+    ] {
+        if let Some(value) = value {
+            *field = value;
+        }
+    }
+    params.validate().map_err(|e| command_line(e.to_string()))?;
+    let aged = case.r12_factor != 1.0 || case.c2_factor != 1.0;
+    let plant_thermal = derating::study::aged_plant(&params, case.r12_factor, case.c2_factor).map_err(command_line)?;
     let plant_thermal = aged.then_some(&plant_thermal);
     let results = results::ResultsFolder::new(out)?;
     let written = results.path();
@@ -145,7 +159,7 @@ pub fn simulate_command(
         return say!("{}", serde_json::to_string_pretty(&summaries)?);
     }
     let how = if fmu_dir.is_some() { "through MotorThermal, DeratingController and Vehicle FMUs" } else { "in-process (fmu-core)" };
-    let plant = if aged { format!(", the plant's R12 x {} and C2 x {}", aging.r12_factor, aging.c2_factor) } else { String::new() };
+    let plant = if aged { format!(", the plant's R12 x {} and C2 x {}", case.r12_factor, case.c2_factor) } else { String::new() };
     say!("{} laps of {} ({:.1} m), dt = {} s, {how}{plant}", params.sim.laps, track.name, track.length(), params.sim.dt)?;
     say!("{}", report::summary_table(&summaries))?;
     say!("results in {}/", out.display())

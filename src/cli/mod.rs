@@ -51,10 +51,23 @@ pub fn main() -> ExitCode {
 
 fn run(session: &Session, cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Simulate { laps, strategy, out, no_plots, in_process, fmus, log, r12_factor, c2_factor } => {
+        Command::Simulate {
+            laps,
+            strategy,
+            out,
+            no_plots,
+            in_process,
+            fmus,
+            log,
+            r12_factor,
+            c2_factor,
+            coolant,
+            sensor_noise,
+            sensor_lag,
+        } => {
             let engine = if in_process { Engine::InProcess } else { Engine::Fmus { dir: fmus, log: log_target(log.as_deref())? } };
-            let aging = laps::PlantAging { r12_factor, c2_factor };
-            laps::simulate_command(session, &laps, strategy, &out, no_plots, &engine, &aging)
+            let case = laps::CaseArgs { r12_factor, c2_factor, coolant_c: coolant, sensor_noise_k: sensor_noise, sensor_lag_s: sensor_lag };
+            laps::simulate_command(session, &laps, strategy, &out, no_plots, &engine, &case)
         }
         Command::Aging { laps, r12_factor } => laps::aging_command(session, &laps, r12_factor),
         Command::RunSystem { system, stop_time, step, print_plan, record, interval, fmus, out, log } => {
