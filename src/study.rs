@@ -280,6 +280,10 @@ pub struct PromiseBreaks {
     pub fluctuation_ratio_below_10: usize,
     /// The smallest basic/PLP motor fluctuation ratio where basic derates.
     pub worst_fluctuation_ratio: Option<f64>,
+    /// The PLP rows of the pair with that ratio and of the pair where PLP is slowest against
+    /// basic: the cases to run again with their series (`derating simulate`).
+    pub least_calm_pair: Option<StudyRow>,
+    pub slowest_pair: Option<StudyRow>,
 }
 
 /// Cases whose figures put basic and PLP side by side: everything but the strategy equal.
@@ -321,6 +325,7 @@ pub fn promise_breaks(rows: &[StudyRow], params: &Params) -> PromiseBreaks {
             if breaks.largest_plp_slowdown_s.is_none_or(|largest| slowdown_s > largest) {
                 breaks.largest_plp_slowdown_s = Some(slowdown_s);
                 breaks.largest_plp_slowdown_percent = Some(100.0 * slowdown_s / basic.mean_lap_s);
+                breaks.slowest_pair = Some(plp.clone());
             }
         }
         if basic.fluctuation_motor > BASIC_DERATES_ABOVE {
@@ -330,7 +335,10 @@ pub fn promise_breaks(rows: &[StudyRow], params: &Params) -> PromiseBreaks {
             breaks.fluctuation_ratio_below_5_under_floor +=
                 usize::from(ratio < CALM_PROMISE_RATIO && basic.fluctuation_motor / CALM_PROMISE_RATIO < plp.fluctuation_motor_floor);
             breaks.fluctuation_ratio_below_10 += usize::from(ratio < CALM_AIM_RATIO);
-            breaks.worst_fluctuation_ratio = Some(breaks.worst_fluctuation_ratio.map_or(ratio, |w: f64| w.min(ratio)));
+            if breaks.worst_fluctuation_ratio.is_none_or(|worst| ratio < worst) {
+                breaks.worst_fluctuation_ratio = Some(ratio);
+                breaks.least_calm_pair = Some(plp.clone());
+            }
         }
     }
     breaks
@@ -389,5 +397,11 @@ mod tests {
         assert_eq!((breaks.fluctuation_ratio_below_5, breaks.fluctuation_ratio_below_10), (2, 3));
         assert_eq!(breaks.fluctuation_ratio_below_5_under_floor, 1, "b's PLP (floor 0) could meet 5x");
         assert_eq!(breaks.worst_fluctuation_ratio, Some(4.0));
+        // The pairs to run again are PLP's rows of those cases.
+        let circuit_of = |row: &Option<StudyRow>| row.as_ref().map(|r| (r.circuit.clone(), r.strategy.clone()));
+        assert_eq!(circuit_of(&breaks.slowest_pair), Some(("a".into(), "plp".into())));
+        assert_eq!(circuit_of(&breaks.least_calm_pair), Some(("b".into(), "plp".into())));
+        let calm = promise_breaks(&rows[4..6], &Params::default());
+        assert_eq!((calm.slowest_pair, calm.least_calm_pair), (None, None));
     }
 }

@@ -309,6 +309,46 @@ fn plant_factors_beyond_the_parameter_ranges_are_refused() {
     }
 }
 
+/// The study names its least calm pair with the `derating simulate` command that runs it
+/// again, and that command gives the study's figures.
+#[test]
+fn the_study_names_a_command_that_runs_its_least_calm_pair_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let study_out = dir.path().join("study");
+    let output = derating()
+        .args(["study", "--tracks", "handling", "--laps", "2", "--coolant", "90", "--r12-factor", "1.5,2", "--c2-factor", "0.7", "--out"])
+        .arg(&study_out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("least calm pair where basic derates: handling-circuit"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    let command = line.split("again with its series: derating ").nth(1).unwrap();
+    let again = derating()
+        .args(command.split_whitespace())
+        .args(["--in-process", "--strategy", "plp", "--json", "--no-plots", "--out"])
+        .arg(dir.path().join("again"))
+        .output()
+        .unwrap();
+    assert!(again.status.success(), "{command}: {}", String::from_utf8_lossy(&again.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    let csv = std::fs::read_to_string(study_out.join("study.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let fluctuations: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[column("strategy")] == "plp")
+        .map(|f| f[column("fluctuation_motor")].parse().unwrap())
+        .collect();
+    let again_fluctuation = summary[0]["fluctuation_motor"].as_f64().unwrap();
+    assert!(fluctuations.contains(&again_fluctuation), "{again_fluctuation} not among {fluctuations:?}");
+}
+
 /// `simulate` with a case's coolant, sensor and plant factors runs one `study` case again:
 /// the same figures to the last digit, with the series written.
 #[test]

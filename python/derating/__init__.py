@@ -127,7 +127,8 @@ def promise_breaks(rows, params=None):
     much at most) and, where basic derates (its motor fluctuation number above 100), under 5x
     and 10x calmer (worst_fluctuation_ratio; fluctuation_ratio_below_5_under_floor: of the
     pairs under 5x, those where 5x asks PLP for less than its fluctuation_motor_floor, the
-    depth of its cut alone)."""
+    depth of its cut alone); least_calm_pair and slowest_pair: PLP's rows of those two
+    pairs (None where there is none), the cases to run again with `simulate`."""
     return _native.promise_breaks(list(rows), _params_json(params))
 
 

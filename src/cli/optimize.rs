@@ -27,7 +27,7 @@ pub fn optimize_command(
     out: &Path,
 ) -> Result<()> {
     let (params, track) = load(args)?;
-    let tracks = if track_paths.is_empty() { vec![track] } else { load_tracks(track_paths)? };
+    let tracks = if track_paths.is_empty() { vec![track] } else { load_tracks(track_paths)?.into_iter().map(|(_, track)| track).collect() };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let problem = PlpProblem::new(&params, &tracks);
     let settings = nsga2::Settings { population, generations, seed, ..nsga2::Settings::default() };

@@ -122,7 +122,18 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
 }
 
 /// The counts of cases that break each promise (`derating::study::promise_breaks`).
-pub fn promise_breaks(b: &derating::study::PromiseBreaks) -> String {
+/// `derating simulate`'s arguments that run this study row's case again; `track`: its
+/// `--track` file (None: the embedded handling circuit, simulate's default).
+pub fn simulate_again(row: &derating::study::StudyRow, track: Option<&std::path::Path>) -> String {
+    let track = track.map_or(String::new(), |path| format!(" --track {}", path.display()));
+    format!(
+        "derating simulate{track} --laps {} --dt {} --coolant {} --sensor-noise {} --sensor-lag {} --r12-factor {} --c2-factor {}",
+        row.laps, row.dt_s, row.coolant_c, row.sensor_noise_k, row.sensor_lag_s, row.r12_factor, row.c2_factor
+    )
+}
+
+/// The study's closing counts; `track_of` names each circuit's file for the pairs it names.
+pub fn promise_breaks(b: &derating::study::PromiseBreaks, track_of: &dyn Fn(&str) -> Option<std::path::PathBuf>) -> String {
     use derating::study::{CALM_AIM_RATIO, CALM_PROMISE_RATIO, PROMISE_TOLERANCE_K};
     let worst = b.worst_fluctuation_ratio.map_or("-".to_string(), |r| format!("{r:.1}"));
     let under_floor = match b.fluctuation_ratio_below_5_under_floor {
@@ -146,5 +157,8 @@ pub fn promise_breaks(b: &derating::study::PromiseBreaks) -> String {
         b.pairs_where_basic_derates,
         b.fluctuation_ratio_below_5,
         b.fluctuation_ratio_below_10
-    )
+    ) + &[("slowest pair against basic", &b.slowest_pair), ("least calm pair where basic derates", &b.least_calm_pair)]
+        .iter()
+        .filter_map(|(what, row)| row.as_ref().map(|row| format!("{what}: {}, again with its series: {}\n", row.circuit, simulate_again(row, track_of(&row.circuit).as_deref()))))
+        .collect::<String>()
 }

@@ -26,7 +26,9 @@ pub struct StudyRequest<'a> {
 pub fn study_command(session: &Session, request: &StudyRequest, grid: derating::study::Grid) -> Result<()> {
     let StudyRequest { track_paths, strategy, params, out, json, max_cases } = *request;
     let params = files::load_params(params)?;
-    let tracks: Vec<Arc<Track>> = load_tracks(track_paths)?.into_iter().map(Arc::new).collect();
+    let files_and_tracks = load_tracks(track_paths)?;
+    let track_of = |circuit: &str| files_and_tracks.iter().find(|(_, track)| track.name == circuit).and_then(|(file, _)| file.clone());
+    let tracks: Vec<Arc<Track>> = files_and_tracks.iter().map(|(_, track)| Arc::new(track.clone())).collect();
     let strategies = strategy.strategies();
     let cases = derating::study::Grid { tracks: &tracks, strategies: &strategies, ..grid }.cases();
     for case in &cases {
@@ -66,7 +68,7 @@ pub fn study_command(session: &Session, request: &StudyRequest, grid: derating::
         return Ok(());
     }
     emit(&report::study_table(&rows, params.plp.critical_c - 1.0))?;
-    emit(&report::promise_breaks(&derating::study::promise_breaks(&rows, &params)))?;
+    emit(&report::promise_breaks(&derating::study::promise_breaks(&rows, &params), &track_of))?;
     emit(&format!("\nresults in {}/\n", out.display()))
 }
 
@@ -79,12 +81,14 @@ fn duration_words(seconds: f64) -> String {
     }
 }
 
-/// The tracks `--tracks` names, in order (a folder's files in name order).
-pub fn load_tracks(paths: &[PathBuf]) -> Result<Vec<Track>> {
+/// The tracks `--tracks` names, in order (a folder's files in name order), each with its
+/// file (None: the embedded handling circuit).
+pub fn load_tracks(paths: &[PathBuf]) -> Result<Vec<(Option<PathBuf>, Track)>> {
     let mut tracks = Vec::new();
     for path in paths {
         for file in files::track_files(path)? {
-            tracks.push(files::load_track(file.as_deref())?);
+            let track = files::load_track(file.as_deref())?;
+            tracks.push((file, track));
         }
     }
     Ok(tracks)

@@ -86,6 +86,8 @@ def test_promise_breaks_equal_the_clis_counts(tmp_path):
     assert f"of the {breaks['pairs_where_basic_derates']} where basic derates" in printed
     assert f"below 5: {breaks['fluctuation_ratio_below_5']} (worst {worst}), below the aim of 10: {breaks['fluctuation_ratio_below_10']}" in printed
     assert f"stint not completed: {breaks['not_completed']}" in printed
+    least = breaks["least_calm_pair"]
+    assert least["strategy"] == "plp" and f"least calm pair where basic derates: {least['circuit']}" in printed
     with pytest.raises(ValueError, match="rows"):
         derating.promise_breaks([{"circuit": "x"}])
 
