@@ -152,17 +152,18 @@ impl StudyCase {
         params.validate().map_err(|e| e.to_string())?;
         aged_plant(&params, self.r12_factor, self.c2_factor).map(|_| ())
     }
-
-    /// The plant's thermal parameters: the controller's, aged by the case's factors.
-    fn plant_thermal(&self, params: &Params) -> fmu_core::params::ThermalParams {
-        params.thermal.aged(self.r12_factor, self.c2_factor)
-    }
 }
 
-/// The thermal parameters of a plant aged by these factors (`ThermalParams::aged`), the
-/// controller keeping `params`; a message naming the factor where it is not positive or the
-/// aged plant is no motor the model could mean.
-pub fn aged_plant(params: &Params, r12_factor: f64, c2_factor: f64) -> Result<fmu_core::params::ThermalParams, String> {
+/// The plant's thermal parameters where they differ from the controller's: `params.thermal`
+/// aged by these factors (`ThermalParams::aged`); None where both factors are 1, so that such
+/// a run is the nominal one bit for bit.
+fn plant_if_aged(params: &Params, r12_factor: f64, c2_factor: f64) -> Option<fmu_core::params::ThermalParams> {
+    (r12_factor != 1.0 || c2_factor != 1.0).then(|| params.thermal.aged(r12_factor, c2_factor))
+}
+
+/// `plant_if_aged`, checked: a message naming the factor where it is not positive or the aged
+/// plant is no motor the model could mean.
+pub fn aged_plant(params: &Params, r12_factor: f64, c2_factor: f64) -> Result<Option<fmu_core::params::ThermalParams>, String> {
     for (name, factor) in [("r12_factor", r12_factor), ("c2_factor", c2_factor)] {
         if !(factor.is_finite() && factor > 0.0) {
             return Err(format!("{name} {factor} is not a positive factor"));
@@ -170,7 +171,7 @@ pub fn aged_plant(params: &Params, r12_factor: f64, c2_factor: f64) -> Result<fm
     }
     let plant = Params { thermal: params.thermal.aged(r12_factor, c2_factor), ..params.clone() };
     plant.validate().map_err(|e| format!("the aged plant (r12_factor {r12_factor}, c2_factor {c2_factor}): {e}"))?;
-    Ok(plant.thermal)
+    Ok(plant_if_aged(params, r12_factor, c2_factor))
 }
 
 /// One case: the controller's parameters are `params` with the case's stint and coolant; the
@@ -181,9 +182,7 @@ pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase) -> S
     let mut options = RunOptions::new(case.strategy);
     options.record_every = 0;
     options.tables = Some(tables.clone());
-    if case.r12_factor != 1.0 || case.c2_factor != 1.0 {
-        options.plant_thermal = Some(case.plant_thermal(&p));
-    }
+    options.plant_thermal = plant_if_aged(&p, case.r12_factor, case.c2_factor);
     let s = simulate(&p, &case.track, &options, &mut fmu_core::sim::keep_going).summary;
     let laps_done = s.lap_times_s.len().max(1) as f64;
     StudyRow {

@@ -130,7 +130,6 @@ fn simulate<'py>(
     params.sim.dt = dt;
     params.validate().map_err(value_error)?;
     let plant_thermal = derating::study::aged_plant(&params, r12_factor, c2_factor).map_err(value_error)?;
-    let plant_thermal = (r12_factor != 1.0 || c2_factor != 1.0).then_some(plant_thermal);
     let track = track_from(track)?;
     fmu_core::sim::check_series_size(&params, &track, record_every).map_err(value_error)?;
     let strategies = strategies_from(strategy)?;

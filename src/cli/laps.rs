@@ -93,9 +93,8 @@ pub fn simulate_command(
         }
     }
     params.validate().map_err(|e| command_line(e.to_string()))?;
-    let aged = case.r12_factor != 1.0 || case.c2_factor != 1.0;
     let plant_thermal = derating::study::aged_plant(&params, case.r12_factor, case.c2_factor).map_err(command_line)?;
-    let plant_thermal = aged.then_some(&plant_thermal);
+    let plant_thermal = plant_thermal.as_ref();
     let results = results::ResultsFolder::new(out)?;
     let written = results.path();
     // FMUs exported on the fly live in a temporary folder for this run only.
@@ -159,7 +158,11 @@ pub fn simulate_command(
         return say!("{}", serde_json::to_string_pretty(&summaries)?);
     }
     let how = if fmu_dir.is_some() { "through MotorThermal, DeratingController and Vehicle FMUs" } else { "in-process (fmu-core)" };
-    let plant = if aged { format!(", the plant's R12 x {} and C2 x {}", case.r12_factor, case.c2_factor) } else { String::new() };
+    let plant = if plant_thermal.is_some() {
+        format!(", the plant's R12 x {} and C2 x {}", case.r12_factor, case.c2_factor)
+    } else {
+        String::new()
+    };
     say!("{} laps of {} ({:.1} m), dt = {} s, {how}{plant}", params.sim.laps, track.name, track.length(), params.sim.dt)?;
     say!("{}", report::summary_table(&summaries))?;
     say!("results in {}/", out.display())
@@ -175,7 +178,7 @@ pub fn aging_command(session: &Session, args: &LapArgs, r12_factor: f64) -> Resu
         let mut p = params.clone();
         p.estimator.set_learning(learning);
         let mut options = RunOptions::new(Strategy::Plp);
-        options.plant_thermal = is_aged.then(|| aged.clone());
+        options.plant_thermal = if is_aged { aged.clone() } else { None };
         let bar = session.bar(args.json, label);
         let result = simulate(&p, &track, &options, &mut |fraction| bar.set_fraction(fraction));
         bar.finish_and_clear();

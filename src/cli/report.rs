@@ -121,7 +121,6 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
     out
 }
 
-/// The counts of cases that break each promise (`derating::study::promise_breaks`).
 /// `derating simulate`'s arguments that run this study row's case again; `track`: its
 /// `--track` file (None: the embedded handling circuit, simulate's default).
 pub fn simulate_again(row: &derating::study::StudyRow, track: Option<&std::path::Path>) -> String {
@@ -132,7 +131,8 @@ pub fn simulate_again(row: &derating::study::StudyRow, track: Option<&std::path:
     )
 }
 
-/// The study's closing counts; `track_of` names each circuit's file for the pairs it names.
+/// The counts of cases that break each promise (`derating::study::promise_breaks`), and the
+/// pairs to look at with the command that runs each again; `track_of` names a circuit's file.
 pub fn promise_breaks(b: &derating::study::PromiseBreaks, track_of: &dyn Fn(&str) -> Option<std::path::PathBuf>) -> String {
     use derating::study::{CALM_AIM_RATIO, CALM_PROMISE_RATIO, PROMISE_TOLERANCE_K};
     let worst = b.worst_fluctuation_ratio.map_or("-".to_string(), |r| format!("{r:.1}"));
