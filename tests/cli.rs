@@ -315,8 +315,16 @@ fn plant_factors_beyond_the_parameter_ranges_are_refused() {
 fn the_study_names_a_command_that_runs_its_least_calm_pair_again() {
     let dir = tempfile::tempdir().unwrap();
     let study_out = dir.path().join("study");
+    // The handling circuit as a file in a folder with a space and a quote in its name: the
+    // printed command must carry the path as one argument.
+    let folder = dir.path().join("driver's circuits");
+    std::fs::create_dir(&folder).unwrap();
+    let track = folder.join("handling circuit.json");
+    std::fs::copy(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/handling-circuit.json"), &track).unwrap();
     let output = derating()
-        .args(["study", "--tracks", "handling", "--laps", "2", "--coolant", "90", "--r12-factor", "1.5,2", "--c2-factor", "0.7", "--out"])
+        .args(["study", "--tracks"])
+        .arg(&track)
+        .args(["--laps", "2", "--coolant", "90", "--r12-factor", "1.5,2", "--c2-factor", "0.7", "--out"])
         .arg(&study_out)
         .output()
         .unwrap();
@@ -328,7 +336,7 @@ fn the_study_names_a_command_that_runs_its_least_calm_pair_again() {
         .unwrap_or_else(|| panic!("{stdout}"));
     let command = line.split("again with its series: derating ").nth(1).unwrap();
     let again = derating()
-        .args(command.split_whitespace())
+        .args(shlex::split(command).unwrap_or_else(|| panic!("not a shell command: {command}")))
         .args(["--in-process", "--strategy", "plp", "--json", "--no-plots", "--out"])
         .arg(dir.path().join("again"))
         .output()

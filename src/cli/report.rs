@@ -124,7 +124,11 @@ pub fn study_table(rows: &[StudyRow], warning_c: f64) -> String {
 /// `derating simulate`'s arguments that run this study row's case again; `track`: its
 /// `--track` file (None: the embedded handling circuit, simulate's default).
 pub fn simulate_again(row: &derating::study::StudyRow, track: Option<&std::path::Path>) -> String {
-    let track = track.map_or(String::new(), |path| format!(" --track {}", path.display()));
+    // Quoted as a shell reads it, so that a path with spaces or quotes is one argument.
+    let track = track.map_or(String::new(), |path| {
+        let path = path.to_string_lossy();
+        format!(" --track {}", shlex::try_quote(&path).unwrap_or_else(|_| format!("'{path}'").into()))
+    });
     format!(
         "derating simulate{track} --laps {} --dt {} --coolant {} --sensor-noise {} --sensor-lag {} --r12-factor {} --c2-factor {}",
         row.laps, row.dt_s, row.coolant_c, row.sensor_noise_k, row.sensor_lag_s, row.r12_factor, row.c2_factor
