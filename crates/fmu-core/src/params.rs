@@ -279,6 +279,16 @@ parameter_groups! {
         /// 30 laps, 100 ms: laps of 165.8, 167.8 and 169.2 s over and over; session 23).
         /// 1000 limits nothing.
         pub raise_span_k: f64 = 2.0 => ("K", 0.0, 1000.0, "Settling: the raise counts the window's peak at most this far below its target (1000: no limit)");
+        /// Each raise that led into another cut slows settling's later raises by this factor
+        /// \[-\]: on a circuit that loads the motor alike lap after lap a raise only leads into
+        /// the next cut, and every cut and raise moves the curve (Spielberg at 90 degC, R12 x2,
+        /// 10 laps, 100 ms: a raise from 0.727 to 0.802 over 450 s and a cut back to 0.751
+        /// gave a fifth of PLP's fluctuation number; session 31). 1: never slowed.
+        pub raise_slowdown: f64 = 0.5 => ("1", 0.0, 1.0, "Settling: each raise that led into another cut slows the later raises by this factor (1: never slowed)");
+        /// The raise is back at its full rate once the estimate lies this far below the target
+        /// \[K\]: a cool phase (the stress circuit's sweeper cools the end windings some 40 K a
+        /// lap) after which the table must come back, where Spielberg's laps stay within 20 K.
+        pub raise_restore_cool_k: f64 = 25.0 => ("K", 0.0, 1000.0, "Settling: the raise is back at its full rate once the estimate lies this far below the target");
         /// Lower bound of the factor \[-\].
         pub min_factor: f64 = 0.5 => ("1", 0.01, 1.0, "Settling: lower bound of the factor");
         /// Upper bound of the factor \[-\]: above 1 settling may raise the table where the

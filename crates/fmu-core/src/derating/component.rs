@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::params::PlpParams;
+use crate::params::{PlpParams, SettleParams};
 use crate::thermal::NodeTemps;
 use crate::windows::{ExponentialMean, FloatingMax, LossWindows, Play};
 
@@ -57,6 +57,21 @@ pub struct ComponentState {
     /// While not latched, the windows' load ratio, negated, over the settling window: its
     /// lowest is where a latch may start the hold (`plp.hold_start_lowered`).
     unlatched_ratio_low: FloatingMax,
+    /// The share of `plp.settle.rate_up` settling raises at: `raise_slowdown` times smaller
+    /// for every raise that led into another cut, back to 1 at a cool moment
+    /// (`follow_raises`).
+    #[serde(default = "full_rate")]
+    raise_share: f64,
+    /// Whether settling has raised the factor since its last cut began.
+    #[serde(default)]
+    raised_since_cut: bool,
+    /// Whether settling's last step cut (the estimate above the target).
+    #[serde(default)]
+    cutting: bool,
+}
+
+fn full_rate() -> f64 {
+    1.0
 }
 
 /// What one step tells a component.
@@ -101,6 +116,9 @@ impl ComponentState {
             held_load_ratio: Play::new(1.0),
             slow_mean: ExponentialMean::new(stator_time_constant_s),
             unlatched_ratio_low: FloatingMax::new(plp.settle.window_s),
+            raise_share: full_rate(),
+            raised_since_cut: false,
+            cutting: false,
         }
     }
 
@@ -158,6 +176,9 @@ impl ComponentState {
         if !(held.is_finite() && held > 0.0) {
             return Err("the held load ratio is not a positive number".into());
         }
+        if !(self.raise_share.is_finite() && self.raise_share >= 0.0 && self.raise_share <= 1.0) {
+            return Err(format!("the share of settling's raise rate {} is outside [0, 1]", self.raise_share));
+        }
         if !self.slow_mean.is_reachable() {
             return Err("the slow mean loss is not one a run could reach".into());
         }
@@ -209,18 +230,40 @@ impl ComponentState {
             // Down while the temperature itself is above the target (no hold, so no
             // wind-up); up only while the whole window's peak stays below it, and no faster
             // than `raise_span_k` below it would raise.
-            let change = if step.temperature_c > target {
+            let cuts = step.temperature_c > target;
+            let raise_share = self.follow_raises(settle, cuts, step.temperature_c, target);
+            let change = if cuts {
                 settle.rate_down * (target - step.temperature_c)
             } else {
-                settle.rate_up * (target - self.peak.max()).max(0.0).min(settle.raise_span_k)
+                settle.rate_up * raise_share * (target - self.peak.max()).max(0.0).min(settle.raise_span_k)
             } * dt;
             // Above the table as generated only once the settling window holds the latch's
             // own peaks: before that its peak is partly the motor's before PLP derated, which
             // says nothing of what the table lets it reach (a factor an earlier phase raised
             // stays where it is, it is not cut).
             let upper = if self.latched_s >= settle.window_s { settle.max_factor } else { self.settle_factor.max(1.0) };
+            let before = self.settle_factor;
             self.settle_factor = (self.settle_factor + change).clamp(settle.min_factor, upper);
+            self.raised_since_cut |= self.settle_factor > before;
         }
+    }
+
+    /// The share of `rate_up` this settling step raises at, after taking in whether it
+    /// `cuts` and the estimate against the target: a cut that begins after a raise slows the
+    /// raises by `raise_slowdown`; the estimate `raise_restore_cool_k` below the target
+    /// restores the full rate.
+    fn follow_raises(&mut self, settle: &SettleParams, cuts: bool, temperature_c: f64, target_c: f64) -> f64 {
+        if cuts && !self.cutting && self.raised_since_cut {
+            self.raise_share *= settle.raise_slowdown;
+        }
+        if cuts {
+            self.raised_since_cut = false;
+        }
+        if temperature_c < target_c - settle.raise_restore_cool_k {
+            self.raise_share = full_rate();
+        }
+        self.cutting = cuts;
+        self.raise_share
     }
 }
 
@@ -335,6 +378,51 @@ mod tests {
         assert!(close(raise_over(2.0, 10.0), rate_up * 2.0 * 10.0));
         assert!(close(raise_over(2.0, 1.0), rate_up * 1.0 * 10.0), "within the span as before");
         assert_eq!(raise_over(0.0, 10.0), 0.0, "a span of 0 never raises");
+    }
+
+    /// A raise that leads into another cut slows the later raises by `raise_slowdown`; a cut
+    /// with no raise before it leaves the rate, and a cool moment restores it.
+    #[test]
+    fn a_raise_that_led_into_a_cut_slows_the_next_raises_until_a_cool_moment() {
+        let plp = PlpParams::default();
+        let settle = &plp.settle;
+        assert!(settle.raise_slowdown < 1.0);
+        let target_c = plp.settling_target_c();
+        let mut state = new_state(&plp);
+        (state.latched, state.latched_s, state.settle_factor) = (true, settle.window_s, 0.9);
+        // The factor's change over `seconds` at this estimate, which the window's peak follows
+        // (a peak settling's span below the target raises at `rate_up` x span).
+        let mut change = |temperature_c: f64, seconds: f64| {
+            let before = state.settle_factor;
+            for _ in 0..(seconds / DT).round() as usize {
+                state.record(&step(&plp, temperature_c, 1000.0), &plp, DT);
+            }
+            (state.settle_factor - before, state.raise_share)
+        };
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        let (cut, share) = change(target_c + 1.0, 1.0);
+        assert!(close(cut, -settle.rate_down) && share == 1.0, "a first cut, no raise before it: {share}");
+        // A cool stretch long enough for the window's peak to leave the hot moment behind.
+        let (raised, share) = change(target_c - 5.0, settle.window_s + 100.0);
+        assert!(raised > 0.0 && share == 1.0);
+        change(target_c + 1.0, 1.0);
+        let (_, share) = change(target_c - 5.0, settle.window_s);
+        assert_eq!(share, settle.raise_slowdown, "the raise led into this cut");
+        let (raised_slower, _) = change(target_c - 5.0, 100.0);
+        assert!(close(raised_slower, settle.rate_up * settle.raise_slowdown * settle.raise_span_k * 100.0), "{raised_slower}");
+        // The cut after that raise slows it again; the next, with nothing raised between them
+        // (the window's peak above the target), does not.
+        change(target_c + 1.0, 1.0);
+        change(target_c - 0.5, 1.0);
+        let (_, share) = change(target_c + 1.0, 1.0);
+        assert_eq!(share, settle.raise_slowdown * settle.raise_slowdown, "slowed by the first of the two cuts alone");
+        let (_, share) = change(target_c - settle.raise_restore_cool_k - 1.0, 1.0);
+        assert_eq!(share, 1.0, "a cool moment restores the rate");
+        let mut refused = new_state(&plp);
+        for share in [f64::NAN, -0.5, 1.5] {
+            refused.raise_share = share;
+            assert!(refused.validate(&plp).is_err(), "share {share}");
+        }
     }
 
     /// The step that latches starts the held load ratio at the lowest the windows' ratio
