@@ -4,6 +4,7 @@
 //! An aged motor is a change of the plant only: the controller keeps the parameters it was
 //! given, as a controller in a car whose motor aged would (`derating aging` does the same).
 
+use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
@@ -176,16 +177,25 @@ pub fn aged_plant(params: &Params, r12_factor: f64, c2_factor: f64) -> Result<Op
 
 /// One case: the controller's parameters are `params` with the case's stint and coolant; the
 /// plant's thermal parameters are aged by the case's factors. `tables` must be made from
-/// `params` (the coolant does not enter them).
-pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase) -> StudyRow {
+/// `params` (the coolant does not enter them). None once `stop` says so (it is asked every
+/// 2048 steps, milliseconds): a row of part of a stint would not be the case's.
+pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase, stop: &dyn Fn() -> bool) -> Option<StudyRow> {
+    // A case queued behind an interrupt is not even built.
+    if stop() {
+        return None;
+    }
     let p = case_params(params, case);
     let mut options = RunOptions::new(case.strategy);
     options.record_every = 0;
     options.tables = Some(tables.clone());
     options.plant_thermal = plant_if_aged(&p, case.r12_factor, case.c2_factor);
-    let s = simulate(&p, &case.track, &options, &mut fmu_core::sim::keep_going).summary;
+    let result = simulate(&p, &case.track, &options, &mut |_| if stop() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) });
+    if result.cancelled {
+        return None;
+    }
+    let s = result.summary;
     let laps_done = s.lap_times_s.len().max(1) as f64;
-    StudyRow {
+    Some(StudyRow {
         circuit: case.track.name.clone(),
         length_m: case.track.length(),
         laps: case.laps,
@@ -206,7 +216,7 @@ pub fn run_case(params: &Params, tables: &Arc<PlpTables>, case: &StudyCase) -> S
         max_rotor_c: s.max_temp_c.rotor,
         time_above_warning_s: s.time_above_warning_s,
         time_safety_limiting_s: s.time_safety_limiting_s,
-    }
+    })
 }
 
 /// Runs the cases in parallel; rows come back in the cases' order. `progress` is told the
@@ -215,9 +225,10 @@ pub fn run_study(params: &Params, cases: &[StudyCase], progress: &(dyn Fn(usize)
     run_study_until(params, cases, progress, &|| false).expect("never stopped")
 }
 
-/// As `run_study`, but a case not started once `stop` says so is skipped, and then None is
-/// returned: an interrupted study ends within one case's time (it once ran every queued case
-/// first, 12 s after Ctrl-C).
+/// As `run_study`, but once `stop` says so the cases under way stop and those not started are
+/// skipped, and then None is returned: an interrupted study ends within milliseconds (it once
+/// ran every queued case first, 12 s after Ctrl-C, and then the cases under way, 13 s in
+/// the Python test's study of 1000-lap cases).
 pub fn run_study_until(
     params: &Params,
     cases: &[StudyCase],
@@ -229,10 +240,7 @@ pub fn run_study_until(
     let rows: Vec<Option<StudyRow>> = cases
         .par_iter()
         .map(|case| {
-            if stop() {
-                return None;
-            }
-            let row = run_case(params, &tables, case);
+            let row = run_case(params, &tables, case, stop)?;
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);
             Some(row)
         })

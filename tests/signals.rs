@@ -167,19 +167,19 @@ fn what_a_killed_run_left_in_tmpdir_is_removed_by_the_next_run() {
     assert_eq!(entries(tmp.path()), Vec::<String>::new(), "the next run removed them");
 }
 
-/// An interrupted study skips the cases it has not started (it once ran every queued case
-/// first, 12 s after Ctrl-C, and a SIGTERM did not stop a 20-hour grid): exit 130 well
-/// within the time its queue would take (5 s here against about 12 s).
+/// An interrupted study skips the cases it has not started and stops those under way (it once
+/// ran every queued case first, 12 s after Ctrl-C, and a SIGTERM did not stop a 20-hour grid;
+/// then it finished the cases under way): exit 130 well within the time its queue would take
+/// (5 s here against about 12 s) or one of its cases (1000 laps, some 13 s).
 #[test]
 fn an_interrupted_study_stops_without_running_its_queue() {
     let tmp = tempfile::tempdir().unwrap();
     let coolants: Vec<String> = (0..400).map(|i| format!("{}", 40.0 + 0.1 * f64::from(i))).collect();
-    for sig in [libc::SIGINT, libc::SIGTERM] {
+    let many_cases = ["--laps".to_string(), "10".into(), "--coolant".into(), coolants.join(",")];
+    let long_cases = ["--laps".to_string(), "1000".into(), "--coolant".into(), "40,41".into()];
+    for (sig, cases) in [(libc::SIGINT, &many_cases), (libc::SIGTERM, &many_cases), (libc::SIGINT, &long_cases)] {
         let out = tmp.path().join("study");
-        let child = derating(tmp.path())
-            .args(["study", "--laps", "10", "--coolant", &coolants.join(","), "--out", out.to_str().unwrap()])
-            .spawn()
-            .unwrap();
+        let child = derating(tmp.path()).arg("study").args(cases).args(["--out", out.to_str().unwrap()]).spawn().unwrap();
         std::thread::sleep(Duration::from_millis(1500));
         signal(&child, sig);
         let sent = Instant::now();

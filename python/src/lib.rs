@@ -238,8 +238,10 @@ fn study<'py>(py: Python<'py>, cases_json: &str, params_json: Option<&str>, thre
     let rows = interruptible(py, &interrupt, || -> Result<Vec<_>, String> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
         let tables = Arc::new(PlpTables::generate(&params));
-        // Cases not started when Ctrl-C comes are skipped; the interrupt is what returns.
-        Ok(pool.install(|| cases.par_iter().map(|case| (!interrupt.is_raised()).then(|| run_case(&params, &tables, case))).collect()))
+        // Once Ctrl-C comes the cases under way stop and the others are skipped; the
+        // interrupt is what returns.
+        let stop = || interrupt.is_raised();
+        Ok(pool.install(|| cases.par_iter().map(|case| run_case(&params, &tables, case, &stop)).collect()))
     })?;
     let rows = rows.map_err(PyRuntimeError::new_err)?;
     pythonize::pythonize(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))

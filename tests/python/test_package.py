@@ -218,6 +218,10 @@ def test_ctrl_c_stops_a_long_run_with_keyboard_interrupt_and_no_temporary_folder
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # A shell without job control starts its background jobs with SIGINT ignored, and a
+        # Python started so installs no KeyboardInterrupt handler: the child gets SIGINT's
+        # default disposition, as a terminal's Ctrl-C finds it.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     # Long enough for the run to be under way (FMUs unpacked, tables made).
     time.sleep(2.0)
