@@ -228,8 +228,8 @@ impl ComponentState {
         if settle.enabled && step.settles && self.latched {
             let target = step.critical_c - settle.margin_k - step.uncertainty_k;
             // Down while the temperature itself is above the target (no hold, so no
-            // wind-up); up only while the whole window's peak stays below it, and no faster
-            // than `raise_span_k` below it would raise.
+            // wind-up); up only while the whole window's peak stays below it, no faster than
+            // `raise_span_k` below it would raise, at the share of `rate_up` its cycles leave.
             let cuts = step.temperature_c > target;
             let raise_share = self.follow_raises(settle, cuts, step.temperature_c, target);
             let change = if cuts {
