@@ -289,6 +289,15 @@ parameter_groups! {
         /// \[K\]: a cool phase (the stress circuit's sweeper cools the end windings some 40 K a
         /// lap) after which the table must come back, where Spielberg's laps stay within 20 K.
         pub raise_restore_cool_k: f64 = 25.0 => ("K", 0.0, 1000.0, "Settling: the raise is back at its full rate once the estimate lies this far below the target");
+        /// The raise counts the window's peak higher by what the slow nodes' warming still
+        /// brings the end windings: the stator estimate's rate of rise (over the settling
+        /// window) times this horizon, times the share of a stator rise the end windings
+        /// follow in the model, R12 / (R12 + R23) \[s\]. A table raised on margin that the
+        /// stator's warming takes away only leads into the next cut (Spielberg at 90 degC, R12
+        /// x2, 10 laps, 100 ms: raised 0.727 -> 0.802 while the rotor warmed 79 -> 145 degC,
+        /// then cut back; session 32). Not counted within a settling window of a cool moment
+        /// (`raise_restore_cool_k`), where the raise is the table's recovery. 0: not counted.
+        pub drift_horizon_s: f64 = 300.0 => ("s", 0.0, 100000.0, "Settling: the raise counts the peak higher by the stator's rate of rise times this horizon, times the end windings' share of it (0: not counted)");
         /// Lower bound of the factor \[-\].
         pub min_factor: f64 = 0.5 => ("1", 0.01, 1.0, "Settling: lower bound of the factor");
         /// Upper bound of the factor \[-\]: above 1 settling may raise the table where the

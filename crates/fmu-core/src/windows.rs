@@ -215,6 +215,38 @@ impl ExponentialMean {
     }
 }
 
+/// How fast a signal drifts \[1/s of its unit\], from two exponential means of it: on a ramp
+/// a mean over tau lags the signal by the ramp's rate times tau, so the gap between a short
+/// and a long mean is the rate times the difference of their time constants, and a swing much
+/// faster than the short one cancels in both.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DriftRate {
+    short: ExponentialMean,
+    long: ExponentialMean,
+}
+
+impl DriftRate {
+    /// The long mean over `long_s`, the short one over a quarter of it.
+    pub fn new(long_s: f64) -> Self {
+        Self { short: ExponentialMean::new(long_s / 4.0), long: ExponentialMean::new(long_s) }
+    }
+
+    pub fn push(&mut self, value: f64, dt: f64) {
+        self.short.push(value, dt);
+        self.long.push(value, dt);
+    }
+
+    /// The rate of the drift (0 before any sample).
+    pub fn rate(&self) -> f64 {
+        (self.short.mean() - self.long.mean()) / (self.long.time_constant - self.short.time_constant)
+    }
+
+    /// Whether a run could have reached this state (for a deserialized one).
+    pub fn is_reachable(&self) -> bool {
+        self.short.is_reachable() && self.long.is_reachable() && self.short.time_constant < self.long.time_constant
+    }
+}
+
 /// A play (backlash) operator: its output stays where it is while the input moves within
 /// `half_width` of it, and is dragged along at that distance once the input goes further.
 /// A signal that only wobbles (a window's statistic as bursts enter and leave it) comes out
@@ -450,5 +482,22 @@ mod tests {
         let expected = 500.0 + 1000.0 * (1.0 - (-1.0f64).exp());
         assert!((fine.mean() - expected).abs() < 1e-6, "{} against {expected}", fine.mean());
         assert!((coarse.mean() - expected).abs() < 1e-6, "{} against {expected}", coarse.mean());
+    }
+
+    /// On a ramp the rate is the ramp's; a swing much faster than the short mean hardly moves
+    /// it, and an unsampled drift reads 0.
+    #[test]
+    fn a_drift_rate_reads_a_ramp_and_not_a_fast_swing() {
+        let mut ramp = DriftRate::new(200.0);
+        assert_eq!(ramp.rate(), 0.0);
+        let mut swing = DriftRate::new(200.0);
+        for i in 0..100_000 {
+            let t = i as f64 * 0.1;
+            ramp.push(100.0 + 0.02 * t, 0.1);
+            swing.push(150.0 + 10.0 * (2.0 * std::f64::consts::PI * t / 20.0).sin(), 0.1);
+        }
+        assert!((ramp.rate() - 0.02).abs() < 1e-6, "{}", ramp.rate());
+        assert!(swing.rate().abs() < 0.01, "{}", swing.rate());
+        assert!(ramp.is_reachable());
     }
 }

@@ -68,6 +68,10 @@ pub struct ComponentState {
     /// Whether settling's last step cut (the estimate above the target).
     #[serde(default)]
     cutting: bool,
+    /// How long, latched, the estimate has stayed within `raise_restore_cool_k` of settling's
+    /// target: since the latch began or since its last cool moment \[s\].
+    #[serde(default)]
+    warm_s: f64,
 }
 
 fn full_rate() -> f64 {
@@ -89,6 +93,9 @@ pub struct ComponentStep {
     pub hold_start_share: f64,
     /// Whether the settling loop corrects the component's table.
     pub settles: bool,
+    /// What the slow nodes' warming will still lift the component's peaks by \[K\]: settling
+    /// raises only on the margin left after it.
+    pub pending_rise_k: f64,
 }
 
 impl ComponentStep {
@@ -119,6 +126,7 @@ impl ComponentState {
             raise_share: full_rate(),
             raised_since_cut: false,
             cutting: false,
+            warm_s: 0.0,
         }
     }
 
@@ -179,6 +187,9 @@ impl ComponentState {
         if !(self.raise_share.is_finite() && self.raise_share >= 0.0 && self.raise_share <= 1.0) {
             return Err(format!("the share of settling's raise rate {} is outside [0, 1]", self.raise_share));
         }
+        if !(self.warm_s.is_finite() && self.warm_s >= 0.0) {
+            return Err("the time since the last cool moment is not a finite duration".into());
+        }
         if !self.slow_mean.is_reachable() {
             return Err("the slow mean loss is not one a run could reach".into());
         }
@@ -228,14 +239,21 @@ impl ComponentState {
         if settle.enabled && step.settles && self.latched {
             let target = step.critical_c - settle.margin_k - step.uncertainty_k;
             // Down while the temperature itself is above the target (no hold, so no
-            // wind-up); up only while the whole window's peak stays below it, no faster than
-            // `raise_span_k` below it would raise, at the share of `rate_up` its cycles leave.
+            // wind-up); up only while the whole window's peak, lifted by what the slow nodes
+            // still bring, stays below it, no faster than `raise_span_k` below it would raise,
+            // at the share of `rate_up` its cycles leave.
             let cuts = step.temperature_c > target;
-            let raise_share = self.follow_raises(settle, cuts, step.temperature_c, target);
+            let cool_moment = step.temperature_c < target - settle.raise_restore_cool_k;
+            self.warm_s = if cool_moment { 0.0 } else { self.warm_s + dt };
+            let raise_share = self.follow_raises(settle, cuts, cool_moment);
+            // Within a window of a cool moment the raise is the table's recovery after a cool
+            // phase, which must not wait for the slow nodes (the stress circuit's sweeper); a
+            // stator that cools does not hasten a raise.
+            let pending_rise_k = if self.warm_s < settle.window_s { 0.0 } else { step.pending_rise_k.max(0.0) };
             let change = if cuts {
                 settle.rate_down * (target - step.temperature_c)
             } else {
-                settle.rate_up * raise_share * (target - self.peak.max()).max(0.0).min(settle.raise_span_k)
+                settle.rate_up * raise_share * (target - self.peak.max() - pending_rise_k).max(0.0).min(settle.raise_span_k)
             } * dt;
             // Above the table as generated only once the settling window holds the latch's
             // own peaks: before that its peak is partly the motor's before PLP derated, which
@@ -249,17 +267,17 @@ impl ComponentState {
     }
 
     /// The share of `rate_up` this settling step raises at, after taking in whether it
-    /// `cuts` and the estimate against the target: a cut that begins after a raise slows the
+    /// `cuts` and whether it is a `cool_moment`: a cut that begins after a raise slows the
     /// raises by `raise_slowdown`; the estimate `raise_restore_cool_k` below the target
     /// restores the full rate.
-    fn follow_raises(&mut self, settle: &SettleParams, cuts: bool, temperature_c: f64, target_c: f64) -> f64 {
+    fn follow_raises(&mut self, settle: &SettleParams, cuts: bool, cool_moment: bool) -> f64 {
         if cuts && !self.cutting && self.raised_since_cut {
             self.raise_share *= settle.raise_slowdown;
         }
         if cuts {
             self.raised_since_cut = false;
         }
-        if temperature_c < target_c - settle.raise_restore_cool_k {
+        if cool_moment {
             self.raise_share = full_rate();
         }
         self.cutting = cuts;

@@ -18,6 +18,7 @@ fn step(plp: &PlpParams, temperature_c: f64, loss_w: f64) -> ComponentStep {
         uncertainty_k: 0.0,
         hold_start_share: 0.0,
         settles: true,
+        pending_rise_k: 0.0,
     }
 }
 
@@ -153,6 +154,44 @@ fn a_raise_that_led_into_a_cut_slows_the_next_raises_until_a_cool_moment() {
         refused.raise_share = share;
         assert!(refused.validate(&plp).is_err(), "share {share}");
     }
+}
+
+/// Settling raises on the margin the slow nodes' warming leaves under the target: a pending
+/// rise slows the raise and one as large as the margin holds the table; a cooling stator does
+/// not hasten it, and within a settling window of a cool moment the pending rise is not
+/// counted (the table's recovery after a cool phase).
+#[test]
+fn a_raise_counts_the_rise_the_slow_nodes_still_bring_but_not_after_a_cool_moment() {
+    let plp = PlpParams::default();
+    let settle = &plp.settle;
+    let target_c = plp.settling_target_c();
+    // Latched for two windows, `warm_s` since a cool moment, the estimate 1 K below the
+    // target for 100 s with this pending rise: the factor's change.
+    let raise = |pending_rise_k: f64, warm_s: f64, cool_first: bool| {
+        let mut state = new_state(&plp);
+        (state.latched, state.latched_s, state.settle_factor, state.warm_s) = (true, 2.0 * settle.window_s, 0.9, warm_s);
+        if cool_first {
+            state.record(&step(&plp, target_c - settle.raise_restore_cool_k - 1.0, 1000.0), &plp, DT);
+        }
+        let before = state.settle_factor;
+        let warm = ComponentStep { pending_rise_k, ..step(&plp, target_c - 1.0, 1000.0) };
+        for _ in 0..1000 {
+            state.record(&warm, &plp, DT);
+        }
+        state.settle_factor - before
+    };
+    let full = settle.rate_up * 1.0 * 100.0;
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+    let warm_s = settle.window_s;
+    assert!(close(raise(0.0, warm_s, false), full));
+    assert!(close(raise(0.6, warm_s, false), 0.4 * full), "{}", raise(0.6, warm_s, false));
+    assert_eq!(raise(1.5, warm_s, false), 0.0);
+    assert!(close(raise(-3.0, warm_s, false), full), "a cooling stator");
+    assert!(close(raise(1.5, warm_s, true), full), "a cool moment just before");
+    assert!(close(raise(1.5, 0.0, false), full), "a latch just begun");
+    let mut refused = new_state(&plp);
+    refused.warm_s = f64::NAN;
+    assert!(refused.validate(&plp).is_err());
 }
 
 /// The step that latches starts the held load ratio at the lowest the windows' ratio

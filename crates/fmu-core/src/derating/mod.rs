@@ -36,8 +36,9 @@ pub use limits::{Limiter, TorqueLimits};
 pub use table::{EnduranceTable, PlpTables};
 
 use crate::motor::{Motor, NodeLosses};
-use crate::params::{BasicParams, Params, PlpParams};
+use crate::params::{BasicParams, Params, PlpParams, SettleParams};
 use crate::thermal::ThermalNetwork;
+use crate::windows::DriftRate;
 use component::{ComponentState, ComponentStep};
 use estimator::{Estimator, EstimatorState};
 use guard::HeldRotorCap;
@@ -79,9 +80,18 @@ pub struct ControllerState {
     /// The rotor's windows and latch, where its part runs (`plp.rotor.derates_by_load`).
     #[serde(default)]
     rotor: Option<ComponentState>,
+    /// The stator estimate's drift: what its warming still brings the end windings' peaks
+    /// (`plp.settle.drift_horizon_s`).
+    #[serde(default = "stator_drift_of_default_window")]
+    stator_drift: DriftRate,
     /// Time at which derating first became active \[s\], if it has.
     pub active_since_s: Option<f64>,
     time_s: f64,
+}
+
+/// A state written before the stator's drift was kept: the default settling window's.
+fn stator_drift_of_default_window() -> DriftRate {
+    DriftRate::new(SettleParams::default().window_s)
 }
 
 impl ControllerState {
@@ -95,6 +105,9 @@ impl ControllerState {
         self.rotor_cap.validate(plp.guard.rotor_rise_per_s)?;
         if let Some(rotor) = &self.rotor {
             rotor.validate(plp)?;
+        }
+        if !self.stator_drift.is_reachable() {
+            return Err("the stator's drift is not one a run could reach".into());
         }
         if !self.time_s.is_finite() {
             return Err("the state's time is not finite".into());
@@ -149,6 +162,7 @@ impl DeratingController {
             headroom: HeadroomState::new(),
             rotor_cap: HeldRotorCap::default(),
             rotor: rotor_load::new_state(&params.plp, params.thermal.stator_time_constant_s()),
+            stator_drift: DriftRate::new(params.plp.settle.window_s),
             active_since_s: None,
             time_s: 0.0,
         };
@@ -328,6 +342,17 @@ impl DeratingController {
         self.state.time_s += dt;
     }
 
+    /// Takes the stator's estimate in; what its warming will still lift the end windings'
+    /// peaks by \[K\]: its rate of rise over `plp.settle.drift_horizon_s`, at the share of a
+    /// stator rise the end windings follow in the model (their conductance to the stator over
+    /// their whole: R12 / (R12 + R23)).
+    fn end_winding_pending_rise_k(&mut self, estimate: &Estimate, dt: f64) -> f64 {
+        self.state.stator_drift.push(estimate.temps.stator_c, dt);
+        let p = &self.net.p;
+        let share_followed = p.r12 / (p.r12 + p.r23);
+        share_followed * self.plp.settle.drift_horizon_s * self.state.stator_drift.rate()
+    }
+
     /// PLP's end windings take the step in, and the rotor's held cap; whether PLP derates
     /// (for them or the rotor).
     fn record_components(
@@ -340,6 +365,7 @@ impl DeratingController {
     ) -> bool {
         self.record_rotor_cap(estimate, m, kept, dt);
         self.record_rotor(estimate, losses, m, dt);
+        let pending_rise_k = self.end_winding_pending_rise_k(estimate, dt);
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let band_w = |settle_factor: f64| self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * settle_factor;
         let mut step = ComponentStep {
@@ -350,6 +376,7 @@ impl DeratingController {
             uncertainty_k: self.estimate_reserve_k(Critical::EndWinding, estimate),
             hold_start_share: 0.0,
             settles: true,
+            pending_rise_k,
         };
         // The latch reads the windows' ratio at a lap's most loaded moment, near the top of
         // its swing; the hold starts lower where the plant is as the model, so that settling

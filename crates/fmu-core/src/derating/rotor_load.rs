@@ -62,6 +62,7 @@ impl DeratingController {
             // cut it to its floor on that momentum and raised it again only over laps (on
             // the full-load oval at a 140 degC limit, 1.8-3.1 s a lap slower than without).
             settles: false,
+            pending_rise_k: 0.0,
         };
         if let Some(rotor) = &mut self.state.rotor {
             rotor.record(&step, &self.plp, dt);
