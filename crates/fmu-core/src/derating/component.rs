@@ -207,6 +207,9 @@ impl ComponentState {
             self.latched = false;
         }
         self.latched_s = if self.latched { self.latched_s + dt } else { 0.0 };
+        if !self.latched {
+            self.warm_s = 0.0;
+        }
         self.windows.push(step.loss_w, dt);
         self.slow_mean.push(step.loss_w, dt);
         let load_ratio = self.load_ratio_of_windows(plp);

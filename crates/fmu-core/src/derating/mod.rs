@@ -342,11 +342,11 @@ impl DeratingController {
         self.state.time_s += dt;
     }
 
-    /// Takes the stator's estimate in; what its warming will still lift the end windings'
-    /// peaks by \[K\]: its rate of rise over `plp.settle.drift_horizon_s`, at the share of a
+    /// Takes the stator's estimate in; returns what its warming will still lift the end
+    /// windings' peaks by \[K\]: its rate of rise over `plp.settle.drift_horizon_s`, at the share of a
     /// stator rise the end windings follow in the model (their conductance to the stator over
     /// their whole: R12 / (R12 + R23)).
-    fn end_winding_pending_rise_k(&mut self, estimate: &Estimate, dt: f64) -> f64 {
+    fn record_stator_drift(&mut self, estimate: &Estimate, dt: f64) -> f64 {
         self.state.stator_drift.push(estimate.temps.stator_c, dt);
         let p = &self.net.p;
         let share_followed = p.r12 / (p.r12 + p.r23);
@@ -365,7 +365,7 @@ impl DeratingController {
     ) -> bool {
         self.record_rotor_cap(estimate, m, kept, dt);
         self.record_rotor(estimate, losses, m, dt);
-        let pending_rise_k = self.end_winding_pending_rise_k(estimate, dt);
+        let pending_rise_k = self.record_stator_drift(estimate, dt);
         let table = &self.tables.as_ref().expect("PLP controllers carry their tables").end_winding;
         let band_w = |settle_factor: f64| self.plp.hold_band * table.endurable_loss(m.speed_rpm, m.inlet_c) * settle_factor;
         let mut step = ComponentStep {
