@@ -85,11 +85,12 @@ impl<V: Averaged> FloatingMean<V> {
             self.weighted_sum.add_weighted(v, -d);
             self.duration -= d;
         }
-        if let [(only, d)] = self.samples.make_contiguous() {
-            // Drop accumulated rounding whenever the window restarts from one sample.
+        // Drop accumulated rounding whenever the window restarts from one sample (a length
+        // test: `make_contiguous` would rotate the whole ring each time it wraps).
+        if let (1, Some(&(only, d))) = (self.samples.len(), self.samples.front()) {
             self.weighted_sum = V::default();
-            self.weighted_sum.add_weighted(*only, *d);
-            self.duration = *d;
+            self.weighted_sum.add_weighted(only, d);
+            self.duration = d;
         }
     }
 
@@ -156,8 +157,8 @@ impl FloatingMax {
             self.window.pop_front();
             self.duration -= d;
         }
-        if let [(_, d)] = self.window.make_contiguous() {
-            self.duration = *d;
+        if let (1, Some(&(_, d))) = (self.window.len(), self.window.front()) {
+            self.duration = d;
         }
         while self.candidates.back().is_some_and(|&(s, v)| v <= value || s == seq) {
             self.candidates.pop_back();
