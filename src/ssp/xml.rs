@@ -12,6 +12,7 @@ const SSV: &str = "http://ssp-standard.org/SSP1/SystemStructureParameterValues";
 const OSP: &str = "http://opensimulationplatform.com/SSP/OSPAnnotations";
 const OMS: &str = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd";
 
+#[serde_with::skip_serializing_none]
 #[derive(Serialize)]
 #[serde(rename = "ssd:SystemStructureDescription")]
 pub struct SystemStructure {
@@ -33,9 +34,9 @@ pub struct SystemStructure {
     generation_tool: String,
     #[serde(rename = "ssd:System")]
     pub system: System,
-    #[serde(rename = "ssd:Enumerations", skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "ssd:Enumerations")]
     pub enumerations: Option<Enumerations>,
-    #[serde(rename = "ssd:Units", skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "ssd:Units")]
     pub units: Option<Units>,
     #[serde(rename = "ssd:DefaultExperiment")]
     pub default_experiment: DefaultExperiment,
@@ -78,6 +79,7 @@ pub struct Elements {
     pub components: Vec<Component>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Serialize)]
 pub struct Component {
     #[serde(rename = "@name")]
@@ -88,7 +90,7 @@ pub struct Component {
     pub source: String,
     #[serde(rename = "ssd:Connectors")]
     pub connectors: Connectors,
-    #[serde(rename = "ssd:ParameterBindings", skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "ssd:ParameterBindings")]
     pub parameter_bindings: Option<ParameterBindings>,
 }
 
@@ -108,11 +110,12 @@ pub struct Connector {
     pub type_: ConnectorType,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Serialize)]
 pub enum ConnectorType {
     #[serde(rename = "ssc:Real")]
     Real {
-        #[serde(rename = "@unit", skip_serializing_if = "Option::is_none")]
+        #[serde(rename = "@unit")]
         unit: Option<String>,
     },
     #[serde(rename = "ssc:Integer")]
@@ -194,15 +197,16 @@ pub enum AnnotationContent {
 
 /// OMSimulator's simulation information: in the system, its fixed-step master; in the
 /// default experiment, its result file settings.
+#[serde_with::skip_serializing_none]
 #[derive(Serialize, Default)]
 pub struct OmsSimulationInformation {
-    #[serde(rename = "@resultFile", skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@resultFile")]
     pub result_file: Option<String>,
-    #[serde(rename = "@loggingInterval", skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@loggingInterval")]
     pub logging_interval: Option<&'static str>,
-    #[serde(rename = "@bufferSize", skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@bufferSize")]
     pub buffer_size: Option<&'static str>,
-    #[serde(rename = "oms:FixedStepMaster", skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "oms:FixedStepMaster")]
     pub fixed_step_master: Option<OmsFixedStepMaster>,
 }
 

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::{index_list, Category, DefaultExperiment, EnumerationItem, Error, Initial, LogCategories, UnitDefinitions, Variability};
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename = "fmiModelDescription")]
 pub struct ModelDescription {
@@ -20,29 +21,29 @@ pub struct ModelDescription {
     pub model_name: String,
     #[serde(rename = "@instantiationToken")]
     pub instantiation_token: String,
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@description")]
     pub description: Option<String>,
-    #[serde(rename = "@author", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@author")]
     pub author: Option<String>,
-    #[serde(rename = "@version", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@version")]
     pub version: Option<String>,
-    #[serde(rename = "@generationTool", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@generationTool")]
     pub generation_tool: Option<String>,
-    #[serde(rename = "@variableNamingConvention", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@variableNamingConvention")]
     pub variable_naming_convention: Option<String>,
     #[serde(rename = "ModelExchange", default, skip_serializing)]
     pub model_exchange: Option<crate::IgnoredElement>,
-    #[serde(rename = "CoSimulation", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "CoSimulation")]
     pub co_simulation: Option<CoSimulation>,
     #[serde(rename = "ScheduledExecution", default, skip_serializing)]
     pub scheduled_execution: Option<crate::IgnoredElement>,
-    #[serde(rename = "UnitDefinitions", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "UnitDefinitions")]
     pub unit_definitions: Option<UnitDefinitions>,
-    #[serde(rename = "TypeDefinitions", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "TypeDefinitions")]
     pub type_definitions: Option<TypeDefinitions>,
-    #[serde(rename = "LogCategories", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "LogCategories")]
     pub log_categories: Option<LogCategories>,
-    #[serde(rename = "DefaultExperiment", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "DefaultExperiment")]
     pub default_experiment: Option<DefaultExperiment>,
     #[serde(rename = "ModelVariables")]
     pub model_variables: ModelVariables,
@@ -50,37 +51,38 @@ pub struct ModelDescription {
     pub model_structure: ModelStructure,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct CoSimulation {
     #[serde(rename = "@modelIdentifier")]
     pub model_identifier: String,
-    #[serde(rename = "@needsExecutionTool", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@needsExecutionTool")]
     pub needs_execution_tool: Option<bool>,
-    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
     pub can_be_instantiated_only_once_per_process: Option<bool>,
-    #[serde(rename = "@canGetAndSetFMUState", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canGetAndSetFMUState")]
     pub can_get_and_set_fmu_state: Option<bool>,
-    #[serde(rename = "@canSerializeFMUState", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canSerializeFMUState")]
     pub can_serialize_fmu_state: Option<bool>,
-    #[serde(rename = "@providesDirectionalDerivatives", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@providesDirectionalDerivatives")]
     pub provides_directional_derivatives: Option<bool>,
-    #[serde(rename = "@providesAdjointDerivatives", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@providesAdjointDerivatives")]
     pub provides_adjoint_derivatives: Option<bool>,
-    #[serde(rename = "@providesPerElementDependencies", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@providesPerElementDependencies")]
     pub provides_per_element_dependencies: Option<bool>,
-    #[serde(rename = "@canHandleVariableCommunicationStepSize", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canHandleVariableCommunicationStepSize")]
     pub can_handle_variable_communication_step_size: Option<bool>,
-    #[serde(rename = "@fixedInternalStepSize", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@fixedInternalStepSize")]
     pub fixed_internal_step_size: Option<f64>,
-    #[serde(rename = "@maxOutputDerivativeOrder", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@maxOutputDerivativeOrder")]
     pub max_output_derivative_order: Option<u32>,
-    #[serde(rename = "@providesIntermediateUpdate", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@providesIntermediateUpdate")]
     pub provides_intermediate_update: Option<bool>,
-    #[serde(rename = "@mightReturnEarlyFromDoStep", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@mightReturnEarlyFromDoStep")]
     pub might_return_early_from_do_step: Option<bool>,
-    #[serde(rename = "@canReturnEarlyAfterIntermediateUpdate", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canReturnEarlyAfterIntermediateUpdate")]
     pub can_return_early_after_intermediate_update: Option<bool>,
-    #[serde(rename = "@hasEventMode", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@hasEventMode")]
     pub has_event_mode: Option<bool>,
 }
 
@@ -131,17 +133,18 @@ impl TypeDefinition {
     }
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct FloatType {
     #[serde(rename = "@name")]
     pub name: String,
-    #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@unit")]
     pub unit: Option<String>,
-    #[serde(rename = "@displayUnit", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@displayUnit")]
     pub display_unit: Option<String>,
-    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@min")]
     pub min: Option<f64>,
-    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@max")]
     pub max: Option<f64>,
 }
 
@@ -178,11 +181,12 @@ pub struct ModelVariables {
 }
 
 /// `<Dimension>` of an array variable: read only so that the importer can refuse arrays.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Dimension {
-    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@start")]
     pub start: Option<u64>,
-    #[serde(rename = "@valueReference", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@valueReference")]
     pub value_reference: Option<u32>,
 }
 
@@ -199,26 +203,29 @@ macro_rules! variable_types {
     ($( $(#[$doc:meta])* $type:ident { $( $(#[$fdoc:meta])* $field:ident: $ty:ty = $xml:literal ),* $(,)? } )*) => {
         $(
             $(#[$doc])*
+            #[serde_with::skip_serializing_none]
             #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
             pub struct $type {
                 #[serde(rename = "@name")]
                 pub name: String,
                 #[serde(rename = "@valueReference")]
                 pub value_reference: u32,
-                #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+                #[serde(rename = "@description")]
                 pub description: Option<String>,
-                #[serde(rename = "@causality", default, skip_serializing_if = "Option::is_none")]
+                #[serde(rename = "@causality")]
                 pub causality: Option<Causality>,
-                #[serde(rename = "@variability", default, skip_serializing_if = "Option::is_none")]
+                #[serde(rename = "@variability")]
                 pub variability: Option<Variability>,
-                #[serde(rename = "@initial", default, skip_serializing_if = "Option::is_none")]
+                #[serde(rename = "@initial")]
                 pub initial: Option<Initial>,
-                #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+                #[serde(rename = "@declaredType")]
                 pub declared_type: Option<String>,
                 /// Set only for clocked variables (which the importer refuses).
-                #[serde(rename = "@clocks", default, skip_serializing_if = "Option::is_none")]
+                #[serde(rename = "@clocks")]
                 pub clocks: Option<String>,
-                $( $(#[$fdoc])* #[serde(rename = $xml, default, skip_serializing_if = "Option::is_none")] pub $field: Option<$ty>, )*
+                // `default` here: serde knows an absent attribute as None by an `Option<..>`
+                // it reads in the source, and `Option<$ty>` reaches it as a macro fragment.
+                $( $(#[$fdoc])* #[serde(rename = $xml, default)] pub $field: Option<$ty>, )*
                 #[serde(rename = "Dimension", default, skip_serializing_if = "Vec::is_empty")]
                 pub dimensions: Vec<Dimension>,
             }
@@ -274,23 +281,24 @@ variable_types! {
 }
 
 /// String and Binary keep their start values in `<Start value="..."/>` children.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct StringVariable {
     #[serde(rename = "@name")]
     pub name: String,
     #[serde(rename = "@valueReference")]
     pub value_reference: u32,
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@description")]
     pub description: Option<String>,
-    #[serde(rename = "@causality", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@causality")]
     pub causality: Option<Causality>,
-    #[serde(rename = "@variability", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@variability")]
     pub variability: Option<Variability>,
-    #[serde(rename = "@initial", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@initial")]
     pub initial: Option<Initial>,
-    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@declaredType")]
     pub declared_type: Option<String>,
-    #[serde(rename = "@clocks", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@clocks")]
     pub clocks: Option<String>,
     #[serde(rename = "Dimension", default, skip_serializing_if = "Vec::is_empty")]
     pub dimensions: Vec<Dimension>,
@@ -443,6 +451,7 @@ pub struct ModelStructure {
 
 /// An unknown by value reference (FMI 2.0 used indices); `dependencies` lists value
 /// references. An absent list means "depends on everything", an empty one "on no input".
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Unknown {
     #[serde(rename = "@valueReference")]
@@ -574,6 +583,9 @@ mod tests {
         assert!(vars[7].common().array);
         assert_eq!(md.enumeration_type("Mode").unwrap().items.len(), 2);
         assert_eq!(md.model_structure.outputs[1].dependencies, Some(vec![2]));
+        // Attributes left out are None: a list of dependencies, a start, a description.
+        assert_eq!(md.model_structure.outputs[0].dependencies, None);
+        assert!(matches!(&vars[0], Variable::Float64(f) if f.start.is_none() && f.description.is_none()));
         assert_eq!(md.model_structure.initial_unknowns[0].dependencies, Some(vec![]));
         // ModelExchange is read past, never written.
         let written = ModelDescription { model_exchange: None, ..md.clone() };

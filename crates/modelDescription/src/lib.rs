@@ -20,6 +20,7 @@ pub enum Error {
     Invalid(String),
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename = "fmiModelDescription")]
 pub struct ModelDescription {
@@ -29,29 +30,29 @@ pub struct ModelDescription {
     pub model_name: String,
     #[serde(rename = "@guid")]
     pub guid: String,
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@description")]
     pub description: Option<String>,
-    #[serde(rename = "@author", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@author")]
     pub author: Option<String>,
-    #[serde(rename = "@version", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@version")]
     pub version: Option<String>,
-    #[serde(rename = "@generationTool", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@generationTool")]
     pub generation_tool: Option<String>,
-    #[serde(rename = "@variableNamingConvention", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@variableNamingConvention")]
     pub variable_naming_convention: Option<String>,
-    #[serde(rename = "@numberOfEventIndicators", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@numberOfEventIndicators")]
     pub number_of_event_indicators: Option<u32>,
-    #[serde(rename = "CoSimulation", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "CoSimulation")]
     pub co_simulation: Option<CoSimulation>,
     #[serde(rename = "ModelExchange", default, skip_serializing)]
     pub model_exchange: Option<IgnoredElement>,
-    #[serde(rename = "UnitDefinitions", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "UnitDefinitions")]
     pub unit_definitions: Option<UnitDefinitions>,
-    #[serde(rename = "TypeDefinitions", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "TypeDefinitions")]
     pub type_definitions: Option<TypeDefinitions>,
-    #[serde(rename = "LogCategories", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "LogCategories")]
     pub log_categories: Option<LogCategories>,
-    #[serde(rename = "DefaultExperiment", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "DefaultExperiment")]
     pub default_experiment: Option<DefaultExperiment>,
     #[serde(rename = "ModelVariables")]
     pub model_variables: ModelVariables,
@@ -63,29 +64,30 @@ pub struct ModelDescription {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct IgnoredElement {}
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CoSimulation {
     #[serde(rename = "@modelIdentifier")]
     pub model_identifier: String,
-    #[serde(rename = "@needsExecutionTool", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@needsExecutionTool")]
     pub needs_execution_tool: Option<bool>,
-    #[serde(rename = "@canHandleVariableCommunicationStepSize", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canHandleVariableCommunicationStepSize")]
     pub can_handle_variable_communication_step_size: Option<bool>,
-    #[serde(rename = "@canInterpolateInputs", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canInterpolateInputs")]
     pub can_interpolate_inputs: Option<bool>,
-    #[serde(rename = "@maxOutputDerivativeOrder", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@maxOutputDerivativeOrder")]
     pub max_output_derivative_order: Option<u32>,
-    #[serde(rename = "@canRunAsynchronuously", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canRunAsynchronuously")]
     pub can_run_asynchronuously: Option<bool>,
-    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
     pub can_be_instantiated_only_once_per_process: Option<bool>,
-    #[serde(rename = "@canNotUseMemoryManagementFunctions", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canNotUseMemoryManagementFunctions")]
     pub can_not_use_memory_management_functions: Option<bool>,
-    #[serde(rename = "@canGetAndSetFMUstate", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canGetAndSetFMUstate")]
     pub can_get_and_set_fmu_state: Option<bool>,
-    #[serde(rename = "@canSerializeFMUstate", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@canSerializeFMUstate")]
     pub can_serialize_fmu_state: Option<bool>,
-    #[serde(rename = "@providesDirectionalDerivative", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@providesDirectionalDerivative")]
     pub provides_directional_derivative: Option<bool>,
 }
 
@@ -95,49 +97,52 @@ pub struct UnitDefinitions {
     pub units: Vec<Unit>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Unit {
     #[serde(rename = "@name")]
     pub name: String,
-    #[serde(rename = "BaseUnit", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "BaseUnit")]
     pub base_unit: Option<BaseUnit>,
     #[serde(rename = "DisplayUnit", default)]
     pub display_units: Vec<DisplayUnit>,
 }
 
 /// Exponents of the SI base units, with factor and offset: value_SI = factor * value + offset.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct BaseUnit {
-    #[serde(rename = "@kg", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@kg")]
     pub kg: Option<i32>,
-    #[serde(rename = "@m", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@m")]
     pub m: Option<i32>,
-    #[serde(rename = "@s", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@s")]
     pub s: Option<i32>,
-    #[serde(rename = "@A", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@A")]
     pub a: Option<i32>,
-    #[serde(rename = "@K", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@K")]
     pub k: Option<i32>,
-    #[serde(rename = "@mol", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@mol")]
     pub mol: Option<i32>,
-    #[serde(rename = "@cd", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@cd")]
     pub cd: Option<i32>,
-    #[serde(rename = "@rad", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@rad")]
     pub rad: Option<i32>,
-    #[serde(rename = "@factor", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@factor")]
     pub factor: Option<f64>,
-    #[serde(rename = "@offset", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@offset")]
     pub offset: Option<f64>,
 }
 
 /// value_display = factor * value_unit + offset.
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DisplayUnit {
     #[serde(rename = "@name")]
     pub name: String,
-    #[serde(rename = "@factor", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@factor")]
     pub factor: Option<f64>,
-    #[serde(rename = "@offset", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@offset")]
     pub offset: Option<f64>,
 }
 
@@ -162,11 +167,12 @@ pub struct TypeDefinitions {
     pub simple_types: Vec<SimpleType>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimpleType {
     #[serde(rename = "@name")]
     pub name: String,
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@description")]
     pub description: Option<String>,
     #[serde(rename = "$value")]
     pub kind: SimpleTypeKind,
@@ -184,45 +190,49 @@ pub enum SimpleTypeKind {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Empty {}
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RealType {
-    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@quantity")]
     pub quantity: Option<String>,
-    #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@unit")]
     pub unit: Option<String>,
-    #[serde(rename = "@displayUnit", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@displayUnit")]
     pub display_unit: Option<String>,
-    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@min")]
     pub min: Option<f64>,
-    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@max")]
     pub max: Option<f64>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct IntegerType {
-    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@quantity")]
     pub quantity: Option<String>,
-    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@min")]
     pub min: Option<i32>,
-    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@max")]
     pub max: Option<i32>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct EnumerationType {
-    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@quantity")]
     pub quantity: Option<String>,
     #[serde(rename = "Item", default)]
     pub items: Vec<EnumerationItem>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnumerationItem {
     #[serde(rename = "@name")]
     pub name: String,
     #[serde(rename = "@value")]
     pub value: i32,
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@description")]
     pub description: Option<String>,
 }
 
@@ -232,23 +242,25 @@ pub struct LogCategories {
     pub categories: Vec<Category>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Category {
     #[serde(rename = "@name")]
     pub name: String,
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@description")]
     pub description: Option<String>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct DefaultExperiment {
-    #[serde(rename = "@startTime", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@startTime")]
     pub start_time: Option<f64>,
-    #[serde(rename = "@stopTime", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@stopTime")]
     pub stop_time: Option<f64>,
-    #[serde(rename = "@tolerance", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@tolerance")]
     pub tolerance: Option<f64>,
-    #[serde(rename = "@stepSize", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@stepSize")]
     pub step_size: Option<f64>,
 }
 
@@ -287,24 +299,25 @@ pub enum Initial {
     Calculated,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScalarVariable {
     #[serde(rename = "@name")]
     pub name: String,
     #[serde(rename = "@valueReference")]
     pub value_reference: u32,
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@description")]
     pub description: Option<String>,
-    #[serde(rename = "@causality", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@causality")]
     pub causality: Option<Causality>,
-    #[serde(rename = "@variability", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@variability")]
     pub variability: Option<Variability>,
-    #[serde(rename = "@initial", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@initial")]
     pub initial: Option<Initial>,
     #[serde(rename = "$value")]
     pub kind: VariableKind,
     /// Tool-specific data (FMI 2.0 fmi2VariableVendorAnnotations), kept as tool names.
-    #[serde(rename = "Annotations", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "Annotations")]
     pub annotations: Option<Annotations>,
 }
 
@@ -340,72 +353,78 @@ pub enum VariableKind {
     Enumeration(EnumerationVariable),
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RealVariable {
-    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@declaredType")]
     pub declared_type: Option<String>,
-    #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@unit")]
     pub unit: Option<String>,
-    #[serde(rename = "@displayUnit", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@displayUnit")]
     pub display_unit: Option<String>,
     /// True for a difference (a temperature difference in K takes no offset to degC).
-    #[serde(rename = "@relativeQuantity", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@relativeQuantity")]
     pub relative_quantity: Option<bool>,
-    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@min")]
     pub min: Option<f64>,
-    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@max")]
     pub max: Option<f64>,
-    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@start")]
     pub start: Option<f64>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct IntegerVariable {
-    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@declaredType")]
     pub declared_type: Option<String>,
-    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@min")]
     pub min: Option<i32>,
-    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@max")]
     pub max: Option<i32>,
-    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@start")]
     pub start: Option<i32>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct BooleanVariable {
-    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@declaredType")]
     pub declared_type: Option<String>,
-    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@start")]
     pub start: Option<bool>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct StringVariable {
-    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@declaredType")]
     pub declared_type: Option<String>,
-    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@start")]
     pub start: Option<String>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct EnumerationVariable {
     #[serde(rename = "@declaredType")]
     pub declared_type: String,
-    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@min")]
     pub min: Option<i32>,
-    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@max")]
     pub max: Option<i32>,
-    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "@start")]
     pub start: Option<i32>,
 }
 
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ModelStructure {
-    #[serde(rename = "Outputs", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "Outputs")]
     pub outputs: Option<Unknowns>,
-    #[serde(rename = "Derivatives", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "Derivatives")]
     pub derivatives: Option<Unknowns>,
-    #[serde(rename = "InitialUnknowns", default, skip_serializing_if = "Option::is_none")]
+    #[serde(rename = "InitialUnknowns")]
     pub initial_unknowns: Option<Unknowns>,
 }
 
@@ -417,6 +436,7 @@ pub struct Unknowns {
 
 /// `index` is 1-based into ModelVariables; `dependencies` lists 1-based indices too. An
 /// absent list means "depends on everything", an empty one "depends on no input".
+#[serde_with::skip_serializing_none]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Unknown {
     #[serde(rename = "@index")]
@@ -601,6 +621,10 @@ mod tests {
         assert!(matches!(md.model_variables.variables[0].kind, VariableKind::Real(RealVariable { start: Some(s), .. }) if s == 1.0));
         assert!(matches!(&md.model_variables.variables[2].kind, VariableKind::Enumeration(e) if e.declared_type == "Mode"));
         assert_eq!(md.variable("y").unwrap().causality(), Causality::Output);
+        // Attributes left out are None, and stay out when written.
+        assert!(md.description.is_none() && md.variable("y").unwrap().description.is_none());
+        assert!(matches!(md.model_variables.variables[1].kind, VariableKind::Real(RealVariable { start: None, unit: None, .. })));
+        assert!(!md.to_xml().unwrap().contains("description=\"\""));
         let outputs = md.model_structure.outputs.as_ref().unwrap();
         assert_eq!(outputs.unknowns[0].dependencies, Some(vec![1]));
         assert_eq!(md.model_structure.initial_unknowns.as_ref().unwrap().unknowns[0].dependencies, Some(vec![]));
