@@ -341,19 +341,7 @@ pub fn validation(path: &Path, data: &derating::fit::Measurements, ew: &[f64], r
 /// (Long: three panels of one figure drawn top to bottom; split, the pieces would pass the
 /// same layout, scales and colours around.)
 pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -> Result<()> {
-    let mut cases: Vec<String> = Vec::new();
-    for r in rows {
-        let mut label: String = r.circuit.chars().take(12).collect();
-        for (factor, name) in [(r.r12_factor, "R12"), (r.c2_factor, "C2")] {
-            if factor != 1.0 {
-                label += &format!(" {name}x{factor}");
-            }
-        }
-        label += &format!(" {:.0}°C", r.coolant_c);
-        if !cases.contains(&label) {
-            cases.push(label);
-        }
-    }
+    let (cases, case_of) = study_cases(rows);
     let strategies: Vec<&str> = {
         let mut seen: Vec<&str> = Vec::new();
         for r in rows {
@@ -373,11 +361,12 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         let x0 = case as f64 - 0.4 + strategy as f64 * w;
         (x0, x0 + w)
     };
-    let index = |r: &derating::study::StudyRow| {
-        let case = rows.iter().position(|q| std::ptr::eq(q, r)).unwrap_or(0);
-        let strategy = strategies.iter().position(|s| *s == r.strategy).unwrap_or(0);
-        (case / strategies.len().max(1), strategy)
+    let index = |row: usize| {
+        let strategy = strategies.iter().position(|s| *s == rows[row].strategy).unwrap_or(0);
+        (case_of[row], strategy)
     };
+    // A label a slot of 160 px at most: more would print over each other.
+    let x_labels = cases.len().min(width as usize / 160).max(2);
     let x_range = -0.6..(cases.len() as f64 - 0.4);
     let label_case = |x: &f64| {
         let i = x.round();
@@ -398,7 +387,7 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         .map_err(draw_err)?;
     chart
         .configure_mesh()
-        .x_labels(cases.len().max(2))
+        .x_labels(x_labels)
         .x_label_formatter(&label_case)
         .y_desc("fluctuation number")
         .label_style(("sans-serif", 13))
@@ -406,23 +395,23 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         .map_err(draw_err)?;
     for (k, name) in strategies.iter().enumerate() {
         let colour = colours[k % colours.len()];
-        let mine: Vec<&derating::study::StudyRow> = rows.iter().filter(|r| r.strategy == *name).collect();
+        let mine: Vec<usize> = (0..rows.len()).filter(|&i| rows[i].strategy == *name).collect();
         chart
-            .draw_series(mine.iter().map(|r| {
-                let (case, s) = index(r);
+            .draw_series(mine.iter().map(|&i| {
+                let (case, s) = index(i);
                 let (x0, x1) = slot(case, s);
                 let mid = 0.5 * (x0 + x1);
-                Rectangle::new([(x0, 1.0), (mid, r.fluctuation_motor.max(1.0))], colour.filled())
+                Rectangle::new([(x0, 1.0), (mid, rows[i].fluctuation_motor.max(1.0))], colour.filled())
             }))
             .map_err(draw_err)?
             .label(name.to_string())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], colour.filled()));
         chart
-            .draw_series(mine.iter().map(|r| {
-                let (case, s) = index(r);
+            .draw_series(mine.iter().map(|&i| {
+                let (case, s) = index(i);
                 let (x0, x1) = slot(case, s);
                 let mid = 0.5 * (x0 + x1);
-                Rectangle::new([(mid, 1.0), (x1, r.fluctuation_generator.max(1.0))], colour.mix(0.4).filled())
+                Rectangle::new([(mid, 1.0), (x1, rows[i].fluctuation_generator.max(1.0))], colour.mix(0.4).filled())
             }))
             .map_err(draw_err)?;
     }
@@ -444,7 +433,7 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         .map_err(draw_err)?;
     chart
         .configure_mesh()
-        .x_labels(cases.len().max(2))
+        .x_labels(x_labels)
         .x_label_formatter(&label_case)
         .y_desc("max T_ew / °C")
         .label_style(("sans-serif", 13))
@@ -453,10 +442,10 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
     for (k, name) in strategies.iter().enumerate() {
         let colour = colours[k % colours.len()];
         chart
-            .draw_series(rows.iter().filter(|r| r.strategy == *name).map(|r| {
-                let (case, s) = index(r);
+            .draw_series((0..rows.len()).filter(|&i| rows[i].strategy == *name).map(|i| {
+                let (case, s) = index(i);
                 let (x0, x1) = slot(case, s);
-                Rectangle::new([(x0, t_min), (x1, r.max_end_winding_c)], colour.filled())
+                Rectangle::new([(x0, t_min), (x1, rows[i].max_end_winding_c)], colour.filled())
             }))
             .map_err(draw_err)?;
     }
@@ -475,4 +464,90 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         .map_err(draw_err)?;
     root.present().map_err(draw_err)?;
     Ok(())
+}
+
+/// The study plot's cases and each row's case: a case is what the study varies besides the
+/// strategy (circuit, plant factors and coolant, and the sensor's noise and lag and the step
+/// where the study takes more than one of them), so that every row has a slot of its own and
+/// a slot's label names the case it shows.
+fn study_cases(rows: &[derating::study::StudyRow]) -> (Vec<String>, Vec<usize>) {
+    let varies = |value: fn(&derating::study::StudyRow) -> f64| rows.windows(2).any(|w| value(&w[0]) != value(&w[1]));
+    let (noise, lag, step) = (varies(|r| r.sensor_noise_k), varies(|r| r.sensor_lag_s), varies(|r| r.dt_s));
+    let mut labels: Vec<String> = Vec::new();
+    let mut case_of_label: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    let case_of = rows
+        .iter()
+        .map(|r| {
+            let mut label: String = r.circuit.chars().take(12).collect();
+            for (factor, name) in [(r.r12_factor, "R12"), (r.c2_factor, "C2")] {
+                if factor != 1.0 {
+                    label += &format!(" {name}x{factor}");
+                }
+            }
+            label += &format!(" {:.0}°C", r.coolant_c);
+            if noise {
+                label += &format!(" σ{}K", r.sensor_noise_k);
+            }
+            if lag {
+                label += &format!(" lag{}s", r.sensor_lag_s);
+            }
+            if step {
+                label += &format!(" dt{}s", r.dt_s);
+            }
+            *case_of_label.entry(label.clone()).or_insert_with(|| {
+                labels.push(label);
+                labels.len() - 1
+            })
+        })
+        .collect();
+    (labels, case_of)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows that differ only in the sensor or the step are cases of their own (each strategy's
+    /// row of a case in the same slot), and every slot carries its case's label.
+    #[test]
+    fn every_study_row_has_a_slot_of_its_own() {
+        let row = |strategy: &str, noise: f64, dt: f64| derating::study::StudyRow {
+            circuit: "handling-circuit".into(),
+            length_m: 2942.0,
+            laps: 10,
+            coolant_c: 65.0,
+            r12_factor: 1.0,
+            c2_factor: 1.0,
+            sensor_noise_k: noise,
+            sensor_lag_s: 0.0,
+            dt_s: dt,
+            strategy: strategy.into(),
+            completed: true,
+            mean_lap_s: 87.0,
+            fluctuation_motor: 100.0,
+            fluctuation_generator: 100.0,
+            fluctuation_motor_floor: 10.0,
+            energy_kwh_per_100km: 80.0,
+            max_end_winding_c: 179.0,
+            max_rotor_c: 140.0,
+            time_above_warning_s: 0.0,
+            time_safety_limiting_s: 0.0,
+        };
+        let rows = [
+            row("basic", 0.0, 0.1),
+            row("plp", 0.0, 0.1),
+            row("basic", 1.0, 0.1),
+            row("plp", 1.0, 0.1),
+            row("basic", 1.0, 0.01),
+            row("plp", 1.0, 0.01),
+        ];
+        let (labels, case_of) = study_cases(&rows);
+        assert_eq!(case_of, vec![0, 0, 1, 1, 2, 2]);
+        assert_eq!(labels.len(), 3);
+        assert!(labels[1].contains("σ1K") && labels[1].contains("dt0.1s") && labels[2].contains("dt0.01s"), "{labels:?}");
+        // Nothing varies but the strategy: one case, labelled without sensor or step.
+        let (labels, case_of) = study_cases(&rows[..2]);
+        assert_eq!((labels.len(), case_of), (1, vec![0, 0]));
+        assert!(!labels[0].contains('σ') && !labels[0].contains("dt"));
+    }
 }
