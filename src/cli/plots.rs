@@ -361,10 +361,8 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         let x0 = case as f64 - 0.4 + strategy as f64 * w;
         (x0, x0 + w)
     };
-    let index = |row: usize| {
-        let strategy = strategies.iter().position(|s| *s == rows[row].strategy).unwrap_or(0);
-        (case_of[row], strategy)
-    };
+    // Each strategy's rows, in the strategies' order: the panels draw them alike.
+    let rows_of: Vec<Vec<usize>> = strategies.iter().map(|name| (0..rows.len()).filter(|&i| rows[i].strategy == *name).collect()).collect();
     // A label a slot of 160 px at most: more would print over each other.
     let x_labels = cases.len().min(width as usize / 160).max(2);
     let x_range = -0.6..(cases.len() as f64 - 0.4);
@@ -395,11 +393,9 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         .map_err(draw_err)?;
     for (k, name) in strategies.iter().enumerate() {
         let colour = colours[k % colours.len()];
-        let mine: Vec<usize> = (0..rows.len()).filter(|&i| rows[i].strategy == *name).collect();
         chart
-            .draw_series(mine.iter().map(|&i| {
-                let (case, s) = index(i);
-                let (x0, x1) = slot(case, s);
+            .draw_series(rows_of[k].iter().map(|&i| {
+                let (x0, x1) = slot(case_of[i], k);
                 let mid = 0.5 * (x0 + x1);
                 Rectangle::new([(x0, 1.0), (mid, rows[i].fluctuation_motor.max(1.0))], colour.filled())
             }))
@@ -407,9 +403,8 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
             .label(name.to_string())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], colour.filled()));
         chart
-            .draw_series(mine.iter().map(|&i| {
-                let (case, s) = index(i);
-                let (x0, x1) = slot(case, s);
+            .draw_series(rows_of[k].iter().map(|&i| {
+                let (x0, x1) = slot(case_of[i], k);
                 let mid = 0.5 * (x0 + x1);
                 Rectangle::new([(mid, 1.0), (x1, rows[i].fluctuation_generator.max(1.0))], colour.mix(0.4).filled())
             }))
@@ -439,12 +434,11 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(draw_err)?;
-    for (k, name) in strategies.iter().enumerate() {
+    for (k, indices) in rows_of.iter().enumerate() {
         let colour = colours[k % colours.len()];
         chart
-            .draw_series((0..rows.len()).filter(|&i| rows[i].strategy == *name).map(|i| {
-                let (case, s) = index(i);
-                let (x0, x1) = slot(case, s);
+            .draw_series(indices.iter().map(|&i| {
+                let (x0, x1) = slot(case_of[i], k);
                 Rectangle::new([(x0, t_min), (x1, rows[i].max_end_winding_c)], colour.filled())
             }))
             .map_err(draw_err)?;
