@@ -14,7 +14,7 @@ cargo build --release --quiet
 
 # Each row's switches, on top of the row before it.
 rows=(
-    "windows alone|estimator.learn_mismatch=false estimator.learn_capacity=false plp.settle.enabled=false plp.guard.enabled=false plp.hold_band=0 plp.headroom_horizon_s=0 plp.hold_reads_at_load=false plp.slow_mean_share=0 plp.headroom_restarts_when_cooled=false plp.hold_start_lowered=false plp.settle.max_factor=1 plp.settle.raise_span_k=1000 plp.guard.rotor_rise_per_s=0 plp.settle.raise_slowdown=1 plp.settle.drift_horizon_s=0"
+    "windows alone|estimator.learn_mismatch=false estimator.learn_capacity=false plp.settle.enabled=false plp.guard.enabled=false plp.hold_band=0 plp.headroom_horizon_s=0 plp.hold_reads_at_load=false plp.slow_mean_share=0 plp.headroom_restarts_when_cooled=false plp.hold_start_lowered=false plp.settle.max_factor=1 plp.settle.raise_span_k=1000 plp.guard.rotor_rise_per_s=0 plp.settle.raise_slowdown=1 plp.settle.drift_horizon_s=0 plp.settle.load_held_share=0"
     "+ mismatch estimate|estimator.learn_mismatch=true"
     "+ settling|plp.settle.enabled=true"
     "+ guard|plp.guard.enabled=true"
@@ -29,7 +29,8 @@ rows=(
     "+ raise span|plp.settle.raise_span_k=2"
     "+ held rotor cap|plp.guard.rotor_rise_per_s=0.0003"
     "+ raise slowed by its cycles|plp.settle.raise_slowdown=0.5"
-    "+ raise waits for the slow nodes (default)|plp.settle.drift_horizon_s=300"
+    "+ raise waits for the slow nodes|plp.settle.drift_horizon_s=300"
+    "+ raise while the load is held (default)|plp.settle.load_held_share=0.75"
 )
 
 declare -A setting

@@ -72,6 +72,10 @@ pub struct ComponentState {
     /// target: since the latch began or since its last cool moment \[s\].
     #[serde(default)]
     warm_s: f64,
+    /// The loss's slow mean when the latch was set \[W\] (None while not latched): what
+    /// `plp.settle.load_held_share` compares the load with.
+    #[serde(default)]
+    latch_slow_mean_w: Option<f64>,
 }
 
 fn full_rate() -> f64 {
@@ -127,6 +131,7 @@ impl ComponentState {
             raised_since_cut: false,
             cutting: false,
             warm_s: 0.0,
+            latch_slow_mean_w: None,
         }
     }
 
@@ -173,7 +178,7 @@ impl ComponentState {
 
     /// Whether the state is one a run could reach (for a deserialized state).
     pub fn validate(&self, plp: &PlpParams) -> Result<(), String> {
-        let (settle, upper) = (self.settle_factor, plp.settle.max_factor.max(1.0));
+        let (settle, upper) = (self.settle_factor, plp.settle.upper_factor());
         if !(settle.is_finite() && settle > 0.0 && settle <= upper) {
             return Err(format!("the settling factor {settle} is outside (0, {upper}]"));
         }
@@ -189,6 +194,9 @@ impl ComponentState {
         }
         if !(self.warm_s.is_finite() && self.warm_s >= 0.0) {
             return Err("the time since the last cool moment is not a finite duration".into());
+        }
+        if !self.latch_slow_mean_w.is_none_or(|w| w.is_finite() && w >= 0.0) {
+            return Err("the slow mean loss at the latch is not a finite loss".into());
         }
         if !self.slow_mean.is_reachable() {
             return Err("the slow mean loss is not one a run could reach".into());
@@ -212,6 +220,11 @@ impl ComponentState {
         }
         self.windows.push(step.loss_w, dt);
         self.slow_mean.push(step.loss_w, dt);
+        if !self.latched {
+            self.latch_slow_mean_w = None;
+        } else if !was_latched {
+            self.latch_slow_mean_w = Some(self.slow_mean.mean());
+        }
         let load_ratio = self.load_ratio_of_windows(plp);
         if self.latched && plp.hold_band > 0.0 {
             // Relative: the allowed amplitude goes with 1/tau. Downward only: once PLP
@@ -253,20 +266,34 @@ impl ComponentState {
             // phase, which must not wait for the slow nodes (the stress circuit's sweeper); a
             // stator that cools does not hasten a raise.
             let pending_rise_k = if self.warm_s < settle.window_s { 0.0 } else { step.pending_rise_k.max(0.0) };
+            let load_held = self.load_held(settle);
+            let span_k = if load_held { settle.load_held_raise_span_k } else { settle.raise_span_k };
             let change = if cuts {
                 settle.rate_down * (target - step.temperature_c)
             } else {
-                settle.rate_up * raise_share * (target - self.peak.max() - pending_rise_k).max(0.0).min(settle.raise_span_k)
+                settle.rate_up * raise_share * (target - self.peak.max() - pending_rise_k).max(0.0).min(span_k)
             } * dt;
             // Above the table as generated only once the settling window holds the latch's
             // own peaks: before that its peak is partly the motor's before PLP derated, which
             // says nothing of what the table lets it reach (a factor an earlier phase raised
-            // stays where it is, it is not cut).
-            let upper = if self.latched_s >= settle.window_s { settle.max_factor } else { self.settle_factor.max(1.0) };
+            // stays where it is, it is not cut; nor is one raised while the load was held, once
+            // the load has fallen).
+            let upper = match (self.latched_s >= settle.window_s, load_held) {
+                (true, true) => settle.load_held_max_factor.max(settle.max_factor),
+                (true, false) => settle.max_factor.max(self.settle_factor),
+                (false, _) => self.settle_factor.max(1.0),
+            };
             let before = self.settle_factor;
             self.settle_factor = (self.settle_factor + change).clamp(settle.min_factor, upper);
             self.raised_since_cut |= self.settle_factor > before;
         }
+    }
+
+    /// Whether the load is held (`plp.settle.load_held_share`): latched, and the loss's slow
+    /// mean at least that share of its value at the latch.
+    fn load_held(&self, settle: &SettleParams) -> bool {
+        settle.load_held_share > 0.0
+            && self.latch_slow_mean_w.is_some_and(|at_latch| self.slow_mean.mean() >= settle.load_held_share * at_latch)
     }
 
     /// The share of `rate_up` this settling step raises at, after taking in whether it

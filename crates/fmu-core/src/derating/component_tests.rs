@@ -57,8 +57,10 @@ fn settling_keeps_the_estimates_uncertainty_below_its_target() {
 /// so raised stays through a release and the next latch's first window.
 #[test]
 fn settling_raises_the_table_above_one_only_after_a_settling_window_latched() {
+    // The load never falls here, so the held load's bound would apply: without it.
     let run = |max_factor: f64| {
-        let plp = PlpParams { settle: SettleParams { max_factor, ..SettleParams::default() }, ..PlpParams::default() };
+        let plp =
+            PlpParams { settle: SettleParams { max_factor, load_held_share: 0.0, ..SettleParams::default() }, ..PlpParams::default() };
         let mut state = new_state(&plp);
         // Latched and 1.5 K below the settling target: the peak asks for a higher table.
         let warm = step(&plp, plp.settling_target_c() - 1.5, 1000.0);
@@ -83,6 +85,49 @@ fn settling_raises_the_table_above_one_only_after_a_settling_window_latched() {
     assert!(max_factor > 1.0);
     assert_eq!(run(max_factor), (1.0, max_factor, max_factor));
     assert_eq!(run(1.0), (1.0, 1.0, 1.0));
+}
+
+/// While the load stays what it was at the latch, settling raises the table further and
+/// faster (`load_held_max_factor`, `load_held_raise_span_k`); once the load falls, a factor so
+/// raised is held where it is: neither cut nor raised beyond.
+#[test]
+fn settling_raises_further_and_faster_while_the_load_is_held() {
+    let below_k = 6.0;
+    let settled = |load_held_share: f64| {
+        let plp = PlpParams { settle: SettleParams { load_held_share, ..SettleParams::default() }, ..PlpParams::default() };
+        let mut state = new_state(&plp);
+        // Latched at the activation temperature, then 6 K below the target for a window.
+        state.record(&step(&plp, plp.activation_c, 1000.0), &plp, DT);
+        let mut record = |loss_w: f64, seconds: f64| {
+            let at = step(&plp, plp.settling_target_c() - below_k, loss_w);
+            for _ in 0..(seconds / DT).round() as usize {
+                state.record(&at, &plp, DT);
+            }
+            state.settle_factor
+        };
+        let first_window = record(1000.0, plp.settle.window_s - 1.0);
+        let raised = record(1000.0, 101.0);
+        let load_fallen = record(100.0, 200.0);
+        let later = record(100.0, 600.0);
+        let long_held = record(1000.0, 2000.0);
+        (plp.settle, first_window, raised, load_fallen, later, long_held)
+    };
+    let (settle, first_window, raised, load_fallen, later, _) = settled(SettleParams::default().load_held_share);
+    assert_eq!(first_window, 1.0);
+    assert!(settle.load_held_raise_span_k > below_k && settle.raise_span_k < below_k);
+    // 100 s at `rate_up` x the whole 6 K, where `raise_span_k` would count 2 K (give or take
+    // the second in which the latch's own step leaves the window).
+    let expected = 1.0 + settle.rate_up * below_k * 100.0;
+    assert!((raised - expected).abs() < settle.rate_up * below_k, "{raised} against {expected}");
+    assert!(raised > settle.max_factor);
+    assert!(load_fallen >= raised && load_fallen < settle.load_held_max_factor);
+    assert_eq!(later, load_fallen, "held once the load has fallen");
+    let (_, _, _, _, _, long_held) = settled(SettleParams::default().load_held_share);
+    assert_eq!(long_held, settle.load_held_max_factor);
+    // Never held: the plain raise, up to `max_factor`.
+    let (settle, _, raised, _, later, long_held) = settled(0.0);
+    assert!((raised - (1.0 + settle.rate_up * settle.raise_span_k * 100.0)).abs() < settle.rate_up * below_k);
+    assert!(later <= settle.max_factor && long_held == settle.max_factor);
 }
 
 /// Settling raises the table in proportion to how far the window's peak lies below its
