@@ -305,14 +305,15 @@ parameter_groups! {
         /// learning factor alters the tables "slightly", either way).
         pub max_factor: f64 = 1.02 => ("1", 1.0, 2.0, "Settling: upper bound of the factor (1: never above the table as generated)");
         /// The load counts as held while the loss's slow mean (over the stator's time
-        /// constant) stays at least this share of its value at the latch \[-\]: a plant that
-        /// stays cool under a load that has not fallen says the table is pessimistic, not that
-        /// the circuit has turned cool, and there settling raises further and faster
-        /// (`load_held_max_factor`, `load_held_raise_span_k`). Where the load falls below it, a
-        /// factor so raised is held, not cut. (random-2027 at 84 degC, R12 x1.2, C2 x0.78,
+        /// constant) stays at least this share of its value at the latch and settling has not
+        /// cut since the latch \[-\]: a plant that stays cool under a load that has not fallen,
+        /// on a table never found too optimistic, says the table is pessimistic, not that the
+        /// circuit has turned cool, and there settling raises further and faster
+        /// (`load_held_max_factor`, `load_held_raise_span_k`). Once the load is no longer held,
+        /// a factor so raised is held, not cut. (random-2027 at 84 degC, R12 x1.2, C2 x0.78,
         /// 30 laps: the latched table kept the end windings 12 K below settling's target at
         /// 1.02 and 8 K at 1.2, and PLP lost 97 ms a lap to basic; session 34.) 0: never held.
-        pub load_held_share: f64 = 0.75 => ("1", 0.0, 1.0, "Settling: the load counts as held while the loss's slow mean stays at least this share of its value at the latch (0: never)");
+        pub load_held_share: f64 = 0.75 => ("1", 0.0, 1.0, "Settling: the load counts as held while the loss's slow mean stays at least this share of its value at the latch and settling has not cut since (0: never)");
         /// While the load is held, the raise counts the window's peak at most this far below
         /// its target \[K\] (`raise_span_k` otherwise).
         pub load_held_raise_span_k: f64 = 10.0 => ("K", 0.0, 1000.0, "Settling: while the load is held, the raise counts the window's peak at most this far below its target");

@@ -76,6 +76,10 @@ pub struct ComponentState {
     /// `plp.settle.load_held_share` compares the load with.
     #[serde(default)]
     latch_slow_mean_w: Option<f64>,
+    /// Whether settling has cut since the latch was set: a table found too optimistic in
+    /// this phase is raised back at the plain rate (`load_held`).
+    #[serde(default)]
+    cut_since_latch: bool,
 }
 
 fn full_rate() -> f64 {
@@ -132,6 +136,7 @@ impl ComponentState {
             cutting: false,
             warm_s: 0.0,
             latch_slow_mean_w: None,
+            cut_since_latch: false,
         }
     }
 
@@ -222,6 +227,7 @@ impl ComponentState {
         self.slow_mean.push(step.loss_w, dt);
         if !self.latched {
             self.latch_slow_mean_w = None;
+            self.cut_since_latch = false;
         } else if !was_latched {
             self.latch_slow_mean_w = Some(self.slow_mean.mean());
         }
@@ -266,6 +272,7 @@ impl ComponentState {
             // phase, which must not wait for the slow nodes (the stress circuit's sweeper); a
             // stator that cools does not hasten a raise.
             let pending_rise_k = if self.warm_s < settle.window_s { 0.0 } else { step.pending_rise_k.max(0.0) };
+            self.cut_since_latch |= cuts;
             let load_held = self.load_held(settle);
             let span_k = if load_held { settle.load_held_raise_span_k } else { settle.raise_span_k };
             let change = if cuts {
@@ -289,10 +296,12 @@ impl ComponentState {
         }
     }
 
-    /// Whether the load is held (`plp.settle.load_held_share`): latched, and the loss's slow
-    /// mean at least that share of its value at the latch.
+    /// Whether the load is held (`plp.settle.load_held_share`): latched, settling has not cut
+    /// since the latch (a table it found too optimistic in this phase is no pessimist), and
+    /// the loss's slow mean is at least that share of its value at the latch.
     fn load_held(&self, settle: &SettleParams) -> bool {
         settle.load_held_share > 0.0
+            && !self.cut_since_latch
             && self.latch_slow_mean_w.is_some_and(|at_latch| self.slow_mean.mean() >= settle.load_held_share * at_latch)
     }
 

@@ -87,9 +87,9 @@ fn settling_raises_the_table_above_one_only_after_a_settling_window_latched() {
     assert_eq!(run(1.0), (1.0, 1.0, 1.0));
 }
 
-/// While the load stays what it was at the latch, settling raises the table further and
-/// faster (`load_held_max_factor`, `load_held_raise_span_k`); once the load falls, a factor so
-/// raised is held where it is: neither cut nor raised beyond.
+/// While the load stays what it was at the latch and settling has not cut since, settling
+/// raises the table further and faster (`load_held_max_factor`, `load_held_raise_span_k`);
+/// once the load falls, a factor so raised is held where it is: neither cut nor raised beyond.
 #[test]
 fn settling_raises_further_and_faster_while_the_load_is_held() {
     let below_k = 6.0;
@@ -124,6 +124,17 @@ fn settling_raises_further_and_faster_while_the_load_is_held() {
     assert_eq!(later, load_fallen, "held once the load has fallen");
     let (_, _, _, _, _, long_held) = settled(SettleParams::default().load_held_share);
     assert_eq!(long_held, settle.load_held_max_factor);
+    // A phase in which settling has cut raises as without the held load: at most to
+    // `max_factor`, the load held or not.
+    let plp = PlpParams::default();
+    let mut state = new_state(&plp);
+    state.record(&step(&plp, plp.activation_c, 1000.0), &plp, DT);
+    state.record(&step(&plp, plp.settling_target_c() + 0.1, 1000.0), &plp, DT);
+    assert!(state.settle_factor < 1.0);
+    for _ in 0..((settle.window_s + 1000.0) / DT).round() as usize {
+        state.record(&step(&plp, plp.settling_target_c() - below_k, 1000.0), &plp, DT);
+    }
+    assert_eq!(state.settle_factor, settle.max_factor);
     // Never held: the plain raise, up to `max_factor`.
     let (settle, _, raised, _, later, long_held) = settled(0.0);
     assert!((raised - (1.0 + settle.rate_up * settle.raise_span_k * 100.0)).abs() < settle.rate_up * below_k);
