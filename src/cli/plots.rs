@@ -5,6 +5,8 @@ use std::path::Path;
 use anyhow::{anyhow, Result};
 use fmu_core::motor::Motor;
 use fmu_core::sim::Sample;
+use plotters::coord::ranged1d::AsRangedCoord;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -51,6 +53,48 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A chart of our figures: drawn into a PNG.
+type Chart<'a, CT> = ChartContext<'a, BitMapBackend<'a>, CT>;
+
+/// A chart on `area` as every figure builds one: the caption, a margin, label areas of
+/// `label_areas` (x, y) pixels.
+fn chart_on<'a, X: AsRangedCoord, Y: AsRangedCoord>(
+    area: &DrawingArea<BitMapBackend<'a>, Shift>,
+    caption: &str,
+    label_areas: (u32, u32),
+    x: X,
+    y: Y,
+) -> Result<Chart<'a, Cartesian2d<X::CoordDescType, Y::CoordDescType>>> {
+    ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(label_areas.0)
+        .y_label_area_size(label_areas.1)
+        .build_cartesian_2d(x, y)
+        .map_err(draw_err)
+}
+
+/// The x-y charts' label areas (x, y) \[px\]; the study's case labels and log axis take more.
+const XY_LABEL_AREAS: (u32, u32) = (35, 60);
+const STUDY_LABEL_AREAS: (u32, u32) = (40, 70);
+
+/// The grid and the axis descriptions of an x-y chart.
+fn draw_mesh(chart: &mut Chart<'_, Cartesian2d<RangedCoordf64, RangedCoordf64>>, x_desc: &str, y_desc: &str) -> Result<()> {
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).label_style(("sans-serif", 14)).draw().map_err(draw_err)
+}
+
+/// The legend as every figure draws it, at `position`.
+fn draw_legend<'a, CT: CoordTranslate>(chart: &mut Chart<'a, CT>, position: SeriesLabelPosition) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(position)
+        .draw()
+        .map_err(draw_err)
+}
+
 /// What a time panel shows besides its curves: a fixed y range, lap boundaries as vertical
 /// lines, a limit as a labelled horizontal line.
 #[derive(Default)]
@@ -72,14 +116,8 @@ fn line_panel(
     let (x0, x1) = bounds(x.iter().copied());
     let (y0, y1) =
         marks.y_range.unwrap_or_else(|| bounds(curves.iter().flat_map(|c| c.y.iter().copied()).chain(marks.limit.map(|(v, _)| v))));
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(draw_err)?;
-    chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 14)).draw().map_err(draw_err)?;
+    let mut chart = chart_on(area, title, XY_LABEL_AREAS, x0..x1, y0..y1)?;
+    draw_mesh(&mut chart, x_label, y_label)?;
     let lap_colour = RGBColor(60, 60, 160);
     for (i, &t) in marks.laps_s.iter().enumerate() {
         let line = chart
@@ -104,15 +142,7 @@ fn line_panel(
             .label(curve.label)
             .legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 20, ly)], style));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()
-        .map_err(draw_err)?;
-    Ok(())
+    draw_legend(&mut chart, SeriesLabelPosition::LowerRight)
 }
 
 fn column(series: &[Sample], f: impl Fn(&Sample) -> f64) -> Vec<f64> {
@@ -188,20 +218,8 @@ pub fn operating_points(path: &Path, strategy: &str, series: &[Sample], motor: &
     root.fill(&WHITE).map_err(draw_err)?;
     let n_max = motor.p.max_speed_rpm;
     let t_max = motor.p.max_torque * 1.05;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(format!("Operating points ({strategy})"), ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..n_max, -t_max..t_max)
-        .map_err(draw_err)?;
-    chart
-        .configure_mesh()
-        .x_desc("motor speed / rpm")
-        .y_desc("motor torque / N*m")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(draw_err)?;
+    let mut chart = chart_on(&root, &format!("Operating points ({strategy})"), XY_LABEL_AREAS, 0.0..n_max, -t_max..t_max)?;
+    draw_mesh(&mut chart, "motor speed / rpm", "motor torque / N*m")?;
     // The envelope first and thin: the points at full torque stay visible on it.
     let envelope: Vec<(f64, f64)> = (0..=300).map(|i| i as f64 * n_max / 300.0).map(|n| (n, motor.max_torque(n))).collect();
     for sign in [1.0, -1.0] {
@@ -224,13 +242,7 @@ pub fn operating_points(path: &Path, strategy: &str, series: &[Sample], motor: &
             .label(label)
             .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(draw_err)?;
+    draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
     root.present().map_err(draw_err)
 }
 
@@ -249,20 +261,8 @@ pub fn pareto(
     let ys = front.iter().map(|p| p.fluctuation_motor).chain([basic.1, defaults.1]);
     let (x0, x1) = bounds(xs);
     let (y0, y1) = bounds(ys);
-    let mut chart = ChartBuilder::on(&root)
-        .caption("PLP Pareto front: performance against drivability", ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(draw_err)?;
-    chart
-        .configure_mesh()
-        .x_desc("mean lap time / s")
-        .y_desc("fluctuation number, motor mode (worst circuit) / -")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(draw_err)?;
+    let mut chart = chart_on(&root, "PLP Pareto front: performance against drivability", XY_LABEL_AREAS, x0..x1, y0..y1)?;
+    draw_mesh(&mut chart, "mean lap time / s", "fluctuation number, motor mode (worst circuit) / -")?;
     chart
         .draw_series(front.iter().map(|p| Circle::new((p.mean_lap_s, p.fluctuation_motor), 4, BLUE.filled())))
         .map_err(draw_err)?
@@ -278,14 +278,7 @@ pub fn pareto(
         .map_err(draw_err)?
         .label("basic derating")
         .legend(|(x, y)| Cross::new((x + 10, y), 6, RED.stroke_width(3)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::MiddleRight)
-        .draw()
-        .map_err(draw_err)?;
+    draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
     root.present().map_err(draw_err)
 }
 
@@ -296,20 +289,8 @@ pub fn fit_front(path: &Path, front: &[(Vec<f64>, [f64; 2])], chosen: usize) -> 
     let rms: Vec<(f64, f64)> = front.iter().map(|(_, f)| (f[0].sqrt(), f[1].sqrt())).collect();
     let (x0, x1) = bounds(rms.iter().map(|p| p.0));
     let (y0, y1) = bounds(rms.iter().map(|p| p.1));
-    let mut chart = ChartBuilder::on(&root)
-        .caption("Thermal fit: Pareto front (F_ew, F_rt as RMS)", ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(draw_err)?;
-    chart
-        .configure_mesh()
-        .x_desc("RMS deviation end windings / K")
-        .y_desc("RMS deviation rotor / K")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(draw_err)?;
+    let mut chart = chart_on(&root, "Thermal fit: Pareto front (F_ew, F_rt as RMS)", XY_LABEL_AREAS, x0..x1, y0..y1)?;
+    draw_mesh(&mut chart, "RMS deviation end windings / K", "RMS deviation rotor / K")?;
     chart.draw_series(rms.iter().map(|&p| Circle::new(p, 3, BLUE.filled()))).map_err(draw_err)?;
     chart.draw_series([Cross::new(rms[chosen], 8, RED.stroke_width(3))]).map_err(draw_err)?;
     root.present().map_err(draw_err)
@@ -338,8 +319,8 @@ pub fn validation(path: &Path, data: &derating::fit::Measurements, ew: &[f64], r
 
 /// The study's cases side by side: motor and generator fluctuation numbers (log scale) and
 /// the maximum end-winding temperature against the critical one, a bar per strategy.
-/// (Long: three panels of one figure drawn top to bottom; split, the pieces would pass the
-/// same layout, scales and colours around.)
+/// (Long: two panels of one figure drawn top to bottom; split, the pieces would pass the same
+/// layout, scales and colours around.)
 pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -> Result<()> {
     let (cases, case_of) = study_cases(rows);
     let strategies: Vec<&str> = {
@@ -376,13 +357,13 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
     };
     // Fluctuation numbers span decades: a log axis.
     let fl_max = rows.iter().map(|r| r.fluctuation_motor.max(r.fluctuation_generator)).fold(10.0, f64::max) * 2.0;
-    let mut chart = ChartBuilder::on(&panels[0])
-        .caption("Fluctuation number per case (motor: solid, generator: light)", ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x_range.clone(), (1.0..fl_max).log_scale())
-        .map_err(draw_err)?;
+    let mut chart = chart_on(
+        &panels[0],
+        "Fluctuation number per case (motor: solid, generator: light)",
+        STUDY_LABEL_AREAS,
+        x_range.clone(),
+        (1.0..fl_max).log_scale(),
+    )?;
     chart
         .configure_mesh()
         .x_labels(x_labels)
@@ -410,22 +391,11 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
             }))
             .map_err(draw_err)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(draw_err)?;
+    draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
 
     let t_min = rows.iter().map(|r| r.max_end_winding_c).fold(critical_c - 10.0, f64::min) - 1.0;
-    let mut chart = ChartBuilder::on(&panels[1])
-        .caption("Maximum end-winding temperature per case", ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x_range.clone(), t_min..critical_c + 2.0)
-        .map_err(draw_err)?;
+    let mut chart =
+        chart_on(&panels[1], "Maximum end-winding temperature per case", STUDY_LABEL_AREAS, x_range.clone(), t_min..critical_c + 2.0)?;
     chart
         .configure_mesh()
         .x_labels(x_labels)
@@ -448,16 +418,8 @@ pub fn study(path: &Path, rows: &[derating::study::StudyRow], critical_c: f64) -
         .map_err(draw_err)?
         .label(format!("critical {critical_c:.0} °C"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()
-        .map_err(draw_err)?;
-    root.present().map_err(draw_err)?;
-    Ok(())
+    draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
+    root.present().map_err(draw_err)
 }
 
 /// The study plot's cases and each row's case: a case is what the study varies besides the
