@@ -278,6 +278,9 @@ pub struct PromiseBreaks {
     /// Of those, the most PLP's mean lap is slower \[s\] and that relative to basic's \[%\].
     pub largest_plp_slowdown_s: Option<f64>,
     pub largest_plp_slowdown_percent: Option<f64>,
+    /// Of those, the pairs where basic derates (`BASIC_DERATES_ABOVE`); in the others basic
+    /// hardly derates, and PLP's predictive cut has no later lap that needs it.
+    pub plp_slower_where_basic_derates: usize,
     pub pairs_where_basic_derates: usize,
     pub fluctuation_ratio_below_5: usize,
     /// Of those, the pairs where 5x asks PLP for less than its own floor (basic's number over
@@ -326,8 +329,10 @@ pub fn promise_breaks(rows: &[StudyRow], params: &Params) -> PromiseBreaks {
         let Some(basic) = rows.iter().find(|b| b.strategy == "basic" && same_case(b, plp)) else { continue };
         breaks.pairs += 1;
         // Where neither derates both drive the same laps: slower is what breaks it.
+        let basic_derates = basic.fluctuation_motor > BASIC_DERATES_ABOVE;
         if plp.mean_lap_s > basic.mean_lap_s * (1.0 + 1e-9) {
             breaks.plp_slower += 1;
+            breaks.plp_slower_where_basic_derates += usize::from(basic_derates);
             let slowdown_s = plp.mean_lap_s - basic.mean_lap_s;
             if breaks.largest_plp_slowdown_s.is_none_or(|largest| slowdown_s > largest) {
                 breaks.largest_plp_slowdown_s = Some(slowdown_s);
@@ -335,7 +340,7 @@ pub fn promise_breaks(rows: &[StudyRow], params: &Params) -> PromiseBreaks {
                 breaks.slowest_pair = Some(plp.clone());
             }
         }
-        if basic.fluctuation_motor > BASIC_DERATES_ABOVE {
+        if basic_derates {
             breaks.pairs_where_basic_derates += 1;
             let ratio = basic.fluctuation_motor / plp.fluctuation_motor;
             breaks.fluctuation_ratio_below_5 += usize::from(ratio < CALM_PROMISE_RATIO);
@@ -396,9 +401,13 @@ mod tests {
             // 4.5x calmer, and 5x (90) asks less than the depth of PLP's cut alone (95).
             row("d", "basic", 70.0, 450.0),
             StudyRow { fluctuation_motor_floor: 95.0, ..row("d", "plp", 69.0, 100.0) },
+            // Basic hardly derates, PLP 1 ms a lap slower: slower, not where basic derates.
+            row("e", "basic", 45.000, 40.0),
+            row("e", "plp", 45.001, 10.0),
         ];
         let breaks = promise_breaks(&rows, &Params::default());
-        assert_eq!((breaks.pairs, breaks.plp_slower, breaks.pairs_where_basic_derates), (4, 2, 3));
+        assert_eq!((breaks.pairs, breaks.plp_slower, breaks.pairs_where_basic_derates), (5, 3, 3));
+        assert_eq!(breaks.plp_slower_where_basic_derates, 2);
         assert!((breaks.largest_plp_slowdown_s.unwrap() - 0.002).abs() < 1e-9);
         assert!((breaks.largest_plp_slowdown_percent.unwrap() - 100.0 * 0.002 / 60.0).abs() < 1e-9);
         assert_eq!((breaks.fluctuation_ratio_below_5, breaks.fluctuation_ratio_below_10), (2, 3));

@@ -145,7 +145,11 @@ pub fn promise_breaks(b: &derating::study::PromiseBreaks, track_of: &dyn Fn(&str
         n => format!("; in {n} of them {CALM_PROMISE_RATIO}x asks for less than PLP's floor, the depth of its cut alone"),
     };
     let slowdown = match (b.largest_plp_slowdown_s, b.largest_plp_slowdown_percent) {
-        (Some(s), Some(percent)) => format!(" (by at most {:.2} ms a lap, {percent:.4} %)", 1e3 * s),
+        (Some(s), Some(percent)) => format!(
+            " (by at most {:.2} ms a lap, {percent:.4} %; {} of them where basic derates)",
+            1e3 * s,
+            b.plp_slower_where_basic_derates
+        ),
         _ => String::new(),
     };
     format!(
