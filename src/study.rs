@@ -328,8 +328,8 @@ pub fn promise_breaks(rows: &[StudyRow], params: &Params) -> PromiseBreaks {
     for plp in rows.iter().filter(|r| r.strategy == "plp") {
         let Some(basic) = rows.iter().find(|b| b.strategy == "basic" && same_case(b, plp)) else { continue };
         breaks.pairs += 1;
-        // Where neither derates both drive the same laps: slower is what breaks it.
         let basic_derates = basic.fluctuation_motor > BASIC_DERATES_ABOVE;
+        // Where neither derates both drive the same laps: slower is what breaks it.
         if plp.mean_lap_s > basic.mean_lap_s * (1.0 + 1e-9) {
             breaks.plp_slower += 1;
             breaks.plp_slower_where_basic_derates += usize::from(basic_derates);

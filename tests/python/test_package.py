@@ -83,6 +83,7 @@ def test_promise_breaks_equal_the_clis_counts(tmp_path):
         + ("" if breaks["largest_plp_slowdown_s"] is None else f" (by at most {1e3 * breaks['largest_plp_slowdown_s']:.2f} ms a lap")
     )
     assert expected in printed
+    assert 0 <= breaks["plp_slower_where_basic_derates"] <= breaks["plp_not_faster"]
     if breaks["largest_plp_slowdown_s"] is not None:
         assert f"; {breaks['plp_slower_where_basic_derates']} of them where basic derates)" in printed
     assert f"of the {breaks['pairs_where_basic_derates']} where basic derates" in printed
