@@ -125,9 +125,10 @@ def promise_breaks(rows, params=None):
     0.05 K or not completed, and of the basic/PLP pairs of the same case, PLP slower
     (plp_not_faster, where a tie does not count; largest_plp_slowdown_s / _percent: by how
     much at most; plp_slower_where_basic_derates: those of them where basic derates) and,
-    where basic derates (its motor fluctuation number above 100), under 5x and 10x calmer (worst_fluctuation_ratio; fluctuation_ratio_below_5_under_floor: of the
-    pairs under 5x, those where 5x asks PLP for less than its fluctuation_motor_floor, the
-    depth of its cut alone); least_calm_pair and slowest_pair: PLP's rows of those two
+    where basic derates (its motor fluctuation number above 100), under 5x and 10x calmer
+    (worst_fluctuation_ratio; fluctuation_ratio_below_5_under_floor: of the pairs under 5x,
+    those where 5x asks PLP for less than its fluctuation_motor_floor, the depth of its cut
+    alone); least_calm_pair and slowest_pair: PLP's rows of those two
     pairs (None where there is none), the cases to run again with `simulate`."""
     return _native.promise_breaks(list(rows), _params_json(params))
 
